@@ -1,0 +1,57 @@
+"""Named exceptions of rrr_analysis.
+
+Every error carries the offending value in its message, so a user can see at once which
+input was wrong and why.
+"""
+
+__all__ = [
+    "ConfigError",
+    "UnreachablePoseError",
+    "ForwardKinematicsError",
+    "SingularPoseError",
+    "TrajectoryError",
+]
+
+
+class ConfigError(ValueError):
+    """A parameter set or configuration file is invalid (names the key and the value)."""
+
+
+class UnreachablePoseError(ValueError):
+    """A platform pose cannot be assembled: one chain cannot reach its platform joint.
+
+    Attributes
+    ----------
+    chain : int
+        Index of the first offending chain (1-based, as in the paper).
+    distance_m : float
+        The distance |C_i - A_i| of that chain.
+    reach_m : tuple of float
+        The reachable range [|l1 - l2|, l1 + l2] of that chain.
+    index : int or None
+        Row of the offending pose in a batch, ``None`` for a single pose.
+    """
+
+    def __init__(self, chain, distance_m, reach_m, index=None):
+        self.chain = chain
+        self.distance_m = float(distance_m)
+        self.reach_m = (float(reach_m[0]), float(reach_m[1]))
+        self.index = index
+        where = "" if index is None else f"pose #{index}: "
+        super().__init__(
+            f"{where}chain {chain} cannot reach its platform joint: |C{chain} - A{chain}| = "
+            f"{self.distance_m:.6g} m is outside the reachable range "
+            f"[{self.reach_m[0]:.6g}, {self.reach_m[1]:.6g}] m"
+        )
+
+
+class ForwardKinematicsError(RuntimeError):
+    """Newton's method for the forward kinematics did not converge to an assembly."""
+
+
+class SingularPoseError(ValueError):
+    """A quantity is undefined because the pose is (numerically) singular."""
+
+
+class TrajectoryError(ValueError):
+    """A trajectory (array or CSV file) is malformed."""
