@@ -1,0 +1,54 @@
+"""rrr_analysis: modelling, analysis and control of a planar 3-RRR parallel manipulator.
+
+The public API is re-exported here; see the README for a tour.
+"""
+
+from .errors import (
+    ConfigError,
+    ForwardKinematicsError,
+    SingularPoseError,
+    TrajectoryError,
+    UnreachablePoseError,
+)
+from .kinematics import (
+    IKSolution,
+    SingularityMeasures,
+    classify_pose,
+    forward_kinematics,
+    forward_kinematics_all,
+    inverse_jacobian,
+    inverse_kinematics,
+    inverse_kinematics_full,
+    jacobians,
+    loop_closure,
+    singularity_measures,
+    working_mode,
+)
+from .params import Geometry, Masses, Motor, RobotParams
+from .scenarios import paper_trajectory, reference_circle
+from .workspace import (
+    OrientationWorkspace,
+    TrajectoryCheck,
+    WorkspaceMap,
+    check_trajectory,
+    distance_to_singularity,
+    fixed_orientation_map,
+    load_trajectory_csv,
+    orientation_workspace,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ConfigError", "ForwardKinematicsError", "SingularPoseError", "TrajectoryError",
+    "UnreachablePoseError",
+    "IKSolution", "SingularityMeasures", "classify_pose", "forward_kinematics",
+    "forward_kinematics_all", "inverse_jacobian", "inverse_kinematics",
+    "inverse_kinematics_full", "jacobians", "loop_closure", "singularity_measures",
+    "working_mode",
+    "Geometry", "Masses", "Motor", "RobotParams",
+    "paper_trajectory", "reference_circle",
+    "OrientationWorkspace", "TrajectoryCheck", "WorkspaceMap", "check_trajectory",
+    "distance_to_singularity", "fixed_orientation_map", "load_trajectory_csv",
+    "orientation_workspace",
+]
