@@ -3,6 +3,17 @@
 The public API is re-exported here; see the README for a tour.
 """
 
+from .dynamics import (
+    DEFAULT_GEAR_RATIO,
+    PLANTS,
+    Plant,
+    linearize,
+    make_plant,
+    mass_matrix,
+    motor_matrices,
+    motor_zoh,
+    trajectory_operating_point,
+)
 from .errors import (
     ConfigError,
     ForwardKinematicsError,
@@ -40,6 +51,8 @@ from .workspace import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEFAULT_GEAR_RATIO", "PLANTS", "Plant", "linearize", "make_plant", "mass_matrix",
+    "motor_matrices", "motor_zoh", "trajectory_operating_point",
     "ConfigError", "ForwardKinematicsError", "SingularPoseError", "TrajectoryError",
     "UnreachablePoseError",
     "IKSolution", "SingularityMeasures", "classify_pose", "forward_kinematics",

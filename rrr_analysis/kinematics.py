@@ -201,7 +201,7 @@ class KinematicModel:
         det_B_n = det_B / float(np.prod(2 * self.l1 * self.l2))
         self.measures = ca.Function(
             "singularity_measures", [pose, mode],
-            [th, margin, ca.reshape(A_h, 9, 1), b_diag, det_A, det_B, det_A_n, det_B_n],
+            ca.cse([th, margin, ca.reshape(A_h, 9, 1), b_diag, det_A, det_B, det_A_n, det_B_n]),
             ["pose", "mode"],
             ["theta", "margin", "A_h", "B_diag", "det_A", "det_B", "det_A_n", "det_B_n"],
         )

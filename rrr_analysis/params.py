@@ -18,6 +18,7 @@ A TOML file overrides any subset of the defaults::
     [masses]
     link1 = 0.8   # kg
     ...
+    link2_inertia = 0.036  # kg m^2 about the centre (optional: uniform bar by default)
 
 Every invalid value raises :class:`~rrr_analysis.errors.ConfigError` naming the key.
 """
@@ -178,16 +179,27 @@ class Motor:
 
 @dataclass(frozen=True)
 class Masses:
-    """Masses of the moving bodies, kg (Table 1); the same links in each chain."""
+    """Masses (kg, Table 1) and centroidal inertias (kg m^2) of the moving bodies.
+
+    The same links are used in each chain.  An inertia left as ``None`` takes the value of
+    the paper's implied shapes: uniform slender bars (m l^2 / 12 about the centre) and a
+    uniform triangular plate through the platform joints (m (a^2 + b^2 + c^2) / 36 about
+    its centroid, a, b, c its sides).
+    """
 
     link1: float = 0.8
     link2: float = 1.2
     platform: float = 1.5
+    link1_inertia: float | None = None
+    link2_inertia: float | None = None
+    platform_inertia: float | None = None
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
-            object.__setattr__(self, f.name, _number(f"masses.{f.name}", getattr(self, f.name),
-                                                      positive=True))
+            value = getattr(self, f.name)
+            if f.name.endswith("_inertia") and value is None:
+                continue
+            object.__setattr__(self, f.name, _number(f"masses.{f.name}", value, positive=True))
 
 
 _SECTIONS = {"geometry": Geometry, "motor": Motor, "masses": Masses}
@@ -265,10 +277,30 @@ class RobotParams:
             return value
 
         return {
-            name: {f.name: plain(getattr(part, f.name)) for f in dataclasses.fields(part)}
+            name: {f.name: plain(getattr(part, f.name)) for f in dataclasses.fields(part)
+                   if getattr(part, f.name) is not None}
             for name, part in (("geometry", self.geometry), ("motor", self.motor),
                                ("masses", self.masses))
         }
+
+    def inertias(self):
+        """Centroidal inertias in kg m^2, defaults filled in.
+
+        Returns
+        -------
+        link1, link2 : tuple of 3 float
+            Per chain (a uniform bar's inertia depends on that chain's length).
+        platform : float
+        """
+        g, m = self.geometry, self.masses
+
+        def bars(value, mass, lengths):
+            return tuple(value if value is not None else mass * li**2 / 12 for li in lengths)
+
+        c = g.platform
+        sides2 = sum(math.dist(c[i], c[(i + 1) % 3]) ** 2 for i in range(3))
+        return (bars(m.link1_inertia, m.link1, g.link1), bars(m.link2_inertia, m.link2, g.link2),
+                m.platform_inertia if m.platform_inertia is not None else m.platform * sides2 / 36)
 
     def to_toml(self, path=None) -> str:
         """Return the parameters as TOML text, and write it to ``path`` when given."""

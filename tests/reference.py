@@ -89,3 +89,68 @@ def forward_kinematics_dense(params, theta, n=20000):
                     phi = brentq(third, lo, hi, args=(branch,), xtol=1e-15)
                     sols.append(pose_of(phi, branch))
     return np.array(sols).reshape(-1, 3)
+
+
+def ik_numpy(params, pose, mode):
+    """Inverse kinematics from eq. (1) (tan-half-angle form), plain numpy.
+
+    The sign of eq. (1) that gives ``mode`` is chosen by the side of the elbow, so this
+    is independent of the package's atan2/acos form.  Returns theta and the absolute
+    link-2 angles.
+    """
+    g = params.geometry
+    A, c = g.base_array, g.platform_array
+    theta, alpha = np.empty(3), np.empty(3)
+    for i in range(3):
+        C = np.asarray(pose[:2]) + rot(pose[2]) @ c[i]
+        dx, dy = C - A[i]
+        l1, l2 = g.link1[i], g.link2[i]
+        D = l2**2 - l1**2 - dx**2 - dy**2
+        E, F = 2 * l1 * dx, 2 * l1 * dy
+        for s in (1, -1):
+            t = 2 * np.arctan((-F + s * np.sqrt(E**2 + F**2 - D**2)) / (D - E))
+            u = np.array([np.cos(t), np.sin(t)])
+            if np.sign(dx * u[1] - dy * u[0]) == mode[i]:
+                break
+        B = A[i] + l1 * u
+        theta[i] = t
+        alpha[i] = np.arctan2(C[1] - B[1], C[0] - B[0])
+    return theta, alpha
+
+
+def body_coordinates(params, pose, mode):
+    """Centre-of-mass positions and angles of the 7 moving bodies, plain numpy."""
+    g = params.geometry
+    theta, alpha = ik_numpy(params, pose, mode)
+    out = []
+    for i in range(3):
+        u1 = np.array([np.cos(theta[i]), np.sin(theta[i])])
+        B = g.base_array[i] + g.link1[i] * u1
+        C = np.asarray(pose[:2]) + rot(pose[2]) @ g.platform_array[i]
+        out.append((g.base_array[i] + 0.5 * g.link1[i] * u1, theta[i]))
+        out.append((0.5 * (B + C), alpha[i]))
+    out.append((np.asarray(pose[:2]) + rot(pose[2]) @ g.platform_array.mean(axis=0), pose[2]))
+    return out
+
+
+def kinetic_energy_fd(params, pose, pose_dot, mode, h=1e-4):
+    """Kinetic energy of links and platform, velocities by a 4th-order central difference."""
+    g = params.geometry
+    m = params.masses
+    I1 = [m.link1 * li**2 / 12 for li in g.link1]
+    I2 = [m.link2 * li**2 / 12 for li in g.link2]
+    c = g.platform_array
+    Ip = m.platform * sum(np.sum((c[i] - c[(i + 1) % 3]) ** 2) for i in range(3)) / 36
+    masses = [m.link1, m.link2] * 3 + [m.platform]
+    inertias = [v for pair in zip(I1, I2, strict=True) for v in pair] + [Ip]
+    pose, pose_dot = np.asarray(pose, float), np.asarray(pose_dot, float)
+    at = {k: body_coordinates(params, pose + k * h * pose_dot, mode) for k in (-2, -1, 1, 2)}
+    T = 0.0
+    for b in range(7):
+        def deriv(j, at=at, b=b):
+            f = {k: (at[k][b][0] if j == 0 else np.unwrap([at[k][b][1] for k in (-2, -1, 1, 2)])
+                     [[-2, -1, 1, 2].index(k)]) for k in (-2, -1, 1, 2)}
+            return (-f[2] + 8 * f[1] - 8 * f[-1] + f[-2]) / (12 * h)
+        v, w = deriv(0), deriv(1)
+        T += 0.5 * masses[b] * np.dot(v, v) + 0.5 * inertias[b] * w**2
+    return T

@@ -1,0 +1,458 @@
+"""Dynamics: the DC motor of eqs. (5)-(6), the closed-chain multibody model, and plants.
+
+Motor (per actuator, at the motor shaft; gear ratio N between shaft and actuated joint,
+theta_m = N theta)::
+
+    J dw/dt  = Kt i - b w - tau_L                                   eq. (5)
+    La di/dt = V - Ra i - Kb w                                      eq. (6)
+
+``tau_L`` is the external load torque at the motor shaft (the disturbance of case 2).
+
+Multibody model (route and domain)
+----------------------------------
+The generalized coordinates are the platform pose X = (x, y, phi).  In one working mode and
+away from singularities the closed-form inverse kinematics gives every joint angle as a
+function of X, so the kinetic energy of all bodies is T = 1/2 X'^T M(X) X' with
+
+    M(X) = sum_b m_b Jg_b^T Jg_b + I_b Jw_b^T Jw_b     (Jg: centre-of-mass Jacobian,
+                                                        Jw: angular-rate Jacobian)
+
+built with CasADi AD.  The rotors add N^2 J_rotor J^T J, J = d theta / d X.  Lagrange's
+equations give M X'' + c(X, X') + dV/dX = J^T tau with the Coriolis/centrifugal vector
+c = d(M X')/dX X' - 1/2 d(X'^T M X')/dX, and tau the torques at the actuated joints
+(virtual work: tau . d theta = (J^T tau) . dX).  Each motor applies
+tau_i = N (Kt i_i - tau_L,i) - b N^2 theta_i'.  Links are uniform slender bars and the
+platform a uniform triangular plate unless the config gives inertias; gravity acts in the
+plane only if a gravity vector is set (horizontal plane by default).
+
+The model is singular where M or J is (type I/II singularities): keep trajectories inside
+the workspace of :mod:`rrr_analysis.workspace`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import control
+import numpy as np
+import scipy.linalg
+
+from . import kinematics as kin
+from .params import Motor, RobotParams
+
+__all__ = [
+    "PLANTS",
+    "DEFAULT_GEAR_RATIO",
+    "motor_matrices",
+    "motor_function",
+    "motor_zoh",
+    "mass_matrix",
+    "Plant",
+    "make_plant",
+    "linearize",
+    "trajectory_operating_point",
+]
+
+#: plant names accepted by :func:`make_plant`
+PLANTS = ("decoupled", "multibody")
+
+#: default gear ratios: the paper's motors drive the joints directly (its SMC is designed on
+#: eqs. (5)-(6) with theta the joint angle); the multibody default is argued in the README
+DEFAULT_GEAR_RATIO = {"decoupled": 1.0, "multibody": 130.0}
+
+
+# -- the DC motor ------------------------------------------------------------------------
+
+def motor_matrices(motor: Motor):
+    """Continuous-time state-space matrices of one motor, eqs. (5)-(6).
+
+    States (theta_m rad, omega_m rad/s, i_a A); inputs (V_a V, tau_L N m at the shaft).
+
+    Returns
+    -------
+    A : ndarray (3, 3)
+    B : ndarray (3, 2)
+    """
+    A = np.array([[0.0, 1.0, 0.0],
+                  [0.0, -motor.b / motor.J, motor.Kt / motor.J],
+                  [0.0, -motor.Kb / motor.La, -motor.Ra / motor.La]])
+    B = np.array([[0.0, 0.0], [0.0, -1.0 / motor.J], [1.0 / motor.La, 0.0]])
+    return A, B
+
+
+def motor_function(motor: Motor) -> ca.Function:
+    """Eqs. (5)-(6) as a CasADi Function ``dc_motor(x, u) -> xdot``."""
+    x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
+    A, B = motor_matrices(motor)
+    return ca.Function("dc_motor", [x, u], [ca.DM(A) @ x + ca.DM(B) @ u], ["x", "u"], ["xdot"])
+
+
+def _zoh(A, B, dt):
+    n, m = B.shape
+    big = np.zeros((n + m, n + m))
+    big[:n, :n], big[:n, n:] = A * dt, B * dt
+    e = scipy.linalg.expm(big)
+    return e[:n, :n], e[:n, n:]
+
+
+def motor_zoh(motor: Motor, dt_s: float):
+    """Exact zero-order-hold discretization of one motor for a sample time ``dt_s``.
+
+    x[k+1] = Ad x[k] + Bd u[k] with u held constant over the sample.
+    """
+    if not dt_s > 0:
+        raise ValueError(f"dt_s = {dt_s!r}: must be positive")
+    return _zoh(*motor_matrices(motor), dt_s)
+
+
+# -- the multibody model -------------------------------------------------------------------
+
+def _rot(phi):
+    c, s = ca.cos(phi), ca.sin(phi)
+    return ca.vertcat(ca.horzcat(c, -s), ca.horzcat(s, c))
+
+
+def _bodies(params: RobotParams, pose, mode):
+    """Centres of mass, angles, masses and inertias of every moving body, as SX of pose."""
+    g = params.geometry
+    km = kin.model(params)
+    theta, _, _, link2_abs, _, _ = km.ik(pose, mode)
+    I1, I2, Ip = params.inertias()
+    m = params.masses
+    P, phi = pose[:2], pose[2]
+    R = _rot(phi)
+    bodies = []  # (centre of mass, angle, mass, centroidal inertia)
+    for i in range(3):
+        A = ca.DM(g.base_array[i])
+        u1 = ca.vertcat(ca.cos(theta[i]), ca.sin(theta[i]))
+        B = A + g.link1[i] * u1
+        C = P + R @ ca.DM(g.platform_array[i])
+        bodies.append((A + 0.5 * g.link1[i] * u1, theta[i], m.link1, I1[i]))
+        bodies.append((0.5 * (B + C), link2_abs[i], m.link2, I2[i]))
+    centroid = ca.DM(g.platform_array.mean(axis=0))
+    bodies.append((P + R @ centroid, phi, m.platform, Ip))
+    return theta, bodies
+
+
+def _mass_matrix_sx(params, pose, mode):
+    theta, bodies = _bodies(params, pose, mode)
+    M = ca.SX.zeros(3, 3)
+    for com, angle, mass, inertia in bodies:
+        Jg = ca.jacobian(com, pose)
+        Jw = ca.jacobian(angle, pose)
+        M += mass * Jg.T @ Jg + inertia * Jw.T @ Jw
+    return theta, bodies, M
+
+
+class _MassMatrixCache:
+    def __init__(self):
+        self._f = {}
+
+    def get(self, params):
+        if params not in self._f:
+            pose, mode = ca.SX.sym("pose", 3), ca.SX.sym("mode", 3)
+            _, _, M = _mass_matrix_sx(params, pose, mode)
+            self._f[params] = ca.Function("mass_matrix", [pose, mode], [ca.reshape(M, 9, 1)],
+                                          ["pose", "mode"], ["M"])
+        return self._f[params]
+
+
+_MASS = _MassMatrixCache()
+
+
+def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
+    """Task-space inertia M_x (kg, kg m, kg m^2) of the links and platform at pose(s).
+
+    Motors (rotor inertia) are excluded; see :func:`make_plant` for the full model.
+
+    Returns
+    -------
+    ndarray, shape (3, 3) or (N, 3, 3)
+
+    Raises
+    ------
+    UnreachablePoseError
+        If a pose cannot be assembled.
+    """
+    params = params if params is not None else RobotParams.paper()
+    kin.inverse_kinematics(pose, params, mode)  # raises for unreachable poses
+    m = kin._mode(mode, params)
+    (flat,) = kin.model(params).evaluate(_MASS.get(params), np.atleast_2d(pose), m)
+    M = flat.reshape(-1, 3, 3, order="F")
+    return M[0] if np.ndim(pose) == 1 else M
+
+
+# -- plants ----------------------------------------------------------------------------------
+
+def _names(prefix, n=3):
+    return tuple(f"{prefix}{i + 1}" for i in range(n))
+
+
+_INPUTS = _names("V") + _names("tau_L")
+
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """A plant a simulation can run and a control engineer can linearize.
+
+    Attributes
+    ----------
+    name : str
+        ``'decoupled'`` or ``'multibody'``.
+    params : RobotParams
+    settings : dict
+        ``gear_ratio`` (motor shaft angle / joint angle), ``gravity_m_s2`` (in-plane
+        gravity vector), ``mode`` (working mode, multibody only).
+    state_names, input_names, output_names : tuple of str
+    rhs : casadi.Function
+        ``rhs(x, u) -> xdot``.
+    output : casadi.Function
+        ``output(x, u) -> y``.
+    energy : casadi.Function
+        ``energy(x) -> E``: kinetic (links, platform, rotors) + potential + magnetic
+        (1/2 La i^2) energy, J.
+    """
+
+    name: str
+    params: RobotParams
+    settings: dict
+    state_names: tuple
+    input_names: tuple
+    output_names: tuple
+    rhs: ca.Function
+    output: ca.Function
+    energy: ca.Function
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def nx(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def nu(self) -> int:
+        return len(self.input_names)
+
+    @property
+    def gear_ratio(self) -> float:
+        return self.settings["gear_ratio"]
+
+    def state_index(self, name) -> int:
+        return self.state_names.index(name)
+
+    def output_index(self, name) -> int:
+        return self.output_names.index(name)
+
+    def rest_state(self, pose) -> np.ndarray:
+        """The state at rest (zero rates and currents) with the platform at ``pose``."""
+        pose = np.asarray(pose, dtype=float)
+        if self.name == "multibody":
+            kin.inverse_kinematics(pose, self.params, self.settings["mode"])
+            return np.concatenate([pose, np.zeros(6)])
+        theta = kin.inverse_kinematics(pose, self.params, self.settings.get("mode"))
+        return np.concatenate([self.gear_ratio * theta, np.zeros(6)])
+
+    def evaluate_rhs(self, x, u) -> np.ndarray:
+        return np.asarray(self.rhs(x, u)).ravel()
+
+    def evaluate_output(self, x, u) -> np.ndarray:
+        return np.asarray(self.output(x, u)).ravel()
+
+    def nlsys(self) -> control.NonlinearIOSystem:
+        """The plant as a python-control nonlinear I/O system (continuous time)."""
+        return control.nlsys(
+            lambda t, x, u, params: self.evaluate_rhs(x, u),
+            lambda t, x, u, params: self.evaluate_output(x, u),
+            states=list(self.state_names), inputs=list(self.input_names),
+            outputs=list(self.output_names), name=self.name)
+
+    def integrator(self, dt_s, solver="cvodes", **options) -> ca.Function:
+        """A compiled CasADi integrator over one sample: ``F(x0=x, u=u) -> xf``.
+
+        ``u`` is held constant over the sample.  Options go to ``casadi.integrator``
+        (defaults: reltol 1e-10, abstol 1e-12).
+        """
+        key = (float(dt_s), solver, tuple(sorted(options.items())))
+        if key not in self._cache:
+            x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", self.nu)
+            opts = {"reltol": 1e-10, "abstol": 1e-12}
+            opts.update(options)
+            self._cache[key] = ca.integrator(f"{self.name}_step", solver,
+                                             {"x": x, "u": u, "ode": self.rhs(x, u)},
+                                             0.0, float(dt_s), opts)
+        return self._cache[key]
+
+    def zoh(self, dt_s):
+        """Exact ZOH discretization (Ad, Bd) of a linear plant (the decoupled one)."""
+        if self.name != "decoupled":
+            raise ValueError(f"plant {self.name!r} is nonlinear: use integrator(), or "
+                             "linearize() and discretize the linear model")
+        A, B, _, _ = _jacobians(self, np.zeros(self.nx), np.zeros(self.nu))
+        return _zoh(A, B, dt_s)
+
+
+def _decoupled(params: RobotParams, gear_ratio, gravity_m_s2, mode):
+    mot = params.motor
+    x, u = ca.SX.sym("x", 9), ca.SX.sym("u", 6)
+    th, w, i = x[0:3], x[3:6], x[6:9]
+    V, tau = u[0:3], u[3:6]
+    xdot = ca.vertcat(w, (mot.Kt * i - mot.b * w - tau) / mot.J,
+                      (V - mot.Ra * i - mot.Kb * w) / mot.La)
+    y = ca.vertcat(th / gear_ratio, th, i)
+    energy = 0.5 * mot.J * ca.sumsqr(w) + 0.5 * mot.La * ca.sumsqr(i)
+    states = _names("theta_m") + _names("omega_m") + _names("i")
+    outputs = _names("theta") + _names("theta_m") + _names("i")
+    return states, outputs, xdot, y, energy, x, u
+
+
+def _multibody(params: RobotParams, gear_ratio, gravity_m_s2, mode):
+    mot = params.motor
+    N = gear_ratio
+    x, u = ca.SX.sym("x", 9), ca.SX.sym("u", 6)
+    X, Xd, i = x[0:3], x[3:6], x[6:9]
+    V, tau_L = u[0:3], u[3:6]
+    theta, bodies, M = _mass_matrix_sx(params, X, ca.DM(mode))
+    Jth = ca.jacobian(theta, X)  # theta_dot = J X_dot
+    M = M + N**2 * mot.J * Jth.T @ Jth  # rotors
+    # Velocity-product terms by projection (Kane / Newton-Euler): for each body
+    # c += m Jg^T (dJg/dt X') + I Jw^T (dJw/dt X'), the second directional derivative of its
+    # position along X'.  Equal to Lagrange's d(M X')/dX X' - dT/dX (tested), and much
+    # cheaper than differentiating M.
+    coriolis = ca.SX.zeros(3)
+    for com, angle, mass, inertia in bodies:
+        Jg, Jw = ca.jacobian(com, X), ca.jacobian(angle, X)
+        coriolis += mass * Jg.T @ ca.jtimes(Jg @ Xd, X, Xd)
+        coriolis += inertia * Jw.T @ ca.jtimes(Jw @ Xd, X, Xd)
+    coriolis += N**2 * mot.J * Jth.T @ ca.jtimes(Jth @ Xd, X, Xd)
+    g = ca.DM(gravity_m_s2)
+    potential = -sum(mass * ca.dot(g, com) for com, _, mass, _ in bodies)
+    T = 0.5 * ca.dot(Xd, M @ Xd)
+    theta_dot = Jth @ Xd
+    tau = N * (mot.Kt * i - tau_L) - mot.b * N**2 * theta_dot
+    Xdd = ca.solve(M, Jth.T @ tau - coriolis - ca.gradient(potential, X))
+    di = (V - mot.Ra * i - mot.Kb * N * theta_dot) / mot.La
+    xdot = ca.vertcat(Xd, Xdd, di)
+    y = ca.vertcat(theta, N * theta, X, i)
+    energy = T + potential + 0.5 * mot.La * ca.sumsqr(i)
+    states = ("x", "y", "phi", "xdot", "ydot", "phidot") + _names("i")
+    outputs = _names("theta") + _names("theta_m") + ("x", "y", "phi") + _names("i")
+    return states, outputs, xdot, y, energy, x, u
+
+
+def make_plant(name, params=None, *, gear_ratio=None, gravity_m_s2=(0.0, 0.0), mode=None):
+    """Build a plant by name.
+
+    Parameters
+    ----------
+    name : {'decoupled', 'multibody'}
+        ``decoupled``: three independent motors, eqs. (5)-(6) (the model the paper's SMC is
+        designed on; the platform pose follows by forward kinematics).  ``multibody``: the
+        three motors driving the closed chain through the gear ratio.
+    params : RobotParams, optional
+    gear_ratio : float, optional
+        Motor shaft angle per joint angle; default :data:`DEFAULT_GEAR_RATIO` [name].
+    gravity_m_s2 : (float, float)
+        In-plane gravity vector (multibody only); zero for the horizontal plane.
+    mode : sequence of 3 int, optional
+        Working mode; defaults to ``params.geometry.mode``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name or a non-positive gear ratio.
+    """
+    if name not in PLANTS:
+        raise ValueError(f"plant {name!r}: unknown (choose from {', '.join(PLANTS)})")
+    params = params if params is not None else RobotParams.paper()
+    N = DEFAULT_GEAR_RATIO[name] if gear_ratio is None else float(gear_ratio)
+    if not N > 0:
+        raise ValueError(f"gear_ratio = {gear_ratio!r}: must be positive")
+    gravity = tuple(float(v) for v in gravity_m_s2)
+    if len(gravity) != 2:
+        raise ValueError(f"gravity_m_s2 = {gravity_m_s2!r}: expected an in-plane vector (gx, gy)")
+    m = tuple(int(v) for v in kin._mode(mode, params))
+    build = _decoupled if name == "decoupled" else _multibody
+    states, outputs, xdot, y, energy, x, u = build(params, N, gravity, m)
+    # common-subexpression elimination: the IK terms recur in every body's Jacobian
+    xdot, y, energy = ca.cse(xdot), ca.cse(y), ca.cse(energy)
+    return Plant(
+        name=name, params=params,
+        settings={"gear_ratio": N, "gravity_m_s2": gravity, "mode": m},
+        state_names=states, input_names=_INPUTS, output_names=outputs,
+        rhs=ca.Function(f"{name}_rhs", [x, u], [xdot], ["x", "u"], ["xdot"]),
+        output=ca.Function(f"{name}_output", [x, u], [y], ["x", "u"], ["y"]),
+        energy=ca.Function(f"{name}_energy", [x], [energy], ["x"], ["E"]),
+    )
+
+
+# -- linearization ---------------------------------------------------------------------------
+
+def _jacobians(plant: Plant, x0, u0):
+    key = "jacobians"
+    if key not in plant._cache:
+        x, u = ca.SX.sym("x", plant.nx), ca.SX.sym("u", plant.nu)
+        f, h = plant.rhs(x, u), plant.output(x, u)
+        plant._cache[key] = ca.Function(
+            f"{plant.name}_linearization", [x, u],
+            [ca.jacobian(f, x), ca.jacobian(f, u), ca.jacobian(h, x), ca.jacobian(h, u)],
+            ["x", "u"], ["A", "B", "C", "D"])
+    return [np.asarray(M) for M in plant._cache[key](x0, u0)]
+
+
+def linearize(plant: Plant, x0, u0) -> control.StateSpace:
+    """Exact linearization at (x0, u0) by CasADi AD, with named states, inputs, outputs.
+
+    (x0, u0) need not be an equilibrium: along a trajectory the result is the local
+    linear time-varying model dx' = A dx + B du.
+    """
+    x0 = np.asarray(x0, dtype=float).ravel()
+    u0 = np.asarray(u0, dtype=float).ravel()
+    if x0.shape != (plant.nx,) or u0.shape != (plant.nu,):
+        raise ValueError(f"linearize: x0 needs {plant.nx} and u0 {plant.nu} values, got "
+                         f"{x0.shape} and {u0.shape}")
+    A, B, C, D = _jacobians(plant, x0, u0)
+    return control.StateSpace(A, B, C, D, states=list(plant.state_names),
+                              inputs=list(plant.input_names), outputs=list(plant.output_names),
+                              name=f"{plant.name}_lin")
+
+
+def trajectory_operating_point(plant: Plant, t_s: float):
+    """State and input on the paper's reference circle at time ``t_s``.
+
+    The state follows the reference exactly; the input is the inverse dynamics: the joint
+    torques that produce the reference acceleration, the currents that give them, and the
+    voltages Ra i + Kb w (the La di/dt term, 1e-4 of it here, is neglected).
+
+    Returns
+    -------
+    x0 : ndarray (9,)
+    u0 : ndarray (6,)  (load torques zero)
+    """
+    from .scenarios import reference_circle
+
+    pose, vel, acc = (a[0] for a in reference_circle([t_s]))
+    p, mot, N = plant.params, plant.params.motor, plant.gear_ratio
+    mode = plant.settings["mode"]
+    J = kin.inverse_jacobian(pose, params=p, mode=mode)
+    h = 1e-6
+    J_dot = (kin.inverse_jacobian(pose + h * vel, params=p, mode=mode)
+             - kin.inverse_jacobian(pose - h * vel, params=p, mode=mode)) / (2 * h)
+    theta_dot, theta_ddot = J @ vel, J @ acc + J_dot @ vel
+    if plant.name == "multibody":
+        # torque from the model itself: solve rhs(x, u) = [vel, acc, *] for the currents
+        x0 = np.concatenate([pose, vel, np.zeros(3)])
+        f0 = plant.evaluate_rhs(x0, np.zeros(6))[3:6]
+        cols = []
+        for k in range(3):
+            xk = x0.copy()
+            xk[6 + k] = 1.0
+            cols.append(plant.evaluate_rhs(xk, np.zeros(6))[3:6] - f0)
+        i = np.linalg.solve(np.array(cols).T, acc - f0)
+        x0[6:] = i
+        w = N * theta_dot
+    else:
+        w = N * theta_dot
+        i = (mot.J * N * theta_ddot + mot.b * w) / mot.Kt
+        x0 = np.concatenate([N * kin.inverse_kinematics(pose, p, mode), w, i])
+    u0 = np.concatenate([mot.Ra * i + mot.Kb * w, np.zeros(3)])
+    return x0, u0
