@@ -83,3 +83,15 @@ def test_direct_construction_is_validated():
 
 def test_params_are_hashable_for_caching():
     assert hash(RobotParams.paper()) == hash(RobotParams())
+
+
+def test_optional_inertias_round_trip(tmp_path):
+    p = RobotParams.from_dict({"masses": {"link2_inertia": 0.05}})
+    assert p.inertias()[1] == (0.05, 0.05, 0.05)
+    assert p.inertias()[0] == pytest.approx((0.8 * 0.4**2 / 12,) * 3)
+    assert "platform_inertia" not in p.to_toml()  # unset: the uniform plate
+    path = tmp_path / "r.toml"
+    p.to_toml(path)
+    assert RobotParams.from_toml(path) == p
+    with pytest.raises(ConfigError, match="masses.platform_inertia"):
+        RobotParams.from_dict({"masses": {"platform_inertia": -1.0}})
