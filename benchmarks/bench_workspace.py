@@ -6,7 +6,7 @@ loop over poses calling the single-pose API (timed on a 20 x 20 subgrid and scal
     python benchmarks/bench_workspace.py
 """
 
-import time
+import timeit
 
 import numpy as np
 
@@ -15,12 +15,8 @@ from rrr_analysis import workspace as ws
 
 
 def best_of(fn, repeat=3):
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+    """Best wall time of ``repeat`` calls, s."""
+    return min(timeit.repeat(fn, number=1, repeat=repeat))
 
 
 def main():

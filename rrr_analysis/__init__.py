@@ -3,6 +3,7 @@
 The public API is re-exported here; see the README for a tour.
 """
 
+from .controllers import CONTROLLERS, default_settings, make_controller
 from .dynamics import (
     DEFAULT_GEAR_RATIO,
     PLANTS,
@@ -36,7 +37,8 @@ from .kinematics import (
     working_mode,
 )
 from .params import Geometry, Masses, Motor, RobotParams
-from .scenarios import paper_trajectory, reference_circle
+from .scenarios import CASES, Case, get_case, paper_trajectory, reference_circle
+from .simulation import SimulationDivergedError, SimulationResult, simulate
 from .workspace import (
     OrientationWorkspace,
     TrajectoryCheck,
@@ -60,7 +62,9 @@ __all__ = [
     "inverse_kinematics_full", "jacobians", "loop_closure", "singularity_measures",
     "working_mode",
     "Geometry", "Masses", "Motor", "RobotParams",
-    "paper_trajectory", "reference_circle",
+    "paper_trajectory", "reference_circle", "CASES", "Case", "get_case",
+    "CONTROLLERS", "default_settings", "make_controller",
+    "SimulationDivergedError", "SimulationResult", "simulate",
     "OrientationWorkspace", "TrajectoryCheck", "WorkspaceMap", "check_trajectory",
     "distance_to_singularity", "fixed_orientation_map", "load_trajectory_csv",
     "orientation_workspace",

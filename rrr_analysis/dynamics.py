@@ -190,6 +190,8 @@ def _names(prefix, n=3):
 
 
 _INPUTS = _names("V") + _names("tau_L")
+#: outputs of every plant: joint angles, motor shaft angles and speeds, currents
+_OUTPUTS = _names("theta") + _names("theta_m") + _names("omega_m") + _names("i")
 
 
 @dataclass(frozen=True, eq=False)
@@ -298,10 +300,10 @@ def _decoupled(params: RobotParams, gear_ratio, gravity_m_s2, mode):
     V, tau = u[0:3], u[3:6]
     xdot = ca.vertcat(w, (mot.Kt * i - mot.b * w - tau) / mot.J,
                       (V - mot.Ra * i - mot.Kb * w) / mot.La)
-    y = ca.vertcat(th / gear_ratio, th, i)
+    y = ca.vertcat(th / gear_ratio, th, w, i)
     energy = 0.5 * mot.J * ca.sumsqr(w) + 0.5 * mot.La * ca.sumsqr(i)
     states = _names("theta_m") + _names("omega_m") + _names("i")
-    outputs = _names("theta") + _names("theta_m") + _names("i")
+    outputs = _OUTPUTS
     return states, outputs, xdot, y, energy, x, u
 
 
@@ -332,10 +334,10 @@ def _multibody(params: RobotParams, gear_ratio, gravity_m_s2, mode):
     Xdd = ca.solve(M, Jth.T @ tau - coriolis - ca.gradient(potential, X))
     di = (V - mot.Ra * i - mot.Kb * N * theta_dot) / mot.La
     xdot = ca.vertcat(Xd, Xdd, di)
-    y = ca.vertcat(theta, N * theta, X, i)
+    y = ca.vertcat(theta, N * theta, N * theta_dot, i, X)
     energy = T + potential + 0.5 * mot.La * ca.sumsqr(i)
     states = ("x", "y", "phi", "xdot", "ydot", "phidot") + _names("i")
-    outputs = _names("theta") + _names("theta_m") + ("x", "y", "phi") + _names("i")
+    outputs = _OUTPUTS + ("x", "y", "phi")
     return states, outputs, xdot, y, energy, x, u
 
 

@@ -46,7 +46,14 @@ class UnreachablePoseError(ValueError):
 
 
 class ForwardKinematicsError(RuntimeError):
-    """Newton's method for the forward kinematics did not converge to an assembly."""
+    """Newton's method for the forward kinematics did not converge to an assembly.
+
+    ``index`` is the first failing row of a batch (None for a single call).
+    """
+
+    def __init__(self, message, index=None):
+        self.index = index
+        super().__init__(message)
 
 
 class SingularPoseError(ValueError):

@@ -1,10 +1,15 @@
-"""Reference trajectories of the paper's test cases (section 4)."""
+"""Reference trajectories, disturbances and the registry of the paper's test cases (section 4)."""
 
 from __future__ import annotations
 
+import copy
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["PAPER_DT_S", "PAPER_DURATION_S", "reference_circle", "paper_trajectory"]
+__all__ = ["PAPER_DT_S", "PAPER_DURATION_S", "reference_circle", "paper_trajectory", "COMMON",
+           "PAPER_DISTURBANCE", "PAPER_MISMATCH", "Case", "CASES", "get_case",
+           "apply_overrides", "disturbance_torques"]
 
 PAPER_DT_S = 0.01
 PAPER_DURATION_S = 6.0
@@ -42,3 +47,142 @@ def paper_trajectory(dt_s=PAPER_DT_S, duration_s=PAPER_DURATION_S):
         raise ValueError(f"duration_s = {duration_s!r}: must be positive")
     t = np.arange(int(round(duration_s / dt_s)) + 1) * dt_s
     return t, reference_circle(t)[0]
+
+
+# -- the registry of test cases ---------------------------------------------------------------
+
+#: settings every case starts from (SI units; see README "Cases")
+COMMON = {
+    "dt_s": PAPER_DT_S,
+    "duration_s": PAPER_DURATION_S,
+    "plant": "decoupled",
+    "gear_ratio": None,  # None: the plant's default (1 decoupled, 130 multibody)
+    "initial_pose": (0.5, 0.35, 0.0),
+    "seed": 0,
+    # load torques at the motor shafts, N m: one sinusoid per actuator, noise on the first
+    "disturbance": None,
+    # plant parameters as factors of the controller's nominal ones
+    "mismatch": None,
+    "controller": {},
+    # simulator: 'rk4' (compiled fixed step) or 'cvodes' for the multibody plant, and the
+    # number of RK4 substeps per control period (None: 0.5 ms substeps)
+    "integrator": "rk4",
+    "substeps": None,
+}
+
+#: case 2's disturbance (Fig. 7).  The scale is the motor's own: the viscous torque b w at
+#: the reference's peak joint speed is 1.34e-5 N m s x 0.18 rad/s = 2.4e-6 N m, and with the
+#: paper's gains the SMC's static stiffness against a shaft torque is only
+#: J K C = 2.7e-4 N m/rad (rotor inertia x reaching gain x surface slope).  Amplitudes of
+#: about four times that viscous torque (1e-5 N m, 0.3 mA of current) are worth tens of mrad
+#: of tracking error in the continuous design: the size of error the paper's Fig. 9 shows,
+#: without leaving the workspace.  Noise: white, per control period, on the first source.
+PAPER_DISTURBANCE = {
+    "amplitudes_Nm": (1.0e-5, 0.75e-5, 0.5e-5),
+    "frequencies_Hz": (0.5, 0.8, 1.3),
+    "phases_rad": (0.0, 0.0, 0.0),
+    "noise_std_Nm": (2.5e-6, 0.0, 0.0),
+}
+
+#: case 4's plant: a heavier rotor and a weaker, hotter motor than the controller assumes
+PAPER_MISMATCH = {"J": 1.2, "Kt": 0.8, "Ra": 1.2}
+
+
+@dataclass(frozen=True)
+class Case:
+    """A named test case: a title, a description and its full settings."""
+
+    key: str
+    title: str
+    description: str
+    settings: dict
+
+    def resolved(self, overrides=None) -> dict:
+        """The settings with ``overrides`` applied (see :func:`apply_overrides`)."""
+        return apply_overrides(self.settings, overrides or {})
+
+
+def _case(key, title, description, **changes):
+    settings = copy.deepcopy(COMMON)
+    settings.update(copy.deepcopy(changes))
+    return Case(key, title, description, settings)
+
+
+CASES = {
+    "1": _case("1", "Ideal", "Table 2, case 1: no disturbance."),
+    "2": _case("2", "Disturbed",
+               "Table 2, case 2: load torques on all actuators, three sinusoids of different "
+               "frequencies and white noise on the first (Fig. 7).",
+               disturbance=PAPER_DISTURBANCE),
+    "3": _case("3", "Disturbed, multibody plant",
+               "Case 2 on the closed-chain multibody plant: the actuators are coupled "
+               "through the mechanism and geared (N = 130).",
+               disturbance=PAPER_DISTURBANCE, plant="multibody"),
+    "4": _case("4", "Disturbed, model mismatch",
+               "Case 2 with the plant's J, Kt and Ra off the controller's nominal values "
+               "(J x 1.2, Kt x 0.8, Ra x 1.2).",
+               disturbance=PAPER_DISTURBANCE, mismatch=PAPER_MISMATCH),
+}
+
+
+def get_case(key) -> Case:
+    """The case registered under ``key`` ('1', '2', ...; an int works too)."""
+    k = str(key)
+    if k not in CASES:
+        raise ValueError(f"case {key!r}: unknown (choose from {', '.join(CASES)})")
+    return CASES[k]
+
+
+def apply_overrides(settings: dict, overrides: dict) -> dict:
+    """A copy of ``settings`` with ``overrides`` applied.
+
+    Keys are setting names (``dt_s``), or dotted paths into nested settings
+    (``"disturbance.amplitudes_Nm"``, ``"controller.smc.K"``); a dict value merges into a
+    dict setting.  Controller settings are checked when the controller is built.
+
+    Raises
+    ------
+    ValueError
+        For an unknown top-level or nested key.
+    """
+    out = copy.deepcopy(settings)
+    for key, value in overrides.items():
+        path = key.split(".")
+        if path[0] not in out:
+            raise ValueError(f"unknown setting {key!r} (known: {', '.join(out)})")
+        node = out
+        for part in path[:-1]:
+            if node.get(part) is None:
+                # an unset group starts from its documented default
+                node[part] = copy.deepcopy(PAPER_DISTURBANCE) if part == "disturbance" else {}
+            node = node[part]
+            if not isinstance(node, dict):
+                raise ValueError(f"setting {key!r}: {part!r} is not a group of settings")
+        leaf = path[-1]
+        if path[0] == "disturbance" and len(path) == 2 and leaf not in PAPER_DISTURBANCE:
+            raise ValueError(f"unknown setting {key!r} (known: "
+                             f"{', '.join('disturbance.' + k for k in PAPER_DISTURBANCE)})")
+        if isinstance(value, dict) and isinstance(node.get(leaf), dict):
+            node[leaf] = {**node[leaf], **copy.deepcopy(value)}
+        else:
+            node[leaf] = copy.deepcopy(value)
+    return out
+
+
+def disturbance_torques(settings: dict, t_s: np.ndarray, rng: np.random.Generator):
+    """Load torques (len(t), 3) in N m at the sample times, held over each sample."""
+    d = settings.get("disturbance")
+    if d is None:
+        return np.zeros((len(t_s), 3))
+    d = {**PAPER_DISTURBANCE, **d}
+    amp, freq = np.asarray(d["amplitudes_Nm"], float), np.asarray(d["frequencies_Hz"], float)
+    phase, noise = np.asarray(d["phases_rad"], float), np.asarray(d["noise_std_Nm"], float)
+    for name, v in (("amplitudes_Nm", amp), ("frequencies_Hz", freq), ("phases_rad", phase),
+                    ("noise_std_Nm", noise)):
+        if v.shape != (3,):
+            raise ValueError(f"disturbance.{name} = {d[name]!r}: expected 3 values")
+    if np.any(noise < 0):
+        raise ValueError(f"disturbance.noise_std_Nm = {d['noise_std_Nm']!r}: must be >= 0")
+    t = np.asarray(t_s, float)[:, None]
+    tau = amp * np.sin(2 * np.pi * freq * t + phase)
+    return tau + rng.standard_normal((len(t_s), 3)) * noise

@@ -172,9 +172,16 @@ def test_multibody_outputs():
     pose = POSES[2]
     y = plant.evaluate_output(plant.rest_state(pose), np.zeros(6))
     theta = kin.inverse_kinematics(pose)
-    assert_allclose(y[plant.output_index("theta1"):][:3], theta, atol=1e-12)
-    assert_allclose(y[3:6], 100.0 * theta, atol=1e-10)
-    assert_allclose(y[6:9], pose, atol=0)
+    i = plant.output_index
+    assert_allclose(y[i("theta1"):i("theta3") + 1], theta, atol=1e-12)
+    assert_allclose(y[i("theta_m1"):i("theta_m3") + 1], 100.0 * theta, atol=1e-10)
+    assert_allclose(y[i("x"):i("phi") + 1], pose, atol=0)
+    # motor speeds are N J pose_dot
+    x = plant.rest_state(pose)
+    x[3:6] = [0.01, -0.02, 0.05]
+    y = plant.evaluate_output(x, np.zeros(6))
+    assert_allclose(y[i("omega_m1"):i("omega_m3") + 1], 100.0 * kin.inverse_jacobian(pose)
+                    @ x[3:6], rtol=1e-10)
 
 
 def test_nlsys_simulates_like_the_integrator():

@@ -1,0 +1,363 @@
+"""The closed-loop engine: a controller at the control period driving a plant.
+
+Per sample k (t_k = k dt): measure the motor angles, speeds and currents; compute the
+saturated voltages; hold them and the load torques over the sample; propagate the plant
+exactly (the decoupled motors' ZOH discretization) or with a compiled fixed-step RK4
+integrator (the multibody plant, ``substeps`` per sample).  Controllers work at the motor
+shaft (theta_m = N theta); errors are reported at the joints.
+
+The decoupled plant's platform pose is the forward kinematics of the measured joint
+angles, in the working mode of the reference; the multibody plant's pose is its state.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import functools
+import json
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from . import kinematics as kin
+from ._compile import compiled
+from .controllers import make_controller
+from .dynamics import make_plant
+from .errors import ForwardKinematicsError
+from .params import RobotParams
+from .scenarios import disturbance_torques, get_case, reference_circle
+
+__all__ = ["SimulationResult", "SimulationDivergedError", "simulate", "BAND_MM",
+           "RK4_SUBSTEP_S"]
+
+#: band of the "time to enter and stay" metric, mm
+BAND_MM = 1.0
+#: RK4 substep of the multibody plant: 0.5 ms, against the fastest pole of about 3,700 1/s
+#: (|lambda h| = 1.85, inside RK4's real stability interval of 2.78; the fast electrical
+#: mode is damped by 0.29 per substep).  The simulator's agreement with a tight CVODES
+#: integration of the same sampled loop is tested.
+RK4_SUBSTEP_S = 5e-4
+
+
+class SimulationDivergedError(RuntimeError):
+    """The closed loop diverged: a state became non-finite or the pose left the workspace.
+
+    Attributes: ``time_s`` and ``where`` (which quantity, with its value).
+    """
+
+    def __init__(self, time_s, where):
+        self.time_s, self.where = float(time_s), where
+        super().__init__(f"simulation diverged at t = {self.time_s:.4g} s: {where}")
+
+
+@dataclass
+class SimulationResult:
+    """Arrays over time of one closed-loop run.
+
+    Samples ``t`` (n + 1); angles in rad at the joints unless named ``_m`` (motor shaft);
+    voltages, load torques and controller internals per control period (n rows).
+    """
+
+    case: str
+    controller: str
+    settings: dict
+    t: np.ndarray
+    pose_ref: np.ndarray
+    pose: np.ndarray
+    theta_ref: np.ndarray
+    theta: np.ndarray
+    omega_m: np.ndarray
+    current: np.ndarray
+    voltage: np.ndarray
+    voltage_track: np.ndarray
+    voltage_sync: np.ndarray
+    disturbance: np.ndarray
+    saturated: np.ndarray
+    internals: dict = field(default_factory=dict)
+    guard_hits: dict = field(default_factory=dict)
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """e_k = theta_r - theta at the joints, rad, (n + 1, 3)."""
+        return self.theta_ref - self.theta
+
+    @property
+    def sync_error(self) -> np.ndarray:
+        """Pairwise synchronization errors (e1 - e2, e2 - e3, e3 - e1), rad, (n + 1, 3)."""
+        e = self.tracking_error
+        return e - np.roll(e, -1, axis=1)
+
+    @property
+    def platform_error_m(self) -> np.ndarray:
+        return np.linalg.norm(self.pose[:, :2] - self.pose_ref[:, :2], axis=1)
+
+    def metrics(self) -> dict:
+        """Figures of merit (see README "Metrics")."""
+        err_mm = self.platform_error_m * 1e3
+        e = self.tracking_error
+        outside = np.flatnonzero(err_mm >= BAND_MM)
+        if len(outside) == 0:
+            t_band = float(self.t[0])
+        elif outside[-1] == len(err_mm) - 1:
+            t_band = None
+        else:
+            t_band = float(self.t[outside[-1] + 1])
+        rms = lambda a, axis=None: np.sqrt(np.mean(np.square(a), axis=axis))  # noqa: E731
+        return {
+            "rms_platform_error_mm": float(rms(err_mm)),
+            "max_platform_error_mm": float(np.max(err_mm)),
+            "final_platform_error_mm": float(err_mm[-1]),
+            "rms_orientation_error_rad": float(rms(self.pose[:, 2] - self.pose_ref[:, 2])),
+            "rms_tracking_error_rad": rms(e, axis=0).tolist(),
+            "max_tracking_error_rad": np.max(np.abs(e), axis=0).tolist(),
+            "rms_sync_error_rad": float(rms(self.sync_error)),
+            "time_to_band_s": t_band,
+            "band_mm": BAND_MM,
+            "rms_voltage_V": float(rms(self.voltage)),
+            "max_voltage_V": float(np.max(np.abs(self.voltage))),
+            "saturated_fraction": float(np.mean(self.saturated)),
+        }
+
+    _ARRAYS = ("t", "pose_ref", "pose", "theta_ref", "theta", "omega_m", "current", "voltage",
+               "voltage_track", "voltage_sync", "disturbance", "saturated")
+
+    def to_npz(self, path):
+        data = {name: getattr(self, name) for name in self._ARRAYS}
+        data.update({f"internal__{k}": v for k, v in self.internals.items()})
+        meta = {"case": self.case, "controller": self.controller, "settings": self.settings,
+                "guard_hits": self.guard_hits}
+        np.savez_compressed(path, meta=json.dumps(meta, default=_jsonable), **data)
+
+    @classmethod
+    def from_npz(cls, path) -> SimulationResult:
+        with np.load(path) as d:
+            meta = json.loads(str(d["meta"]))
+            arrays = {name: d[name] for name in cls._ARRAYS}
+            internals = {k[len("internal__"):]: d[k] for k in d.files
+                         if k.startswith("internal__")}
+        return cls(meta["case"], meta["controller"], meta["settings"], internals=internals,
+                   guard_hits=meta["guard_hits"], **arrays)
+
+    def to_csv(self, path):
+        """One row per sample: t, reference and measured pose, joint angles, errors, and
+        the voltages and load torques applied from that sample on."""
+        n = len(self.t)
+        cols = {"t": self.t}
+        for i, name in enumerate(("x", "y", "phi")):
+            cols[f"{name}_ref"], cols[name] = self.pose_ref[:, i], self.pose[:, i]
+        for k in range(3):
+            cols[f"theta{k + 1}_ref"] = self.theta_ref[:, k]
+            cols[f"theta{k + 1}"] = self.theta[:, k]
+            cols[f"e{k + 1}"] = self.tracking_error[:, k]
+            cols[f"i{k + 1}"] = self.current[:, k]
+        pad = lambda a: np.vstack([a, np.full((1, a.shape[1]), np.nan)])  # noqa: E731
+        for k in range(3):
+            cols[f"V{k + 1}"] = pad(self.voltage)[:, k]
+            cols[f"tau_L{k + 1}"] = pad(self.disturbance)[:, k]
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for r in range(n):
+                w.writerow([f"{cols[c][r]:.10g}" for c in cols])
+
+
+def _jsonable(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def _plant_params(params: RobotParams, mismatch):
+    if not mismatch:
+        return params
+    known = {"J", "Kt", "Ra", "Kb", "b", "La"}
+    unknown = set(mismatch) - known
+    if unknown:
+        raise ValueError(f"unknown mismatch factor(s) {sorted(unknown)} (known: "
+                         f"{', '.join(sorted(known))})")
+    for k, v in mismatch.items():
+        if not (isinstance(v, (int, float)) and v > 0):
+            raise ValueError(f"mismatch.{k} = {v!r}: must be a positive factor")
+    motor = dataclasses.replace(params.motor, **{k: getattr(params.motor, k) * v
+                                                 for k, v in mismatch.items()})
+    return dataclasses.replace(params, motor=motor)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_plant(name, params, gear_ratio, mode):
+    return make_plant(name, params, gear_ratio=gear_ratio, mode=mode)
+
+
+@functools.lru_cache(maxsize=16)
+def _stepper(plant, dt, substeps, integrator):
+    return _Stepper(plant, dt, substeps, integrator)
+
+
+class _Stepper:
+    """Propagates the plant over one sample with the input held.
+
+    ``integrator``: 'rk4' (compiled fixed-step RK4, the default) or 'cvodes' (tight BDF,
+    for checking); the decoupled plant is always propagated exactly (ZOH).
+    """
+
+    def __init__(self, plant, dt, substeps=None, integrator="rk4"):
+        self.plant = plant
+        if plant.name == "decoupled":
+            self.Ad, self.Bd = plant.zoh(dt)
+            self.step = lambda x, u: self.Ad @ x + self.Bd @ u
+            self.measure = lambda x: (x[0:3], x[3:6], x[6:9], None)
+        else:
+            n = substeps or max(1, int(np.ceil(dt / RK4_SUBSTEP_S - 1e-9)))
+            rhs = compiled(plant.rhs)
+            x, u = ca.MX.sym("x", plant.nx), ca.MX.sym("u", plant.nu)
+            if integrator == "rk4":
+                F = ca.integrator(f"{plant.name}_rk4", "rk", {"x": x, "u": u,
+                                                             "ode": rhs(x, u)},
+                                  0.0, dt, {"number_of_finite_elements": n, "simplify": True})
+            elif integrator == "cvodes":
+                F = plant.integrator(dt, reltol=1e-11, abstol=1e-13)
+            else:
+                raise ValueError(f"integrator = {integrator!r}: choose 'rk4' or 'cvodes'")
+            out = compiled(plant.output)
+            names = F.name_in()
+            ix, iu, ixf = names.index("x0"), names.index("u"), F.name_out().index("xf")
+            args = [ca.DM()] * len(names)
+
+            def step(x, u):
+                args[ix], args[iu] = ca.DM(x), ca.DM(u)
+                return np.asarray(F.call(args)[ixf]).ravel()
+
+            self.step = step
+            idx = {name: plant.output_index(name) for name in ("theta_m1", "omega_m1", "i1",
+                                                                 "x")}
+
+            def measure(x):
+                y = np.asarray(out(x, np.zeros(plant.nu))).ravel()
+                return (y[idx["theta_m1"]:idx["theta_m1"] + 3],
+                        y[idx["omega_m1"]:idx["omega_m1"] + 3], y[idx["i1"]:idx["i1"] + 3],
+                        y[idx["x"]:idx["x"] + 3])
+
+            self.measure = measure
+
+
+def simulate(case, controller, params=None, **overrides) -> SimulationResult:
+    """Run one controller through one case.
+
+    Parameters
+    ----------
+    case : str or int
+        A key of :data:`rrr_analysis.scenarios.CASES`.
+    controller : {'NONSYNC', 'SYNC1', 'SYNC2'}
+    params : RobotParams, optional
+        The nominal robot (the controller's model); defaults to the paper's.
+    **overrides
+        Any case setting (``dt_s``, ``duration_s``, ``seed``, ``plant``, ``gear_ratio``,
+        ``initial_pose``, ``disturbance``, ``mismatch``, ``controller``) or dotted path
+        (pass a dict: ``simulate(2, "SYNC2", **{"controller.smc.K": 20.0})``).
+
+    Raises
+    ------
+    SimulationDivergedError
+        When a state becomes non-finite or the platform leaves the workspace.
+    ValueError
+        For an unknown case, controller or setting.
+    """
+    base = get_case(case)
+    s = base.resolved(overrides)
+    params = params if params is not None else RobotParams.paper()
+    dt, T = float(s["dt_s"]), float(s["duration_s"])
+    if not (dt > 0 and T > 0):
+        raise ValueError(f"dt_s = {dt!r} and duration_s = {T!r} must be positive")
+    n = int(round(T / dt))
+    t = np.arange(n + 1) * dt
+    mode = params.geometry.mode
+    plant = _cached_plant(s["plant"], _plant_params(params, s["mismatch"]), s["gear_ratio"],
+                          tuple(mode))
+    N = plant.gear_ratio
+    ctrl = make_controller(controller, params.motor, dt, s["controller"], gear_ratio=N)
+    rng = np.random.default_rng(s["seed"])
+    tau = disturbance_torques(s, t[:-1], rng)
+
+    pose_ref, vel, acc = reference_circle(t)
+    th_r, dth_r, ddth_r = kin.actuator_trajectory(pose_ref, vel, acc, params, mode)
+    x = plant.rest_state(s["initial_pose"])
+    stepper = _stepper(plant, dt, s.get("substeps"), s.get("integrator", "rk4"))
+    th_m0 = stepper.measure(x)[0]
+    # put the reference on the measured angles' branch (the same turn)
+    th_r = th_r + 2 * np.pi * np.round((th_m0 / N - th_r[0]) / (2 * np.pi))
+
+    rec = {k: np.empty((n + 1, 3)) for k in ("theta_m", "omega_m", "current", "pose")}
+    volt, v_track, v_sync = (np.zeros((n, 3)) for _ in range(3))
+    sat = np.zeros((n, 3), dtype=bool)
+    records = []
+    prev_th = th_m0
+    for k in range(n + 1):
+        th_m, w_m, cur, pose = stepper.measure(x)
+        # keep measured angles continuous (the multibody output folds into (-pi, pi])
+        th_m = prev_th + np.angle(np.exp(1j * (th_m - prev_th))) if pose is not None else th_m
+        prev_th = th_m
+        if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere
+            bad = int(np.argmax(~np.isfinite(x)))
+            raise SimulationDivergedError(t[k], f"state {plant.state_names[bad]} = {x[bad]!r}")
+        rec["theta_m"][k], rec["omega_m"][k], rec["current"][k] = th_m, w_m, cur
+        if pose is not None:
+            rec["pose"][k] = pose
+            margin = kin.model(params).evaluate(kin.model(params).reach, pose)[0]
+            if np.any(margin < 0):
+                raise SimulationDivergedError(
+                    t[k], f"platform pose {np.round(pose, 6).tolist()} left the workspace "
+                          f"(chain {int(np.argmin(margin)) + 1})")
+        if k == n:
+            break
+        v, parts = ctrl.step(N * th_r[k], N * dth_r[k], N * ddth_r[k], th_m, w_m, cur)
+        volt[k], v_track[k], sat[k] = v, parts["v_track_V"], parts["saturated"]
+        if "v_sync_V" in parts:
+            v_sync[k] = parts["v_sync_V"]
+            records.append(parts["record"])
+        x = stepper.step(x, np.concatenate([v, tau[k]]))
+
+    theta = rec["theta_m"] / N
+    if plant.name == "decoupled":
+        pose = _platform_pose(t, theta, pose_ref, params)
+    else:
+        pose = rec["pose"]
+    internals = ctrl.sync.unpack(records) if ctrl.sync is not None and records else {}
+    if "V2" in internals:
+        internals["realized_dV2"] = np.diff(internals["V2"], axis=0)
+    return SimulationResult(
+        case=base.key, controller=controller, settings=_settings_record(s, N),
+        t=t, pose_ref=pose_ref, pose=pose, theta_ref=th_r, theta=theta,
+        omega_m=rec["omega_m"], current=rec["current"], voltage=volt, voltage_track=v_track,
+        voltage_sync=v_sync, disturbance=tau, saturated=sat, internals=internals,
+        guard_hits=ctrl.guard_hits)
+
+
+def _settings_record(s, N):
+    out = dict(s)
+    out["gear_ratio"] = N
+    return out
+
+
+def _platform_pose(t, theta, pose_ref, params):
+    """Forward kinematics of the measured joint angles, started at the reference pose."""
+    try:
+        pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
+    except ForwardKinematicsError as exc:
+        k = exc.index or 0
+        raise SimulationDivergedError(
+            t[k], f"the measured joint angles {np.round(theta[k], 6).tolist()} rad assemble "
+                  "no platform pose near the reference (the platform left the workspace)") \
+            from exc
+    mode = np.asarray(params.geometry.mode)
+    modes = kin.working_mode(pose, theta, params)
+    bad = np.flatnonzero(np.any(modes != mode, axis=1))
+    if bad.size:
+        k = int(bad[0])
+        raise SimulationDivergedError(
+            t[k], f"the measured joint angles assemble only in working mode "
+                  f"{modes[k].tolist()}, not {mode.tolist()}")
+    return pose

@@ -1,0 +1,254 @@
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.integrate import solve_ivp
+
+from rrr_analysis import kinematics as kin
+from rrr_analysis.controllers import make_controller
+from rrr_analysis.controllers.pidnn import PIDNN, PIDNNSettings
+from rrr_analysis.params import RobotParams
+from rrr_analysis.scenarios import get_case, reference_circle
+from rrr_analysis.simulation import SimulationDivergedError, SimulationResult, simulate
+
+PAPER = RobotParams.paper()
+
+
+def test_smc_at_a_short_period_has_the_designed_error_dynamics():
+    """e'' + (C + K) e' + C K e = 0: poles -C and -K (paper: C = 2, K = 10)."""
+    r = simulate(1, "NONSYNC", dt_s=1e-4, duration_s=1.5)
+    C, K = 2.0, 10.0
+    e = r.tracking_error
+    e0 = e[0]
+    de0 = kin.actuator_trajectory(*reference_circle([0.0]))[1][0]  # starts at rest
+    A = (de0 + K * e0) / (K - C)
+    expected = A * np.exp(-C * r.t[:, None]) + (e0 - A) * np.exp(-K * r.t[:, None])
+    # the neglected electrical lag (0.25 ms) and the 0.1 ms sampling cost < 1 %
+    assert np.max(np.abs(e - expected)) < 0.01 * np.max(np.abs(e0))
+
+
+def _smc_voltage_by_hand(m, C, K, th_r, dth_r, ddth_r, th, w):
+    # eq. (12) with di/dt neglected, written out again
+    sigma = (dth_r - w) + C * (th_r - th)
+    return m.Ra * m.J / m.Kt * (ddth_r + C * dth_r + ((m.Ra * m.b + m.Kb * m.Kt) / (m.Ra * m.J)
+                                                      - C) * w + K * sigma)
+
+
+def test_sampled_loop_agrees_with_an_independent_fine_integration():
+    r = simulate(2, "NONSYNC", duration_s=0.4)
+    m = PAPER.motor
+    t = r.t
+    pose, vel, acc = reference_circle(t)
+    th_r, dth_r, ddth_r = kin.actuator_trajectory(pose, vel, acc)
+    x = np.concatenate([r.theta[0], np.zeros(6)])
+    xs = [x]
+
+    def motor(_, z, V, tau):
+        w, i = z[3:6], z[6:9]
+        return np.concatenate([w, (m.Kt * i - m.b * w - tau) / m.J,
+                               (V - m.Ra * i - m.Kb * w) / m.La])
+
+    for k in range(len(t) - 1):
+        V = _smc_voltage_by_hand(m, 2.0, 10.0, th_r[k], dth_r[k], ddth_r[k], x[0:3], x[3:6])
+        sol = solve_ivp(motor, (t[k], t[k + 1]), x, method="Radau", rtol=1e-11, atol=1e-13,
+                        args=(V, r.disturbance[k]))
+        x = sol.y[:, -1]
+        xs.append(x)
+    xs = np.array(xs)
+    assert_allclose(r.theta, xs[:, 0:3], rtol=0, atol=1e-9)
+    assert_allclose(r.current, xs[:, 6:9], rtol=0, atol=1e-9)
+
+
+def test_one_pidnn_step_by_hand():
+    s = PIDNNSettings(eps_min=-1.0, eps_max=1.0, output_gain_V=1.0)
+    net = PIDNN(s)
+    e = np.array([0.3, 0.1, -0.2])
+    u, row = net.step(e)
+    rec = PIDNN.unpack([row])
+    rec = {k: v[0] for k, v in rec.items()}
+    # actuator 1 (k = 0): m = 2, n = 3
+    eps = np.array([0.3 - 0.1, 0.3 + 0.2])
+    x = eps  # eq. (16) with [-1, 1]: in = eps
+    a1 = a2 = a3 = 0.1 * x.sum()  # w_ij = 0.1; a1(t-1) = 0; a3 with in(t-1) = 0
+    assert u[0] == pytest.approx(a1 + a2 + a3)
+    # learning rate, eq. (34): S_j = sum_i w_i / w_ij = 30, K_j = 1, sign0 = +1
+    p = eps.sum()
+    q = p * np.sum(x**2)
+    S, Kj = 30.0, 1.0
+    eta = -np.sum(eps * Kj * S) / (np.sum((Kj * S) ** 2 * np.ones(2)) * q)
+    assert rec["eta"][0] == pytest.approx(eta)
+    d_eps = Kj * S * q * eta
+    assert rec["pred_dV2"][0] == pytest.approx(np.sum(eps * d_eps + 0.5 * d_eps**2))
+    # weights for t + 1, eq. (22)
+    assert_allclose(net.W[0], 0.1 + eta * p * 1.0 * x[None, :] * np.ones((3, 1)))
+    # second step with the updated weights: the integral neuron accumulates, the
+    # derivative neuron differences against the previous weights and inputs
+    W_new = np.array(net.W[0])
+    u2, _ = net.step(e)
+    expected = (W_new[0] @ x + a1) + W_new[1] @ x + (W_new[2] @ x - 0.1 * x.sum())
+    assert u2[0] == pytest.approx(expected)
+
+
+def test_learning_rate_makes_the_predicted_dV2_non_positive():
+    r = simulate(2, "SYNC2")
+    rec = r.internals
+    assert rec["pred_dV2"].shape == (600, 3)
+    scale = np.max(rec["V2"])
+    assert np.max(rec["pred_dV2"]) <= 1e-12 * scale
+    # and it is the minimum -A^2 / (2 B) of the quadratic in eta wherever eta was used
+    Kj = 0.05
+    A = np.sum(rec["eps"] * Kj * rec["S"], axis=2)
+    B = np.sum((Kj * rec["S"]) ** 2, axis=2)
+    used = rec["eta"] != 0
+    assert_allclose(rec["pred_dV2"][used], (-(A**2) / (2 * B))[used], rtol=1e-8,
+                    atol=1e-14 * scale)
+
+
+def test_same_seed_same_bits_other_seed_differs():
+    a = simulate(2, "SYNC2", duration_s=1.0, seed=3)
+    b = simulate(2, "SYNC2", duration_s=1.0, seed=3)
+    c = simulate(2, "SYNC2", duration_s=1.0, seed=4)
+    assert np.array_equal(a.theta, b.theta) and np.array_equal(a.voltage, b.voltage)
+    assert np.array_equal(a.internals["eta"], b.internals["eta"])
+    assert not np.array_equal(a.disturbance, c.disturbance)
+
+
+def test_overrides_reach_the_run():
+    r = simulate(2, "NONSYNC", duration_s=0.5, dt_s=0.005,
+                 **{"disturbance.amplitudes_Nm": [0.0, 0.0, 0.0],
+                    "disturbance.noise_std_Nm": [0.0, 0.0, 0.0]})
+    assert len(r.t) == 101 and np.all(r.disturbance == 0)
+    stiff = simulate(1, "NONSYNC", duration_s=2.0, **{"controller.smc.K": 40.0})
+    base = simulate(1, "NONSYNC", duration_s=2.0)
+    assert stiff.metrics()["final_platform_error_mm"] < base.metrics()["final_platform_error_mm"]
+
+
+def test_case_registry_and_settings():
+    c2, c4 = get_case("2"), get_case(4)
+    assert c2.settings["disturbance"] is not None and c2.settings["plant"] == "decoupled"
+    assert get_case(3).settings["plant"] == "multibody"
+    assert c4.settings["mismatch"] == {"J": 1.2, "Kt": 0.8, "Ra": 1.2}
+    assert get_case(1).settings["disturbance"] is None
+
+
+@pytest.mark.parametrize("kwargs, fragment", [
+    ({"case": 9}, "case 9"),
+    ({"controller": "PID"}, "controller 'PID'"),
+    ({"overrides": {"dtt_s": 0.1}}, "unknown setting 'dtt_s'"),
+    ({"overrides": {"controller.smc.KK": 1.0}}, "KK"),
+    ({"overrides": {"controller.smc.K": -1.0}}, "SMC gains"),
+    ({"overrides": {"mismatch.R": 2.0}}, "mismatch"),
+    ({"overrides": {"plant": "rigid"}}, "plant 'rigid'"),
+    ({"overrides": {"disturbance.amplitudes_Nm": [1e-6]}}, "3 values"),
+    ({"overrides": {"disturbance.gain": 1.0}}, "disturbance.gain"),
+])
+def test_bad_arguments_are_named(kwargs, fragment):
+    args = {"case": 2, "controller": "NONSYNC", "overrides": {}}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=fragment.replace("(", r"\(")):
+        simulate(args["case"], args["controller"], duration_s=0.1, **args["overrides"])
+
+
+def test_divergence_is_a_named_error_with_time():
+    with pytest.raises(SimulationDivergedError) as err:
+        simulate(2, "SYNC2", **{"controller.pidnn.output_gain_V": 1.0})
+    assert 0 < err.value.time_s < 6.0
+    assert "diverged at t =" in str(err.value)
+
+
+def test_result_files_round_trip(tmp_path):
+    r = simulate(2, "SYNC2", duration_s=0.5)
+    r.to_npz(tmp_path / "r.npz")
+    back = SimulationResult.from_npz(tmp_path / "r.npz")
+    assert_allclose(back.pose, r.pose, atol=0)
+    assert_allclose(back.internals["eta"], r.internals["eta"], atol=0)
+    assert back.metrics() == r.metrics()
+    assert back.settings["disturbance"]["frequencies_Hz"] == [0.5, 0.8, 1.3]
+    r.to_csv(tmp_path / "r.csv")
+    rows = (tmp_path / "r.csv").read_text().splitlines()
+    assert rows[0].startswith("t,x_ref,x,") and len(rows) == len(r.t) + 1
+
+
+def test_metrics_by_definition():
+    r = simulate(1, "SYNC1", duration_s=3.0)
+    m = r.metrics()
+    err = np.linalg.norm(r.pose[:, :2] - r.pose_ref[:, :2], axis=1) * 1e3
+    assert m["max_platform_error_mm"] == pytest.approx(err.max())
+    assert m["rms_platform_error_mm"] == pytest.approx(np.sqrt(np.mean(err**2)))
+    t_band = m["time_to_band_s"]
+    k = int(round(t_band / 0.01))
+    assert np.all(err[k:] < 1.0) and err[k - 1] >= 1.0
+    # the initial pose is 30 mm from the reference start
+    assert err[0] == pytest.approx(30.0, rel=1e-9)
+    e = r.tracking_error
+    assert_allclose(r.sync_error[:, 0], e[:, 0] - e[:, 1])
+    assert m["max_voltage_V"] == pytest.approx(np.abs(r.voltage).max())
+
+
+def test_decoupled_pose_is_the_forward_kinematics_of_the_angles():
+    r = simulate(2, "NONSYNC", duration_s=0.5)
+    assert_allclose(kin.inverse_kinematics(r.pose), np.angle(np.exp(1j * r.theta)), atol=1e-9)
+
+
+def test_multibody_rk4_agrees_with_cvodes():
+    a = simulate(3, "NONSYNC", duration_s=0.5)
+    b = simulate(3, "NONSYNC", duration_s=0.5, integrator="cvodes")
+    assert np.max(np.abs(a.pose - b.pose)) < 1e-6
+    assert np.max(np.abs(a.theta - b.theta)) < 1e-6
+
+
+def test_anti_windup_holds_the_integral_neuron():
+    ctrl = make_controller("SYNC2", PAPER.motor, 0.01, {"v_max_V": 1e-6,
+                                                         "pidnn": {"output_gain_V": 1.0}})
+    z = np.zeros(3)
+    for _ in range(5):
+        v, parts = ctrl.step(np.array([0.1, -0.1, 0.0]), z, z, z, z, z)
+    assert np.all(np.abs(v) <= 1e-6) and parts["saturated"][:2].all()
+    # integration stops while the saturation holds in its direction
+    a1 = np.array(ctrl.sync.a1)
+    ctrl.step(np.array([0.1, -0.1, 0.0]), z, z, z, z, z)
+    assert_allclose(np.array(ctrl.sync.a1)[:2], a1[:2])
+    # without saturation it integrates
+    free = make_controller("SYNC2", PAPER.motor, 0.01, {"pidnn": {"output_gain_V": 1.0}})
+    for _ in range(2):
+        free.step(np.array([0.1, -0.1, 0.0]), z, z, z, z, z)
+    before = np.array(free.sync.a1)
+    free.step(np.array([0.1, -0.1, 0.0]), z, z, z, z, z)
+    assert np.all(np.abs(np.array(free.sync.a1)[:2] - before[:2]) > 0)
+
+
+def test_fuzzy_pd_is_linear_near_zero_and_saturates():
+    from rrr_analysis.controllers.anfis import FuzzyPD, FuzzySettings
+
+    f = FuzzyPD(PAPER.motor, FuzzySettings())
+    e, de = np.array([0.01, -0.02, 0.03]), np.array([0.1, 0.05, -0.2])
+    assert_allclose(f.output(e, de), (e / 0.05 + de / 0.5) / 2, atol=1e-12)
+    assert_allclose(f.output(np.array([1.0, -1.0, 0.0]), np.array([2.0, -2.0, 0.0])),
+                    [1.0, -1.0, 0.0])
+
+
+def test_anfis_gradient_step_matches_finite_differences():
+    from rrr_analysis.controllers.anfis import ANFIS, ANFISSettings
+
+    net = ANFIS(ANFISSettings(lr_premise=0.0))
+    rng = np.random.default_rng(1)
+    net.conseq = rng.normal(size=net.conseq.shape)
+    e = np.array([0.02, -0.01, 0.03])
+    x = np.clip((e[:, None] - e[[[1, 2], [2, 0], [0, 1]]]) / 0.05, -4, 4)
+
+    def u_of(conseq):
+        saved = net.conseq
+        net.conseq = conseq
+        out = np.sum(net._forward(x)[2] * net._forward(x)[3], axis=1)
+        net.conseq = saved
+        return out
+
+    before = net.conseq.copy()
+    net.step(e)
+    g = -np.sum(x, axis=1)  # dE/du
+    h = 1e-6
+    for (k, r, c) in [(0, 1, 0), (1, 3, 2), (2, 0, 1)]:
+        d = np.zeros_like(before)
+        d[k, r, c] = h
+        du = (u_of(before + d)[k] - u_of(before - d)[k]) / (2 * h)
+        assert net.conseq[k, r, c] - before[k, r, c] == pytest.approx(-0.05 * g[k] * du,
+                                                                      rel=1e-6)
