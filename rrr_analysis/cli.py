@@ -11,7 +11,7 @@ import numpy as np
 from .errors import ConfigError, TrajectoryError
 from .params import RobotParams
 
-__all__ = ["workspace_main"]
+__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main"]
 
 
 def _mode_arg(text):
@@ -152,3 +152,115 @@ def workspace_main(argv=None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(workspace_main())
+
+
+def _params_or_fail(prog, config):
+    try:
+        return RobotParams.from_toml(config) if config else RobotParams.paper(), None
+    except ConfigError as exc:
+        return None, _fail(prog, exc)
+
+
+def smc_analysis_main(argv=None) -> int:
+    """``rrr-smc-analysis``: the SMC loop with python-control (poles, margins, sampling,
+    mismatch, coupling)."""
+    from .analysis.smc import full_analysis, smc_loop
+    from .report.analysis_figures import (
+        plot_coupling,
+        plot_dt_sweep,
+        plot_loop_bode_nyquist,
+        plot_mismatch,
+        plot_pole_map,
+    )
+    from .report.output import atomic_output_dir
+    from .report.workspace_figures import save_figure
+
+    parser = argparse.ArgumentParser(
+        prog="rrr-smc-analysis",
+        description="Analyse the sliding-mode loop of one motor: poles against the design, "
+                    "margins at the plant input, sampling, model mismatch, and the coupling "
+                    "of the multibody plant.")
+    parser.add_argument("--config", metavar="TOML", help="robot parameters")
+    parser.add_argument("--dt", type=float, default=0.01, help="control period, s")
+    parser.add_argument("--out", default="reports/smc_analysis", help="output folder")
+    parser.add_argument("--no-tracking", action="store_true",
+                        help="skip the tracking simulations of the dt sweep (fast)")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args(argv)
+    params, rc = _params_or_fail(parser.prog, args.config)
+    if rc:
+        return rc
+    if not args.dt > 0:
+        return _fail(parser.prog, f"--dt {args.dt!r}: must be positive")
+    summary = full_analysis(params, dt=args.dt, tracking=not args.no_tracking)
+    with atomic_output_dir(args.out) as tmp:
+        save_figure(plot_pole_map(summary), tmp / "poles")
+        save_figure(plot_loop_bode_nyquist(smc_loop(params.motor)), tmp / "loop_bode_nyquist")
+        save_figure(plot_dt_sweep(summary), tmp / "dt_sweep")
+        save_figure(plot_mismatch(summary), tmp / "mismatch")
+        save_figure(plot_coupling(summary), tmp / "coupling")
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n",
+                                          encoding="utf-8")
+    if not args.quiet:
+        loop, sw, mm = summary["loop"], summary["dt_sweep"], summary["mismatch"]
+        cp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j" for p in loop["continuous_poles"])
+        sp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j" for p in loop["sampled_poles_s_equivalent"])
+        print(f"design poles: {loop['design_poles']}")
+        print(f"continuous closed loop: {cp}")
+        print(f"sampled at {args.dt:g} s (ln z/dt): {sp}  "
+              f"({loop['sampled_design_deviation']:.0%} off the design)")
+        print(f"design intent lost beyond dt = {sw['design_lost_beyond_dt_s']:.3g} s")
+        m = loop["margins"]
+        print(f"margins at the plant input: gain {m['gain_margin']:.4g}, phase "
+              f"{m['phase_margin_deg']:.3g} deg, disk {m['disk_margin']:.3g}")
+        for name in ("J", "Kt", "Ra", "Kb"):
+            print(f"sampled loop stable for true {name}/nominal in "
+                  f"{mm[name]['sampled_stable_range']} of {mm[name]['range']}")
+        print(f"wrote {args.out}/")
+    return 0
+
+
+def lyapunov_main(argv=None) -> int:
+    """``rrr-lyapunov``: numerical check of the learning-rate condition of eq. (34)."""
+    from .analysis.lyapunov import lyapunov_check
+    from .report.analysis_figures import plot_lyapunov
+    from .report.output import atomic_output_dir
+    from .report.workspace_figures import save_figure
+    from .simulation import SimulationDivergedError
+
+    parser = argparse.ArgumentParser(
+        prog="rrr-lyapunov",
+        description="Run a case and check, per step and actuator, that the learning rate "
+                    "of eq. (34) makes the predicted dV2 of eq. (25) non-positive, and how "
+                    "often the realized dV2 is.  Exit status 1 when the predicted "
+                    "condition fails beyond rounding.")
+    parser.add_argument("--case", required=True, help="case key (1, 2, ...)")
+    parser.add_argument("--controller", default="SYNC2")
+    parser.add_argument("--config", metavar="TOML", help="robot parameters")
+    parser.add_argument("--transient-s", type=float, default=1.0,
+                        help="initial transient excluded from the 'after' fraction, s")
+    parser.add_argument("--json", action="store_true", help="print the JSON summary")
+    parser.add_argument("--out", default=None,
+                        help="output folder (default reports/lyapunov/case<N>)")
+    args = parser.parse_args(argv)
+    out = args.out or f"reports/lyapunov/case{args.case}"
+    params, rc = _params_or_fail(parser.prog, args.config)
+    if rc:
+        return rc
+    try:
+        report, result = lyapunov_check(args.case, args.controller, params, args.transient_s)
+    except SimulationDivergedError as exc:
+        print(f"{parser.prog}: {exc}", file=sys.stderr)
+        return 1
+    except ValueError as exc:
+        return _fail(parser.prog, exc)
+    data = report.to_dict()
+    with atomic_output_dir(out) as tmp:
+        save_figure(plot_lyapunov(report, result), tmp / f"lyapunov_case{report.case}")
+        (tmp / f"lyapunov_case{report.case}.json").write_text(json.dumps(data, indent=2) + "\n",
+                                                              encoding="utf-8")
+    if args.json:
+        print(json.dumps(data, indent=2))
+    else:
+        print(report.verdict())
+    return 0 if report.ok else 1

@@ -63,7 +63,7 @@ COMMON = {
     "disturbance": None,
     # plant parameters as factors of the controller's nominal ones
     "mismatch": None,
-    "controller": {},
+    "control": {},  # controller settings, as rrr_analysis.default_settings()
     # simulator: 'rk4' (compiled fixed step) or 'cvodes' for the multibody plant, and the
     # number of RK4 substeps per control period (None: 0.5 ms substeps)
     "integrator": "rk4",
@@ -137,7 +137,7 @@ def apply_overrides(settings: dict, overrides: dict) -> dict:
     """A copy of ``settings`` with ``overrides`` applied.
 
     Keys are setting names (``dt_s``), or dotted paths into nested settings
-    (``"disturbance.amplitudes_Nm"``, ``"controller.smc.K"``); a dict value merges into a
+    (``"disturbance.amplitudes_Nm"``, ``"control.smc.K"``); a dict value merges into a
     dict setting.  Controller settings are checked when the controller is built.
 
     Raises

@@ -256,8 +256,8 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
         The nominal robot (the controller's model); defaults to the paper's.
     **overrides
         Any case setting (``dt_s``, ``duration_s``, ``seed``, ``plant``, ``gear_ratio``,
-        ``initial_pose``, ``disturbance``, ``mismatch``, ``controller``) or dotted path
-        (pass a dict: ``simulate(2, "SYNC2", **{"controller.smc.K": 20.0})``).
+        ``initial_pose``, ``disturbance``, ``mismatch``, ``control``) or dotted path
+        (pass a dict: ``simulate(2, "SYNC2", **{"control.smc.K": 20.0})``).
 
     Raises
     ------
@@ -278,7 +278,7 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
     plant = _cached_plant(s["plant"], _plant_params(params, s["mismatch"]), s["gear_ratio"],
                           tuple(mode))
     N = plant.gear_ratio
-    ctrl = make_controller(controller, params.motor, dt, s["controller"], gear_ratio=N)
+    ctrl = make_controller(controller, params.motor, dt, s["control"], gear_ratio=N)
     rng = np.random.default_rng(s["seed"])
     tau = disturbance_torques(s, t[:-1], rng)
 

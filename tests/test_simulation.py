@@ -117,7 +117,7 @@ def test_overrides_reach_the_run():
                  **{"disturbance.amplitudes_Nm": [0.0, 0.0, 0.0],
                     "disturbance.noise_std_Nm": [0.0, 0.0, 0.0]})
     assert len(r.t) == 101 and np.all(r.disturbance == 0)
-    stiff = simulate(1, "NONSYNC", duration_s=2.0, **{"controller.smc.K": 40.0})
+    stiff = simulate(1, "NONSYNC", duration_s=2.0, **{"control.smc.K": 40.0})
     base = simulate(1, "NONSYNC", duration_s=2.0)
     assert stiff.metrics()["final_platform_error_mm"] < base.metrics()["final_platform_error_mm"]
 
@@ -134,8 +134,8 @@ def test_case_registry_and_settings():
     ({"case": 9}, "case 9"),
     ({"controller": "PID"}, "controller 'PID'"),
     ({"overrides": {"dtt_s": 0.1}}, "unknown setting 'dtt_s'"),
-    ({"overrides": {"controller.smc.KK": 1.0}}, "KK"),
-    ({"overrides": {"controller.smc.K": -1.0}}, "SMC gains"),
+    ({"overrides": {"control.smc.KK": 1.0}}, "KK"),
+    ({"overrides": {"control.smc.K": -1.0}}, "SMC gains"),
     ({"overrides": {"mismatch.R": 2.0}}, "mismatch"),
     ({"overrides": {"plant": "rigid"}}, "plant 'rigid'"),
     ({"overrides": {"disturbance.amplitudes_Nm": [1e-6]}}, "3 values"),
@@ -150,7 +150,7 @@ def test_bad_arguments_are_named(kwargs, fragment):
 
 def test_divergence_is_a_named_error_with_time():
     with pytest.raises(SimulationDivergedError) as err:
-        simulate(2, "SYNC2", **{"controller.pidnn.output_gain_V": 1.0})
+        simulate(2, "SYNC2", **{"control.pidnn.output_gain_V": 1.0})
     assert 0 < err.value.time_s < 6.0
     assert "diverged at t =" in str(err.value)
 

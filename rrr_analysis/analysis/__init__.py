@@ -1,0 +1,15 @@
+"""Analyses: the SMC loop with python-control, and the Lyapunov learning-rate check."""
+
+from .lyapunov import LyapunovReport, lyapunov_check
+from .smc import (
+    SMCLoop,
+    closed_loop_poles,
+    coupling_along_trajectory,
+    dt_sweep,
+    loop_analysis,
+    mismatch_sweep,
+    smc_loop,
+)
+
+__all__ = ["SMCLoop", "smc_loop", "closed_loop_poles", "loop_analysis", "dt_sweep",
+           "mismatch_sweep", "coupling_along_trajectory", "LyapunovReport", "lyapunov_check"]
