@@ -11,7 +11,7 @@ import numpy as np
 from .errors import ConfigError, TrajectoryError
 from .params import RobotParams
 
-__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main"]
+__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main"]
 
 
 def _mode_arg(text):
@@ -264,3 +264,60 @@ def lyapunov_main(argv=None) -> int:
     else:
         print(report.verdict())
     return 0 if report.ok else 1
+
+
+def report_main(argv=None) -> int:
+    """``rrr-report``: simulate, analyse and write the PDF and HTML comparison."""
+    import shlex
+
+    from .controllers import CONTROLLERS
+    from .report.build import build_report, parse_cases, parse_controllers, parse_settings
+
+    parser = argparse.ArgumentParser(
+        prog="rrr-report",
+        description="Run NONSYNC, SYNC1 and SYNC2 through the paper's cases and write the "
+                    "comparison report (report.html, report.pdf, metrics.json, metrics.csv, "
+                    "figures/, results/) under --out.")
+    parser.add_argument("--case", default="all", help="all, or case keys such as 1,2")
+    parser.add_argument("--controllers", default=",".join(CONTROLLERS),
+                        help="comma-separated controllers")
+    parser.add_argument("--out", default="reports", help="output folder")
+    parser.add_argument("--format", default="html,pdf", help="html, pdf or html,pdf")
+    parser.add_argument("--config", metavar="TOML", help="robot parameters")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a case setting for every case, e.g. dt_s=0.005 or "
+                             "control.smc.K=20 (repeatable; values are JSON)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    prog = parser.prog
+    params, rc = _params_or_fail(prog, args.config)
+    if rc:
+        return rc
+    try:
+        cases = parse_cases(args.case)
+        controllers = parse_controllers(args.controllers)
+        overrides = parse_settings(args.set)
+        formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
+    except ValueError as exc:
+        return _fail(prog, exc)
+    command = "rrr-report " + " ".join(shlex.quote(a) for a in
+                                       (sys.argv[1:] if argv is None else argv))
+    try:
+        metrics = build_report(args.out, cases, controllers, formats, params, overrides,
+                               progress=not args.quiet, command=command)
+    except ValueError as exc:  # bad settings, found before any work
+        return _fail(prog, exc)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; the previous report in {args.out} is untouched",
+              file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - say what failed, keep the old report
+        print(f"{prog}: failed ({type(exc).__name__}: {exc}); the previous report in "
+              f"{args.out} is untouched", file=sys.stderr)
+        return 1
+    if not args.quiet:
+        verdicts = [c["verdict"] for c in metrics["claims"]]
+        print(f"wrote {args.out}/report.html, report.pdf, metrics.json: "
+              f"{verdicts.count(True)} of the paper's claims hold, {verdicts.count(False)} "
+              f"fail, {verdicts.count(None)} not evaluated")
+    return 0

@@ -19,7 +19,7 @@ def _bash_blocks(text):
 def test_readme_opens_with_the_main_job_and_the_test_command():
     blocks = _bash_blocks((ROOT / "README.md").read_text())
     main_job, tests = blocks[0], blocks[1]
-    assert main_job.startswith("pip install") and "rrr-" in main_job
+    assert main_job == "pip install . && rrr-report --case all"
     assert "pytest" in tests
     # CI runs exactly the README's test command
     ci = (ROOT / ".ci" / "run").read_text().splitlines()

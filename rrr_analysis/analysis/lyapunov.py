@@ -16,7 +16,7 @@ import numpy as np
 
 from ..simulation import SimulationResult, simulate
 
-__all__ = ["LyapunovReport", "lyapunov_check", "ROUNDING"]
+__all__ = ["LyapunovReport", "lyapunov_check", "lyapunov_report", "ROUNDING"]
 
 #: predicted dV2 up to ROUNDING * V2 counts as non-positive (floating-point rounding)
 ROUNDING = 1e-10
@@ -85,6 +85,14 @@ def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, **ove
     if not transient_s >= 0:
         raise ValueError(f"transient_s = {transient_s!r}: must be >= 0")
     result: SimulationResult = simulate(case, controller, params, **overrides)
+    return lyapunov_report(result, transient_s), result
+
+
+def lyapunov_report(result: SimulationResult, transient_s=1.0) -> LyapunovReport:
+    """The check of :func:`lyapunov_check` on an existing SYNC2 run (adds
+    ``internals['eta_interval']``)."""
+    if result.controller != "SYNC2" or "pred_dV2" not in result.internals:
+        raise ValueError(f"run of {result.controller!r}: the Lyapunov check needs a SYNC2 run")
     I = result.internals  # noqa: E741
     s = result.settings["control"].get("pidnn", {})
     eps_min, eps_max = s.get("eps_min", -0.05), s.get("eps_max", 0.05)
@@ -104,8 +112,8 @@ def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, **ove
     t = result.t[:-2]
     after = t >= transient_s
     rtol = ROUNDING * np.maximum(V2[:-1], np.finfo(float).tiny)
-    report = LyapunovReport(
-        case=result.case, controller=controller, steps=int(pred.shape[0]),
+    return LyapunovReport(
+        case=result.case, controller=result.controller, steps=int(pred.shape[0]),
         predicted_dV2_max=float(np.max(pred)),
         predicted_nonpositive_fraction=float(np.mean(pred <= tol)),
         realized_nonpositive_fraction=float(np.mean(realized <= rtol)),
@@ -119,4 +127,3 @@ def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, **ove
         guard_hits=dict(result.guard_hits),
         realized_positive_steps=int(np.count_nonzero(realized > rtol)),
     )
-    return report, result

@@ -8,7 +8,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_output_dir"]
+__all__ = ["atomic_output_dir", "atomic_output_entries"]
 
 
 @contextlib.contextmanager
@@ -33,3 +33,31 @@ def atomic_output_dir(out):
     tmp.rename(out)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def atomic_output_entries(out):
+    """Yield a temporary folder inside ``out``; on success its entries replace the entries
+    of the same names in ``out``, leaving every other entry of ``out`` alone.
+
+    For an output folder shared with other tools (``reports/``).  Each replacement is a
+    rename on the same file system; on an exception nothing in ``out`` is touched.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".partial-", dir=out))
+    try:
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    old = Path(tempfile.mkdtemp(prefix=".old-", dir=out))
+    try:
+        for entry in sorted(tmp.iterdir()):
+            target = out / entry.name
+            if target.exists():
+                target.rename(old / entry.name)
+            entry.rename(target)
+    finally:
+        shutil.rmtree(old, ignore_errors=True)
+        shutil.rmtree(tmp, ignore_errors=True)

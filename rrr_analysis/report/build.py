@@ -1,0 +1,396 @@
+"""The report pipeline: simulate every selected controller on every selected case, run the
+analyses, and write the HTML and PDF comparison with its data.
+
+Everything ``rrr-report`` does is :func:`build_report`.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import importlib.metadata
+import io
+import json
+import multiprocessing
+import re
+import subprocess
+from pathlib import Path
+
+import jinja2
+import matplotlib
+import numpy as np
+from tqdm import tqdm
+
+from ..analysis.lyapunov import lyapunov_report
+from ..analysis.smc import full_analysis, smc_loop
+from ..controllers import CONTROLLERS, make_controller
+from ..params import RobotParams
+from ..scenarios import CASES, get_case, paper_trajectory
+from ..simulation import SimulationDivergedError, simulate
+from ..workspace import check_trajectory
+from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
+from .claims import judge_claims
+from .figures import case_figures
+from .output import atomic_output_entries
+from .pdf import write_pdf
+
+__all__ = ["build_report", "parse_cases", "parse_controllers", "parse_settings",
+           "METRIC_COLUMNS"]
+
+#: metrics shown in the per-case tables: (key, header, format)
+METRIC_COLUMNS = (
+    ("rms_platform_error_mm", "RMS platform error (mm)", "{:.3g}"),
+    ("max_platform_error_mm", "max platform error (mm)", "{:.3g}"),
+    ("final_platform_error_mm", "final error (mm)", "{:.3g}"),
+    ("rms_orientation_error_rad", "RMS orientation error (mrad)", "mrad"),
+    ("rms_tracking_error_rad", "RMS tracking error 1/2/3 (mrad)", "mrad3"),
+    ("max_tracking_error_rad", "max tracking error 1/2/3 (mrad)", "mrad3"),
+    ("rms_sync_error_rad", "RMS sync error (mrad)", "mrad"),
+    ("time_to_band_s", "in 1 mm band from (s)", "time"),
+    ("rms_voltage_V", "RMS voltage (V)", "{:.3g}"),
+    ("max_voltage_V", "max voltage (V)", "{:.3g}"),
+    ("lyapunov_realized", "realized dV2 <= 0 (all / after 1 s)", "lyap"),
+)
+
+PACKAGES = ("rrr_analysis", "casadi", "control", "numpy", "scipy", "matplotlib", "jinja2",
+            "tqdm")
+
+
+def parse_cases(text) -> list:
+    """``all`` or a comma-separated list of case keys."""
+    if text in (None, "all"):
+        return list(CASES)
+    keys = [k.strip() for k in str(text).split(",") if k.strip()]
+    for k in keys:
+        get_case(k)  # raises ValueError naming the case
+    if not keys:
+        raise ValueError(f"--case {text!r}: no case given")
+    return keys
+
+
+def parse_controllers(text) -> list:
+    names = [n.strip() for n in str(text).split(",") if n.strip()]
+    bad = [n for n in names if n not in CONTROLLERS]
+    if bad or not names:
+        raise ValueError(f"--controllers {text!r}: unknown controller(s) {bad} (choose from "
+                         f"{', '.join(CONTROLLERS)})")
+    return names
+
+
+def parse_settings(items) -> dict:
+    """``key=value`` strings to overrides; values are JSON (numbers, lists) or strings."""
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise ValueError(f"--set {item!r}: expected key=value")
+        key, raw = (s.strip() for s in item.split("=", 1))
+        if not key:
+            raise ValueError(f"--set {item!r}: empty key")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out
+
+
+def _validate(cases, controllers, params, overrides):
+    """Fail before any work on a bad setting: resolve every case and build each controller."""
+    resolved = {}
+    for key in cases:
+        s = get_case(key).resolved(overrides)
+        for name in controllers:
+            make_controller(name, params.motor, float(s["dt_s"]), s["control"])
+        resolved[key] = s
+    return resolved
+
+
+def _git_commit():
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent,
+                             capture_output=True, text=True, timeout=5)
+        return out.stdout.strip() if out.returncode == 0 else None
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _versions():
+    out = {}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _jsonable(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        return o.item()
+    if isinstance(o, tuple):
+        return list(o)
+    raise TypeError(type(o).__name__)
+
+
+def _fmt(value, how):
+    if value is None:
+        return "never" if how == "time" else "-"
+    if how == "mrad":
+        return f"{value * 1e3:.3g}"
+    if how == "mrad3":
+        return " / ".join(f"{v * 1e3:.3g}" for v in value)
+    if how == "time":
+        return f"{value:.3g}"
+    if how == "lyap":
+        return f"{value[0]:.0%} / {value[1]:.0%}"
+    return how.format(value)
+
+
+def _svg(fig) -> str:
+    buf = io.StringIO()
+    with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: small and fast
+        fig.savefig(buf, format="svg")
+    text = buf.getvalue()
+    text = text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE
+    return re.sub(r"<metadata>.*?</metadata>", "", text, flags=re.S)
+
+
+def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("html", "pdf"),
+                 params=None, overrides=None, progress=True, command=None) -> dict:
+    """Simulate, analyse and write the report under ``out``; returns the metrics dict.
+
+    Writes ``report.html``, ``report.pdf`` (as selected by ``formats``), ``metrics.json``,
+    ``metrics.csv``, ``figures/`` (PNG and SVG) and ``results/`` (each run as .npz).  The
+    files are written to a temporary folder first and replace the previous report only
+    when everything succeeded; other entries of ``out`` are left alone.
+
+    Raises
+    ------
+    ValueError
+        For an unknown case, controller, format or setting (before any work is done).
+    """
+    params = params if params is not None else RobotParams.paper()
+    cases = parse_cases(cases) if isinstance(cases, str) else list(cases)
+    controllers = list(controllers)
+    formats = tuple(formats)
+    bad = [f for f in formats if f not in ("html", "pdf")]
+    if bad:
+        raise ValueError(f"--format: unknown format(s) {bad} (choose html, pdf)")
+    overrides = dict(overrides or {})
+    resolved = _validate(cases, controllers, params, overrides)
+    command = command or "rrr_analysis.report.build_report()"
+    total = len(cases) * len(controllers) + 3
+    bar = tqdm(total=total, desc="rrr-report", unit="step", disable=not progress)
+
+    # every figure stays open until the PDF and the HTML are written: no pyplot warning
+    with bar, matplotlib.rc_context({"figure.max_open_warning": 0}), \
+            atomic_output_entries(out) as tmp:
+        (tmp / "figures").mkdir()
+        (tmp / "results").mkdir()
+        metrics = {"cases": {}, "meta": {}}
+        case_data = []
+        for key in cases:
+            results, diverged = {}, []
+            metrics["cases"][key] = {}
+            for name in controllers:
+                bar.set_postfix_str(f"case {key} {name}")
+                try:
+                    r = simulate(key, name, params, **overrides)
+                except SimulationDivergedError as exc:
+                    metrics["cases"][key][name] = {"diverged": str(exc), "time_s": exc.time_s}
+                    diverged.append(f"{name}: {exc}")
+                else:
+                    results[name] = r
+                    m = r.metrics()
+                    m["guard_hits"] = r.guard_hits
+                    metrics["cases"][key][name] = m
+                    r.to_npz(tmp / "results" / f"case{key}_{name}.npz")
+                bar.update(1)
+            lyap = None
+            if "SYNC2" in results:
+                lyap = lyapunov_report(results["SYNC2"])
+                metrics["cases"][key]["SYNC2"]["lyapunov"] = lyap.to_dict()
+            case_data.append((key, results, diverged, lyap))
+
+        bar.set_postfix_str("workspace check")
+        check = check_trajectory(*paper_trajectory(), params=params)
+        bar.update(1)
+        bar.set_postfix_str("SMC loop analysis")
+        smc = full_analysis(params, dt=float(resolved[cases[0]]["dt_s"]))
+        bar.update(1)
+
+        claims = judge_claims(metrics)
+        metrics["claims"] = claims
+        metrics["workspace_check"] = check.to_dict()
+        metrics["smc_analysis"] = _smc_summary(smc)
+        metrics["meta"] = {"command": command, "versions": _versions(),
+                           "git_commit": _git_commit(), "parameters": params.to_dict(),
+                           "settings": resolved, "overrides": overrides,
+                           "generated": _dt.datetime.now(_dt.timezone.utc).isoformat(
+                               timespec="seconds")}
+
+        bar.set_postfix_str("figures")
+        sections = []
+        for key, results, diverged, lyap in case_data:
+            figs = case_figures(key, results, lyap) if results else []
+            sections.append({"key": key, "case": get_case(key), "figs": figs,
+                             "diverged": diverged})
+        smc_figs = [("smc_poles", "Closed-loop poles: design, continuous, sampled.",
+                     plot_pole_map(smc)),
+                    ("smc_bode_nyquist", "The loop broken at the plant input.",
+                     plot_loop_bode_nyquist(smc_loop(params.motor))),
+                    ("smc_dt_sweep", "Sampling: poles and tracking against dt.",
+                     plot_dt_sweep(smc)),
+                    ("smc_mismatch", "Model mismatch: slow poles against J, Kt, Ra, Kb.",
+                     plot_mismatch(smc))]
+        pdf_job = None
+        if "pdf" in formats:
+            def pdf_job():
+                write_pdf(tmp / "report.pdf", metrics, sections, smc_figs, METRIC_COLUMNS, _fmt)
+        svgs = _save_figures(tmp / "figures", sections, smc_figs, "html" in formats, pdf_job)
+        _close(sections, smc_figs)
+        if "html" in formats:
+            _write_html(tmp / "report.html", metrics, sections, smc_figs, svgs)
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1, default=_jsonable)
+                                          + "\n", encoding="utf-8")
+        _write_csv(tmp / "metrics.csv", metrics)
+        bar.update(1)
+    return metrics
+
+
+def _smc_summary(smc):
+    loop, sw, mm = smc["loop"], smc["dt_sweep"], smc["mismatch"]
+    return {
+        "design_poles": loop["design_poles"],
+        "continuous_poles": loop["continuous_poles"],
+        "sampled_poles_s_equivalent": loop["sampled_poles_s_equivalent"],
+        "sampled_design_deviation": loop["sampled_design_deviation"],
+        "design_lost_beyond_dt_s": sw["design_lost_beyond_dt_s"],
+        "margins": loop["margins"],
+        "step_info": loop["step_info"], "step_info_sampled": loop["step_info_sampled"],
+        "tracking_vs_dt": sw["tracking"],
+        "stable_ranges": {k: v["sampled_stable_range"] for k, v in mm.items()
+                          if k != "direct_drive"},
+        "direct_drive": mm["direct_drive"],
+        "coupling_max_offdiagonal_10Hz": float(np.interp(
+            1.0, np.log10(smc["coupling"]["freqs_hz"]),
+            smc["coupling"]["max_offdiagonal_ratio"])),
+    }
+
+
+def _render(jobs):
+    for fig, stem in jobs:
+        fig.savefig(f"{stem}.png", dpi=90)
+        Path(f"{stem}.svg").write_text(_svg(fig), encoding="utf-8")
+
+
+def _save_figures(folder, sections, smc_figs, want_svg, pdf_job=None):
+    """Write every figure as PNG and SVG, and run ``pdf_job`` meanwhile.
+
+    On a POSIX system a forked child renders two thirds of the PNG/SVG files while this
+    process writes the PDF and the rest: the machine has two cores, and the figures are
+    most of the report's time.  Without fork, everything runs here in turn.
+    """
+    named = [(f, folder / f"case{s['key']}_{n}") for s in sections for n, _, f in s["figs"]]
+    named += [(f, folder / n) for n, _, f in smc_figs]
+    child_jobs, own_jobs = [j for k, j in enumerate(named) if k % 3], named[::3]
+    try:
+        ctx = multiprocessing.get_context("fork")
+    except ValueError:
+        ctx = None
+    if ctx is None:
+        _render(named)
+        if pdf_job:
+            pdf_job()
+    else:
+        proc = ctx.Process(target=_render, args=(child_jobs,))
+        proc.start()
+        try:
+            if pdf_job:
+                pdf_job()
+            _render(own_jobs)
+        finally:
+            proc.join()
+        if proc.exitcode != 0:
+            raise RuntimeError(f"rendering the figures failed (exit code {proc.exitcode})")
+    if not want_svg:
+        return {}
+    return {Path(stem).name: Path(f"{stem}.svg").read_text(encoding="utf-8")
+            for _, stem in named}
+
+
+def _close(sections, smc_figs):
+    import matplotlib.pyplot as plt
+
+    for s in sections:
+        for _, _, f in s["figs"]:
+            plt.close(f)
+    for _, _, f in smc_figs:
+        plt.close(f)
+
+
+def metric_rows(case_metrics):
+    rows = []
+    for ctrl, m in case_metrics.items():
+        if "diverged" in m:
+            rows.append({"controller": ctrl, "cells": ["diverged"] + ["-"] *
+                         (len(METRIC_COLUMNS) - 1)})
+            continue
+        values = []
+        for key, _, how in METRIC_COLUMNS:
+            if key == "lyapunov_realized":
+                ly = m.get("lyapunov")
+                values.append(_fmt((ly["realized_nonpositive_fraction"],
+                                    ly["realized_nonpositive_fraction_after_transient"]),
+                                   "lyap") if ly else "-")
+            else:
+                values.append(_fmt(m.get(key), how))
+        rows.append({"controller": ctrl, "cells": values})
+    return rows
+
+
+def _write_html(path, metrics, sections, smc_figs, svgs):
+    env = jinja2.Environment(loader=jinja2.PackageLoader("rrr_analysis.report", "templates"),
+                             autoescape=True)
+    meta = metrics["meta"]
+    cases = [{"key": s["key"], "title": s["case"].title, "description": s["case"].description,
+              "rows": metric_rows(metrics["cases"][s["key"]]), "diverged": s["diverged"],
+              "figures": [{"svg": svgs[f"case{s['key']}_{n}"], "caption": c}
+                          for n, c, _ in s["figs"]]} for s in sections]
+    html = env.get_template("report.html.j2").render(
+        title="rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR",
+        generated=meta["generated"], command=meta["command"],
+        sections=[{"id": "claims", "title": "The paper's claims against this run"}]
+        + [{"id": f"case-{c['key']}", "title": f"Case {c['key']}: {c['title']}"}
+           for c in cases]
+        + [{"id": "workspace", "title": "Workspace and singularity check"},
+           {"id": "smc", "title": "SMC loop analysis"},
+           {"id": "reproducibility", "title": "Reproducibility"}],
+        claims=metrics["claims"], cases=cases, metric_headers=[h for _, h, _ in METRIC_COLUMNS],
+        workspace=metrics["workspace_check"], smc=metrics["smc_analysis"],
+        smc_figures=[{"svg": svgs[n], "caption": c} for n, c, _ in smc_figs],
+        git_commit=meta["git_commit"] or "none", versions=meta["versions"],
+        parameters=json.dumps(meta["parameters"], indent=1),
+        settings={k: json.dumps(v, indent=1, default=_jsonable)
+                  for k, v in meta["settings"].items()})
+    path.write_text(html, encoding="utf-8")
+
+
+def _write_csv(path, metrics):
+    scalar = ["rms_platform_error_mm", "max_platform_error_mm", "final_platform_error_mm",
+              "rms_orientation_error_rad", "rms_sync_error_rad", "time_to_band_s",
+              "rms_voltage_V", "max_voltage_V", "saturated_fraction"]
+    vector = ["rms_tracking_error_rad", "max_tracking_error_rad"]
+    header = ["case", "controller", "diverged"] + scalar + [f"{v}_{k}" for v in vector
+                                                            for k in (1, 2, 3)]
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        for case, ctrls in metrics["cases"].items():
+            for ctrl, m in ctrls.items():
+                if "diverged" in m:
+                    w.writerow([case, ctrl, m["diverged"]] + [""] * (len(header) - 3))
+                    continue
+                w.writerow([case, ctrl, ""] + [m[k] for k in scalar]
+                           + [m[v][k] for v in vector for k in range(3)])
