@@ -3,6 +3,7 @@
 The public API is re-exported here; see the README for a tour.
 """
 
+from .analysis import full_analysis, lyapunov_check, lyapunov_report
 from .controllers import CONTROLLERS, default_settings, make_controller
 from .dynamics import (
     DEFAULT_GEAR_RATIO,
@@ -65,6 +66,7 @@ __all__ = [
     "paper_trajectory", "reference_circle", "CASES", "Case", "get_case",
     "CONTROLLERS", "default_settings", "make_controller",
     "SimulationDivergedError", "SimulationResult", "simulate",
+    "full_analysis", "lyapunov_check", "lyapunov_report",
     "OrientationWorkspace", "TrajectoryCheck", "WorkspaceMap", "check_trajectory",
     "distance_to_singularity", "fixed_orientation_map", "load_trajectory_csv",
     "orientation_workspace",

@@ -81,11 +81,18 @@ def motor_matrices(motor: Motor):
     return A, B
 
 
-def motor_function(motor: Motor) -> ca.Function:
-    """Eqs. (5)-(6) as a CasADi Function ``dc_motor(x, u) -> xdot``."""
+def motor_function(motor: Motor, gear_ratio: float = 1.0) -> ca.Function:
+    """Eqs. (5)-(6) as a CasADi Function ``dc_motor(x, u) -> (xdot, theta_joint)``.
+
+    States (theta_m, omega_m, i_a) at the motor shaft, inputs (V_a, tau_L at the shaft);
+    ``theta_joint = theta_m / gear_ratio`` is the angle of the chain's first joint.
+    """
+    if not gear_ratio > 0:
+        raise ValueError(f"gear_ratio = {gear_ratio!r}: must be positive")
     x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 2)
     A, B = motor_matrices(motor)
-    return ca.Function("dc_motor", [x, u], [ca.DM(A) @ x + ca.DM(B) @ u], ["x", "u"], ["xdot"])
+    return ca.Function("dc_motor", [x, u], [ca.DM(A) @ x + ca.DM(B) @ u, x[0] / gear_ratio],
+                       ["x", "u"], ["xdot", "theta_joint"])
 
 
 def _zoh(A, B, dt):

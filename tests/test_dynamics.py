@@ -236,3 +236,15 @@ def test_projection_equations_equal_lagranges_equations():
         expected = np.linalg.solve(Mv, J.T @ tau - lv.ravel())
         assert_allclose(plant.evaluate_rhs(x, u)[3:6], expected, rtol=1e-9,
                         atol=1e-12 * np.abs(expected).max())
+
+
+def test_motor_function_is_eqs_5_and_6_with_the_gear():
+    m = PAPER.motor
+    f = dyn.motor_function(m, gear_ratio=50.0)
+    x, u = np.array([3.0, 2.0, 0.5]), np.array([1.2, 1e-3])
+    xdot, joint = (np.asarray(v).ravel() for v in f(x, u))
+    assert_allclose(xdot, [2.0, (m.Kt * 0.5 - m.b * 2.0 - 1e-3) / m.J,
+                           (1.2 - m.Ra * 0.5 - m.Kb * 2.0) / m.La], rtol=1e-14)
+    assert joint[0] == pytest.approx(3.0 / 50.0)
+    with pytest.raises(ValueError, match="gear_ratio"):
+        dyn.motor_function(m, gear_ratio=-1.0)
