@@ -250,9 +250,9 @@ class KinematicModel:
 
         Inputs of shape (k,) are broadcast to every row.
         """
-        n = max(np.atleast_2d(a).shape[0] for a in inputs)
-        cols = [np.broadcast_to(np.atleast_2d(np.asarray(a, dtype=float)), (n, np.size(a) if
-                np.ndim(a) == 1 else np.shape(a)[1])) for a in inputs]
+        rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in inputs]
+        n = max(r.shape[0] for r in rows)
+        cols = [np.broadcast_to(r, (n, r.shape[1])) for r in rows]
         outs = None
         start = 0
         while start < n:
