@@ -68,6 +68,9 @@ COMMON = {
     # number of RK4 substeps per control period (None: 0.5 ms substeps)
     "integrator": "rk4",
     "substeps": None,
+    # tracking-law updates per control period (1: everything at dt, as the paper's t = k dt;
+    # e.g. 100: the SMC at 0.1 ms under the 10 ms synchronization law)
+    "smc_substeps": 1,
 }
 
 #: case 2's disturbance (Fig. 7).  The scale is the motor's own: the viscous torque b w at

@@ -6,6 +6,10 @@ exactly (the decoupled motors' ZOH discretization) or with a compiled fixed-step
 integrator (the multibody plant, ``substeps`` per sample).  Controllers work at the motor
 shaft (theta_m = N theta); errors are reported at the joints.
 
+Multirate (setting ``smc_substeps`` = m > 1): the tracking law runs every dt / m with the
+synchronization law's voltage held over dt, as in a continuous-time SMC under a sampled
+supervisor; results are still recorded every dt.
+
 The decoupled plant's platform pose is the forward kinematics of the measured joint
 angles, in the working mode of the reference; the multibody plant's pose is its state.
 """
@@ -274,6 +278,11 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
         raise ValueError(f"dt_s = {dt!r} and duration_s = {T!r} must be positive")
     n = int(round(T / dt))
     t = np.arange(n + 1) * dt
+    m_in = s["smc_substeps"]
+    if not (isinstance(m_in, int) and not isinstance(m_in, bool) and m_in >= 1):
+        raise ValueError(f"smc_substeps = {m_in!r}: must be a whole number >= 1")
+    h = dt / m_in  # period of the tracking law; the sync law runs every dt
+    t_fine = np.arange(n * m_in + 1) * h
     mode = params.geometry.mode
     plant = _cached_plant(s["plant"], _plant_params(params, s["mismatch"]), s["gear_ratio"],
                           tuple(mode))
@@ -282,24 +291,34 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
     rng = np.random.default_rng(s["seed"])
     tau = disturbance_torques(s, t[:-1], rng)
 
-    pose_ref, vel, acc = reference_circle(t)
-    th_r, dth_r, ddth_r = kin.actuator_trajectory(pose_ref, vel, acc, params, mode)
+    pose_f, vel, acc = reference_circle(t_fine)
+    th_r, dth_r, ddth_r = kin.actuator_trajectory(pose_f, vel, acc, params, mode)
+    pose_ref = pose_f[::m_in]
     x = plant.rest_state(s["initial_pose"])
-    stepper = _stepper(plant, dt, s.get("substeps"), s.get("integrator", "rk4"))
+    substeps = s.get("substeps")
+    if substeps is None and plant.name == "multibody":
+        substeps = max(1, int(np.ceil(h / RK4_SUBSTEP_S - 1e-9)))
+    stepper = _stepper(plant, h, substeps, s.get("integrator", "rk4"))
     th_m0 = stepper.measure(x)[0]
     # put the reference on the measured angles' branch (the same turn)
     th_r = th_r + 2 * np.pi * np.round((th_m0 / N - th_r[0]) / (2 * np.pi))
+    th_r_out = th_r[::m_in]
 
     rec = {k: np.empty((n + 1, 3)) for k in ("theta_m", "omega_m", "current", "pose")}
     volt, v_track, v_sync = (np.zeros((n, 3)) for _ in range(3))
     sat = np.zeros((n, 3), dtype=bool)
     records = []
-    prev_th = th_m0
-    for k in range(n + 1):
+    last = [th_m0]
+
+    def read(x):
         th_m, w_m, cur, pose = stepper.measure(x)
-        # keep measured angles continuous (the multibody output folds into (-pi, pi])
-        th_m = prev_th + np.angle(np.exp(1j * (th_m - prev_th))) if pose is not None else th_m
-        prev_th = th_m
+        if pose is not None:  # keep the angles continuous: the output folds into (-pi, pi]
+            th_m = last[0] + np.angle(np.exp(1j * (th_m - last[0])))
+            last[0] = th_m
+        return th_m, w_m, cur, pose
+
+    for k in range(n + 1):
+        th_m, w_m, cur, pose = read(x)
         if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere
             bad = int(np.argmax(~np.isfinite(x)))
             raise SimulationDivergedError(t[k], f"state {plant.state_names[bad]} = {x[bad]!r}")
@@ -313,12 +332,21 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
                           f"(chain {int(np.argmin(margin)) + 1})")
         if k == n:
             break
-        v, parts = ctrl.step(N * th_r[k], N * dth_r[k], N * ddth_r[k], th_m, w_m, cur)
+        f = k * m_in  # index of t_k on the fine grid
+        # the sync law once per dt (its voltage held), the tracking law every h = dt / m_in
+        sync = ctrl.sync_voltage(N * th_r[f], th_m)
+        for j in range(m_in):
+            if j:
+                th_m, w_m, cur, _ = read(x)
+            vj, pj = ctrl.step(N * th_r[f + j], N * dth_r[f + j], N * ddth_r[f + j], th_m, w_m,
+                               cur, sync=sync)
+            if j == 0:
+                v, parts = vj, pj
+            x = stepper.step(x, np.concatenate([vj, tau[k]]))
         volt[k], v_track[k], sat[k] = v, parts["v_track_V"], parts["saturated"]
         if "v_sync_V" in parts:
             v_sync[k] = parts["v_sync_V"]
             records.append(parts["record"])
-        x = stepper.step(x, np.concatenate([v, tau[k]]))
 
     theta = rec["theta_m"] / N
     if plant.name == "decoupled":
@@ -330,7 +358,7 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
         internals["realized_dV2"] = np.diff(internals["V2"], axis=0)
     return SimulationResult(
         case=base.key, controller=controller, settings=_settings_record(s, N),
-        t=t, pose_ref=pose_ref, pose=pose, theta_ref=th_r, theta=theta,
+        t=t, pose_ref=pose_ref, pose=pose, theta_ref=th_r_out, theta=theta,
         omega_m=rec["omega_m"], current=rec["current"], voltage=volt, voltage_track=v_track,
         voltage_sync=v_sync, disturbance=tau, saturated=sat, internals=internals,
         guard_hits=ctrl.guard_hits)

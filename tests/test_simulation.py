@@ -252,3 +252,22 @@ def test_anfis_gradient_step_matches_finite_differences():
         du = (u_of(before + d)[k] - u_of(before - d)[k]) / (2 * h)
         assert net.conseq[k, r, c] - before[k, r, c] == pytest.approx(-0.05 * g[k] * du,
                                                                       rel=1e-6)
+
+
+def test_multirate_smc_equals_the_single_rate_loop_at_the_inner_period():
+    """NONSYNC with the SMC 10 times per 1 ms period is the 0.1 ms single-rate loop."""
+    a = simulate(1, "NONSYNC", dt_s=1e-3, duration_s=0.5, smc_substeps=10)
+    b = simulate(1, "NONSYNC", dt_s=1e-4, duration_s=0.5)
+    assert_allclose(a.theta, b.theta[::10], rtol=0, atol=1e-12)
+    assert_allclose(a.pose, b.pose[::10], rtol=0, atol=1e-10)
+
+
+def test_multirate_recovers_the_design_at_the_papers_period():
+    single = simulate(1, "NONSYNC").metrics()
+    multi = simulate(1, "NONSYNC", smc_substeps=50).metrics()
+    assert single["time_to_band_s"] is None
+    assert multi["time_to_band_s"] == pytest.approx(1.76, abs=0.1)  # e^-2t from 30 mm
+    sync2 = simulate(2, "SYNC2", smc_substeps=10, duration_s=1.0)
+    assert sync2.internals["eta"].shape == (100, 3)  # the PIDNNC still runs every 10 ms
+    with pytest.raises(ValueError, match="smc_substeps"):
+        simulate(1, "NONSYNC", smc_substeps=0)

@@ -58,17 +58,25 @@ class Controller:
     def guard_hits(self) -> dict:
         return dict(self.sync.guard_hits) if self.sync is not None else {}
 
-    def step(self, theta_r, dtheta_r, ddtheta_r, theta, omega, current):
-        """One control period.  Returns (voltage (3,), parts dict with the tracking and
-        sync voltages, the tracking errors and the sync law's record)."""
+    def sync_voltage(self, theta_r, theta):
+        """The synchronization law's voltage and record for one control period, or
+        (zeros, None) without one.  Synchronization is between the joints: it reads joint
+        errors (motor shaft errors / N) and its voltage is scaled by N."""
+        if self.sync is None:
+            return np.zeros(3), None
+        v_sync, record = self.sync.step((theta_r - theta) / self.gear_ratio)
+        return v_sync * self.gear_ratio, record
+
+    def step(self, theta_r, dtheta_r, ddtheta_r, theta, omega, current, sync=None):
+        """One control period, or one tracking update with ``sync`` = (v_sync, record) held
+        from :meth:`sync_voltage` (multirate).  Returns (saturated voltage (3,), parts dict
+        with the tracking and sync voltages and the sync law's record)."""
         v_track, surface = self.tracking.voltage(theta_r, dtheta_r, ddtheta_r, theta, omega,
                                                  current)
         parts = {"v_track_V": v_track, "surface": surface}
         v = v_track
         if self.sync is not None:
-            # synchronization is between the joints: joint errors, motor errors / N
-            v_sync, record = self.sync.step((theta_r - theta) / self.gear_ratio)
-            v_sync = v_sync * self.gear_ratio
+            v_sync, record = sync if sync is not None else self.sync_voltage(theta_r, theta)
             parts["v_sync_V"] = v_sync
             parts["record"] = record
             v = v + v_sync
