@@ -552,9 +552,11 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
     g, single_g = _poses("guess", guess)
     km = model(params)
     if compiled:
-        from ._compile import compiled as _native
+        if not hasattr(km, "_fk_native"):
+            from ._compile import compiled as _native
 
-        (pose,) = km.evaluate(_native(km.fk_unrolled), g, th)
+            km._fk_native = _native(km.fk_unrolled)
+        (pose,) = km.evaluate(km._fk_native, g, th)
     else:
         (pose,) = km.evaluate(km.fk_newton, g, th)
     th2 = np.broadcast_to(np.atleast_2d(th), pose.shape)

@@ -309,6 +309,7 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
     sat = np.zeros((n, 3), dtype=bool)
     records = []
     last = [th_m0]
+    u = np.zeros(6)  # (voltages, load torques) held over each step
 
     def read(x):
         th_m, w_m, cur, pose = stepper.measure(x)
@@ -335,6 +336,7 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
         f = k * m_in  # index of t_k on the fine grid
         # the sync law once per dt (its voltage held), the tracking law every h = dt / m_in
         sync = ctrl.sync_voltage(N * th_r[f], th_m)
+        u[3:] = tau[k]
         for j in range(m_in):
             if j:
                 th_m, w_m, cur, _ = read(x)
@@ -342,7 +344,8 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
                                cur, sync=sync)
             if j == 0:
                 v, parts = vj, pj
-            x = stepper.step(x, np.concatenate([vj, tau[k]]))
+            u[:3] = vj
+            x = stepper.step(x, u)
         volt[k], v_track[k], sat[k] = v, parts["v_track_V"], parts["saturated"]
         if "v_sync_V" in parts:
             v_sync[k] = parts["v_sync_V"]
