@@ -103,7 +103,9 @@ def test_overrides_and_escaping_in_a_small_report(tmp_path):
     assert metrics["claims"][0]["verdict"] is None  # needs SYNC1 and SYNC2
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["meta"]["settings"]["1"]["duration_s"] == 1.0
-    assert m["meta"]["settings"]["1"]["control"] == {"smc": {"K": 20}}
+    control = m["meta"]["settings"]["1"]["control"]
+    assert control["smc"]["K"] == 20 and control["smc"]["C"] == 2.0  # overridden + default
+    assert control["pidnn"]["output_gain_V"] == 1e-5 and control["v_max_V"] == 24.0
     data = np.load(tmp_path / "results" / "case1_NONSYNC.npz")
     assert len(data["t"]) == 101
 

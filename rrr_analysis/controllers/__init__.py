@@ -35,10 +35,16 @@ _SETTINGS = {"smc": SMCSettings, "pidnn": PIDNNSettings, "fuzzy": FuzzySettings,
              "anfis": ANFISSettings}
 
 
-def default_settings() -> dict:
-    """Every controller setting with its default, as a nested dict."""
+def default_settings(overrides: dict | None = None) -> dict:
+    """Every controller setting with its default (and ``overrides`` merged in), as a nested
+    dict: what a run actually used."""
     out = {name: dataclasses.asdict(cls()) for name, cls in _SETTINGS.items()}
     out["v_max_V"] = 24.0
+    for group, values in (overrides or {}).items():
+        if isinstance(values, dict) and group in out:
+            out[group].update(values)
+        else:
+            out[group] = values
     return out
 
 

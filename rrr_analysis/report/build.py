@@ -23,7 +23,7 @@ from tqdm import tqdm
 
 from ..analysis.lyapunov import lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
-from ..controllers import CONTROLLERS, make_controller
+from ..controllers import CONTROLLERS, default_settings, make_controller
 from ..params import RobotParams
 from ..scenarios import CASES, get_case, paper_trajectory
 from ..simulation import SimulationDivergedError, simulate
@@ -100,7 +100,8 @@ def _validate(cases, controllers, params, overrides):
         s = get_case(key).resolved(overrides)
         for name in controllers:
             make_controller(name, params.motor, float(s["dt_s"]), s["control"])
-        resolved[key] = s
+        # record every controller setting the runs use, not only the overrides
+        resolved[key] = {**s, "control": default_settings(s["control"])}
     return resolved
 
 
