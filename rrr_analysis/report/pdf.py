@@ -38,8 +38,10 @@ def _table_page(title, description, headers, rows):
     ax = fig.add_axes([0.08, 0.35, 0.84, 0.5])
     ax.axis("off")
     cells = [[h] + [r["cells"][i] for r in rows] for i, h in enumerate(headers)]
+    share = 0.62 / max(len(rows), 1)
     table = ax.table(cellText=cells, colLabels=["metric"] + [r["controller"] for r in rows],
-                     loc="upper center", cellLoc="left")
+                     colWidths=[0.38] + [share] * len(rows), loc="upper center",
+                     cellLoc="left")
     table.auto_set_font_size(False)
     table.set_fontsize(8)
     table.scale(1, 1.5)
