@@ -223,7 +223,7 @@ def smc_analysis_main(argv=None) -> int:
 def lyapunov_main(argv=None) -> int:
     """``rrr-lyapunov``: numerical check of the learning-rate condition of eq. (34)."""
     from .analysis.lyapunov import lyapunov_check
-    from .report.analysis_figures import plot_lyapunov
+    from .report.figures import fig_lyapunov
     from .report.output import atomic_output_dir
     from .report.workspace_figures import save_figure
     from .simulation import SimulationDivergedError
@@ -256,7 +256,8 @@ def lyapunov_main(argv=None) -> int:
         return _fail(parser.prog, exc)
     data = report.to_dict()
     with atomic_output_dir(out) as tmp:
-        save_figure(plot_lyapunov(report, result), tmp / f"lyapunov_case{report.case}")
+        save_figure(fig_lyapunov(result, report, f"Case {report.case}"),
+                    tmp / f"lyapunov_case{report.case}")
         (tmp / f"lyapunov_case{report.case}.json").write_text(json.dumps(data, indent=2) + "\n",
                                                               encoding="utf-8")
     if args.json:

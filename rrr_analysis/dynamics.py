@@ -31,6 +31,7 @@ the workspace of :mod:`rrr_analysis.workspace`.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -152,20 +153,12 @@ def _mass_matrix_sx(params, pose, mode):
     return theta, bodies, M
 
 
-class _MassMatrixCache:
-    def __init__(self):
-        self._f = {}
-
-    def get(self, params):
-        if params not in self._f:
-            pose, mode = ca.SX.sym("pose", 3), ca.SX.sym("mode", 3)
-            _, _, M = _mass_matrix_sx(params, pose, mode)
-            self._f[params] = ca.Function("mass_matrix", [pose, mode], [ca.reshape(M, 9, 1)],
-                                          ["pose", "mode"], ["M"])
-        return self._f[params]
-
-
-_MASS = _MassMatrixCache()
+@functools.lru_cache(maxsize=16)
+def _mass_matrix_function(params: RobotParams) -> ca.Function:
+    pose, mode = ca.SX.sym("pose", 3), ca.SX.sym("mode", 3)
+    _, _, M = _mass_matrix_sx(params, pose, mode)
+    return ca.Function("mass_matrix", [pose, mode], [ca.reshape(M, 9, 1)], ["pose", "mode"],
+                       ["M"])
 
 
 def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
@@ -185,7 +178,7 @@ def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
     params = params if params is not None else RobotParams.paper()
     kin.inverse_kinematics(pose, params, mode)  # raises for unreachable poses
     m = kin._mode(mode, params)
-    (flat,) = kin.model(params).evaluate(_MASS.get(params), np.atleast_2d(pose), m)
+    (flat,) = kin.model(params).evaluate(_mass_matrix_function(params), np.atleast_2d(pose), m)
     M = flat.reshape(-1, 3, 3, order="F")
     return M[0] if np.ndim(pose) == 1 else M
 

@@ -1,4 +1,4 @@
-"""Figures of the SMC loop analysis and the Lyapunov check (matplotlib, non-interactive)."""
+"""Figures of the SMC loop analysis (matplotlib, non-interactive)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 __all__ = ["plot_pole_map", "plot_loop_bode_nyquist", "plot_dt_sweep", "plot_mismatch",
-           "plot_coupling", "plot_lyapunov"]
+           "plot_coupling"]
 
 
 def _poles(rows):
@@ -135,25 +135,4 @@ def plot_coupling(summary):
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("max |G_ij| / |G_ii| over the circle")
     ax.set_title(f"Coupling V_j -> theta_m,i of the multibody plant (N = {c['gear_ratio']:g})")
-    return fig
-
-
-def plot_lyapunov(report, result):
-    """eta and the predicted and realized dV2 over time, per actuator."""
-    t = result.t[:-1]
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    I = result.internals  # noqa: E741
-    for k in range(3):
-        axes[0].plot(t, I["eta"][:, k], lw=0.8, label=f"actuator {k + 1}")
-        axes[1].plot(t, I["pred_dV2"][:, k], lw=0.8)
-        axes[2].plot(t[:-1], I["realized_dV2"][:, k], lw=0.8)
-    axes[0].set_ylabel("eta (eq. 34)")
-    axes[0].set_yscale("symlog", linthresh=1e-3)
-    axes[0].legend(fontsize=8)
-    axes[1].set_ylabel("predicted dV2 (eq. 25)")
-    axes[2].set_ylabel("realized dV2")
-    axes[2].axhline(0, color="0.5", lw=0.8)
-    axes[2].set_xlabel("t (s)")
-    axes[0].set_title(f"Lyapunov learning rate, case {report.case}, {report.controller}: "
-                      f"realized dV2 <= 0 at {report.realized_nonpositive_fraction:.0%} of steps")
     return fig
