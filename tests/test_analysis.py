@@ -151,3 +151,12 @@ def test_smc_analysis_cli(tmp_path, capsys):
         assert (out / f"{name}.png").stat().st_size > 0
     assert "design intent lost beyond" in capsys.readouterr().out
     assert smc_analysis_main(["--dt", "0", "--out", str(tmp_path / "b")]) == 2
+
+
+@pytest.mark.slow
+def test_smc_analysis_cli_with_the_tracking_runs(tmp_path):
+    out = tmp_path / "a"
+    assert smc_analysis_main(["--out", str(out), "--quiet"]) == 0
+    tracking = json.loads((out / "summary.json").read_text())["dt_sweep"]["tracking"]
+    errors = [r["final_platform_error_mm"] for r in tracking]
+    assert errors == sorted(errors)  # coarser sampling, larger final error

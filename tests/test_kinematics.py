@@ -260,3 +260,13 @@ def test_condition_number_is_that_of_the_homogenized_jacobian():
     L = PAPER.geometry.characteristic_length_m
     expected = np.linalg.cond(J @ np.diag([1, 1, 1 / L]))
     assert_allclose(kin.singularity_measures(pose).condition_number, expected, rtol=1e-10)
+
+
+@pytest.mark.slow
+def test_fk_all_against_dense_search_many():
+    """The same as test_fk_all_against_dense_search on 150 random actuator angles."""
+    rng = np.random.default_rng(123)
+    for _ in range(150):
+        theta = rng.uniform(-np.pi, np.pi, 3)
+        assert len(kin.forward_kinematics_all(theta)) == len(
+            forward_kinematics_dense(PAPER, theta, n=4000)), theta
