@@ -435,11 +435,9 @@ def trajectory_operating_point(plant: Plant, t_s: float):
     pose, vel, acc = (a[0] for a in reference_circle([t_s]))
     p, mot, N = plant.params, plant.params.motor, plant.gear_ratio
     mode = plant.settings["mode"]
-    J = kin.inverse_jacobian(pose, params=p, mode=mode)
-    h = 1e-6
-    J_dot = (kin.inverse_jacobian(pose + h * vel, params=p, mode=mode)
-             - kin.inverse_jacobian(pose - h * vel, params=p, mode=mode)) / (2 * h)
-    theta_dot, theta_ddot = J @ vel, J @ acc + J_dot @ vel
+    theta, theta_dot, theta_ddot = (a[0] for a in kin.actuator_trajectory(
+        pose, vel, acc, params=p, mode=mode))  # exact by AD
+    w = N * theta_dot
     if plant.name == "multibody":
         # torque from the model itself: solve rhs(x, u) = [vel, acc, *] for the currents
         x0 = np.concatenate([pose, vel, np.zeros(3)])
@@ -451,10 +449,8 @@ def trajectory_operating_point(plant: Plant, t_s: float):
             cols.append(plant.evaluate_rhs(xk, np.zeros(6))[3:6] - f0)
         i = np.linalg.solve(np.array(cols).T, acc - f0)
         x0[6:] = i
-        w = N * theta_dot
     else:
-        w = N * theta_dot
         i = (mot.J * N * theta_ddot + mot.b * w) / mot.Kt
-        x0 = np.concatenate([N * kin.inverse_kinematics(pose, p, mode), w, i])
+        x0 = np.concatenate([N * np.angle(np.exp(1j * theta)), w, i])
     u0 = np.concatenate([mot.Ra * i + mot.Kb * w, np.zeros(3)])
     return x0, u0

@@ -309,6 +309,7 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
     sat = np.zeros((n, 3), dtype=bool)
     records = []
     last = [th_m0]
+    km = kin.model(params)  # the workspace check of each multibody sample
     u = np.zeros(6)  # (voltages, load torques) held over each step
 
     def read(x):
@@ -326,7 +327,7 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
         rec["theta_m"][k], rec["omega_m"][k], rec["current"][k] = th_m, w_m, cur
         if pose is not None:
             rec["pose"][k] = pose
-            margin = kin.model(params).evaluate(kin.model(params).reach, pose)[0]
+            margin = km.evaluate(km.reach, pose)[0]
             if np.any(margin < 0):
                 raise SimulationDivergedError(
                     t[k], f"platform pose {np.round(pose, 6).tolist()} left the workspace "
