@@ -1,73 +1,47 @@
 """rrr_analysis: modelling, analysis and control of a planar 3-RRR parallel manipulator.
 
-The public API is re-exported here; see the README for a tour.
+The public API is re-exported here; see the README for a tour.  Names are imported on first
+use (PEP 562), so ``import rrr_analysis`` and the command-line entry points start at once
+and CasADi, python-control and matplotlib load only when something needs them.
 """
 
-from .analysis import full_analysis, lyapunov_check, lyapunov_report
-from .controllers import CONTROLLERS, default_settings, make_controller
-from .dynamics import (
-    DEFAULT_GEAR_RATIO,
-    PLANTS,
-    Plant,
-    linearize,
-    make_plant,
-    mass_matrix,
-    motor_matrices,
-    motor_zoh,
-    trajectory_operating_point,
-)
-from .errors import (
-    ConfigError,
-    ForwardKinematicsError,
-    SingularPoseError,
-    TrajectoryError,
-    UnreachablePoseError,
-)
-from .kinematics import (
-    IKSolution,
-    SingularityMeasures,
-    classify_pose,
-    forward_kinematics,
-    forward_kinematics_all,
-    inverse_jacobian,
-    inverse_kinematics,
-    inverse_kinematics_full,
-    jacobians,
-    loop_closure,
-    singularity_measures,
-    working_mode,
-)
-from .params import Geometry, Masses, Motor, RobotParams
-from .scenarios import CASES, Case, get_case, paper_trajectory, reference_circle
-from .simulation import SimulationDivergedError, SimulationResult, simulate
-from .workspace import (
-    OrientationWorkspace,
-    TrajectoryCheck,
-    WorkspaceMap,
-    check_trajectory,
-    distance_to_singularity,
-    fixed_orientation_map,
-    load_trajectory_csv,
-    orientation_workspace,
-)
+import importlib
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "DEFAULT_GEAR_RATIO", "PLANTS", "Plant", "linearize", "make_plant", "mass_matrix",
-    "motor_matrices", "motor_zoh", "trajectory_operating_point",
-    "ConfigError", "ForwardKinematicsError", "SingularPoseError", "TrajectoryError",
-    "UnreachablePoseError",
-    "IKSolution", "SingularityMeasures", "classify_pose", "forward_kinematics",
-    "forward_kinematics_all", "inverse_jacobian", "inverse_kinematics",
-    "inverse_kinematics_full", "jacobians", "loop_closure", "singularity_measures",
-    "working_mode",
-    "Geometry", "Masses", "Motor", "RobotParams",
-    "paper_trajectory", "reference_circle", "CASES", "Case", "get_case",
-    "CONTROLLERS", "default_settings", "make_controller",
-    "SimulationDivergedError", "SimulationResult", "simulate",
-    "full_analysis", "lyapunov_check", "lyapunov_report",
-    "OrientationWorkspace", "TrajectoryCheck", "WorkspaceMap", "check_trajectory",
-    "distance_to_singularity", "fixed_orientation_map", "load_trajectory_csv",
-    "orientation_workspace",
-]
+#: public name -> submodule that defines it
+_EXPORTS = {
+    ".analysis": ("full_analysis", "lyapunov_check", "lyapunov_report"),
+    ".controllers": ("CONTROLLERS", "default_settings", "make_controller"),
+    ".dynamics": ("DEFAULT_GEAR_RATIO", "PLANTS", "Plant", "linearize", "make_plant",
+                  "mass_matrix", "motor_matrices", "motor_zoh", "trajectory_operating_point"),
+    ".errors": ("ConfigError", "ForwardKinematicsError", "SingularPoseError",
+                "TrajectoryError", "UnreachablePoseError", "OutputError", "RunTooLargeError"),
+    ".kinematics": ("IKSolution", "SingularityMeasures", "classify_pose", "forward_kinematics",
+                    "forward_kinematics_all", "inverse_jacobian", "inverse_kinematics",
+                    "inverse_kinematics_full", "jacobians", "loop_closure",
+                    "singularity_measures", "working_mode"),
+    ".params": ("Geometry", "Masses", "Motor", "RobotParams"),
+    ".scenarios": ("CASES", "Case", "get_case", "paper_trajectory", "reference_circle"),
+    ".settings": ("SETTINGS", "Setting", "describe_settings", "validate_settings"),
+    ".simulation": ("SimulationDivergedError", "SimulationResult", "simulate"),
+    ".workspace": ("OrientationWorkspace", "TrajectoryCheck", "WorkspaceMap",
+                   "check_trajectory", "distance_to_singularity", "fixed_orientation_map",
+                   "load_trajectory_csv", "orientation_workspace"),
+}
+_WHERE = {name: module for module, names in _EXPORTS.items() for name in names}
+
+__all__ = [name for names in _EXPORTS.values() for name in names]
+
+
+def __getattr__(name):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'rrr_analysis' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

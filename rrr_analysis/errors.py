@@ -10,6 +10,8 @@ __all__ = [
     "ForwardKinematicsError",
     "SingularPoseError",
     "TrajectoryError",
+    "OutputError",
+    "RunTooLargeError",
 ]
 
 
@@ -62,3 +64,11 @@ class SingularPoseError(ValueError):
 
 class TrajectoryError(ValueError):
     """A trajectory (array or CSV file) is malformed."""
+
+
+class OutputError(ValueError):
+    """An output folder cannot be used (it is a file, or not writable)."""
+
+
+class RunTooLargeError(ValueError):
+    """A run would need more memory than the machine can give it (names the settings)."""

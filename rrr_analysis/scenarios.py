@@ -7,6 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ConfigError
+from .settings import DISTURBANCE_KEYS, SETTINGS, validate_settings
+
 __all__ = ["PAPER_DT_S", "PAPER_DURATION_S", "reference_circle", "paper_trajectory", "COMMON",
            "PAPER_DISTURBANCE", "PAPER_MISMATCH", "Case", "CASES", "get_case",
            "apply_overrides", "disturbance_torques"]
@@ -51,27 +54,9 @@ def paper_trajectory(dt_s=PAPER_DT_S, duration_s=PAPER_DURATION_S):
 
 # -- the registry of test cases ---------------------------------------------------------------
 
-#: settings every case starts from (SI units; see README "Cases")
-COMMON = {
-    "dt_s": PAPER_DT_S,
-    "duration_s": PAPER_DURATION_S,
-    "plant": "decoupled",
-    "gear_ratio": None,  # None: the plant's default (1 decoupled, 130 multibody)
-    "initial_pose": (0.5, 0.35, 0.0),
-    "seed": 0,
-    # load torques at the motor shafts, N m: one sinusoid per actuator, noise on the first
-    "disturbance": None,
-    # plant parameters as factors of the controller's nominal ones
-    "mismatch": None,
-    "control": {},  # controller settings, as rrr_analysis.default_settings()
-    # simulator: 'rk4' (compiled fixed step) or 'cvodes' for the multibody plant, and the
-    # number of RK4 substeps per control period (None: 0.5 ms substeps)
-    "integrator": "rk4",
-    "substeps": None,
-    # tracking-law updates per control period (1: everything at dt, as the paper's t = k dt;
-    # e.g. 100: the SMC at 0.1 ms under the 10 ms synchronization law)
-    "smc_substeps": 1,
-}
+#: settings every case starts from: the defaults of :data:`rrr_analysis.settings.SETTINGS`
+#: (SI units; ``rrr-report --list-settings`` prints them with their types and ranges)
+COMMON = {k: copy.deepcopy(v.default) for k, v in SETTINGS.items() if "." not in k}
 
 #: case 2's disturbance (Fig. 7).  The scale is the motor's own: the viscous torque b w at
 #: the reference's peak joint speed is 1.34e-5 N m s x 0.18 rad/s = 2.4e-6 N m, and with the
@@ -80,12 +65,8 @@ COMMON = {
 #: about four times that viscous torque (1e-5 N m, 0.3 mA of current) are worth tens of mrad
 #: of tracking error in the continuous design: the size of error the paper's Fig. 9 shows,
 #: without leaving the workspace.  Noise: white, per control period, on the first source.
-PAPER_DISTURBANCE = {
-    "amplitudes_Nm": (1.0e-5, 0.75e-5, 0.5e-5),
-    "frequencies_Hz": (0.5, 0.8, 1.3),
-    "phases_rad": (0.0, 0.0, 0.0),
-    "noise_std_Nm": (2.5e-6, 0.0, 0.0),
-}
+PAPER_DISTURBANCE = {k: tuple(SETTINGS[f"disturbance.{k}"].default)
+                     for k in DISTURBANCE_KEYS}
 
 #: case 4's plant: a heavier rotor and a weaker, hotter motor than the controller assumes
 PAPER_MISMATCH = {"J": 1.2, "Kt": 0.8, "Ra": 1.2}
@@ -101,8 +82,15 @@ class Case:
     settings: dict
 
     def resolved(self, overrides=None) -> dict:
-        """The settings with ``overrides`` applied (see :func:`apply_overrides`)."""
-        return apply_overrides(self.settings, overrides or {})
+        """The settings with ``overrides`` applied (see :func:`apply_overrides`), checked
+        against :data:`rrr_analysis.settings.SETTINGS`.
+
+        Raises
+        ------
+        ConfigError
+            Naming the first unknown key or bad value.
+        """
+        return validate_settings(apply_overrides(self.settings, overrides or {}))
 
 
 def _case(key, title, description, **changes):
@@ -132,7 +120,7 @@ def get_case(key) -> Case:
     """The case registered under ``key`` ('1', '2', ...; an int works too)."""
     k = str(key)
     if k not in CASES:
-        raise ValueError(f"case {key!r}: unknown (choose from {', '.join(CASES)})")
+        raise ConfigError(f"case {key!r}: unknown (choose from {', '.join(CASES)})")
     return CASES[k]
 
 
@@ -151,8 +139,10 @@ def apply_overrides(settings: dict, overrides: dict) -> dict:
     out = copy.deepcopy(settings)
     for key, value in overrides.items():
         path = key.split(".")
+        if not key or any(not p for p in path):
+            raise ConfigError(f"setting {key!r}: empty name")
         if path[0] not in out:
-            raise ValueError(f"unknown setting {key!r} (known: {', '.join(out)})")
+            raise ConfigError(f"unknown setting {key!r} (known: {', '.join(out)})")
         node = out
         for part in path[:-1]:
             if node.get(part) is None:
@@ -160,11 +150,11 @@ def apply_overrides(settings: dict, overrides: dict) -> dict:
                 node[part] = copy.deepcopy(PAPER_DISTURBANCE) if part == "disturbance" else {}
             node = node[part]
             if not isinstance(node, dict):
-                raise ValueError(f"setting {key!r}: {part!r} is not a group of settings")
+                raise ConfigError(f"setting {key!r}: {part!r} is not a group of settings")
         leaf = path[-1]
         if path[0] == "disturbance" and len(path) == 2 and leaf not in PAPER_DISTURBANCE:
-            raise ValueError(f"unknown setting {key!r} (known: "
-                             f"{', '.join('disturbance.' + k for k in PAPER_DISTURBANCE)})")
+            raise ConfigError(f"unknown setting {key!r} (known: "
+                              f"{', '.join('disturbance.' + k for k in PAPER_DISTURBANCE)})")
         if isinstance(value, dict) and isinstance(node.get(leaf), dict):
             node[leaf] = {**node[leaf], **copy.deepcopy(value)}
         else:

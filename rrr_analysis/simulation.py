@@ -16,10 +16,12 @@ angles, in the working mode of the reference; the multibody plant's pose is its 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import dataclasses
 import functools
 import json
+import os
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -29,12 +31,12 @@ from . import kinematics as kin
 from ._compile import compiled
 from .controllers import make_controller
 from .dynamics import make_plant
-from .errors import ForwardKinematicsError
+from .errors import ConfigError, ForwardKinematicsError, RunTooLargeError
 from .params import RobotParams
 from .scenarios import disturbance_torques, get_case, reference_circle
 
-__all__ = ["SimulationResult", "SimulationDivergedError", "simulate", "BAND_MM",
-           "RK4_SUBSTEP_S"]
+__all__ = ["SimulationResult", "SimulationDivergedError", "simulate", "check_run_size",
+           "BAND_MM", "RK4_SUBSTEP_S"]
 
 #: band of the "time to enter and stay" metric, mm
 BAND_MM = 1.0
@@ -48,11 +50,15 @@ RK4_SUBSTEP_S = 5e-4
 class SimulationDivergedError(RuntimeError):
     """The closed loop diverged: a state became non-finite or the pose left the workspace.
 
-    Attributes: ``time_s`` and ``where`` (which quantity, with its value).
+    Attributes: ``time_s``, ``where`` (which quantity, with its value) and ``partial``
+    (the run up to the divergence, for plotting; None when nothing was recorded).
     """
 
-    def __init__(self, time_s, where):
+    def __init__(self, time_s, where, partial=None):
         self.time_s, self.where = float(time_s), where
+        #: the run up to the last sample before the divergence (a SimulationResult), or
+        #: None when it diverged at the first sample
+        self.partial = partial
         super().__init__(f"simulation diverged at t = {self.time_s:.4g} s: {where}")
 
 
@@ -204,6 +210,10 @@ def _stepper(plant, dt, substeps, integrator):
 class _Stepper:
     """Propagates the plant over one sample with the input held.
 
+    ``measure(x)`` returns (angle, omega_m, current, pose): the angle is the motor shaft
+    angle theta_m for the decoupled plant (its state), and the joint angle theta folded
+    into (-pi, pi] for the multibody plant (pose None and not None tell them apart).
+
     ``integrator``: 'rk4' (compiled fixed-step RK4, the default) or 'cvodes' (tight BDF,
     for checking); the decoupled plant is always propagated exactly (ZOH).
     """
@@ -236,16 +246,68 @@ class _Stepper:
                 return np.asarray(F.call(args)[ixf]).ravel()
 
             self.step = step
-            idx = {name: plant.output_index(name) for name in ("theta_m1", "omega_m1", "i1",
+            # the joint angles, not N theta: the IK folds theta into (-pi, pi], and only the
+            # joint angle can be unwrapped by whole turns for any real gear ratio N
+            idx = {name: plant.output_index(name) for name in ("theta1", "omega_m1", "i1",
                                                                  "x")}
 
             def measure(x):
                 y = np.asarray(out(x, np.zeros(plant.nu))).ravel()
-                return (y[idx["theta_m1"]:idx["theta_m1"] + 3],
+                return (y[idx["theta1"]:idx["theta1"] + 3],
                         y[idx["omega_m1"]:idx["omega_m1"] + 3], y[idx["i1"]:idx["i1"] + 3],
                         y[idx["x"]:idx["x"] + 3])
 
             self.measure = measure
+
+
+#: memory a run holds per control period (records of every law included) and per
+#: tracking-law period, bytes: measured peaks (tracemalloc) of 2.1 kB and 0.3 kB, with margin
+_BYTES_PER_SAMPLE, _BYTES_PER_FINE_SAMPLE = 2500, 400
+
+
+def _available_memory_bytes():
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _bytes(n):
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+
+
+def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> int:
+    """The number of control periods of a run, after checking that its arrays fit in
+    memory.
+
+    Raises
+    ------
+    RunTooLargeError
+        When the run would need more than 80 % of the memory available now, naming
+        ``duration_s``, ``dt_s`` and the memory.
+    """
+    n = int(round(duration_s / dt_s))
+    if n < 1:
+        raise ConfigError(f"duration_s = {duration_s!r} is shorter than one control period "
+                          f"(dt_s = {dt_s!r})")
+    need = n * _BYTES_PER_SAMPLE + n * smc_substeps * _BYTES_PER_FINE_SAMPLE
+    avail = _available_memory_bytes() if available_bytes is None else available_bytes
+    if avail is not None and need > 0.8 * avail:
+        raise RunTooLargeError(
+            f"duration_s = {duration_s!r} with dt_s = {dt_s!r} (smc_substeps = "
+            f"{smc_substeps}) is {n:.3g} control periods: the run would need about "
+            f"{_bytes(need)} of memory, and {_bytes(avail)} is available")
+    return n
 
 
 def simulate(case, controller, params=None, **overrides) -> SimulationResult:
@@ -276,11 +338,9 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
     dt, T = float(s["dt_s"]), float(s["duration_s"])
     if not (dt > 0 and T > 0):
         raise ValueError(f"dt_s = {dt!r} and duration_s = {T!r} must be positive")
-    n = int(round(T / dt))
-    t = np.arange(n + 1) * dt
     m_in = s["smc_substeps"]
-    if not (isinstance(m_in, int) and not isinstance(m_in, bool) and m_in >= 1):
-        raise ValueError(f"smc_substeps = {m_in!r}: must be a whole number >= 1")
+    n = check_run_size(dt, T, m_in)
+    t = np.arange(n + 1) * dt
     h = dt / m_in  # period of the tracking law; the sync law runs every dt
     t_fine = np.arange(n * m_in + 1) * h
     mode = params.geometry.mode
@@ -299,7 +359,8 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
     if substeps is None and plant.name == "multibody":
         substeps = max(1, int(np.ceil(h / RK4_SUBSTEP_S - 1e-9)))
     stepper = _stepper(plant, h, substeps, s.get("integrator", "rk4"))
-    th_m0 = stepper.measure(x)[0]
+    angle0, _, _, pose0 = stepper.measure(x)
+    th_m0 = angle0 if pose0 is None else N * angle0
     # put the reference on the measured angles' branch (the same turn)
     th_r = th_r + 2 * np.pi * np.round((th_m0 / N - th_r[0]) / (2 * np.pi))
     th_r_out = th_r[::m_in]
@@ -308,30 +369,61 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
     volt, v_track, v_sync = (np.zeros((n, 3)) for _ in range(3))
     sat = np.zeros((n, 3), dtype=bool)
     records = []
-    last = [th_m0]
+    last = [th_m0 / N]  # the last joint angle, unwrapped
     km = kin.model(params)  # the workspace check of each multibody sample
     u = np.zeros(6)  # (voltages, load torques) held over each step
 
     def read(x):
         th_m, w_m, cur, pose = stepper.measure(x)
-        if pose is not None:  # keep the angles continuous: the output folds into (-pi, pi]
-            th_m = last[0] + np.angle(np.exp(1j * (th_m - last[0])))
-            last[0] = th_m
+        if pose is not None:
+            # a joint angle folded into (-pi, pi]: unwrap it by whole turns of the joint,
+            # then gear it (unwrapping N theta by turns of the shaft is wrong for
+            # non-integer N: a joint turn is N shaft turns)
+            th = last[0] + np.angle(np.exp(1j * (th_m - last[0])))
+            last[0] = th
+            th_m = N * th
         return th_m, w_m, cur, pose
+
+    def result(keep, pose):
+        """The run's first ``keep`` samples (all of them: n + 1) as a SimulationResult."""
+        periods = min(keep, n)
+        internals = ctrl.sync.unpack(records[:periods]) \
+            if ctrl.sync is not None and records[:periods] else {}
+        if "V2" in internals:
+            internals["realized_dV2"] = np.diff(internals["V2"], axis=0)
+        return SimulationResult(
+            case=base.key, controller=controller, settings=_settings_record(s, N),
+            t=t[:keep], pose_ref=pose_ref[:keep], pose=pose[:keep],
+            theta_ref=th_r_out[:keep], theta=rec["theta_m"][:keep] / N,
+            omega_m=rec["omega_m"][:keep], current=rec["current"][:keep],
+            voltage=volt[:periods], voltage_track=v_track[:periods],
+            voltage_sync=v_sync[:periods], disturbance=tau[:periods], saturated=sat[:periods],
+            internals=internals, guard_hits=ctrl.guard_hits)
+
+    def diverged(k, where):
+        """The error for a divergence found at sample k, carrying the run up to k - 1."""
+        exc = SimulationDivergedError(t[k], where)
+        if k > 0:
+            if plant.name == "decoupled":
+                with contextlib.suppress(SimulationDivergedError):
+                    exc.partial = result(k, _platform_pose(t[:k], rec["theta_m"][:k] / N,
+                                                           pose_ref[:k], params))
+            else:
+                exc.partial = result(k, rec["pose"])
+        return exc
 
     for k in range(n + 1):
         th_m, w_m, cur, pose = read(x)
         if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere
             bad = int(np.argmax(~np.isfinite(x)))
-            raise SimulationDivergedError(t[k], f"state {plant.state_names[bad]} = {x[bad]!r}")
+            raise diverged(k, f"state {plant.state_names[bad]} = {x[bad]!r}")
         rec["theta_m"][k], rec["omega_m"][k], rec["current"][k] = th_m, w_m, cur
         if pose is not None:
             rec["pose"][k] = pose
             margin = km.evaluate(km.reach, pose)[0]
             if np.any(margin < 0):
-                raise SimulationDivergedError(
-                    t[k], f"platform pose {np.round(pose, 6).tolist()} left the workspace "
-                          f"(chain {int(np.argmin(margin)) + 1})")
+                raise diverged(k, f"platform pose {np.round(pose, 6).tolist()} left the "
+                                  f"workspace (chain {int(np.argmin(margin)) + 1})")
         if k == n:
             break
         f = k * m_in  # index of t_k on the fine grid
@@ -352,20 +444,15 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
             v_sync[k] = parts["v_sync_V"]
             records.append(parts["record"])
 
-    theta = rec["theta_m"] / N
     if plant.name == "decoupled":
-        pose = _platform_pose(t, theta, pose_ref, params)
+        try:
+            pose = _platform_pose(t, rec["theta_m"] / N, pose_ref, params)
+        except SimulationDivergedError as exc:
+            k = int(round(exc.time_s / dt))
+            raise diverged(k, exc.where) from exc
     else:
         pose = rec["pose"]
-    internals = ctrl.sync.unpack(records) if ctrl.sync is not None and records else {}
-    if "V2" in internals:
-        internals["realized_dV2"] = np.diff(internals["V2"], axis=0)
-    return SimulationResult(
-        case=base.key, controller=controller, settings=_settings_record(s, N),
-        t=t, pose_ref=pose_ref, pose=pose, theta_ref=th_r_out, theta=theta,
-        omega_m=rec["omega_m"], current=rec["current"], voltage=volt, voltage_track=v_track,
-        voltage_sync=v_sync, disturbance=tau, saturated=sat, internals=internals,
-        guard_hits=ctrl.guard_hits)
+    return result(n + 1, pose)
 
 
 def _settings_record(s, N):

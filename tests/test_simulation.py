@@ -134,18 +134,37 @@ def test_case_registry_and_settings():
     ({"case": 9}, "case 9"),
     ({"controller": "PID"}, "controller 'PID'"),
     ({"overrides": {"dtt_s": 0.1}}, "unknown setting 'dtt_s'"),
-    ({"overrides": {"control.smc.KK": 1.0}}, "KK"),
-    ({"overrides": {"control.smc.K": -1.0}}, "SMC gains"),
-    ({"overrides": {"mismatch.R": 2.0}}, "mismatch"),
-    ({"overrides": {"plant": "rigid"}}, "plant 'rigid'"),
-    ({"overrides": {"disturbance.amplitudes_Nm": [1e-6]}}, "3 values"),
+    ({"overrides": {"control.smc.KK": 1.0}}, "control.smc.KK"),
+    ({"overrides": {"control.smc.K": -1.0}}, "control.smc.K = -1.0: must be > 0"),
+    ({"overrides": {"control.smc.K": "abc"}}, "control.smc.K = 'abc': expected a number"),
+    ({"overrides": {"seed": "x"}}, "seed = 'x': expected a whole number"),
+    ({"overrides": {"seed": 1.5}}, "seed = 1.5: expected a whole number"),
+    ({"overrides": {"dt_s": float("inf")}}, "dt_s = inf: must be finite"),
+    ({"overrides": {"dt_s": 0.0}}, "dt_s = 0.0: must be > 0"),
+    ({"overrides": {"duration_s": float("nan")}}, "duration_s = nan: must be finite"),
+    ({"overrides": {"disturbance.amplitudes_Nm": [float("nan"), 0, 0]}},
+     r"disturbance.amplitudes_Nm\[0\] = nan: must be finite"),
+    ({"overrides": {"disturbance.frequencies_Hz": [1, -1, 0]}},
+     r"disturbance.frequencies_Hz\[1\] = -1.0: must be >= 0"),
+    ({"overrides": {"integrator": "euler"}}, "integrator = 'euler': unknown"),
+    ({"overrides": {"substeps": -3}}, "substeps = -3: must be >= 1"),
+    ({"overrides": {"smc_substeps": 0}}, "smc_substeps = 0: must be >= 1"),
+    ({"overrides": {"mismatch.R": 2.0}}, "unknown setting 'mismatch.R'"),
+    ({"overrides": {"mismatch.Kb": 0}}, "mismatch.Kb = 0.0: must be > 0"),
+    ({"overrides": {"plant": "rigid"}}, "plant = 'rigid': unknown"),
+    ({"overrides": {"initial_pose": [0.5, 0.35]}}, "initial_pose = \\[0.5, 0.35\\]: expected"),
+    ({"overrides": {"disturbance.amplitudes_Nm": [1e-6]}}, "list of 3 numbers"),
     ({"overrides": {"disturbance.gain": 1.0}}, "disturbance.gain"),
+    ({"overrides": {"control.pidnn.eps_min": 0.1}}, "eps_min < eps_max"),
+    ({"overrides": {"control.v_max_V": True}}, "control.v_max_V = True: expected a number"),
+    ({"overrides": {"duration_s": 1e-4}}, "shorter than one control period"),
 ])
 def test_bad_arguments_are_named(kwargs, fragment):
     args = {"case": 2, "controller": "NONSYNC", "overrides": {}}
     args.update(kwargs)
+    overrides = {"duration_s": 0.1, **args["overrides"]}
     with pytest.raises(ValueError, match=fragment.replace("(", r"\(")):
-        simulate(args["case"], args["controller"], duration_s=0.1, **args["overrides"])
+        simulate(args["case"], args["controller"], **overrides)
 
 
 def test_divergence_is_a_named_error_with_time():
@@ -271,3 +290,76 @@ def test_multirate_recovers_the_design_at_the_papers_period():
     assert sync2.internals["eta"].shape == (100, 3)  # the PIDNNC still runs every 10 ms
     with pytest.raises(ValueError, match="smc_substeps"):
         simulate(1, "NONSYNC", smc_substeps=0)
+
+
+def test_a_run_too_large_for_memory_is_refused_before_allocating():
+    from rrr_analysis.errors import RunTooLargeError
+    from rrr_analysis.simulation import check_run_size
+
+    with pytest.raises(RunTooLargeError, match=r"duration_s = 10000000.0 .* would need about "
+                                               r"2.9 TB of memory"):
+        simulate(1, "NONSYNC", duration_s=1e7)
+    # the estimate is linear in the periods and compared with what is available
+    assert check_run_size(0.01, 6.0, 1, available_bytes=10**9) == 600
+    with pytest.raises(RunTooLargeError, match="smc_substeps = 50"):
+        check_run_size(0.01, 600.0, 50, available_bytes=10**9)
+
+
+def test_default_settings_rejects_unknown_keys_and_bad_values():
+    from rrr_analysis.controllers import default_settings
+
+    with pytest.raises(ValueError, match="KK"):
+        default_settings({"smc": {"KK": 1}})
+    with pytest.raises(ValueError, match="unknown controller setting group 'smcc'"):
+        default_settings({"smcc": {"K": 1}})
+    with pytest.raises(ValueError, match="didt"):
+        default_settings({"smc": {"didt": "exact"}})
+    assert default_settings({"smc": {"K": 20.0}})["smc"] == {**default_settings()["smc"],
+                                                             "K": 20.0}
+
+
+def test_every_setting_is_described_and_its_default_passes_its_own_check():
+    from rrr_analysis.settings import SETTINGS, describe_settings
+
+    text = describe_settings()
+    for key, s in SETTINGS.items():
+        if s.kind != "group":
+            assert key in text
+            assert s.check(s.default) == s.default or s.default is None
+    # the case defaults are the table's defaults
+    common = get_case(1).settings
+    for key in ("dt_s", "duration_s", "plant", "seed", "smc_substeps", "integrator"):
+        assert common[key] == SETTINGS[key].default
+
+
+def _rotated_robot(alpha, centre=(0.5, 0.35)):
+    """The paper's robot rotated by ``alpha`` about ``centre``: at the pose (centre, 0)
+    every actuated angle is the unrotated one plus alpha."""
+    import dataclasses
+
+    from rrr_analysis.params import RobotParams
+
+    p = RobotParams.paper()
+    c, s = np.cos(alpha), np.sin(alpha)
+    R = np.array([[c, -s], [s, c]])
+    base = (p.geometry.base_array - centre) @ R.T + centre
+    platform = p.geometry.platform_array @ R.T
+    geometry = dataclasses.replace(p.geometry, base=base.tolist(), platform=platform.tolist())
+    return dataclasses.replace(p, geometry=geometry)
+
+
+def test_measured_joint_angles_are_exact_for_a_non_integer_gear_ratio_across_pi():
+    """With N = 130.5 and a joint angle crossing +/-pi, the angle the controller reads must
+    be the joint's own (unwrapping N theta by shaft turns jumps by 2 pi (N - round N) / N)."""
+    from rrr_analysis import kinematics as kin
+
+    p0 = _rotated_robot(0.0)
+    theta0 = kin.inverse_kinematics(np.array([0.5, 0.35, 0.0]), p0)
+    params = _rotated_robot(np.pi - theta0[0] - 0.02)  # theta_1 starts just below pi
+    r = simulate(3, "NONSYNC", params, gear_ratio=130.5, duration_s=3.0,
+                 disturbance=None)
+    ik = kin.inverse_kinematics(r.pose, params)
+    assert np.ptp(np.angle(np.exp(1j * r.theta[:, 0]))) > np.pi  # it does cross +/-pi
+    turns = (r.theta - ik) / (2 * np.pi)
+    np.testing.assert_allclose(turns, np.round(turns), atol=1e-9)
+    assert np.all(np.abs(np.diff(r.theta[:, 0])) < 0.05)  # continuous: no jump of 2 pi k

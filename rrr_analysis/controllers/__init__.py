@@ -27,24 +27,35 @@ from .pidnn import PIDNN, PIDNNSettings
 from .smc import SMC, SMCSettings
 
 __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNNSettings",
-           "FuzzySettings", "ANFISSettings", "default_settings"]
+           "FuzzySettings", "ANFISSettings", "default_settings", "SETTINGS_CLASSES"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
-_SETTINGS = {"smc": SMCSettings, "pidnn": PIDNNSettings, "fuzzy": FuzzySettings,
+SETTINGS_CLASSES = {"smc": SMCSettings, "pidnn": PIDNNSettings, "fuzzy": FuzzySettings,
              "anfis": ANFISSettings}
 
 
 def default_settings(overrides: dict | None = None) -> dict:
     """Every controller setting with its default (and ``overrides`` merged in), as a nested
-    dict: what a run actually used."""
-    out = {name: dataclasses.asdict(cls()) for name, cls in _SETTINGS.items()}
+    dict: what a run actually used.
+
+    Raises
+    ------
+    ValueError
+        For an unknown group or setting, or a value its settings class rejects.
+    """
+    out = {name: dataclasses.asdict(cls()) for name, cls in SETTINGS_CLASSES.items()}
     out["v_max_V"] = 24.0
     for group, values in (overrides or {}).items():
-        if isinstance(values, dict) and group in out:
-            out[group].update(values)
-        else:
+        if group == "v_max_V":
             out[group] = values
+        elif group not in SETTINGS_CLASSES:
+            raise ValueError(f"unknown controller setting group {group!r} (known: "
+                             f"{', '.join(SETTINGS_CLASSES)}, v_max_V)")
+        elif values is not None:
+            if not isinstance(values, dict):
+                raise ValueError(f"control.{group} = {values!r}: expected a table of settings")
+            out[group] = dataclasses.asdict(_build(group, {**out[group], **values}))
     return out
 
 
@@ -96,14 +107,17 @@ class Controller:
 
 
 def _build(kind, overrides):
-    cls = _SETTINGS[kind]
+    cls = SETTINGS_CLASSES[kind]
     data = dict(overrides or {})
     known = {f.name for f in dataclasses.fields(cls)}
     unknown = set(data) - known
     if unknown:
         raise ValueError(f"unknown {kind} setting(s) {sorted(unknown)} (known: "
                          f"{', '.join(sorted(known))})")
-    return cls(**data)
+    try:
+        return cls(**data)
+    except TypeError as exc:  # a comparison on a value of the wrong type
+        raise ValueError(f"control.{kind} = {data!r}: {exc}") from None
 
 
 def make_controller(name, motor: Motor, dt_s: float, settings: dict | None = None,
@@ -122,7 +136,7 @@ def make_controller(name, motor: Motor, dt_s: float, settings: dict | None = Non
     if not dt_s > 0:
         raise ValueError(f"dt_s = {dt_s!r}: must be positive")
     settings = dict(settings or {})
-    unknown = set(settings) - set(_SETTINGS) - {"v_max_V"}
+    unknown = set(settings) - set(SETTINGS_CLASSES) - {"v_max_V"}
     if unknown:
         raise ValueError(f"unknown controller setting group(s) {sorted(unknown)}")
     v_max = float(settings.get("v_max_V", 24.0))

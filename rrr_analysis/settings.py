@@ -1,0 +1,319 @@
+"""The one typed description of every run setting, and its validator.
+
+Every setting a case, ``simulate(**overrides)`` or ``rrr-report --set`` accepts is a
+:class:`Setting` here, with its type, unit, allowed range and default.  A run's settings
+are validated once, before any work, by :func:`validate_settings`; ``rrr-report
+--list-settings`` prints :func:`describe_settings`.  The controller settings are read off
+the settings dataclasses of :mod:`rrr_analysis.controllers` (their defaults are the
+dataclass defaults), with units and ranges from the table below.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from .errors import ConfigError
+
+__all__ = ["Setting", "SETTINGS", "validate_settings", "describe_settings", "DISTURBANCE_KEYS",
+           "MISMATCH_KEYS"]
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One setting.
+
+    Attributes
+    ----------
+    key : str
+        Dotted path (``"control.smc.K"``).
+    kind : str
+        ``float``, ``int``, ``bool``, ``str``, ``vector3`` (three floats) or ``group`` (a
+        table of further settings, or ``null`` for none).
+    unit : str
+        SI unit, ``""`` when dimensionless.
+    default : object
+        The value a case starts from (the paper's, where it gives one).
+    doc : str
+    low, high : float or None
+        Allowed closed range; ``low_open`` makes the lower bound strict (> instead of >=).
+    choices : tuple or None
+        Allowed values of a ``str``.
+    optional : bool
+        ``null`` (None) is allowed and means "the documented default behaviour".
+    """
+
+    key: str
+    kind: str
+    unit: str
+    default: object
+    doc: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple | None = None
+    optional: bool = False
+
+    def allowed(self) -> str:
+        """The allowed values, in words."""
+        if self.choices:
+            text = " | ".join(repr(c) for c in self.choices)
+        elif self.kind == "bool":
+            text = "true | false"
+        elif self.kind == "group":
+            text = "table"
+        else:
+            lo = "-inf" if self.low is None else f"{self.low:g}"
+            hi = "inf" if self.high is None else f"{self.high:g}"
+            text = f"{'(' if self.low_open or self.low is None else '['}{lo}, {hi}" \
+                   f"{']' if self.high is not None else ')'}"
+            if self.kind == "int":
+                text = f"whole number in {text}"
+            if self.kind == "vector3":
+                text = f"3 values in {text}"
+        return text + (" or null" if self.optional else "")
+
+    def check(self, value, key=None):
+        """``value`` converted to the setting's type; :class:`ConfigError` naming the key
+        and the value when it does not fit."""
+        key = key or self.key
+        if value is None:
+            if self.optional:
+                return None
+            raise ConfigError(f"{key} = null: a value is required ({self.allowed()})")
+        if self.kind == "vector3":
+            if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") \
+                    or len(value) != 3:
+                raise ConfigError(f"{key} = {value!r}: expected a list of 3 numbers")
+            return [self._scalar(v, f"{key}[{i}]", "float") for i, v in enumerate(value)]
+        return self._scalar(value, key, self.kind)
+
+    def _scalar(self, value, key, kind):
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise ConfigError(f"{key} = {value!r}: expected true or false")
+            return value
+        if kind == "str":
+            if not isinstance(value, str):
+                raise ConfigError(f"{key} = {value!r}: expected one of {self.allowed()}")
+            if self.choices and value not in self.choices:
+                raise ConfigError(f"{key} = {value!r}: unknown (choose from "
+                                  f"{', '.join(self.choices)})")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            what = "a whole number" if kind == "int" else "a number"
+            raise ConfigError(f"{key} = {value!r}: expected {what}, got "
+                              f"{type(value).__name__}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{key} = {value!r}: must be finite")
+        if kind == "int":
+            if isinstance(value, float) and not value.is_integer():
+                raise ConfigError(f"{key} = {value!r}: expected a whole number")
+            value = int(value)
+        else:
+            value = float(value)
+        if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
+            raise ConfigError(f"{key} = {value!r}: must be {'>' if self.low_open else '>='} "
+                              f"{self.low:g}")
+        if self.high is not None and value > self.high:
+            raise ConfigError(f"{key} = {value!r}: must be <= {self.high:g}")
+        return value
+
+
+def _s(key, kind, unit, default, doc, **kw):
+    return Setting(key, kind, unit, default, doc, **kw)
+
+
+#: the disturbance group: one sinusoid per actuator plus white noise, at the motor shafts
+DISTURBANCE_KEYS = ("amplitudes_Nm", "frequencies_Hz", "phases_rad", "noise_std_Nm")
+#: plant parameters that a mismatch may scale (true = factor x nominal)
+MISMATCH_KEYS = ("J", "Kt", "Kb", "Ra", "b", "La")
+
+_TOP = [
+    _s("dt_s", "float", "s", 0.01, "control period", low=0.0, low_open=True, high=1.0),
+    _s("duration_s", "float", "s", 6.0, "length of the run", low=0.0, low_open=True),
+    _s("plant", "str", "", "decoupled", "plant model", choices=("decoupled", "multibody")),
+    _s("gear_ratio", "float", "", None, "motor shaft angle per joint angle (null: 1 for the "
+       "decoupled plant, 130 for the multibody one)", low=0.0, low_open=True, optional=True),
+    _s("initial_pose", "vector3", "m, m, rad", [0.5, 0.35, 0.0], "platform pose at rest at "
+       "t = 0"),
+    _s("seed", "int", "", 0, "seed of the disturbance noise", low=0),
+    _s("disturbance", "group", "", None, "load torques at the motor shafts (null: none; a "
+       "table starts from case 2's values)", optional=True),
+    _s("disturbance.amplitudes_Nm", "vector3", "N m", [1.0e-5, 0.75e-5, 0.5e-5],
+       "sinusoid amplitude per actuator"),
+    _s("disturbance.frequencies_Hz", "vector3", "Hz", [0.5, 0.8, 1.3],
+       "sinusoid frequency per actuator (cycles per second)", low=0.0),
+    _s("disturbance.phases_rad", "vector3", "rad", [0.0, 0.0, 0.0], "sinusoid phase"),
+    _s("disturbance.noise_std_Nm", "vector3", "N m", [2.5e-6, 0.0, 0.0],
+       "standard deviation of the white noise per control period", low=0.0),
+    _s("mismatch", "group", "", None, "true plant parameters as factors of the controller's "
+       "nominal ones (null: none)", optional=True),
+    *[_s(f"mismatch.{k}", "float", "", 1.0, f"true {k} / nominal {k}", low=0.0, low_open=True)
+      for k in MISMATCH_KEYS],
+    _s("integrator", "str", "", "rk4", "multibody plant: compiled fixed-step RK4, or CVODES "
+       "(BDF, for checking); the decoupled plant is always stepped exactly (ZOH)",
+       choices=("rk4", "cvodes")),
+    _s("substeps", "int", "", None, "RK4 substeps per tracking-law period (null: 0.5 ms "
+       "substeps)", low=1, optional=True),
+    _s("smc_substeps", "int", "", 1, "tracking-law updates per control period (multirate)",
+       low=1),
+    _s("control", "group", "", {}, "controller settings (below)"),
+    _s("control.v_max_V", "float", "V", 24.0, "voltage saturation", low=0.0, low_open=True),
+]
+
+#: units and ranges of the controller settings: (unit, low, low_open, high, choices)
+_CONTROL_META = {
+    "smc.K": ("1/s", 0.0, True, None, None),
+    "smc.C": ("1/s", 0.0, True, None, None),
+    "smc.didt": ("", None, False, None, ("neglect", "measured")),
+    "smc.switching_gain": ("rad/s^2", 0.0, False, None, None),
+    "smc.boundary_layer": ("rad/s", 0.0, True, None, None),
+    "pidnn.eps_min": ("rad", None, False, None, None),
+    "pidnn.eps_max": ("rad", None, False, None, None),
+    "pidnn.output_gain_V": ("V", 0.0, False, None, None),
+    "pidnn.w_min": ("", 0.0, True, None, None),
+    "pidnn.q_min": ("", 0.0, True, None, None),
+    "pidnn.du_min": ("V", 0.0, True, None, None),
+    "pidnn.sign0": ("", -1.0, False, 1.0, None),
+    "pidnn.eta_max": ("", 0.0, True, None, None),
+    "fuzzy.e_scale": ("rad", 0.0, True, None, None),
+    "fuzzy.de_scale": ("rad/s", 0.0, True, None, None),
+    "fuzzy.bandwidth": ("1/s", 0.0, True, None, None),
+    "fuzzy.gain_V": ("V", 0.0, False, None, None),
+    "anfis.eps_scale": ("rad", 0.0, True, None, None),
+    "anfis.sigma": ("", 0.0, True, None, None),
+    "anfis.gain_V": ("V", 0.0, False, None, None),
+    "anfis.lr_consequent": ("", 0.0, False, None, None),
+    "anfis.lr_premise": ("", 0.0, False, None, None),
+}
+
+
+_CONTROL_DOCS = {
+    'smc.K': 'reaching gain of eq. (8)',
+    'smc.C': 'slope of the sliding surface, eq. (7)',
+    'smc.didt': 'the di/dt term of eq. (12): dropped, or the measured current differenced',
+    'smc.switching_gain': 'gain of the optional boundary-layer switching term (0: off)',
+    'smc.boundary_layer': "width of the switching term's boundary layer in sigma",
+    'pidnn.eps_min': 'lower end of the joint sync-error range mapped onto [-1, 1] (eq. 16)',
+    'pidnn.eps_max': 'upper end of that range',
+    'pidnn.w_hidden0': 'initial hidden weights w_ij',
+    'pidnn.w_out0': 'initial (fixed) output weights w_i',
+    'pidnn.output_gain_V': 'volts per unit of network output (the paper gives no unit)',
+    'pidnn.clip_inputs': 'clip the network inputs to [-1, 1]',
+    'pidnn.w_min': 'guard: smallest |w_ij| divided by',
+    'pidnn.q_min': 'guard: smallest |q| of eq. (34) divided by',
+    'pidnn.du_min': 'guard: smallest |du| in sgn(dy/du)',
+    'pidnn.sign0': 'initial sgn(dy/du), +1 or -1',
+    'pidnn.eta_max': 'optional bound on |eta| (null: eq. (34) as printed)',
+    'fuzzy.e_scale': "joint error at which the fuzzy PD's rule base saturates",
+    'fuzzy.de_scale': 'joint-rate error at which it saturates',
+    'fuzzy.bandwidth': 'bandwidth lambda of the fuzzy PD',
+    'fuzzy.gain_V': 'output gain (null: 2 lambda e_scale Kb)',
+    'fuzzy.feedforward': "back-EMF feedforward Kb theta_r'",
+    'anfis.eps_scale': 'sync error that normalizes the ANFIS inputs, at the joints',
+    'anfis.sigma': 'initial width of the Gaussian memberships (normalized)',
+    'anfis.gain_V': 'volts per unit of ANFIS output',
+    'anfis.lr_consequent': 'learning rate of the consequent parameters',
+    'anfis.lr_premise': 'learning rate of the premise parameters',
+}
+
+
+def _control_settings():
+    from .controllers import SETTINGS_CLASSES
+
+    out = []
+    for group, cls in SETTINGS_CLASSES.items():
+        out.append(_s(f"control.{group}", "group", "", {}, (cls.__doc__ or "").split("\n")[0]))
+        for f in dataclasses.fields(cls):
+            ann = str(f.type).replace(" ", "")
+            optional = ann.endswith("|None") or ann.startswith("Optional")
+            kind = ann.replace("|None", "").replace("Optional[", "").rstrip("]")
+            unit, low, low_open, high, choices = _CONTROL_META.get(
+                f"{group}.{f.name}", ("", None, False, None, None))
+            doc = _CONTROL_DOCS.get(f"{group}.{f.name}", f.name.replace("_", " "))
+            out.append(_s(f"control.{group}.{f.name}", kind, unit, f.default, doc,
+                          low=low, low_open=low_open, high=high, choices=choices,
+                          optional=optional))
+    return out
+
+
+def _all():
+    return {s.key: s for s in _TOP + _control_settings()}
+
+
+#: every setting by dotted key
+SETTINGS: dict[str, Setting] = _all()
+
+
+def _children(prefix):
+    n = prefix.count(".")  # prefix is "" or ends with a dot
+    return {k.split(".")[n]: s for k, s in SETTINGS.items()
+            if k.startswith(prefix) and k.count(".") == n}
+
+
+def _check_group(prefix, data, label):
+    """Validate the table ``data`` of the group ``prefix`` ('' for the top level)."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{label} = {data!r}: expected a table of settings")
+    known = _children(prefix + "." if prefix else "")
+    out = {}
+    for name, value in data.items():
+        key = f"{prefix}.{name}" if prefix else str(name)
+        if name not in known:
+            raise ConfigError(f"unknown setting {key!r} = {value!r} (known: "
+                              f"{', '.join((prefix + '.' if prefix else '') + k for k in known)})")
+        s = known[name]
+        if s.kind == "group":
+            out[name] = None if value is None and s.optional else _check_group(key, value, key)
+        else:
+            out[name] = s.check(value, key)
+    return out
+
+
+def validate_settings(settings: dict) -> dict:
+    """A checked copy of a run's settings (every key known, every value of its type and in
+    its range, cross-setting rules held).
+
+    Raises
+    ------
+    ConfigError
+        Naming the first offending key and its value.
+    """
+    out = _check_group("", settings, "settings")
+    missing = [k for k in _children("") if k not in out]
+    if missing:
+        raise ConfigError(f"settings: missing {', '.join(missing)}")
+    d = out.get("disturbance")
+    if d is not None:
+        defaults = {k: SETTINGS[f"disturbance.{k}"].default for k in DISTURBANCE_KEYS}
+        out["disturbance"] = {**defaults, **d}
+    if out.get("mismatch") is not None and not out["mismatch"]:
+        out["mismatch"] = None
+    # cross-setting rules of the controllers (eps_min < eps_max, ...): build them once
+    from .controllers import default_settings
+
+    try:
+        default_settings(out.get("control") or {})
+    except ValueError as exc:
+        raise ConfigError(f"control: {exc}") from None
+    return out
+
+
+def describe_settings() -> str:
+    """Every setting as a plain-text table: key, default, type, unit, allowed, meaning."""
+    rows = [("key", "default", "type", "unit", "allowed", "meaning")]
+    for s in SETTINGS.values():
+        if s.kind == "group" and s.key not in ("disturbance", "mismatch"):
+            continue
+        default = "null" if s.default is None else (
+            str(s.default).lower() if isinstance(s.default, bool) else
+            repr(s.default) if isinstance(s.default, str) else str(s.default))
+        rows.append((s.key, default, s.kind, s.unit or "-", s.allowed(), s.doc))
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    lines = []
+    for r in rows:
+        cells = (c.ljust(w) for c, w in zip(r[:5], widths, strict=True))
+        lines.append("  ".join(cells) + "  " + r[5])
+    return "\n".join(lines)
