@@ -1,17 +1,75 @@
-"""Command-line entry points.  Each parses its arguments and calls the library."""
+"""Command-line entry points.  Each parses its arguments and calls the library.
+
+Every command runs through :func:`_run`: bad input ends with one line naming the input and
+exit status 2; Ctrl-C (exit status 130) and SIGTERM (143) end with one line, after the
+output folder's temporary entries are removed; any other failure is one line and exit
+status 1.  Nothing heavy is imported before the signal handlers are in place.
+"""
 
 from __future__ import annotations
 
 import argparse
-import json
+import functools
+import signal
 import sys
 
-import numpy as np
-
-from .errors import ConfigError, TrajectoryError
-from .params import RobotParams
+from .errors import ConfigError, OutputError, RunTooLargeError, TrajectoryError
 
 __all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main"]
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every cleanup path runs."""
+
+
+def _on_sigterm(signum, frame):
+    raise _Terminated()
+
+
+#: errors that mean "bad input": exit status 2
+_INPUT_ERRORS = (ConfigError, TrajectoryError, OutputError, RunTooLargeError)
+
+
+def _run(prog):
+    """Decorator: the common error, signal and exit-status handling of every command."""
+
+    def wrap(main):
+        @functools.wraps(main)
+        def entry(argv=None) -> int:
+            try:
+                old = signal.signal(signal.SIGTERM, _on_sigterm)
+            except ValueError:  # not the main thread
+                old = None
+            try:
+                return main(argv)
+            except _Terminated:
+                print(f"{prog}: terminated; the output folder is as it was", file=sys.stderr)
+                return 143
+            except KeyboardInterrupt:
+                print(f"{prog}: interrupted; the output folder is as it was", file=sys.stderr)
+                return 130
+            except _INPUT_ERRORS as exc:
+                return _fail(prog, exc)
+            except Exception as exc:  # noqa: BLE001 - one line, never a traceback
+                print(f"{prog}: failed ({type(exc).__name__}: {exc}); the output folder is "
+                      "as it was", file=sys.stderr)
+                return 1
+            finally:
+                if old is not None:
+                    signal.signal(signal.SIGTERM, old)
+
+        return entry
+
+    return wrap
+
+
+def _parser(prog, description):
+    from . import __version__
+
+    parser = argparse.ArgumentParser(prog=prog, description=description,
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    return parser
 
 
 def _mode_arg(text):
@@ -24,14 +82,35 @@ def _mode_arg(text):
     return mode
 
 
+def _finite(text):
+    """A finite float (argparse type): 'nan' and 'inf' are refused here, by name."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a number") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number")
+    return value
+
+
 def _fail(prog, message):
     print(f"{prog}: error: {message}", file=sys.stderr)
     return 2
 
 
+def _params(config):
+    from .params import RobotParams
+
+    return RobotParams.from_toml(config) if config else RobotParams.paper()
+
+
+@_run("rrr-workspace")
 def workspace_main(argv=None) -> int:
     """``rrr-workspace``: workspace and singularity maps, and the trajectory check."""
-    from .report.output import atomic_output_dir
+    import numpy as np
+
+    from .jsonio import write_json
+    from .report.output import atomic_output, check_output_folder
     from .report.workspace_figures import (
         plot_dexterity,
         plot_orientation_workspace,
@@ -46,9 +125,9 @@ def workspace_main(argv=None) -> int:
         orientation_workspace,
     )
 
-    parser = argparse.ArgumentParser(
-        prog="rrr-workspace",
-        description="Workspace, singularity and dexterity maps of the 3-RRR; with "
+    parser = _parser(
+        "rrr-workspace",
+        "Workspace, singularity and dexterity maps of the 3-RRR; with "
                     "--check-trajectory, whether a trajectory stays inside the workspace and "
                     "clear of singularities (exit status 1 when it does not).")
     parser.add_argument("--check-trajectory", nargs="?", const="paper", metavar="CSV",
@@ -57,32 +136,30 @@ def workspace_main(argv=None) -> int:
     parser.add_argument("--config", metavar="TOML", help="robot parameters (see README)")
     parser.add_argument("--mode", type=_mode_arg, help="working mode, e.g. 1,1,1 (default: "
                         "the config's)")
-    parser.add_argument("--phi-deg", type=float, default=None,
+    parser.add_argument("--phi-deg", type=_finite, default=None,
                         help="orientation of the fixed-orientation maps (default: the "
                              "trajectory's mean, else 0)")
     parser.add_argument("--resolution", type=int, default=400, help="grid points per axis")
-    parser.add_argument("--bounds", type=float, nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
+    parser.add_argument("--bounds", type=_finite, nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"),
                         help="map bounds in m (default: a box holding the workspace)")
     parser.add_argument("--orientation-resolution", type=int, default=100,
                         help="grid points per axis of the orientation workspace (0 skips it)")
     parser.add_argument("--n-phi", type=int, default=180,
                         help="orientations sampled for the orientation workspace")
-    parser.add_argument("--tol", type=float, default=1e-3,
+    parser.add_argument("--tol", type=_finite, default=1e-3,
                         help="normalized determinant below which a pose counts as singular")
     parser.add_argument("--out", default="reports/workspace", help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bars or summary")
     args = parser.parse_args(argv)
     prog = parser.prog
 
-    try:
-        params = RobotParams.from_toml(args.config) if args.config else RobotParams.paper()
-        trajectory = None
-        if args.check_trajectory == "paper":
-            trajectory = paper_trajectory()
-        elif args.check_trajectory is not None:
-            trajectory = load_trajectory_csv(args.check_trajectory)
-    except (ConfigError, TrajectoryError) as exc:
-        return _fail(prog, exc)
+    params = _params(args.config)
+    check_output_folder(args.out)
+    trajectory = None
+    if args.check_trajectory == "paper":
+        trajectory = paper_trajectory()
+    elif args.check_trajectory is not None:
+        trajectory = load_trajectory_csv(args.check_trajectory)
     if args.resolution < 2 or args.orientation_resolution < 0 or args.n_phi < 1:
         return _fail(prog, "--resolution must be >= 2, --orientation-resolution >= 0, "
                            "--n-phi >= 1")
@@ -116,7 +193,7 @@ def workspace_main(argv=None) -> int:
                "trajectory_check": None if check is None else check.to_dict(),
                "parameters": params.to_dict(),
                "characteristic_length_m": params.geometry.characteristic_length_m}
-    with atomic_output_dir(args.out) as tmp:
+    with atomic_output(args.out, prog) as tmp:
         save_figure(plot_workspace(ws, poses, params)[0], tmp / "workspace")
         save_figure(plot_dexterity(ws, poses, params)[0], tmp / "dexterity")
         ws.to_npz(tmp / "workspace_map.npz")
@@ -125,7 +202,7 @@ def workspace_main(argv=None) -> int:
             ow.to_npz(tmp / "orientation_workspace.npz")
         if check is not None:
             check.to_json(tmp / "trajectory_check.json")
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        write_json(tmp / "summary.json", summary)
 
     if not args.quiet:
         s = summary["workspace"]
@@ -150,21 +227,12 @@ def workspace_main(argv=None) -> int:
     return 0 if check is None or check.ok else 1
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(workspace_main())
-
-
-def _params_or_fail(prog, config):
-    try:
-        return RobotParams.from_toml(config) if config else RobotParams.paper(), None
-    except ConfigError as exc:
-        return None, _fail(prog, exc)
-
-
+@_run("rrr-smc-analysis")
 def smc_analysis_main(argv=None) -> int:
     """``rrr-smc-analysis``: the SMC loop with python-control (poles, margins, sampling,
     mismatch, coupling)."""
     from .analysis.smc import full_analysis, smc_loop
+    from .jsonio import write_json
     from .report.analysis_figures import (
         plot_coupling,
         plot_dt_sweep,
@@ -172,35 +240,34 @@ def smc_analysis_main(argv=None) -> int:
         plot_mismatch,
         plot_pole_map,
     )
-    from .report.output import atomic_output_dir
+    from .report.output import atomic_output, check_output_folder
     from .report.workspace_figures import save_figure
 
-    parser = argparse.ArgumentParser(
-        prog="rrr-smc-analysis",
-        description="Analyse the sliding-mode loop of one motor: poles against the design, "
+    parser = _parser(
+        "rrr-smc-analysis",
+        "Analyse the sliding-mode loop of one motor: poles against the design, "
                     "margins at the plant input, sampling, model mismatch, and the coupling "
                     "of the multibody plant.")
     parser.add_argument("--config", metavar="TOML", help="robot parameters")
-    parser.add_argument("--dt", type=float, default=0.01, help="control period, s")
+    parser.add_argument("--dt", type=_finite, default=0.01, help="control period, s")
     parser.add_argument("--out", default="reports/smc_analysis", help="output folder")
     parser.add_argument("--no-tracking", action="store_true",
                         help="skip the tracking simulations of the dt sweep (fast)")
-    parser.add_argument("--quiet", action="store_true")
+    parser.add_argument("--quiet", action="store_true", help="no summary")
     args = parser.parse_args(argv)
-    params, rc = _params_or_fail(parser.prog, args.config)
-    if rc:
-        return rc
-    if not args.dt > 0:
-        return _fail(parser.prog, f"--dt {args.dt!r}: must be positive")
+    prog = parser.prog
+    params = _params(args.config)
+    if not 0 < args.dt <= 1:
+        return _fail(prog, f"--dt {args.dt!r}: must be in (0, 1] s")
+    check_output_folder(args.out)
     summary = full_analysis(params, dt=args.dt, tracking=not args.no_tracking)
-    with atomic_output_dir(args.out) as tmp:
+    with atomic_output(args.out, prog) as tmp:
         save_figure(plot_pole_map(summary), tmp / "poles")
         save_figure(plot_loop_bode_nyquist(smc_loop(params.motor)), tmp / "loop_bode_nyquist")
         save_figure(plot_dt_sweep(summary), tmp / "dt_sweep")
         save_figure(plot_mismatch(summary), tmp / "mismatch")
         save_figure(plot_coupling(summary), tmp / "coupling")
-        (tmp / "summary.json").write_text(json.dumps(summary, indent=1) + "\n",
-                                          encoding="utf-8")
+        write_json(tmp / "summary.json", summary, indent=1)
     if not args.quiet:
         loop, sw, mm = summary["loop"], summary["dt_sweep"], summary["mismatch"]
         cp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j" for p in loop["continuous_poles"])
@@ -220,33 +287,34 @@ def smc_analysis_main(argv=None) -> int:
     return 0
 
 
+@_run("rrr-lyapunov")
 def lyapunov_main(argv=None) -> int:
     """``rrr-lyapunov``: numerical check of the learning-rate condition of eq. (34)."""
     from .analysis.lyapunov import lyapunov_check
+    from .jsonio import dumps, write_json
     from .report.figures import fig_lyapunov
-    from .report.output import atomic_output_dir
+    from .report.output import atomic_output, check_output_folder
     from .report.workspace_figures import save_figure
     from .simulation import SimulationDivergedError
 
-    parser = argparse.ArgumentParser(
-        prog="rrr-lyapunov",
-        description="Run a case and check, per step and actuator, that the learning rate "
+    parser = _parser(
+        "rrr-lyapunov",
+        "Run a case and check, per step and actuator, that the learning rate "
                     "of eq. (34) makes the predicted dV2 of eq. (25) non-positive, and how "
                     "often the realized dV2 is.  Exit status 1 when the predicted "
                     "condition fails beyond rounding.")
     parser.add_argument("--case", required=True, help="case key (1, 2, ...)")
     parser.add_argument("--controller", default="SYNC2")
     parser.add_argument("--config", metavar="TOML", help="robot parameters")
-    parser.add_argument("--transient-s", type=float, default=1.0,
+    parser.add_argument("--transient-s", type=_finite, default=1.0,
                         help="initial transient excluded from the 'after' fraction, s")
     parser.add_argument("--json", action="store_true", help="print the JSON summary")
     parser.add_argument("--out", default=None,
                         help="output folder (default reports/lyapunov/case<N>)")
     args = parser.parse_args(argv)
     out = args.out or f"reports/lyapunov/case{args.case}"
-    params, rc = _params_or_fail(parser.prog, args.config)
-    if rc:
-        return rc
+    params = _params(args.config)
+    check_output_folder(out)
     try:
         report, result = lyapunov_check(args.case, args.controller, params, args.transient_s)
     except SimulationDivergedError as exc:
@@ -255,70 +323,74 @@ def lyapunov_main(argv=None) -> int:
     except ValueError as exc:
         return _fail(parser.prog, exc)
     data = report.to_dict()
-    with atomic_output_dir(out) as tmp:
+    with atomic_output(out, parser.prog) as tmp:
         save_figure(fig_lyapunov(result, report, f"Case {report.case}"),
                     tmp / f"lyapunov_case{report.case}")
-        (tmp / f"lyapunov_case{report.case}.json").write_text(json.dumps(data, indent=2) + "\n",
-                                                              encoding="utf-8")
+        write_json(tmp / f"lyapunov_case{report.case}.json", data)
     if args.json:
-        print(json.dumps(data, indent=2))
+        print(dumps(data))
     else:
         print(report.verdict())
     return 0 if report.ok else 1
 
 
+@_run("rrr-report")
 def report_main(argv=None) -> int:
     """``rrr-report``: simulate, analyse and write the PDF and HTML comparison."""
     import shlex
 
     from .controllers import CONTROLLERS
-    from .report.build import build_report, parse_cases, parse_controllers, parse_settings
+    from .report.build import (
+        FORMATS,
+        build_report,
+        parse_cases,
+        parse_controllers,
+        parse_formats,
+        parse_settings,
+    )
+    from .report.output import check_output_folder
 
-    parser = argparse.ArgumentParser(
-        prog="rrr-report",
-        description="Run NONSYNC, SYNC1 and SYNC2 through the paper's cases and write the "
-                    "comparison report (report.html, report.pdf, metrics.json, metrics.csv, "
-                    "figures/, results/) under --out.")
+    parser = _parser(
+        "rrr-report",
+        "Run NONSYNC, SYNC1 and SYNC2 through the paper's cases and write the comparison "
+        "report (report.html, report.pdf, metrics.json, metrics.csv, figures/, results/) "
+        "under --out.  Only these entries of --out are replaced; its other files are left "
+        "alone.")
     parser.add_argument("--case", default="all", help="all, or case keys such as 1,2")
     parser.add_argument("--controllers", default=",".join(CONTROLLERS),
                         help="comma-separated controllers")
     parser.add_argument("--out", default="reports", help="output folder")
-    parser.add_argument("--format", default="html,pdf", help="html, pdf or html,pdf")
-    parser.add_argument("--config", metavar="TOML", help="robot parameters")
+    parser.add_argument("--format", default=",".join(FORMATS),
+                        help="comma-separated formats: " + ", ".join(FORMATS))
+    parser.add_argument("--config", metavar="TOML", help="robot parameters (default: the "
+                        "paper's)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a case setting for every case, e.g. dt_s=0.005 or "
-                             "control.smc.K=20 (repeatable; values are JSON)")
+                             "control.smc.K=20 (repeatable; values are JSON; see "
+                             "--list-settings)")
+    parser.add_argument("--list-settings", action="store_true",
+                        help="print every setting usable with --set (default, type, unit, "
+                             "allowed values) and exit")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
-    prog = parser.prog
-    params, rc = _params_or_fail(prog, args.config)
-    if rc:
-        return rc
-    try:
-        cases = parse_cases(args.case)
-        controllers = parse_controllers(args.controllers)
-        overrides = parse_settings(args.set)
-        formats = tuple(f.strip() for f in args.format.split(",") if f.strip())
-    except ValueError as exc:
-        return _fail(prog, exc)
+    if args.list_settings:
+        from .settings import describe_settings
+
+        print(describe_settings())
+        return 0
+    params = _params(args.config)
+    cases = parse_cases(args.case)
+    controllers = parse_controllers(args.controllers)
+    overrides = parse_settings(args.set)
+    formats = parse_formats(args.format)
+    check_output_folder(args.out)
     command = "rrr-report " + " ".join(shlex.quote(a) for a in
                                        (sys.argv[1:] if argv is None else argv))
-    try:
-        metrics = build_report(args.out, cases, controllers, formats, params, overrides,
-                               progress=not args.quiet, command=command)
-    except ValueError as exc:  # bad settings, found before any work
-        return _fail(prog, exc)
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted; the previous report in {args.out} is untouched",
-              file=sys.stderr)
-        return 130
-    except Exception as exc:  # noqa: BLE001 - say what failed, keep the old report
-        print(f"{prog}: failed ({type(exc).__name__}: {exc}); the previous report in "
-              f"{args.out} is untouched", file=sys.stderr)
-        return 1
+    metrics = build_report(args.out, cases, controllers, formats, params, overrides,
+                           progress=not args.quiet, command=command)
     if not args.quiet:
         verdicts = [c["verdict"] for c in metrics["claims"]]
-        print(f"wrote {args.out}/report.html, report.pdf, metrics.json: "
-              f"{verdicts.count(True)} of the paper's claims hold, {verdicts.count(False)} "
-              f"fail, {verdicts.count(None)} not evaluated")
+        files = ", ".join([f"report.{f}" for f in formats] + ["metrics.json", "metrics.csv"])
+        print(f"wrote {files} in {args.out}/: {verdicts.count(True)} of the paper's claims "
+              f"hold, {verdicts.count(False)} fail, {verdicts.count(None)} not evaluated")
     return 0

@@ -40,6 +40,7 @@ import numpy as np
 import scipy.linalg
 
 from . import kinematics as kin
+from .errors import SingularPoseError
 from .params import Motor, RobotParams
 
 __all__ = [
@@ -54,6 +55,9 @@ __all__ = [
     "linearize",
     "trajectory_operating_point",
 ]
+
+#: elbow sine below which :func:`mass_matrix` calls a pose type I singular
+SINGULAR_ELBOW_SINE = 1e-6
 
 #: plant names accepted by :func:`make_plant`
 PLANTS = ("decoupled", "multibody")
@@ -174,12 +178,32 @@ def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
     ------
     UnreachablePoseError
         If a pose cannot be assembled.
+    SingularPoseError
+        At a type I singularity (a chain stretched or folded: the elbow's sine below
+        ``SINGULAR_ELBOW_SINE`` = 1e-6, i.e. within about 1e-13 m of the workspace
+        boundary), where M is unbounded (it grows as 1 / sin^2 of the elbow angle) and
+        what floating point gives is noise.
     """
     params = params if params is not None else RobotParams.paper()
-    kin.inverse_kinematics(pose, params, mode)  # raises for unreachable poses
+    theta = kin.inverse_kinematics(pose, params, mode)  # raises for unreachable poses
+    _, B = kin.jacobians(pose, theta, params)
+    g = params.geometry
+    sine = np.abs(np.diagonal(np.atleast_3d(B) if B.ndim == 3 else B[None], axis1=-2,
+                              axis2=-1)) / (2 * np.asarray(g.link1) * np.asarray(g.link2))
+    bad = np.argwhere(~(sine >= SINGULAR_ELBOW_SINE))  # NaN counts as singular
+    if bad.size:
+        k, chain = int(bad[0, 0]), int(bad[0, 1])
+        raise SingularPoseError(
+            f"pose {np.atleast_2d(pose)[k].tolist()}: chain {chain + 1} is stretched or "
+            f"folded (type I singularity; sine of its elbow angle {sine[k, chain]:.3g}): the "
+            "mass matrix is unbounded there")
     m = kin._mode(mode, params)
     (flat,) = kin.model(params).evaluate(_mass_matrix_function(params), np.atleast_2d(pose), m)
     M = flat.reshape(-1, 3, 3, order="F")
+    if not np.all(np.isfinite(M)):
+        k = int(np.argmax(~np.all(np.isfinite(M), axis=(1, 2))))
+        raise SingularPoseError(f"pose {np.atleast_2d(pose)[k].tolist()}: the mass matrix "
+                                "is not finite (a singular pose)")
     return M[0] if np.ndim(pose) == 1 else M
 
 

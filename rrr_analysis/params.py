@@ -261,7 +261,11 @@ class RobotParams:
         try:
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
-            raise ConfigError(f"{path}: cannot read the config file ({exc.strerror})") from exc
+            raise ConfigError(f"{path}: cannot read the config file ({exc.strerror})") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: not a UTF-8 text file (byte {exc.start}: "
+                              f"{exc.object[exc.start:exc.start + 1]!r}); TOML is UTF-8 "
+                              "text") from None
         try:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:

@@ -1,4 +1,5 @@
 import dataclasses
+import re
 
 import control
 import numpy as np
@@ -248,3 +249,25 @@ def test_motor_function_is_eqs_5_and_6_with_the_gear():
     assert joint[0] == pytest.approx(3.0 / 50.0)
     with pytest.raises(ValueError, match="gear_ratio"):
         dyn.motor_function(m, gear_ratio=-1.0)
+
+
+@pytest.mark.parametrize("angle_deg", [0.0, 30.0, 65.0])
+def test_mass_matrix_refuses_a_type_I_singular_pose(angle_deg):
+    """Chain 1 stretched (|C1 - A1| = l1 + l2): M is unbounded; never a silent 1e14 or NaN."""
+    from rrr_analysis.errors import SingularPoseError
+
+    p = RobotParams.paper()
+    a = np.radians(angle_deg)
+    P = p.geometry.base_array[0] + 1.0 * np.array([np.cos(a), np.sin(a)]) \
+        - p.geometry.platform_array[0]
+    with pytest.raises(SingularPoseError, match="chain 1 is stretched or folded"):
+        dyn.mass_matrix(np.array([*P, 0.0]), p)
+    # a batch with one singular pose fails too, naming that pose
+    with pytest.raises(SingularPoseError, match=re.escape(f"pose [{float(P[0])!r}")):
+        dyn.mass_matrix(np.array([[0.5, 0.35, 0.0], [*P, 0.0]]), p)
+    # just inside, M is large but finite and symmetric
+    inside = np.array([*(P - 1e-4 * np.array([np.cos(a), np.sin(a)])), 0.0])
+    M = dyn.mass_matrix(inside, p)
+    assert np.all(np.isfinite(M)) and np.abs(M).max() > 10 * np.abs(
+        dyn.mass_matrix(np.array([0.5, 0.35, 0.0]), p)).max()
+    np.testing.assert_allclose(M, M.T, rtol=1e-9)

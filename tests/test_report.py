@@ -33,7 +33,8 @@ def test_report_files(full_report):
     assert runs == sorted(f"case{c}_{k}.npz" for c in CASES for k in CONTROLLERS)
     # other tools' output in the same folder survives, and no temporary folder is left
     assert (full_report / "workspace" / "keep.txt").read_text() == "another tool's output"
-    assert not [p for p in full_report.iterdir() if p.name.startswith(".")]
+    hidden = [p.name for p in full_report.iterdir() if p.name.startswith(".")]
+    assert hidden == [".rrr_analysis-rrr-report.json"]  # the manifest, no temporary folder
 
 
 def test_metrics_json_schema(full_report):

@@ -24,18 +24,20 @@ from tqdm import tqdm
 from ..analysis.lyapunov import lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
 from ..controllers import CONTROLLERS, default_settings, make_controller
+from ..errors import ConfigError
+from ..jsonio import write_json
 from ..params import RobotParams
 from ..scenarios import CASES, get_case, paper_trajectory
-from ..simulation import SimulationDivergedError, simulate
+from ..simulation import SimulationDivergedError, check_run_size, simulate
 from ..workspace import check_trajectory
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
 from .figures import case_figures
-from .output import atomic_output_entries
+from .output import atomic_output
 from .pdf import write_pdf
 
-__all__ = ["build_report", "parse_cases", "parse_controllers", "parse_settings",
-           "METRIC_COLUMNS"]
+__all__ = ["build_report", "parse_cases", "parse_controllers", "parse_formats",
+           "parse_settings", "FORMATS", "METRIC_COLUMNS"]
 
 #: metrics shown in the per-case tables: (key, header, format)
 METRIC_COLUMNS = (
@@ -56,15 +58,28 @@ PACKAGES = ("rrr_analysis", "casadi", "control", "numpy", "scipy", "matplotlib",
             "tqdm")
 
 
+#: the report formats, in the order they are written
+FORMATS = ("html", "pdf")
+
+
 def parse_cases(text) -> list:
-    """``all`` or a comma-separated list of case keys."""
+    """``all`` or a comma-separated list of case keys.
+
+    Raises
+    ------
+    ConfigError
+        Naming an unknown case.
+    """
     if text in (None, "all"):
         return list(CASES)
     keys = [k.strip() for k in str(text).split(",") if k.strip()]
-    for k in keys:
-        get_case(k)  # raises ValueError naming the case
     if not keys:
-        raise ValueError(f"--case {text!r}: no case given")
+        raise ConfigError(f"--case {text!r}: no case given (all, or keys such as 1,2)")
+    for k in keys:
+        try:
+            get_case(k)
+        except ValueError as exc:
+            raise ConfigError(f"--case {text!r}: {exc}") from None
     return keys
 
 
@@ -72,20 +87,44 @@ def parse_controllers(text) -> list:
     names = [n.strip() for n in str(text).split(",") if n.strip()]
     bad = [n for n in names if n not in CONTROLLERS]
     if bad or not names:
-        raise ValueError(f"--controllers {text!r}: unknown controller(s) {bad} (choose from "
-                         f"{', '.join(CONTROLLERS)})")
+        raise ConfigError(f"--controllers {text!r}: unknown controller(s) {bad} (choose "
+                          f"from {', '.join(CONTROLLERS)})" if bad else
+                          f"--controllers {text!r}: no controller given")
     return names
 
 
+def parse_formats(text) -> tuple:
+    """Comma-separated report formats (``html``, ``pdf``), at least one."""
+    formats = tuple(dict.fromkeys(f.strip() for f in str(text).split(",") if f.strip()))
+    bad = [f for f in formats if f not in FORMATS]
+    if bad:
+        raise ConfigError(f"--format {text!r}: unknown format(s) {bad} (choose from "
+                          f"{', '.join(FORMATS)})")
+    if not formats:
+        raise ConfigError(f"--format {text!r}: no format given (choose from "
+                          f"{', '.join(FORMATS)})")
+    return formats
+
+
 def parse_settings(items) -> dict:
-    """``key=value`` strings to overrides; values are JSON (numbers, lists) or strings."""
+    """``key=value`` strings to overrides; values are JSON (numbers, lists, true, null), or
+    else plain strings (``plant=multibody``).  The values are checked against
+    :data:`rrr_analysis.settings.SETTINGS` when the cases are resolved.
+
+    Raises
+    ------
+    ConfigError
+        For an item without ``=``, an empty key or an empty value.
+    """
     out = {}
     for item in items or ():
         if "=" not in item:
-            raise ValueError(f"--set {item!r}: expected key=value")
+            raise ConfigError(f"--set {item!r}: expected key=value (see --list-settings)")
         key, raw = (s.strip() for s in item.split("=", 1))
         if not key:
-            raise ValueError(f"--set {item!r}: empty key")
+            raise ConfigError(f"--set {item!r}: empty key")
+        if not raw:
+            raise ConfigError(f"--set {item!r}: no value given for {key}")
         try:
             out[key] = json.loads(raw)
         except json.JSONDecodeError:
@@ -97,9 +136,13 @@ def _validate(cases, controllers, params, overrides):
     """Fail before any work on a bad setting: resolve every case and build each controller."""
     resolved = {}
     for key in cases:
-        s = get_case(key).resolved(overrides)
+        s = get_case(key).resolved(overrides)  # ConfigError naming the key and the value
+        check_run_size(s["dt_s"], s["duration_s"], s["smc_substeps"])
         for name in controllers:
-            make_controller(name, params.motor, float(s["dt_s"]), s["control"])
+            try:
+                make_controller(name, params.motor, float(s["dt_s"]), s["control"])
+            except ValueError as exc:
+                raise ConfigError(f"case {key}, {name}: {exc}") from None
         # record every controller setting the runs use, not only the overrides
         resolved[key] = {**s, "control": default_settings(s["control"])}
     return resolved
@@ -168,16 +211,16 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
 
     Raises
     ------
-    ValueError
+    ConfigError
         For an unknown case, controller, format or setting (before any work is done).
+    RunTooLargeError
+        When a case's runs would not fit in memory.
     """
     params = params if params is not None else RobotParams.paper()
     cases = parse_cases(cases) if isinstance(cases, str) else list(cases)
     controllers = list(controllers)
     formats = tuple(formats)
-    bad = [f for f in formats if f not in ("html", "pdf")]
-    if bad:
-        raise ValueError(f"--format: unknown format(s) {bad} (choose html, pdf)")
+    formats = parse_formats(",".join(formats))
     overrides = dict(overrides or {})
     resolved = _validate(cases, controllers, params, overrides)
     command = command or "rrr_analysis.report.build_report()"
@@ -186,7 +229,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
 
     # every figure stays open until the PDF and the HTML are written: no pyplot warning
     with bar, matplotlib.rc_context({"figure.max_open_warning": 0}), \
-            atomic_output_entries(out) as tmp:
+            atomic_output(out, "rrr-report") as tmp:
         (tmp / "figures").mkdir()
         (tmp / "results").mkdir()
         metrics = {"cases": {}, "meta": {}}
@@ -253,8 +296,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
         _close(sections, smc_figs)
         if "html" in formats:
             _write_html(tmp / "report.html", metrics, sections, smc_figs, svgs)
-        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=1, default=_jsonable)
-                                          + "\n", encoding="utf-8")
+        write_json(tmp / "metrics.json", metrics, indent=1)
         _write_csv(tmp / "metrics.csv", metrics)
         bar.update(1)
     return metrics
@@ -286,6 +328,16 @@ def _render(jobs):
         Path(f"{stem}.svg").write_text(_svg(fig), encoding="utf-8")
 
 
+def _render_child(jobs):
+    """The forked renderer: Ctrl-C and SIGTERM end it silently (the parent reports them and
+    removes the partial output), never with a traceback of its own."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _render(jobs)
+
+
 def _save_figures(folder, sections, smc_figs, want_svg, pdf_job=None):
     """Write every figure as PNG and SVG, and run ``pdf_job`` meanwhile.
 
@@ -305,12 +357,15 @@ def _save_figures(folder, sections, smc_figs, want_svg, pdf_job=None):
         if pdf_job:
             pdf_job()
     else:
-        proc = ctx.Process(target=_render, args=(child_jobs,))
+        proc = ctx.Process(target=_render_child, args=(child_jobs,))
         proc.start()
         try:
             if pdf_job:
                 pdf_job()
             _render(own_jobs)
+        except BaseException:
+            proc.terminate()  # Ctrl-C, SIGTERM or a failure here: stop the child at once
+            raise
         finally:
             proc.join()
         if proc.exitcode != 0:
