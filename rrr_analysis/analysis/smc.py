@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import control
 import numpy as np
+from scipy.optimize import brentq
 
 from .. import kinematics as kin
 from ..controllers.smc import SMCSettings
@@ -38,12 +39,17 @@ from ..dynamics import (
 from ..params import Motor, RobotParams
 from ..scenarios import PAPER_DT_S, paper_trajectory
 
-__all__ = ["SMCLoop", "smc_loop", "closed_loop_poles", "loop_analysis", "dt_sweep",
-           "mismatch_sweep", "coupling_along_trajectory", "full_analysis", "DESIGN_TOLERANCE"]
+__all__ = ["SMCLoop", "smc_loop", "closed_loop_poles", "continuous_spectral_abscissa_per_s",
+           "sampled_spectral_radius", "design_deviation", "loop_analysis", "dt_sweep",
+           "mismatch_loop", "mismatch_sweep", "coupling_along_trajectory", "full_analysis",
+           "DESIGN_TOLERANCE", "LIMIT_RTOL"]
 
 #: relative deviation of the slow closed-loop poles from -C and -K beyond which the design
 #: intent counts as lost
 DESIGN_TOLERANCE = 0.10
+
+#: relative tolerance to which stability limits and the dt threshold are bisected
+LIMIT_RTOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -102,6 +108,25 @@ def closed_loop_poles(loop: SMCLoop, dt=None, didt="neglect") -> np.ndarray:
     return p[np.argsort(np.abs(p))]
 
 
+def continuous_spectral_abscissa_per_s(loop: SMCLoop) -> float:
+    """Largest real part of the continuous closed-loop poles, 1/s (< 0: stable).
+
+    A continuous function of the plant parameters, so its sign changes can be bisected.
+    """
+    return float(np.max(np.linalg.eigvals(loop.A + loop.B @ loop.F).real))
+
+
+def sampled_spectral_radius(loop: SMCLoop, dt, didt="neglect") -> float:
+    """Largest |z| of the ZOH-sampled closed loop at the sample time ``dt`` s (< 1: stable)."""
+    return float(np.max(np.abs(np.linalg.eigvals(_discrete(loop, dt, didt)))))
+
+
+def design_deviation(loop: SMCLoop, dt=None) -> float:
+    """Relative deviation of the two slowest closed-loop poles from -C and -K: continuous
+    (``dt`` None) or the s-equivalents of the loop sampled at ``dt`` s."""
+    return _design_deviation(loop, closed_loop_poles(loop, dt))
+
+
 def _design_deviation(loop, poles):
     """Relative distance of the two slowest non-zero poles from -C and -K."""
     slow = [p for p in poles if np.isfinite(p) and abs(p) > 1e-9][:2]
@@ -113,47 +138,84 @@ def _design_deviation(loop, poles):
 
 
 def loop_analysis(loop: SMCLoop, dt=PAPER_DT_S) -> dict:
-    """Poles, margins and the reference step of the continuous and sampled loops."""
+    """Poles, margins and the reference step of the continuous and sampled loops.
+
+    The loop is broken at the plant input: L(s) = -F (sI - A)^-1 B (sampled: the ZOH
+    plant at ``dt`` s), unity negative feedback.
+
+    Returns
+    -------
+    dict
+        Poles as [Re, Im] pairs, in 1/s (``_per_s``; ``sampled_poles_z`` dimensionless).
+        ``margins``: ``gain_margin`` (linear factor, also ``gain_margin_dB``),
+        ``phase_margin_deg``, ``stability_margin`` (least distance of L(jw) from -1),
+        ``gain_crossover_rad_s`` (|L| = 1, where the phase margin is read),
+        ``phase_crossover_rad_s`` (arg L = -180 deg, where the gain margin is read),
+        ``disk_margin`` (alpha of the balanced disk, skew 0), ``disk_gain_margin_dB``
+        (python-control's DGM, in dB), ``disk_gain_interval`` (the linear gain factors
+        [gamma_min, gamma_max] the disk guarantees), ``disk_phase_margin_deg``.
+        ``sampled_margins``: the same classical margins of the ZOH loop.  ``step_info*``:
+        the step of theta_r by 1 rad, ``rise_time_s`` (10 to 90 %), ``settling_time_s``
+        (2 %), ``overshoot_percent``, ``steady_state_value_rad``.
+    """
     s = loop.settings
     L = control.ss(loop.A, loop.B, -loop.F, 0)  # loop broken at the plant input
-    gm, pm, sm, wg, wp, ws = control.stability_margins(L)
+    # python-control returns (gm, pm, sm, w_phase_crossover, w_gain_crossover, w_sm)
+    gm, pm, sm, w_pc, w_gc, w_sm = control.stability_margins(L)
     omega = np.logspace(-2, 6, 2000)
-    dm, dgm, dpm = control.disk_margins(L, omega)
+    dm, dgm_dB, dpm = control.disk_margins(L, omega)  # alpha, dB, deg (skew 0)
+    dm = float(dm)
     # reference step: theta_r steps, its derivatives are zero, so r = K C theta_r
     ref = control.ss(loop.A + loop.B @ loop.F, loop.B * loop.G * s.K * s.C,
                      np.array([[1.0, 0.0, 0.0]]), 0)
     design = control.tf([s.K * s.C], [1, s.C + s.K, s.K * s.C])
     info, info_design = control.step_info(ref), control.step_info(design)
     Ad, Bd = _zoh(loop.A, loop.B, dt)
-    Ld = control.ss(Ad, Bd, -loop.F, 0, dt)
-    gm_d, pm_d, *_ = control.stability_margins(Ld)
+    Ld = control.ss(Ad, Bd, -loop.F, 0, dt)  # the *open* sampled loop
+    gm_d, pm_d, sm_d, w_pc_d, w_gc_d, _ = control.stability_margins(Ld)
     refd = control.ss(Ad + Bd @ loop.F, Bd * loop.G * s.K * s.C, np.array([[1.0, 0.0, 0.0]]),
                       0, dt)
     info_d = control.step_info(refd)
     cont = closed_loop_poles(loop)
     disc = {m: closed_loop_poles(loop, dt, m) for m in ("neglect", "measured")}
     return {
-        "design_poles": loop.design_poles.tolist(),
-        "continuous_poles": _c(cont),
+        "design_poles_per_s": loop.design_poles.tolist(),
+        "continuous_poles_per_s": _c(cont),
         "continuous_design_deviation": _design_deviation(loop, cont),
         "continuous_didt_exact": "ill-posed: with eq. (6) substituted the voltage drops out "
                                  "of eq. (12)",
         "sampled_dt_s": dt,
-        "sampled_poles_s_equivalent": _c(disc["neglect"]),
+        "sampled_poles_s_equivalent_per_s": _c(disc["neglect"]),
         "sampled_poles_z": _c(np.linalg.eigvals(_discrete(loop, dt))),
         "sampled_design_deviation": _design_deviation(loop, disc["neglect"]),
-        "sampled_didt_measured_poles_s_equivalent": _c(disc["measured"]),
-        "sampled_didt_measured_stable": bool(np.all(np.abs(np.linalg.eigvals(
-            _discrete(loop, dt, "measured"))) < 1)),
-        "margins": {"gain_margin": _f(gm), "phase_margin_deg": _f(pm),
-                    "stability_margin": _f(sm), "gain_crossover_rad_s": _f(wp),
-                    "phase_crossover_rad_s": _f(wg),
-                    "disk_margin": _f(np.min(dm)), "disk_gain_margin": _f(np.min(dgm)),
-                    "disk_phase_margin_deg": _f(np.min(dpm))},
-        "sampled_margins": {"gain_margin": _f(gm_d), "phase_margin_deg": _f(pm_d)},
+        "sampled_didt_measured_poles_s_equivalent_per_s": _c(disc["measured"]),
+        "sampled_didt_measured_stable": bool(sampled_spectral_radius(loop, dt, "measured") < 1),
+        "margins": {"gain_margin": _f(gm), "gain_margin_dB": _dB(gm),
+                    "phase_margin_deg": _f(pm), "stability_margin": _f(sm),
+                    "gain_crossover_rad_s": _f(w_gc), "phase_crossover_rad_s": _f(w_pc),
+                    "stability_margin_frequency_rad_s": _f(w_sm),
+                    "disk_margin": _f(dm), "disk_gain_margin_dB": _f(dgm_dB),
+                    "disk_gain_interval": _disk_gain_interval(dm),
+                    "disk_phase_margin_deg": _f(dpm)},
+        "sampled_margins": {"gain_margin": _f(gm_d), "gain_margin_dB": _dB(gm_d),
+                            "phase_margin_deg": _f(pm_d), "stability_margin": _f(sm_d),
+                            "gain_crossover_rad_s": _f(w_gc_d),
+                            "phase_crossover_rad_s": _f(w_pc_d)},
         "step_info": _info(info), "step_info_design": _info(info_design),
         "step_info_sampled": _info(info_d),
     }
+
+
+def _disk_gain_interval(alpha):
+    """Real-axis intercepts [gamma_min, gamma_max] of the balanced (skew 0) disk."""
+    if not alpha < 2:
+        return [_f((1 - alpha / 2) / (1 + alpha / 2)), None]
+    return [(1 - alpha / 2) / (1 + alpha / 2), (1 + alpha / 2) / (1 - alpha / 2)]
+
+
+def _dB(gain):
+    gain = float(gain)
+    return _f(20 * np.log10(gain)) if gain > 0 else None
 
 
 def _f(v):
@@ -165,8 +227,21 @@ def _c(poles):
     return [[float(p.real), float(p.imag)] if np.isfinite(p) else None for p in poles]
 
 
+_STEP_KEYS = {"RiseTime": "rise_time_s", "SettlingTime": "settling_time_s",
+              "Overshoot": "overshoot_percent", "SteadyStateValue": "steady_state_value_rad"}
+
+
 def _info(info):
-    return {k: _f(info[k]) for k in ("RiseTime", "SettlingTime", "Overshoot", "SteadyStateValue")}
+    return {new: _f(info[old]) for old, new in _STEP_KEYS.items()}
+
+
+def _roots_on_grid(fn, xs, values, rtol=LIMIT_RTOL):
+    """Every sign change of ``fn`` between adjacent grid points ``xs`` (``values`` =
+    fn(xs)), refined by Brent's method to ``rtol`` relative.  A pair of sign changes
+    between two adjacent grid points is not seen."""
+    neg = np.asarray(values) < 0
+    return [float(brentq(fn, xs[k], xs[k + 1], rtol=rtol, xtol=1e-15))
+            for k in np.nonzero(neg[:-1] != neg[1:])[0]]
 
 
 def dt_sweep(nominal: Motor, settings=None, dts=None, simulate_dts=None, progress=False):
@@ -175,10 +250,12 @@ def dt_sweep(nominal: Motor, settings=None, dts=None, simulate_dts=None, progres
 
     Returns
     -------
-    dict with ``dt_s``, ``poles`` (s-equivalents), ``design_deviation``,
-    ``design_lost_beyond_dt_s`` (the smallest sampled dt whose slow poles deviate from
-    -C, -K by more than :data:`DESIGN_TOLERANCE`), and ``tracking`` (per simulated dt: RMS
-    and final platform error, mm).
+    dict with ``dt_s``, ``poles_per_s`` (s-equivalents ln(z)/dt, [Re, Im] in 1/s),
+    ``design_deviation``, ``design_lost_beyond_dt_s`` (the dt at which the deviation of the
+    slow poles from -C, -K first rises through :data:`DESIGN_TOLERANCE`: bracketed on the
+    sweep, bisected to :data:`LIMIT_RTOL`; None if it does not within the sweep),
+    ``design_within_tolerance_over_whole_range``, ``tolerance``, and ``tracking`` (per
+    simulated dt: RMS and final platform error, mm).
     """
     from ..simulation import simulate
 
@@ -186,7 +263,13 @@ def dt_sweep(nominal: Motor, settings=None, dts=None, simulate_dts=None, progres
     dts = np.logspace(-4, -2, 41) if dts is None else np.asarray(dts, float)
     poles = [closed_loop_poles(loop, dt) for dt in dts]
     dev = np.array([_design_deviation(loop, p) for p in poles])
-    lost = dts[dev > DESIGN_TOLERANCE]
+    excess = dev - DESIGN_TOLERANCE
+    up = np.nonzero((excess[:-1] <= 0) & (excess[1:] > 0))[0]
+    lost = None
+    if up.size:
+        k = up[0]
+        lost = float(brentq(lambda dt: design_deviation(loop, dt) - DESIGN_TOLERANCE,
+                            dts[k], dts[k + 1], rtol=LIMIT_RTOL, xtol=1e-15))
     sims = []
     for dt in (simulate_dts if simulate_dts is not None else (1e-4, 3e-4, 1e-3, 3e-3, 1e-2)):
         smc = dataclasses.asdict(settings) if settings is not None else {}
@@ -194,9 +277,9 @@ def dt_sweep(nominal: Motor, settings=None, dts=None, simulate_dts=None, progres
         sims.append({"dt_s": float(dt), "rms_platform_error_mm": m["rms_platform_error_mm"],
                      "final_platform_error_mm": m["final_platform_error_mm"],
                      "time_to_band_s": m["time_to_band_s"]})
-    return {"dt_s": dts.tolist(), "poles": [_c(p) for p in poles],
-            "design_deviation": dev.tolist(),
-            "design_lost_beyond_dt_s": float(lost.min()) if lost.size else None,
+    return {"dt_s": dts.tolist(), "poles_per_s": [_c(p) for p in poles],
+            "design_deviation": dev.tolist(), "design_lost_beyond_dt_s": lost,
+            "design_within_tolerance_over_whole_range": bool(np.all(excess <= 0)),
             "tolerance": DESIGN_TOLERANCE, "tracking": sims}
 
 
@@ -211,40 +294,81 @@ def reflected_inertia_factor(params: RobotParams, gear_ratio=None) -> float:
     return float(1 + diag.max() / (N**2 * params.motor.J))
 
 
+def mismatch_loop(params: RobotParams, name, factor, settings=None) -> SMCLoop:
+    """The SMC designed on ``params.motor`` acting on a motor whose ``name`` (J, Kt, Kb,
+    Ra, ...) is ``factor`` times the nominal value."""
+    true = dataclasses.replace(params.motor, **{name: getattr(params.motor, name) * factor})
+    return smc_loop(params.motor, true, settings)
+
+
 def mismatch_sweep(params: RobotParams, dt=PAPER_DT_S, settings=None, n=41):
-    """Closed-loop poles as the true J, Kt or Ra departs from the nominal value.
+    """Closed-loop poles and stability limits as the true J, Kt, Kb or Ra departs from the
+    nominal value.
 
     J from 0.2 up to the reflected inertia of the multibody plant (default gear ratio),
     Kt and Ra from 0.2 to 5, and Kb from 0.5 to 2 (the law cancels the back-EMF with the
-    nominal Kb, so the loop is most sensitive to it).  For each factor: continuous poles and
-    the sampled poles z, and whether each loop is stable.
+    nominal Kb, so the loop is most sensitive to it), ``n`` factors log-spaced.
+
+    Returns
+    -------
+    dict
+        Per parameter: ``range`` (true/nominal), ``points`` (per factor: poles, the
+        continuous spectral abscissa in 1/s, the sampled spectral radius, stability), and
+        for ``kind`` in continuous, sampled (at ``dt`` s):
+
+        - ``{kind}_boundaries``: every factor where stability changes, bracketed between
+          adjacent sweep points and bisected (Brent) to :data:`LIMIT_RTOL` relative on the
+          spectral abscissa / radius - 1;
+        - ``{kind}_stable_limits``: [lower, upper], the boundaries next below and above the
+          nominal factor 1, None where there is none within the sweep;
+        - ``{kind}_stable_range``: the stable interval around the nominal, the limits with
+          the sweep ends where there is none; None if the nominal loop is unstable;
+        - ``{kind}_all_stable``: stable over the whole sweep.
+
+        ``direct_drive``: stability at the inertia of the plant without gears.
     """
     ranges = {"J": (0.2, reflected_inertia_factor(params)), "Kt": (0.2, 5.0),
               "Ra": (0.2, 5.0), "Kb": (0.5, 2.0)}
+    margins = {
+        "continuous": lambda name, f: continuous_spectral_abscissa_per_s(
+            mismatch_loop(params, name, f, settings)),
+        "sampled": lambda name, f: sampled_spectral_radius(
+            mismatch_loop(params, name, f, settings), dt) - 1.0}
     out = {}
     for name, (lo, hi) in ranges.items():
         factors = np.logspace(np.log10(lo), np.log10(hi), n)
         rows = []
         for f in factors:
-            true = dataclasses.replace(params.motor, **{name: getattr(params.motor, name) * f})
-            loop = smc_loop(params.motor, true, settings)
+            loop = mismatch_loop(params, name, f, settings)
             pc = closed_loop_poles(loop)
             z = np.linalg.eigvals(_discrete(loop, dt))
-            rows.append({"factor": float(f), "continuous_poles": _c(pc),
+            rows.append({"factor": float(f), "continuous_poles_per_s": _c(pc),
+                         "continuous_spectral_abscissa_per_s": float(np.max(pc.real)),
                          "continuous_stable": bool(np.all(pc.real < 0)),
                          "sampled_poles_z": _c(z),
+                         "sampled_spectral_radius": float(np.max(np.abs(z))),
                          "sampled_stable": bool(np.all(np.abs(z) < 1))})
-        stable = [r["factor"] for r in rows if r["sampled_stable"]]
-        out[name] = {"range": [float(lo), float(hi)], "points": rows,
-                     "sampled_stable_range": [min(stable), max(stable)] if stable else None,
-                     "all_continuous_stable": all(r["continuous_stable"] for r in rows)}
+        entry = {"range": [float(lo), float(hi)], "points": rows}
+        for kind, margin in margins.items():
+            values = [r[f"{kind}_spectral_abscissa_per_s"] if kind == "continuous"
+                      else r["sampled_spectral_radius"] - 1.0 for r in rows]
+            roots = _roots_on_grid(lambda f, m=margin, p=name: m(p, f), factors, values)
+            lower = max((r for r in roots if r < 1.0), default=None)
+            upper = min((r for r in roots if r > 1.0), default=None)
+            nominal_stable = margin(name, 1.0) < 0
+            entry[f"{kind}_boundaries"] = roots
+            entry[f"{kind}_stable_limits"] = [lower, upper]
+            entry[f"{kind}_stable_range"] = (
+                [float(lo) if lower is None else lower, float(hi) if upper is None else upper]
+                if nominal_stable else None)
+            entry[f"{kind}_all_stable"] = bool(not roots and np.all(np.asarray(values) < 0))
+        out[name] = entry
     direct = reflected_inertia_factor(params, gear_ratio=1.0)
-    loop = smc_loop(params.motor, dataclasses.replace(params.motor, J=params.motor.J * direct),
-                    settings)
+    loop = mismatch_loop(params, "J", direct, settings)
     out["direct_drive"] = {
         "inertia_factor": direct,
-        "sampled_stable": bool(np.all(np.abs(np.linalg.eigvals(_discrete(loop, dt))) < 1)),
-        "continuous_stable": bool(np.all(closed_loop_poles(loop).real < 0))}
+        "sampled_stable": bool(sampled_spectral_radius(loop, dt) < 1),
+        "continuous_stable": bool(continuous_spectral_abscissa_per_s(loop) < 0)}
     return out
 
 
@@ -293,3 +417,4 @@ def full_analysis(params: RobotParams, settings=None, dt=PAPER_DT_S, tracking=Tr
             "dt_sweep": dt_sweep(params.motor, settings, simulate_dts=sims),
             "mismatch": mismatch_sweep(params, dt, settings),
             "coupling": coupling_along_trajectory(params)}
+
