@@ -1,4 +1,8 @@
-"""Figures of the SMC loop analysis (matplotlib, non-interactive)."""
+"""Figures of the SMC loop analysis (matplotlib, non-interactive).
+
+Every figure uses constrained layout, so labels, legends and titles stay inside the canvas
+also when it is saved without ``bbox_inches="tight"``.
+"""
 
 from __future__ import annotations
 
@@ -20,19 +24,20 @@ def _poles(rows):
 def plot_pole_map(summary):
     """Design poles, continuous closed loop and the sampled loop's s-equivalents."""
     loop = summary["loop"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
-    d = np.array(loop["design_poles"])
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    d = np.array(loop["design_poles_per_s"])
     ax.plot(d, np.zeros_like(d), "k+", ms=14, mew=2, label="design (-C, -K)")
-    c = _poles(loop["continuous_poles"])
+    c = _poles(loop["continuous_poles_per_s"])
     ax.plot(c.real, c.imag, "o", mfc="none", label="continuous closed loop")
-    s = _poles(loop["sampled_poles_s_equivalent"])
+    s = _poles(loop["sampled_poles_s_equivalent_per_s"])
     ax.plot(s.real, s.imag, "x", label=f"sampled, dt = {loop['sampled_dt_s']:g} s (ln z / dt)")
     ax.set_xlim(-15, 1)
     ax.set_ylim(-5, 5)
     ax.axvline(0, color="0.6", lw=0.8)
     ax.set_xlabel("Re s (1/s)")
     ax.set_ylabel("Im s (rad/s)")
-    ax.set_title("SMC closed-loop poles (slow region; the electrical pole is off-scale)")
+    ax.set_title("SMC closed-loop poles\n(slow region; the electrical pole is off-scale)",
+                 fontsize=10)
     ax.legend(fontsize=8)
     return fig
 
@@ -43,23 +48,25 @@ def plot_loop_bode_nyquist(loop):
     omega = np.logspace(-2, 5, 800)
     resp = L.frequency_response(omega)
     g = np.squeeze(resp.frdata)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     ax = axes[0]
-    ax.semilogx(omega, 20 * np.log10(np.abs(g)), label="|L| (dB)")
+    ax.semilogx(omega, 20 * np.log10(np.abs(g)), label="|L(jω)| (dB)")
     ax2 = ax.twinx()
     ax2.semilogx(omega, np.degrees(np.unwrap(np.angle(g))), color="tab:orange")
-    ax.set_xlabel("omega (rad/s)")
-    ax.set_ylabel("|L| (dB)")
-    ax2.set_ylabel("phase (deg)", color="tab:orange")
+    ax.set_xlabel("ω (rad/s)")
+    ax.set_ylabel("|L(jω)| (dB)")
+    ax2.set_ylabel("arg L(jω) (deg)", color="tab:orange")
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set_title("Loop at the plant input: Bode")
     ax = axes[1]
-    ax.plot(g.real, g.imag, label="L(j omega)")
+    ax.plot(g.real, g.imag, label="L(jω), ω > 0")
     ax.plot(g.real, -g.imag, ls="--", color="tab:blue", alpha=0.5)
     ax.plot([-1], [0], "r+", ms=12, mew=2)
     ax.set_xlim(-3, 2)
     ax.set_ylim(-3, 3)
     ax.set_aspect("equal")
+    ax.set_xlabel("Re L(jω)")
+    ax.set_ylabel("Im L(jω)")
     ax.set_title("Nyquist (-1 marked)")
     return fig
 
@@ -67,15 +74,16 @@ def plot_loop_bode_nyquist(loop):
 def plot_dt_sweep(summary):
     sw = summary["dt_sweep"]
     dts = np.array(sw["dt_s"])
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     ax = axes[0]
     ax.loglog(dts, np.maximum(sw["design_deviation"], 1e-6))
     ax.axhline(sw["tolerance"], color="r", ls="--", label=f"tolerance {sw['tolerance']:.0%}")
     if sw["design_lost_beyond_dt_s"]:
         ax.axvline(sw["design_lost_beyond_dt_s"], color="0.5", ls=":",
-                   label=f"design lost beyond {sw['design_lost_beyond_dt_s']:.2g} s")
+                   label=f"design lost beyond {sw['design_lost_beyond_dt_s']:.3g} s "
+                         "(bisected)")
     ax.set_xlabel("sample time dt (s)")
-    ax.set_ylabel("deviation of slow poles from -C, -K")
+    ax.set_ylabel("relative deviation of slow poles from -C, -K (-)")
     ax.legend(fontsize=8)
     ax.set_title("Closed-loop poles against dt")
     ax = axes[1]
@@ -102,10 +110,10 @@ def plot_mismatch(summary, dt=None):
     """
     mm = {k: v for k, v in summary["mismatch"].items() if k != "direct_drive"}
     dt = dt or summary["loop"]["sampled_dt_s"]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), layout="constrained")
     for ax, (name, data) in zip(axes.ravel(), mm.items(), strict=False):
         f = np.array([p["factor"] for p in data["points"]])
-        cont = np.array([sorted(_poles(p["continuous_poles"]), key=abs)[:2]
+        cont = np.array([sorted(_poles(p["continuous_poles_per_s"]), key=abs)[:2]
                          for p in data["points"]])
         samp = np.array([sorted(np.log(_poles(p["sampled_poles_z"]).astype(complex)) / dt,
                                 key=abs)[:2] for p in data["points"]])
@@ -119,20 +127,29 @@ def plot_mismatch(summary, dt=None):
         ax.axvline(1, color="0.7", lw=0.8)
         ax.set_ylim(-15, 5)
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ticks = [t for t in (0.2, 0.5, 1, 2, 5) if f[0] <= t <= f[-1]]
+        ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
+        for kind, color, ls in (("continuous", "tab:blue", "--"), ("sampled", "tab:red", "-.")):
+            for limit in data[f"{kind}_stable_limits"]:
+                if limit is not None:
+                    ax.axvline(limit, color=color, ls=ls, lw=1.0,
+                               label=f"{kind} stability limit {limit:.4g}")
         rng = data["sampled_stable_range"]
-        stable = f"{rng[0]:.3g} to {rng[1]:.3g}" if rng else "nowhere"
-        ax.set_title(f"true {name} / nominal (sampled loop stable {stable})", fontsize=9)
-        ax.set_ylabel("slow poles, Re s (solid), Im s (dotted)")
+        stable = ("over the whole sweep" if data["sampled_all_stable"]
+                  else f"{rng[0]:.4g} to {rng[1]:.4g}" if rng else "not at the nominal")
+        ax.set_title(f"true {name} / nominal: sampled loop stable {stable}", fontsize=9)
+        ax.set_xlabel(f"true {name} / nominal {name} (-)")
+        ax.set_ylabel("slow poles: Re s (solid), Im s (dotted) (1/s)")
         ax.legend(fontsize=7)
-    fig.tight_layout()
     return fig
 
 
 def plot_coupling(summary):
     c = summary["coupling"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
     ax.loglog(c["freqs_hz"], c["max_offdiagonal_ratio"])
     ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("max |G_ij| / |G_ii| over the circle")
-    ax.set_title(f"Coupling V_j -> theta_m,i of the multibody plant (N = {c['gear_ratio']:g})")
+    ax.set_ylabel("max |G_ij| / |G_ii| over the circle (-)")
+    ax.set_title(f"Coupling V_j -> theta_m,i of the multibody plant (N = {c['gear_ratio']:g})",
+                 fontsize=10)
     return fig
