@@ -294,6 +294,20 @@ def reflected_inertia_factor(params: RobotParams, gear_ratio=None) -> float:
     return float(1 + diag.max() / (N**2 * params.motor.J))
 
 
+def _stability_limits(margin, factors, values, span=None, nominal=1.0):
+    """Stability boundaries of ``margin`` (< 0: stable) on the sweep ``factors`` (``values``
+    = margin(factors)), the limits next to ``nominal``, and the stable range around it
+    within ``span`` (default: the first and last factor)."""
+    roots = _roots_on_grid(margin, factors, values)
+    lower = max((r for r in roots if r < nominal), default=None)
+    upper = min((r for r in roots if r > nominal), default=None)
+    lo, hi = (float(factors[0]), float(factors[-1])) if span is None else span
+    return {"boundaries": roots, "stable_limits": [lower, upper],
+            "stable_range": ([lo if lower is None else lower, hi if upper is None else upper]
+                             if margin(nominal) < 0 else None),
+            "all_stable": bool(not roots and np.all(np.asarray(values) < 0))}
+
+
 def mismatch_loop(params: RobotParams, name, factor, settings=None) -> SMCLoop:
     """The SMC designed on ``params.motor`` acting on a motor whose ``name`` (J, Kt, Kb,
     Ra, ...) is ``factor`` times the nominal value."""
@@ -352,16 +366,9 @@ def mismatch_sweep(params: RobotParams, dt=PAPER_DT_S, settings=None, n=41):
         for kind, margin in margins.items():
             values = [r[f"{kind}_spectral_abscissa_per_s"] if kind == "continuous"
                       else r["sampled_spectral_radius"] - 1.0 for r in rows]
-            roots = _roots_on_grid(lambda f, m=margin, p=name: m(p, f), factors, values)
-            lower = max((r for r in roots if r < 1.0), default=None)
-            upper = min((r for r in roots if r > 1.0), default=None)
-            nominal_stable = margin(name, 1.0) < 0
-            entry[f"{kind}_boundaries"] = roots
-            entry[f"{kind}_stable_limits"] = [lower, upper]
-            entry[f"{kind}_stable_range"] = (
-                [float(lo) if lower is None else lower, float(hi) if upper is None else upper]
-                if nominal_stable else None)
-            entry[f"{kind}_all_stable"] = bool(not roots and np.all(np.asarray(values) < 0))
+            limits = _stability_limits(lambda f, m=margin, p=name: m(p, f), factors, values,
+                                       entry["range"])
+            entry.update({f"{kind}_{key}": v for key, v in limits.items()})
         out[name] = entry
     direct = reflected_inertia_factor(params, gear_ratio=1.0)
     loop = mismatch_loop(params, "J", direct, settings)
