@@ -42,7 +42,7 @@ from ..scenarios import PAPER_DT_S, paper_trajectory
 __all__ = ["SMCLoop", "smc_loop", "closed_loop_poles", "continuous_spectral_abscissa_per_s",
            "sampled_spectral_radius", "design_deviation", "loop_analysis", "dt_sweep",
            "mismatch_loop", "mismatch_sweep", "coupling_along_trajectory", "full_analysis",
-           "DESIGN_TOLERANCE", "LIMIT_RTOL"]
+           "motor_power_balance", "DESIGN_TOLERANCE", "LIMIT_RTOL"]
 
 #: relative deviation of the slow closed-loop poles from -C and -K beyond which the design
 #: intent counts as lost
@@ -425,3 +425,29 @@ def full_analysis(params: RobotParams, settings=None, dt=PAPER_DT_S, tracking=Tr
             "mismatch": mismatch_sweep(params, dt, settings),
             "coupling": coupling_along_trajectory(params)}
 
+
+def motor_power_balance(motor: Motor) -> np.ndarray:
+    """The unforced power balance of one motor of eqs. (5)-(6) as a quadratic form.
+
+    With the stored energy E = 1/2 J w^2 + 1/2 La i^2 (J),
+
+        dE/dt = (Kt - Kb) i w - b w^2 - Ra i^2 + V i - w tau_L   (W),
+
+    so for V = tau_L = 0, dE/dt = [w, i] Q [w, i]^T with the returned Q.  The motor is
+    passive (dE/dt <= V i - w tau_L for every state) iff Q is negative semidefinite, i.e.
+    iff (Kb - Kt)^2 / 4 <= Ra b: with Table 1's Kt (0.0302 N m/A) != Kb (0.0946 V s/rad)
+    it is not, and the conversion between the mechanical and the electrical side creates
+    energy for states with i w < 0 and a large enough product.
+
+    Parameters
+    ----------
+    motor : Motor
+
+    Returns
+    -------
+    ndarray (2, 2)
+        Q = [[-b, (Kt - Kb)/2], [(Kt - Kb)/2, -Ra]] on (w rad/s, i A): the entries in
+        W/(rad/s)^2, W/(A rad/s) and W/A^2 (N m s, N m/A, ohm).
+    """
+    c = 0.5 * (motor.Kt - motor.Kb)
+    return np.array([[-motor.b, c], [c, -motor.Ra]])
