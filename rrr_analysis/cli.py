@@ -270,19 +270,28 @@ def smc_analysis_main(argv=None) -> int:
         write_json(tmp / "summary.json", summary, indent=1)
     if not args.quiet:
         loop, sw, mm = summary["loop"], summary["dt_sweep"], summary["mismatch"]
-        cp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j" for p in loop["continuous_poles"])
-        sp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j" for p in loop["sampled_poles_s_equivalent"])
-        print(f"design poles: {loop['design_poles']}")
-        print(f"continuous closed loop: {cp}")
-        print(f"sampled at {args.dt:g} s (ln z/dt): {sp}  "
+        cp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j" for p in loop["continuous_poles_per_s"])
+        sp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j"
+                       for p in loop["sampled_poles_s_equivalent_per_s"])
+        print(f"design poles: {loop['design_poles_per_s']} 1/s")
+        print(f"continuous closed loop: {cp} 1/s")
+        print(f"sampled at {args.dt:g} s (ln z/dt): {sp} 1/s  "
               f"({loop['sampled_design_deviation']:.0%} off the design)")
-        print(f"design intent lost beyond dt = {sw['design_lost_beyond_dt_s']:.3g} s")
+        lost = sw["design_lost_beyond_dt_s"]
+        print("design intent lost beyond dt = " + (f"{lost:.4g} s" if lost is not None else
+                                                   "(not within the swept dt)"))
         m = loop["margins"]
-        print(f"margins at the plant input: gain {m['gain_margin']:.4g}, phase "
+        print(f"margins at the plant input: gain {m['gain_margin']:.4g} (linear), phase "
               f"{m['phase_margin_deg']:.3g} deg, disk {m['disk_margin']:.3g}")
         for name in ("J", "Kt", "Ra", "Kb"):
-            print(f"sampled loop stable for true {name}/nominal in "
-                  f"{mm[name]['sampled_stable_range']} of {mm[name]['range']}")
+            r = mm[name]
+
+            def lim(v):
+                return "none in the sweep" if v is None else f"{v:.4g}"
+
+            lo, hi = r["sampled_stable_limits"]
+            print(f"true {name}/nominal in {r['range'][0]:.3g}..{r['range'][1]:.3g}: sampled "
+                  f"loop loses stability below {lim(lo)}, above {lim(hi)}")
         print(f"wrote {args.out}/")
     return 0
 

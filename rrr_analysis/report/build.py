@@ -305,16 +305,20 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
 def _smc_summary(smc):
     loop, sw, mm = smc["loop"], smc["dt_sweep"], smc["mismatch"]
     return {
-        "design_poles": loop["design_poles"],
-        "continuous_poles": loop["continuous_poles"],
-        "sampled_poles_s_equivalent": loop["sampled_poles_s_equivalent"],
+        "design_poles_per_s": loop["design_poles_per_s"],
+        "continuous_poles_per_s": loop["continuous_poles_per_s"],
+        "sampled_poles_s_equivalent_per_s": loop["sampled_poles_s_equivalent_per_s"],
         "sampled_design_deviation": loop["sampled_design_deviation"],
         "design_lost_beyond_dt_s": sw["design_lost_beyond_dt_s"],
         "margins": loop["margins"],
         "step_info": loop["step_info"], "step_info_sampled": loop["step_info_sampled"],
         "tracking_vs_dt": sw["tracking"],
-        "stable_ranges": {k: v["sampled_stable_range"] for k, v in mm.items()
-                          if k != "direct_drive"},
+        "sampled_stable_ranges": {k: v["sampled_stable_range"] for k, v in mm.items()
+                                  if k != "direct_drive"},
+        "sampled_stable_limits": {k: v["sampled_stable_limits"] for k, v in mm.items()
+                                  if k != "direct_drive"},
+        "continuous_stable_limits": {k: v["continuous_stable_limits"] for k, v in mm.items()
+                                     if k != "direct_drive"},
         "direct_drive": mm["direct_drive"],
         "coupling_max_offdiagonal_10Hz": float(np.interp(
             1.0, np.log10(smc["coupling"]["freqs_hz"]),
