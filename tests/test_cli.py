@@ -1,0 +1,283 @@
+"""The command-line tools as a user meets them: in a subprocess, with foreign files in the
+output folder, bad input, Ctrl-C and SIGTERM."""
+
+import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ENTRY = {"rrr-report": "report_main", "rrr-workspace": "workspace_main",
+         "rrr-smc-analysis": "smc_analysis_main", "rrr-lyapunov": "lyapunov_main"}
+
+#: quick arguments for each command
+FAST = {
+    "rrr-workspace": ["--resolution", "30", "--orientation-resolution", "0", "--quiet"],
+    "rrr-smc-analysis": ["--no-tracking", "--quiet"],
+    "rrr-lyapunov": ["--case", "1"],
+    "rrr-report": ["--case", "1", "--controllers", "NONSYNC", "--format", "html", "--quiet"],
+}
+
+
+def _cmd(command, *args):
+    code = (f"import sys; from rrr_analysis.cli import {ENTRY[command]} as m; "
+            "sys.exit(m())")
+    return [sys.executable, "-c", code, *map(str, args)]
+
+
+def run(command, *args, cwd=None, env=None, timeout=300):
+    e = {**os.environ, "MPLBACKEND": "Agg", **(env or {})}
+    return subprocess.run(_cmd(command, *args), cwd=cwd, env=e, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def one_line(stderr):
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    return lines[0]
+
+
+@pytest.fixture
+def tmpenv(tmp_path):
+    """A private TMPDIR, so that a compile folder left behind would be seen."""
+    t = tmp_path / "tmp"
+    t.mkdir()
+    return {"TMPDIR": str(t)}, t
+
+
+@pytest.mark.parametrize("command", ["rrr-workspace", "rrr-smc-analysis", "rrr-lyapunov"])
+def test_a_users_files_in_out_survive_every_command(tmp_path, command):
+    out = tmp_path / "d"
+    out.mkdir()
+    (out / "thesis.tex").write_text("x")
+    (out / "notes").mkdir()
+    (out / "notes" / "a.txt").write_text("y")
+    r = run(command, *FAST[command], "--out", out)
+    assert r.returncode in (0, 1), r.stderr  # rrr-lyapunov exits 1 when its check fails
+    assert (out / "thesis.tex").read_text() == "x"
+    assert (out / "notes" / "a.txt").read_text() == "y"
+    assert len([p for p in out.iterdir() if p.suffix in (".json", ".png", ".npz")]) >= 2
+    assert not [p.name for p in out.iterdir() if "partial" in p.name or "old-" in p.name]
+
+
+def test_an_entry_the_command_no_longer_writes_is_removed_and_nothing_else(tmp_path):
+    out = tmp_path / "ws"
+    r = run("rrr-workspace", *FAST["rrr-workspace"], "--check-trajectory", "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert (out / "trajectory_check.json").exists()
+    (out / "mine.json").write_text("{}")
+    r = run("rrr-workspace", *FAST["rrr-workspace"], "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert not (out / "trajectory_check.json").exists()  # the previous run's, now stale
+    assert (out / "summary.json").exists() and (out / "mine.json").read_text() == "{}"
+
+
+def test_a_replaced_entry_is_the_users_and_is_not_removed(tmp_path):
+    out = tmp_path / "ws"
+    assert run("rrr-workspace", *FAST["rrr-workspace"], "--check-trajectory",
+               "--out", out).returncode == 0
+    (out / "trajectory_check.json").unlink()
+    (out / "trajectory_check.json").write_text("my own")  # a new file: not the command's
+    assert run("rrr-workspace", *FAST["rrr-workspace"], "--out", out).returncode == 0
+    assert (out / "trajectory_check.json").read_text() == "my own"
+
+
+@pytest.mark.parametrize("command", list(ENTRY))
+def test_out_naming_a_file_is_refused_and_the_file_untouched(tmp_path, command):
+    f = tmp_path / "thesis.tex"
+    f.write_text("precious")
+    r = run(command, *FAST[command], "--out", f)
+    assert r.returncode == 2
+    assert "is an existing file" in one_line(r.stderr)
+    assert f.read_text() == "precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["thesis.tex"]
+
+
+def test_out_dot_works(tmp_path):
+    (tmp_path / "keep.txt").write_text("k")
+    r = run("rrr-workspace", *FAST["rrr-workspace"], "--out", ".", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "keep.txt").read_text() == "k"
+    assert not [p for p in tmp_path.iterdir() if "partial" in p.name]
+
+
+def test_output_folders_get_the_users_umask(tmp_path):
+    out = tmp_path / "new" / "r"
+    code = ("import os, sys; os.umask(0o022); from rrr_analysis.cli import report_main; "
+            "sys.exit(report_main())")
+    r = subprocess.run([sys.executable, "-c", code, *FAST["rrr-report"], "--out", str(out)],
+                       capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert r.returncode == 0, r.stderr
+    for d in (out.parent, out, out / "figures", out / "results"):
+        assert stat.S_IMODE(d.stat().st_mode) == 0o755, d
+
+
+def test_format_pdf_over_an_html_report_leaves_no_stale_html(tmp_path):
+    out = tmp_path / "r"
+    assert run("rrr-report", *FAST["rrr-report"], "--out", out).returncode == 0
+    assert (out / "report.html").exists()
+    args = [a if a != "html" else "pdf" for a in FAST["rrr-report"]]
+    r = run("rrr-report", *args, "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert (out / "report.pdf").exists() and not (out / "report.html").exists()
+    assert (out / "metrics.json").exists()
+
+
+def _partial(out):
+    return [p for p in Path(out).rglob("*") if "partial" in p.name or "old-" in p.name]
+
+
+@pytest.mark.parametrize("sig, code, word", [(signal.SIGTERM, 143, "terminated"),
+                                             (signal.SIGINT, 130, "interrupted")])
+def test_a_signal_mid_run_leaves_the_previous_output_and_no_litter(tmp_path, tmpenv, sig, code,
+                                                                   word):
+    env, tmpdir = tmpenv
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "report.html").write_text("previous")
+    (out / "thesis.tex").write_text("x")
+    # case 3 compiles the multibody plant into TMPDIR: the signal lands during the runs
+    p = subprocess.Popen(_cmd("rrr-report", "--case", "3", "--quiet", "--out", out),
+                         env={**os.environ, "MPLBACKEND": "Agg", **env},
+                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 60
+    while time.time() < deadline and not list(tmpdir.glob("rrr_analysis_cc_*/*.so")):
+        time.sleep(0.05)
+    time.sleep(0.3)
+    assert p.poll() is None, "the run ended before the signal"
+    os.killpg(p.pid, sig)  # as a terminal's Ctrl-C does: the whole process group
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == code
+    assert word in one_line(err)
+    assert (out / "report.html").read_text() == "previous"
+    assert (out / "thesis.tex").read_text() == "x"
+    assert not _partial(out)
+    assert list(tmpdir.iterdir()) == []  # no compile folder left
+
+
+def test_ctrl_c_while_the_figures_render_in_the_child_process(tmp_path):
+    out = tmp_path / "r"
+    p = subprocess.Popen(_cmd("rrr-report", "--case", "1,2", "--quiet", "--out", out),
+                         env={**os.environ, "MPLBACKEND": "Agg"}, stderr=subprocess.PIPE,
+                         text=True, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(out.glob(".rrr_analysis-partial-*/figures/*")):
+        time.sleep(0.02)
+    assert p.poll() is None, "the run ended before the figures"
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130
+    assert "interrupted" in one_line(err)
+    assert not _partial(out) and not (out / "report.html").exists()
+
+
+@pytest.mark.parametrize("command", list(ENTRY))
+def test_a_non_utf8_config_is_one_line(tmp_path, command):
+    cfg = tmp_path / "robot.toml"
+    cfg.write_bytes(b"[motor]\nKt = 0.03 # \xff\xfe\n")
+    r = run(command, *FAST[command], "--config", cfg, "--out", tmp_path / "o")
+    assert r.returncode == 2
+    line = one_line(r.stderr)
+    assert "robot.toml" in line and "UTF-8" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_non_utf8_trajectory_csv_is_one_line(tmp_path):
+    csv = tmp_path / "traj.csv"
+    csv.write_bytes(b"t,x,y,phi\n0,0.5,0.35,0\n\xff,0.5,0.35,0\n")
+    r = run("rrr-workspace", *FAST["rrr-workspace"], "--check-trajectory", csv,
+            "--out", tmp_path / "o")
+    assert r.returncode == 2
+    assert "traj.csv" in one_line(r.stderr)
+
+
+@pytest.mark.parametrize("setting, fragment", [
+    ('control.smc.K="abc"', "control.smc.K = 'abc': expected a number"),
+    ('seed="x"', "seed = 'x': expected a whole number"),
+    ("dt_s=", "no value given for dt_s"),
+    ("dt_s=Infinity", "dt_s = inf: must be finite"),
+    ("disturbance.amplitudes_Nm=[NaN,0,0]", "disturbance.amplitudes_Nm[0] = nan"),
+    ("integrator=euler", "integrator = 'euler': unknown"),
+    ("substeps=-3", "substeps = -3: must be >= 1"),
+    ("control.smc.KK=1", "KK"),
+    ("duration_s=1e7", "would need about"),
+    ("=3", "empty key"),
+    ("K", "expected key=value"),
+])
+def test_bad_settings_are_one_line_naming_the_key(tmp_path, setting, fragment):
+    r = run("rrr-report", *FAST["rrr-report"], "--set", setting, "--out", tmp_path / "o")
+    assert r.returncode == 2, r.stderr
+    assert fragment in one_line(r.stderr)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--format", ""], "--format '': no format given"),
+    (["--format", "docx"], "unknown format(s) ['docx']"),
+    (["--case", "9"], "case '9': unknown"),
+    (["--controllers", "PID"], "unknown controller(s) ['PID']"),
+])
+def test_bad_report_arguments_are_one_line(tmp_path, args, fragment):
+    r = run("rrr-report", "--quiet", *args, "--out", tmp_path / "o")
+    assert r.returncode == 2
+    assert fragment in one_line(r.stderr)
+
+
+@pytest.mark.parametrize("command, args, fragment", [
+    ("rrr-workspace", ["--phi-deg", "nan"], "must be a finite number"),
+    ("rrr-workspace", ["--tol", "0"], "--tol 0.0: must be positive"),
+    ("rrr-smc-analysis", ["--dt", "-1"], "--dt -1.0"),
+    ("rrr-smc-analysis", ["--dt", "inf"], "must be a finite number"),
+    ("rrr-lyapunov", ["--case", "1", "--controller", "NONSYNC"], "controller 'NONSYNC'"),
+    ("rrr-lyapunov", ["--case", "7"], "case '7'"),
+])
+def test_bad_arguments_of_the_other_commands(tmp_path, command, args, fragment):
+    r = run(command, *args, "--out", tmp_path / "o")
+    assert r.returncode == 2
+    assert fragment in one_line(r.stderr)
+
+
+@pytest.mark.parametrize("command", list(ENTRY))
+def test_version_and_help_with_defaults(command):
+    r = run(command, "--version")
+    assert r.returncode == 0 and r.stdout.strip() == f"{command} 0.1.0"
+    h = run(command, "--help")
+    assert h.returncode == 0 and "(default:" in h.stdout
+
+
+def test_list_settings_names_every_setting_with_its_default_and_unit():
+    from rrr_analysis.settings import SETTINGS
+
+    r = run("rrr-report", "--list-settings")
+    assert r.returncode == 0
+    rows = {ln.split()[0]: ln for ln in r.stdout.splitlines()[1:]}
+    for key, s in SETTINGS.items():
+        if s.kind == "group" and key not in ("disturbance", "mismatch"):
+            continue
+        assert key in rows
+        if s.unit:
+            assert s.unit in rows[key]
+    assert "0.01" in rows["dt_s"] and "(0, 1]" in rows["dt_s"]
+
+
+def _strict(path):
+    def bad(const):
+        raise AssertionError(f"{path} holds {const}")
+
+    return json.loads(Path(path).read_text(), parse_constant=bad)
+
+
+def test_every_json_file_is_strict_json(tmp_path):
+    out = tmp_path / "r"
+    assert run("rrr-report", *FAST["rrr-report"], "--out", out).returncode == 0
+    assert run("rrr-lyapunov", "--case", "1", "--out", out / "ly").returncode in (0, 1)
+    files = list(out.rglob("*.json"))
+    assert len(files) >= 2
+    for f in files:
+        _strict(f)
