@@ -25,6 +25,10 @@ predicted dV2 of eq. (25) and V2 of eq. (24), from which the simulator forms the
 dV2 = V2(t+1) - V2(t).  For eq. (34), dV2(eta) = A q eta + B q^2 eta^2 / 2 with
 A = sum_j eps_j K_j S_j and B = sum_j K_j^2 S_j^2, so eta of eq. (34) is its minimiser and
 the predicted dV2 is -A^2 / (2 B) <= 0; dV2 <= 0 for eta q between 0 and -2 A / B.
+Also recorded: ``w_pinned`` (per j, how many of the w_ij in S_j the ``w_min`` guard replaced)
+and ``eta_source`` (0: eq. (34) as computed, 1: the ``q_min`` guard set eta = 0, 2: eta
+clipped at ``eta_max``, 3: learning switched off), so a check can tell per step whether eta
+is eq. (34) of the network's own weights or a guard's substitute.
 """
 
 from __future__ import annotations
@@ -65,6 +69,10 @@ class PIDNNSettings:
         Initial value of sgn(dy/du), +1 or -1.
     eta_max : float or None
         Optional bound on |eta| (None: eq. (34) as printed).
+    learning : bool
+        Update the hidden weights (eqs. (22), (34)).  False fixes eta = 0: the network keeps
+        its initial weights and acts as a fixed PID on the sync errors, the baseline against
+        which the learning rate's effect on V2 is judged.
     """
 
     eps_min: float = -0.05
@@ -78,6 +86,7 @@ class PIDNNSettings:
     du_min: float = 1e-9
     sign0: int = 1
     eta_max: float | None = None
+    learning: bool = True
 
     def __post_init__(self):
         if not self.eps_max > self.eps_min:
@@ -146,25 +155,29 @@ class PIDNN:
                         self.guard_hits["du_small"] += 1
             p = eps[0] * self.sign[k][0] + eps[1] * self.sign[k][1]  # eq. (23)
             W, wo = self.W[k], self.wo[k]
-            S = [0.0, 0.0]
+            S, pinned = [0.0, 0.0], [0, 0]
             for j in range(2):  # S_j = sum_i w_i / w_ij, with the w_ij guard
                 for i in range(3):
                     w = W[i][j]
                     if abs(w) < s.w_min:
                         self.guard_hits["w_small"] += 1
+                        pinned[j] += 1
                         w = -s.w_min if w < 0 else s.w_min
                     S[j] += wo[i] / w
             q = p * (x[0] * x[0] + x[1] * x[1])  # eq. (31)
             A = eps[0] * Kj * S[0] + eps[1] * Kj * S[1]
             B = (Kj * S[0]) ** 2 + (Kj * S[1]) ** 2
-            if abs(q) < s.q_min or B == 0.0:
+            source = 0
+            if not s.learning:
+                eta, source = 0.0, 3
+            elif abs(q) < s.q_min or B == 0.0:
                 self.guard_hits["q_small"] += 1
-                eta = 0.0
+                eta, source = 0.0, 1
             else:
                 eta = -A / (B * q)  # eq. (34)
             if s.eta_max is not None and abs(eta) > s.eta_max:
                 self.guard_hits["eta_clipped"] += 1
-                eta = min(max(eta, -s.eta_max), s.eta_max)
+                eta, source = min(max(eta, -s.eta_max), s.eta_max), 2
             qeta = q * eta
             d_eps = [Kj * S[0] * qeta, Kj * S[1] * qeta]  # eq. (33)
             # forward pass with w(t), eqs. (17)-(18)
@@ -184,14 +197,15 @@ class PIDNN:
             rec += [eta, p, q, *S, *eps, *x, *d_eps,
                     (A + 0.5 * B * qeta) * qeta,  # eq. (25)
                     0.5 * (eps[0] ** 2 + eps[1] ** 2),  # eq. (24)
-                    u]
+                    u, *pinned, source]
         self.prev_y = y_all
         self.u_prev2, self.u_prev = self.u_prev, u_all
         return np.array(u_all), rec
 
     #: per actuator and step: (name, width) in the order of a record row
     RECORD = (("eta", 1), ("p", 1), ("q", 1), ("S", 2), ("eps", 2), ("inputs", 2),
-              ("pred_d_eps", 2), ("pred_dV2", 1), ("V2", 1), ("u_sync_V", 1))
+              ("pred_d_eps", 2), ("pred_dV2", 1), ("V2", 1), ("u_sync_V", 1),
+              ("w_pinned", 2), ("eta_source", 1))
 
     @classmethod
     def unpack(cls, rows) -> dict:
