@@ -231,14 +231,18 @@ def lyapunov_main(argv=None) -> int:
     parser = argparse.ArgumentParser(
         prog="rrr-lyapunov",
         description="Run a case and check, per step and actuator, that the learning rate "
-                    "of eq. (34) makes the predicted dV2 of eq. (25) non-positive, and how "
-                    "often the realized dV2 is.  Exit status 1 when the predicted "
-                    "condition fails beyond rounding.")
+                    "of eq. (34) makes the predicted dV2 of eq. (25) non-positive (an "
+                    "identity of eq. (34): it catches coding errors only), and how often "
+                    "the realized dV2 is, beside the same fraction for NONSYNC and for SYNC2 "
+                    "with eta = 0.  Exit status 1 when the predicted condition fails beyond "
+                    "rounding.")
     parser.add_argument("--case", required=True, help="case key (1, 2, ...)")
     parser.add_argument("--controller", default="SYNC2")
     parser.add_argument("--config", metavar="TOML", help="robot parameters")
     parser.add_argument("--transient-s", type=float, default=1.0,
                         help="initial transient excluded from the 'after' fraction, s")
+    parser.add_argument("--no-baselines", action="store_true",
+                        help="skip the NONSYNC and eta = 0 baseline runs")
     parser.add_argument("--json", action="store_true", help="print the JSON summary")
     parser.add_argument("--out", default=None,
                         help="output folder (default reports/lyapunov/case<N>)")
@@ -248,20 +252,21 @@ def lyapunov_main(argv=None) -> int:
     if rc:
         return rc
     try:
-        report, result = lyapunov_check(args.case, args.controller, params, args.transient_s)
+        report, result = lyapunov_check(args.case, args.controller, params, args.transient_s,
+                                        baselines=not args.no_baselines)
     except SimulationDivergedError as exc:
         print(f"{parser.prog}: {exc}", file=sys.stderr)
         return 1
     except ValueError as exc:
         return _fail(parser.prog, exc)
-    data = report.to_dict()
+    # strict JSON: to_dict() turns NaN into null, and allow_nan=False proves it
+    text = json.dumps(report.to_dict(), indent=2, allow_nan=False)
     with atomic_output_dir(out) as tmp:
         save_figure(fig_lyapunov(result, report, f"Case {report.case}"),
                     tmp / f"lyapunov_case{report.case}")
-        (tmp / f"lyapunov_case{report.case}.json").write_text(json.dumps(data, indent=2) + "\n",
-                                                              encoding="utf-8")
+        (tmp / f"lyapunov_case{report.case}.json").write_text(text + "\n", encoding="utf-8")
     if args.json:
-        print(json.dumps(data, indent=2))
+        print(text)
     else:
         print(report.verdict())
     return 0 if report.ok else 1

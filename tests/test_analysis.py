@@ -7,6 +7,7 @@ from numpy.testing import assert_allclose
 
 from rrr_analysis.analysis import lyapunov_check
 from rrr_analysis.analysis import smc as S
+from rrr_analysis.analysis.lyapunov import sync_lyapunov
 from rrr_analysis.cli import lyapunov_main, smc_analysis_main
 from rrr_analysis.controllers.smc import SMC, SMCSettings
 from rrr_analysis.dynamics import motor_zoh
@@ -104,8 +105,12 @@ def test_lyapunov_report_against_its_definition():
     V2 = I["V2"]
     realized = V2[1:] - V2[:-1]
     assert_allclose(I["realized_dV2"], realized)
-    tol = 1e-10 * np.maximum(V2[:-1], np.finfo(float).tiny)
-    assert report.realized_nonpositive_fraction == pytest.approx(np.mean(realized <= tol))
+    # judged on V2(k+2) - V2(k+1), the first difference eta(k) can change (V2 at the last
+    # sample from the tracking errors)
+    full = np.vstack([V2, sync_lyapunov(r.tracking_error)[-1:]])
+    tol = 1e-10 * np.maximum(full[1:-1], np.finfo(float).tiny)
+    assert report.realized_nonpositive_fraction == pytest.approx(
+        np.mean(full[2:] - full[1:-1] <= tol))
     lo, hi = I["eta_interval"][..., 0], I["eta_interval"][..., 1]
     assert np.all((I["eta"] >= lo) & (I["eta"] <= hi))
     # eq. (34) sits in the middle of its admissible interval

@@ -1,0 +1,181 @@
+"""The Lyapunov check of eq. (34): timing of eta against V2, baselines, guards, strict JSON."""
+
+import json
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from rrr_analysis.analysis.lyapunov import (
+    aligned_dV2,
+    lyapunov_check,
+    lyapunov_report,
+    realized_fractions,
+    sync_lyapunov,
+)
+from rrr_analysis.cli import lyapunov_main
+from rrr_analysis.controllers.pidnn import PIDNN
+from rrr_analysis.simulation import SimulationResult, simulate
+
+
+def _strict_json(text):
+    def no_constant(name):
+        raise AssertionError(f"non-standard JSON constant {name}")
+    return json.loads(text, parse_constant=no_constant)
+
+
+def _synthetic(e, dt=0.1, controller="SYNC2", internals=None):
+    """A SimulationResult with joint tracking errors ``e`` (n + 1, 3) and nothing else."""
+    e = np.asarray(e, dtype=float)
+    n = len(e) - 1
+    z3, zn = np.zeros((n + 1, 3)), np.zeros((n, 3))
+    return SimulationResult(
+        case="x", controller=controller, settings={"control": {"pidnn": {}}},
+        t=np.arange(n + 1) * dt, pose_ref=z3, pose=z3, theta_ref=z3, theta=-e, omega_m=z3,
+        current=z3, voltage=zn, voltage_track=zn, voltage_sync=zn, disturbance=zn,
+        saturated=zn.astype(bool), internals=internals or {}, guard_hits={})
+
+
+def _sync2_record(e):
+    """PIDNNC-shaped internals for ``e``: eta = 0, nothing guarded."""
+    n = len(e) - 1
+    return {"eta": np.zeros((n, 3)), "q": np.ones((n, 3)), "S": np.ones((n, 3, 2)),
+            "eps": np.zeros((n, 3, 2)), "pred_dV2": np.zeros((n, 3)),
+            "V2": sync_lyapunov(e)[:-1], "w_pinned": np.zeros((n, 3, 2)),
+            "eta_source": np.zeros((n, 3))}
+
+
+def test_sync_lyapunov_is_the_pidnn_V2_and_applies_to_any_run():
+    r = simulate(2, "SYNC2", duration_s=1.0)
+    assert_allclose(sync_lyapunov(r.tracking_error)[:-1], r.internals["V2"], rtol=1e-12,
+                    atol=1e-18)
+    e = np.array([[0.02, -0.01, 0.03]])
+    # actuator 1: eps = (e1 - e2, e1 - e3) = (0.03, -0.01)
+    assert sync_lyapunov(e)[0, 0] == pytest.approx(0.5 * (0.03**2 + 0.01**2))
+    assert sync_lyapunov(simulate(2, "NONSYNC", duration_s=0.2).tracking_error).shape == (21, 3)
+
+
+def test_eta_of_step_k_first_moves_the_error_at_sample_k_plus_2(monkeypatch):
+    """The engine's timing behind aligned_dV2: a different eta(k) (a different w(k+1))
+    leaves theta(k+1) bit for bit and changes theta(k+2)."""
+    k0 = 5
+    base = simulate(1, "SYNC2", duration_s=0.2)
+    original = PIDNN.step
+
+    def perturbed(self, e):
+        out = original(self, e)
+        self.calls = getattr(self, "calls", 0) + 1
+        if self.calls == k0 + 1:  # just after step k0 wrote w(k0 + 1)
+            self.W = [[[w + 0.05 for w in row] for row in Wk] for Wk in self.W]
+        return out
+
+    monkeypatch.setattr(PIDNN, "step", perturbed)
+    moved = simulate(1, "SYNC2", duration_s=0.2)
+    assert np.array_equal(moved.theta[:k0 + 2], base.theta[:k0 + 2])
+    assert np.any(moved.theta[k0 + 2] != base.theta[k0 + 2])
+    V2a, V2b = sync_lyapunov(base.tracking_error), sync_lyapunov(moved.tracking_error)
+    da, db = aligned_dV2(V2a), aligned_dV2(V2b)
+    assert np.array_equal(da[:k0], db[:k0]) and np.any(da[k0] != db[k0])
+
+
+def test_aligned_dV2_pairs_step_k_with_V2_k2_minus_V2_k1():
+    V2 = np.zeros((11, 3))
+    V2[5] = 1.0  # a rise into sample 5 belongs to eta(3)
+    d = aligned_dV2(V2)
+    assert d.shape == (9, 3)
+    assert np.flatnonzero(d[:, 0] > 0).tolist() == [3]
+    assert np.flatnonzero(d[:, 0] < 0).tolist() == [4]
+
+
+def _rise_then_fall(n=30, peak=11):
+    """|e| rises up to sample ``peak`` and falls after: dV2(k) > 0 exactly for k < peak - 1."""
+    i = np.arange(n + 1)
+    a = 1.0 + np.minimum(i, peak) - 0.5 * np.maximum(i - peak, 0)
+    return np.stack([a, 0 * a, 0 * a], axis=1) * 1e-3
+
+
+def test_after_transient_fraction_excludes_exactly_the_transient():
+    """dV2 positive only on the steps before transient_s = 1 s (t_k = 0 ... 0.9 s): the
+    after fraction is 1 and the all-steps fraction counts the 10 positive steps."""
+    e = _rise_then_fall()
+    r = _synthetic(e, internals=_sync2_record(e))
+    d = aligned_dV2(sync_lyapunov(e))
+    assert np.all(d[:10] > 0) and np.all(d[10:] <= 0)  # the record is what it claims
+    rep = lyapunov_report(r, transient_s=1.0, baselines={"NONSYNC": _synthetic(e)})
+    assert rep.realized_nonpositive_fraction_after_transient == 1.0
+    assert rep.realized_nonpositive_fraction == pytest.approx(19 / 29)
+    assert rep.realized_positive_steps == 10 * 3
+    b = rep.baselines["NONSYNC"]
+    assert b["realized_nonpositive_fraction_after_transient"] == 1.0
+    assert b["realized_nonpositive_fraction"] == pytest.approx(19 / 29)
+    # one step later the window still starts on a non-positive step; one step earlier it
+    # takes in a positive one (t_k = 0.9 s)
+    assert realized_fractions(sync_lyapunov(e), r.t, 1.1)[1] == 1.0
+    assert realized_fractions(sync_lyapunov(e), r.t, 0.9)[1] == pytest.approx(19 / 20)
+
+
+def test_guarded_fraction_counts_pinned_S_and_the_q_guard():
+    e = _rise_then_fall()
+    rec = _sync2_record(e)
+    rec["w_pinned"][20:, :, 0] = 3  # every actuator's S_1 pinned from t = 2 s
+    rec["eta_source"][5, 0] = 1  # one q guard at t = 0.5 s
+    rep = lyapunov_report(_synthetic(e, internals=rec), transient_s=1.0)
+    assert rep.guarded_fraction == pytest.approx(31 / 90)
+    assert rep.guarded_fraction_after_transient == pytest.approx(0.5)
+    assert rep.S_pinned_fraction == pytest.approx(30 / 180)
+    assert rep.all_guarded_from_s == pytest.approx(2.0)
+    rec["w_pinned"][-1, 1] = 0  # not guarded at the end: no "from"
+    assert lyapunov_report(_synthetic(e, internals=rec)).all_guarded_from_s is None
+
+
+def test_json_has_no_nan():
+    e = _rise_then_fall()
+    # eps = 0 gives no admissible interval (position NaN); a transient past the end no
+    # after-transient steps (NaN)
+    rep = lyapunov_report(_synthetic(e, internals=_sync2_record(e)), transient_s=100.0)
+    d = rep.to_dict()
+    assert d["realized_nonpositive_fraction_after_transient"] is None
+    assert d["eta_interval_position_mean"] is None
+    _strict_json(json.dumps(d, allow_nan=False))
+    assert "n/a" in rep.verdict()
+
+
+def test_learning_off_is_eta_zero_and_fixed_weights():
+    r = simulate(2, "SYNC2", duration_s=0.5, **{"control.pidnn.learning": False})
+    assert np.all(r.internals["eta"] == 0) and np.all(r.internals["eta_source"] == 3)
+    assert np.all(r.internals["pred_dV2"] == 0)
+    assert np.all(r.internals["S"] == 30.0)  # 3 x w_i / w_ij = 3 x 1 / 0.1, unchanged
+    assert r.guard_hits["w_small"] == 0 and r.guard_hits["q_small"] == 0
+    assert np.any(r.voltage_sync != 0)  # the fixed network still acts
+    learning = simulate(2, "SYNC2", duration_s=0.5)
+    assert not np.array_equal(learning.theta, r.theta)
+
+
+def test_lyapunov_check_reports_the_identity_and_the_baselines():
+    rep, r = lyapunov_check(2)
+    d = rep.to_dict()
+    assert d["predicted_is_identity"] is True and "identity" in d["predicted_check"]
+    assert "identity of eq. (34)" in rep.verdict()
+    assert set(d["baselines"]) == {"NONSYNC", "SYNC2_no_learning"}
+    off = simulate(2, "SYNC2", **{"control.pidnn.learning": False})
+    expected = realized_fractions(sync_lyapunov(off.tracking_error), off.t, 1.0)
+    assert d["baselines"]["SYNC2_no_learning"][
+        "realized_nonpositive_fraction_after_transient"] == pytest.approx(expected[1])
+    assert rep.realized_nonpositive_fraction == pytest.approx(
+        realized_fractions(sync_lyapunov(r.tracking_error), r.t, 1.0)[0])
+    # from 0.33 s on every actuator has an S_j at the w_min guard (the default settings)
+    assert rep.guarded_fraction_after_transient == 1.0
+    assert rep.all_guarded_from_s == pytest.approx(0.33)
+    _strict_json(json.dumps(d, allow_nan=False))
+    no_base, _ = lyapunov_check(2, baselines=False, duration_s=1.0)
+    assert no_base.baselines == {}
+
+
+def test_cli_json_is_strict(tmp_path, capsys):
+    rc = lyapunov_main(["--case", "1", "--json", "--no-baselines", "--transient-s", "100",
+                        "--out", str(tmp_path / "l")])
+    assert rc == 0
+    data = _strict_json(capsys.readouterr().out)
+    assert data["realized_nonpositive_fraction_after_transient"] is None
+    assert data["baselines"] == {}
+    _strict_json((tmp_path / "l" / "lyapunov_case1.json").read_text())
