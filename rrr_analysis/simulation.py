@@ -38,6 +38,9 @@ __all__ = ["SimulationResult", "SimulationDivergedError", "simulate", "BAND_MM",
 
 #: band of the "time to enter and stay" metric, mm
 BAND_MM = 1.0
+#: default initial transient excluded from the "after the transient" metrics, s: every run
+#: starts 30 mm off the reference, so a maximum over the whole run is that offset
+TRANSIENT_S = 1.0
 #: RK4 substep of the multibody plant: 0.5 ms, against the fastest pole of about 3,700 1/s
 #: (|lambda h| = 1.85, inside RK4's real stability interval of 2.78; the fast electrical
 #: mode is damped by 0.29 per substep).  The simulator's agreement with a tight CVODES
@@ -97,9 +100,22 @@ class SimulationResult:
     def platform_error_m(self) -> np.ndarray:
         return np.linalg.norm(self.pose[:, :2] - self.pose_ref[:, :2], axis=1)
 
-    def metrics(self) -> dict:
-        """Figures of merit (see README "Metrics")."""
+    def metrics(self, transient_s: float = TRANSIENT_S) -> dict:
+        """Figures of merit (see README "Metrics").
+
+        ``max_platform_error_mm`` is the initial offset for every controller; the maximum
+        over the samples at t >= ``transient_s`` (None when the run is shorter) is
+        ``max_platform_error_after_transient_mm``, and ``transient_s`` is recorded.
+
+        Raises
+        ------
+        ValueError
+            If ``transient_s`` is negative or not a number.
+        """
+        if not transient_s >= 0:
+            raise ValueError(f"transient_s = {transient_s!r}: must be >= 0")
         err_mm = self.platform_error_m * 1e3
+        late = err_mm[self.t >= transient_s - 1e-9]  # 1 ns: t = k dt in floating point
         e = self.tracking_error
         outside = np.flatnonzero(err_mm >= BAND_MM)
         if len(outside) == 0:
@@ -112,6 +128,9 @@ class SimulationResult:
         return {
             "rms_platform_error_mm": float(rms(err_mm)),
             "max_platform_error_mm": float(np.max(err_mm)),
+            "max_platform_error_after_transient_mm": float(np.max(late)) if late.size
+            else None,
+            "transient_s": float(transient_s),
             "final_platform_error_mm": float(err_mm[-1]),
             "rms_orientation_error_rad": float(rms(self.pose[:, 2] - self.pose_ref[:, 2])),
             "rms_tracking_error_rad": rms(e, axis=0).tolist(),

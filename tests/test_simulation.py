@@ -271,3 +271,36 @@ def test_multirate_recovers_the_design_at_the_papers_period():
     assert sync2.internals["eta"].shape == (100, 3)  # the PIDNNC still runs every 10 ms
     with pytest.raises(ValueError, match="smc_substeps"):
         simulate(1, "NONSYNC", smc_substeps=0)
+
+
+def _platform_run(err_mm, dt=0.1):
+    """A SimulationResult whose platform error is ``err_mm`` (along x), all else zero."""
+    err = np.asarray(err_mm, dtype=float) * 1e-3
+    n = len(err) - 1
+    pose = np.zeros((n + 1, 3))
+    pose[:, 0] = err
+    z3, zn = np.zeros((n + 1, 3)), np.zeros((n, 3))
+    return SimulationResult("x", "NONSYNC", {}, np.arange(n + 1) * dt, z3, pose, z3, z3, z3, z3,
+                            zn, zn, zn, zn, zn.astype(bool))
+
+
+def test_max_platform_error_after_the_transient():
+    # 30 mm at t = 0 (the initial offset), 5 mm at t = 0.9 s, then at most 2 mm from 1 s
+    err = np.full(21, 0.5)
+    err[0], err[9], err[10], err[15] = 30.0, 5.0, 2.0, 1.5
+    m = _platform_run(err).metrics()
+    assert m["max_platform_error_mm"] == pytest.approx(30.0)
+    assert m["max_platform_error_after_transient_mm"] == pytest.approx(2.0)  # t = 1 s counts
+    assert m["transient_s"] == 1.0
+    m = _platform_run(err).metrics(transient_s=0.9)
+    assert m["max_platform_error_after_transient_mm"] == pytest.approx(5.0)
+    assert m["transient_s"] == 0.9
+    assert _platform_run(err).metrics(transient_s=1.05)[
+        "max_platform_error_after_transient_mm"] == pytest.approx(1.5)
+    assert _platform_run(err).metrics(transient_s=0.0)[
+        "max_platform_error_after_transient_mm"] == pytest.approx(30.0)
+    # a run shorter than the transient has no such maximum
+    assert _platform_run(err).metrics(transient_s=5.0)[
+        "max_platform_error_after_transient_mm"] is None
+    with pytest.raises(ValueError, match="transient_s"):
+        _platform_run(err).metrics(transient_s=-1.0)
