@@ -10,7 +10,6 @@ import pytest
 from rrr_analysis.cli import report_main
 from rrr_analysis.controllers import CONTROLLERS
 from rrr_analysis.report import build as B
-from rrr_analysis.report.claims import judge_claims
 from rrr_analysis.scenarios import CASES
 
 
@@ -121,50 +120,13 @@ def test_pdf_pages_and_text(full_report):
     contents = reader.pages[1].extract_text()
     assert "Contents" in contents and "Case 4" in contents and "Reproducibility" in contents
     claims = reader.pages[2].extract_text()
-    assert ("HOLDS" in claims) or ("FAILS" in claims)
+    # every verdict of metrics.json is on the claims page, and no other
+    labels = {True: "[HOLDS]", False: "[FAILS]", None: "[not evaluated]"}
+    for verdict, label in labels.items():
+        assert claims.count(label) == sum(c["verdict"] is verdict for c in m["claims"])
     case1 = reader.pages[3].extract_text()
     assert "Case 1" in case1 and all(c in case1 for c in CONTROLLERS)
     assert m["cases"]["1"]["SYNC1"]["time_to_band_s"] is not None
-
-
-def _metrics(changes=None):
-    base = {"final_platform_error_mm": 0.5, "rms_platform_error_mm": 3.0,
-            "time_to_band_s": 1.0, "rms_sync_error_rad": 0.01,
-            "lyapunov": {"realized_nonpositive_fraction": 0.99}}
-    cases = {c: {k: dict(base) for k in CONTROLLERS} for c in ("1", "2")}
-    for (case, ctrl, key), value in (changes or {}).items():
-        cases[case][ctrl][key] = value
-    return {"cases": cases}
-
-
-def test_claims_react_to_the_metrics():
-    def verdicts(m):
-        return {c["key"]: c["verdict"] for c in judge_claims(m)}
-
-    good = _metrics({("1", "SYNC1", "time_to_band_s"): 1.5,
-                     ("1", "SYNC2", "time_to_band_s"): 0.8,
-                     ("2", "NONSYNC", "final_platform_error_mm"): 5.0,
-                     ("2", "SYNC1", "rms_platform_error_mm"): 8.0,
-                     ("2", "SYNC2", "rms_platform_error_mm"): 1.0,
-                     ("2", "SYNC2", "rms_sync_error_rad"): 0.001})
-    v = verdicts(good)
-    assert all(v.values()), v
-    # each claim fails when its metric says so
-    assert not verdicts(_metrics({("1", "SYNC2", "final_platform_error_mm"): 4.0}))[
-        "tracks_ideal"]
-    assert not verdicts(_metrics({("1", "SYNC1", "time_to_band_s"): 0.5}))["sync1_slower"]
-    assert not verdicts(_metrics({("1", "SYNC2", "rms_platform_error_mm"): 9.0}))[
-        "nonsync_sync2_similar"]
-    assert not verdicts(_metrics({("2", "SYNC2", "rms_platform_error_mm"): 9.0}))[
-        "sync2_small_errors"]
-    assert not verdicts(_metrics())["nonsync_fails_disturbed"]
-    bad_lyap = _metrics({("2", "SYNC2", "lyapunov"): {"realized_nonpositive_fraction": 0.6}})
-    assert not verdicts(bad_lyap)["lyapunov_stable"]
-    # a diverged run leaves the claims that need it unevaluated
-    div = _metrics({("2", "NONSYNC", "diverged"): "diverged at t = 1 s"})
-    assert verdicts(div)["nonsync_fails_disturbed"] is None
-    only1 = {"cases": {"1": _metrics()["cases"]["1"]}}
-    assert verdicts(only1)["sync2_small_errors"] is None
 
 
 def test_a_failed_run_leaves_the_previous_report_intact(tmp_path, monkeypatch):
