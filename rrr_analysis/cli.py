@@ -308,15 +308,18 @@ def lyapunov_main(argv=None) -> int:
 
     parser = _parser(
         "rrr-lyapunov",
-        "Run a case and check, per step and actuator, that the learning rate "
-                    "of eq. (34) makes the predicted dV2 of eq. (25) non-positive, and how "
-                    "often the realized dV2 is.  Exit status 1 when the predicted "
-                    "condition fails beyond rounding.")
+        "Run a case and check, per step and actuator, that the learning rate of eq. (34) "
+        "makes the predicted dV2 of eq. (25) non-positive (an identity of eq. (34): it "
+        "catches coding errors only), and how often the realized dV2 is, beside the same "
+        "fraction for NONSYNC and for SYNC2 with eta = 0.  Exit status 1 when the predicted "
+        "condition fails beyond rounding.")
     parser.add_argument("--case", required=True, help="case key (1, 2, ...)")
     parser.add_argument("--controller", default="SYNC2")
     parser.add_argument("--config", metavar="TOML", help="robot parameters")
     parser.add_argument("--transient-s", type=_finite, default=1.0,
                         help="initial transient excluded from the 'after' fraction, s")
+    parser.add_argument("--no-baselines", action="store_true",
+                        help="skip the NONSYNC and eta = 0 baseline runs")
     parser.add_argument("--json", action="store_true", help="print the JSON summary")
     parser.add_argument("--out", default=None,
                         help="output folder (default reports/lyapunov/case<N>)")
@@ -325,7 +328,8 @@ def lyapunov_main(argv=None) -> int:
     params = _params(args.config)
     check_output_folder(out)
     try:
-        report, result = lyapunov_check(args.case, args.controller, params, args.transient_s)
+        report, result = lyapunov_check(args.case, args.controller, params, args.transient_s,
+                                        baselines=not args.no_baselines)
     except SimulationDivergedError as exc:
         print(f"{parser.prog}: {exc}", file=sys.stderr)
         return 1
