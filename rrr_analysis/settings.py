@@ -207,6 +207,7 @@ _CONTROL_DOCS = {
     'pidnn.du_min': 'guard: smallest |du| in sgn(dy/du)',
     'pidnn.sign0': 'initial sgn(dy/du), +1 or -1',
     'pidnn.eta_max': 'optional bound on |eta| (null: eq. (34) as printed)',
+    'pidnn.learning': 'learn the hidden weights (false: eta = 0, the initial network)',
     'fuzzy.e_scale': "joint error at which the fuzzy PD's rule base saturates",
     'fuzzy.de_scale': 'joint-rate error at which it saturates',
     'fuzzy.bandwidth': 'bandwidth lambda of the fuzzy PD',

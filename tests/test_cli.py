@@ -129,6 +129,13 @@ def test_format_pdf_over_an_html_report_leaves_no_stale_html(tmp_path):
     assert (out / "metrics.json").exists()
 
 
+def _default_signals():
+    """In the child before exec: Ctrl-C and SIGTERM at their defaults (a shell running the
+    tests in the background ignores SIGINT, and the child would inherit that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _partial(out):
     return [p for p in Path(out).rglob("*") if "partial" in p.name or "old-" in p.name]
 
@@ -145,7 +152,8 @@ def test_a_signal_mid_run_leaves_the_previous_output_and_no_litter(tmp_path, tmp
     # case 3 compiles the multibody plant into TMPDIR: the signal lands during the runs
     p = subprocess.Popen(_cmd("rrr-report", "--case", "3", "--quiet", "--out", out),
                          env={**os.environ, "MPLBACKEND": "Agg", **env},
-                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+                         stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=_default_signals)
     deadline = time.time() + 60
     while time.time() < deadline and not list(tmpdir.glob("rrr_analysis_cc_*/*.so")):
         time.sleep(0.05)
@@ -153,7 +161,7 @@ def test_a_signal_mid_run_leaves_the_previous_output_and_no_litter(tmp_path, tmp
     assert p.poll() is None, "the run ended before the signal"
     os.killpg(p.pid, sig)  # as a terminal's Ctrl-C does: the whole process group
     _, err = p.communicate(timeout=60)
-    assert p.returncode == code
+    assert p.returncode == code, err
     assert word in one_line(err)
     assert (out / "report.html").read_text() == "previous"
     assert (out / "thesis.tex").read_text() == "x"
@@ -165,7 +173,7 @@ def test_ctrl_c_while_the_figures_render_in_the_child_process(tmp_path):
     out = tmp_path / "r"
     p = subprocess.Popen(_cmd("rrr-report", "--case", "1,2", "--quiet", "--out", out),
                          env={**os.environ, "MPLBACKEND": "Agg"}, stderr=subprocess.PIPE,
-                         text=True, start_new_session=True)
+                         text=True, start_new_session=True, preexec_fn=_default_signals)
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.glob(".rrr_analysis-partial-*/figures/*")):
         time.sleep(0.02)

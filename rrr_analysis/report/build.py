@@ -6,6 +6,7 @@ Everything ``rrr-report`` does is :func:`build_report`.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime as _dt
 import importlib.metadata
@@ -21,7 +22,7 @@ import matplotlib
 import numpy as np
 from tqdm import tqdm
 
-from ..analysis.lyapunov import lyapunov_report
+from ..analysis.lyapunov import BASELINES, lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
 from ..controllers import CONTROLLERS, default_settings, make_controller
 from ..errors import ConfigError
@@ -42,7 +43,8 @@ __all__ = ["build_report", "parse_cases", "parse_controllers", "parse_formats",
 #: metrics shown in the per-case tables: (key, header, format)
 METRIC_COLUMNS = (
     ("rms_platform_error_mm", "RMS platform error (mm)", "{:.3g}"),
-    ("max_platform_error_mm", "max platform error (mm)", "{:.3g}"),
+    ("max_platform_error_after_transient_mm", "max platform error after 1 s (mm)",
+     "{:.3g}"),
     ("final_platform_error_mm", "final error (mm)", "{:.3g}"),
     ("rms_orientation_error_rad", "RMS orientation error (mrad)", "mrad"),
     ("rms_tracking_error_rad", "RMS tracking error 1/2/3 (mrad)", "mrad3"),
@@ -253,7 +255,16 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
                 bar.update(1)
             lyap = None
             if "SYNC2" in results:
-                lyap = lyapunov_report(results["SYNC2"])
+                # the realized fraction means something only beside baselines: NONSYNC and
+                # SYNC2 with eta = 0 on the same case (run here if not selected)
+                base = {}
+                for bname, (bctrl, extra) in BASELINES.items():
+                    if bname in results and not extra:
+                        base[bname] = results[bname]
+                        continue
+                    with contextlib.suppress(SimulationDivergedError):
+                        base[bname] = simulate(key, bctrl, params, **{**overrides, **extra})
+                lyap = lyapunov_report(results["SYNC2"], baselines=base)
                 metrics["cases"][key]["SYNC2"]["lyapunov"] = lyap.to_dict()
             case_data.append((key, results, diverged, lyap))
 
@@ -438,7 +449,8 @@ def _write_html(path, metrics, sections, smc_figs, svgs):
 
 
 def _write_csv(path, metrics):
-    scalar = ["rms_platform_error_mm", "max_platform_error_mm", "final_platform_error_mm",
+    scalar = ["rms_platform_error_mm", "max_platform_error_mm",
+              "max_platform_error_after_transient_mm", "final_platform_error_mm",
               "rms_orientation_error_rad", "rms_sync_error_rad", "time_to_band_s",
               "rms_voltage_V", "max_voltage_V", "saturated_fraction"]
     vector = ["rms_tracking_error_rad", "max_tracking_error_rad"]

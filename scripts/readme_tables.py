@@ -1,0 +1,215 @@
+"""Generate the result blocks of the README from the toolkit itself.
+
+Every result table of README.md (and the sentences around it that quote numbers) sits
+between ``<!-- generated: NAME -->`` and ``<!-- end: NAME -->`` and is the output of the
+function ``NAME`` below, so no number there can go stale: ``tests/test_readme.py``
+regenerates each block and compares it with the README.
+
+    python scripts/readme_tables.py            # print every block
+    python scripts/readme_tables.py --write    # rewrite the blocks in README.md
+    python scripts/readme_tables.py cases      # one block
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _band(t):
+    return "never" if t is None else f"{t:.2f} s"
+
+
+def _case_table(grid, columns, settings=None):
+    import rrr_analysis as rrr
+
+    head = {"rms": "RMS error (mm)", "after": "max error after 1 s (mm)",
+            "final": "final error (mm)", "sync": "RMS sync (mrad)",
+            "band": "in 1 mm band from", "vmax": "max V"}
+    rows = ["| case | controller | " + " | ".join(head[c] for c in columns) + " |",
+            "| --- | --- | " + " | ".join("---" for _ in columns) + " |"]
+    for case, ctrls in grid:
+        for ctrl in ctrls:
+            m = rrr.simulate(case, ctrl, **(settings or {})).metrics()
+            cell = {"rms": f"{m['rms_platform_error_mm']:.2f}",
+                    "after": f"{m['max_platform_error_after_transient_mm']:.2f}",
+                    "final": f"{m['final_platform_error_mm']:.2f}",
+                    "sync": f"{m['rms_sync_error_rad'] * 1e3:.1f}",
+                    "band": _band(m["time_to_band_s"]),
+                    "vmax": f"{m['max_voltage_V']:.2g}"}
+            rows.append(f"| {case} | {ctrl} | " + " | ".join(cell[c] for c in columns) + " |")
+    return "\n".join(rows)
+
+
+def cases() -> str:
+    """The default cases: every controller on every case."""
+    import rrr_analysis as rrr
+
+    grid = [(c, rrr.CONTROLLERS) for c in rrr.CASES]
+    return _case_table(grid, ("rms", "after", "final", "sync", "band", "vmax"))
+
+
+def multirate() -> str:
+    """The cases with the SMC at 0.2 ms under the 10 ms synchronization law (slow)."""
+    grid = [("1", ("NONSYNC", "SYNC1", "SYNC2")), ("2", ("NONSYNC", "SYNC1", "SYNC2")),
+            ("3", ("NONSYNC", "SYNC2")), ("4", ("NONSYNC", "SYNC2"))]
+    return _case_table(grid, ("rms", "after", "final", "sync", "band"), {"smc_substeps": 50})
+
+
+def nonsync_dt() -> str:
+    """NONSYNC in case 1 at shorter control periods."""
+    import rrr_analysis as rrr
+
+    parts = []
+    for dt in (1e-3, 2e-4):
+        m = rrr.simulate(1, "NONSYNC", dt_s=dt).metrics()
+        parts.append(f"at dt = {dt:g} s NONSYNC enters the 1 mm band at "
+                     f"{m['time_to_band_s']:.2f} s")
+    return "; ".join(parts) + "."
+
+
+def smc_analysis() -> str:
+    """The SMC loop analysis table."""
+    import rrr_analysis as rrr
+    from rrr_analysis.analysis.smc import full_analysis
+
+    s = full_analysis(rrr.RobotParams.paper(), tracking=False)
+    loop, sw, mm = s["loop"], s["dt_sweep"], s["mismatch"]
+
+    def poles(ps):
+        out = []
+        for re_, im in (p for p in ps if p is not None):
+            if im > 1e-9:
+                out.append(f"{re_:.3g} +/- {im:.3g}j")
+            elif abs(im) <= 1e-9:
+                out.append(f"{re_:.4g}")
+        return ", ".join(out)
+
+    m = loop["margins"]
+    step = loop["step_info_sampled"]
+    rows = ["| quantity | value |", "| --- | --- |",
+            f"| continuous closed-loop poles (design: -2, -10), 1/s | "
+            f"{poles(loop['continuous_poles_per_s'])} |",
+            f"| sampled at 0.01 s, s-equivalents ln(z)/dt, 1/s | "
+            f"{poles(loop['sampled_poles_s_equivalent_per_s'])} "
+            f"({loop['sampled_design_deviation']:.0%} off the design; "
+            f"{step['overshoot_percent']:.3g} % step overshoot) |",
+            f"| dt beyond which the slow poles leave the design by > 10 % (bisected) | "
+            f"{sw['design_lost_beyond_dt_s']:.4g} s |",
+            f"| gain margin (linear) / phase margin / disk margin at the plant input | "
+            f"{m['gain_margin']:.4g} / {m['phase_margin_deg']:.3g} deg / "
+            f"{m['disk_margin']:.3g} |"]
+
+    def lim(name, which):
+        lo, hi = mm[name][f"{which}_stable_limits"]
+        if lo is None and hi is None:
+            r = mm[name]["range"]
+            return f"stable over the whole sweep {r[0]:.3g} to {r[1]:.3g}"
+        parts = []
+        if lo is not None:
+            parts.append(f"unstable below {lo:.4g}")
+        if hi is not None:
+            parts.append(f"unstable above {hi:.4g}")
+        return ", ".join(parts)
+
+    for name in ("J", "Kt", "Ra", "Kb"):
+        rows.append(f"| true {name} / nominal: sampled loop; continuous loop | "
+                    f"{lim(name, 'sampled')}; {lim(name, 'continuous')} |")
+    return "\n".join(rows)
+
+
+def coupling() -> str:
+    """The multibody coupling at 10 Hz."""
+    import rrr_analysis as rrr
+    from rrr_analysis.analysis.smc import coupling_along_trajectory
+
+    c = coupling_along_trajectory(rrr.RobotParams.paper())
+    v = float(np.interp(1.0, np.log10(c["freqs_hz"]), c["max_offdiagonal_ratio"]))
+    return (f"Coupling of the multibody plant: the largest |G_ij| / |G_ii| along the circle is "
+            f"{v:.3g} at 10 Hz (inertial).")
+
+
+def lyapunov() -> str:
+    """The realized fraction of dV2 <= 0 beside its baselines."""
+    import rrr_analysis as rrr
+
+    rows = ["| case | SYNC2 | NONSYNC | SYNC2 with eta = 0 |", "| --- | --- | --- | --- |"]
+    for case in ("1", "2"):
+        rep, _ = rrr.lyapunov_check(case)
+        d = rep.to_dict()
+        b = d["baselines"]
+
+        def f(x):
+            return (f"{x['realized_nonpositive_fraction']:.1%} / "
+                    f"{x['realized_nonpositive_fraction_after_transient']:.1%}")
+
+        rows.append(f"| {case} | {f(d)} | {f(b['NONSYNC'])} | {f(b['SYNC2_no_learning'])} |")
+    return "\n".join(rows)
+
+
+def workspace() -> str:
+    """The trajectory check of the paper's circle."""
+    import rrr_analysis as rrr
+
+    c = rrr.check_trajectory(*rrr.paper_trajectory())
+    return (f"For the paper's circle in mode (+1, +1, +1): inside the workspace, min normalized "
+            f"|det A| = {c.min_abs_det_A_normalized:.3g}, min normalized |det B| = "
+            f"{c.min_abs_det_B_normalized:.2g}, max condition number "
+            f"{c.max_condition_number:.3g}; the nearest type I pose (the workspace boundary) "
+            f"is {c.min_distance_type_I_m * 1e3:.0f} mm away, the nearest type II pose "
+            f"{c.min_distance_type_II_m * 1e3:.0f} mm.")
+
+
+BLOCKS = {"cases": cases, "multirate": multirate, "nonsync_dt": nonsync_dt,
+          "smc_analysis": smc_analysis, "coupling": coupling, "lyapunov": lyapunov,
+          "workspace": workspace}
+#: blocks too slow for the default test run (checked with ``pytest -m slow``)
+SLOW = ("multirate",)
+
+_BLOCK = re.compile(r"<!-- generated: (\w+) -->\n(.*?)\n<!-- end: \1 -->", re.S)
+
+
+def readme_blocks(text=None) -> dict:
+    """The generated blocks as they stand in the README: name -> text."""
+    text = README.read_text(encoding="utf-8") if text is None else text
+    return {m.group(1): m.group(2) for m in _BLOCK.finditer(text)}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("names", nargs="*", help=f"blocks (default: all of {list(BLOCKS)})")
+    parser.add_argument("--write", action="store_true", help="rewrite them in README.md")
+    args = parser.parse_args(argv)
+    bad = [n for n in args.names if n not in BLOCKS]
+    if bad:
+        print(f"readme_tables: error: unknown block(s) {bad} (known: {list(BLOCKS)})",
+              file=sys.stderr)
+        return 2
+    names = args.names or list(BLOCKS)
+    new = {n: BLOCKS[n]() for n in names}
+    if not args.write:
+        for n, text in new.items():
+            print(f"<!-- generated: {n} -->\n{text}\n<!-- end: {n} -->\n")
+        return 0
+    text = README.read_text(encoding="utf-8")
+    missing = [n for n in names if n not in readme_blocks(text)]
+    if missing:
+        print(f"readme_tables: error: README.md has no block(s) {missing}", file=sys.stderr)
+        return 2
+    text = _BLOCK.sub(lambda m: (f"<!-- generated: {m.group(1)} -->\n{new[m.group(1)]}\n"
+                                 f"<!-- end: {m.group(1)} -->") if m.group(1) in new
+                      else m.group(0), text)
+    tmp = README.with_suffix(".md.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(README)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
