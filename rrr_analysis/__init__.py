@@ -18,6 +18,7 @@ from .dynamics import (
 )
 from .errors import (
     ConfigError,
+    EmptyWorkspaceError,
     ForwardKinematicsError,
     SingularPoseError,
     TrajectoryError,
@@ -56,8 +57,8 @@ __version__ = "0.1.0"
 __all__ = [
     "DEFAULT_GEAR_RATIO", "PLANTS", "Plant", "linearize", "make_plant", "mass_matrix",
     "motor_matrices", "motor_zoh", "trajectory_operating_point",
-    "ConfigError", "ForwardKinematicsError", "SingularPoseError", "TrajectoryError",
-    "UnreachablePoseError",
+    "ConfigError", "EmptyWorkspaceError", "ForwardKinematicsError", "SingularPoseError",
+    "TrajectoryError", "UnreachablePoseError",
     "IKSolution", "SingularityMeasures", "classify_pose", "forward_kinematics",
     "forward_kinematics_all", "inverse_jacobian", "inverse_kinematics",
     "inverse_kinematics_full", "jacobians", "loop_closure", "singularity_measures",

@@ -6,6 +6,7 @@ input was wrong and why.
 
 __all__ = [
     "ConfigError",
+    "EmptyWorkspaceError",
     "UnreachablePoseError",
     "ForwardKinematicsError",
     "SingularPoseError",
@@ -62,3 +63,19 @@ class SingularPoseError(ValueError):
 
 class TrajectoryError(ValueError):
     """A trajectory (array or CSV file) is malformed."""
+
+
+class EmptyWorkspaceError(ValueError):
+    """No pose reaches all three chains: the workspace (at an orientation, or at every
+    sampled orientation) is empty.
+
+    Attributes
+    ----------
+    phi_rad : float or None
+        The orientation at which the workspace is empty, rad; None for the orientation
+        workspace as a whole.
+    """
+
+    def __init__(self, message, phi_rad=None):
+        self.phi_rad = phi_rad
+        super().__init__(message)
