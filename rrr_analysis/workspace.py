@@ -8,6 +8,7 @@ boundary of the reachable region.  Type II singularities (det A = 0) are curves 
 from __future__ import annotations
 
 import csv
+import io
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -16,8 +17,11 @@ import numpy as np
 from tqdm import tqdm
 
 from . import kinematics as kin
-from .errors import TrajectoryError
+from .errors import EmptyWorkspaceError, TrajectoryError
 from .params import RobotParams
+from .singular_distance import count_arg as _count
+from .singular_distance import distance_to_singularity, reach_box
+from .singular_distance import reach_centres as _reach_centres
 
 __all__ = [
     "WorkspaceMap",
@@ -36,19 +40,90 @@ def _params(params):
     return params if params is not None else RobotParams.paper()
 
 
+def _check_phi(phi_rad):
+    try:
+        phi = float(phi_rad)
+    except (TypeError, ValueError):
+        raise ValueError(f"phi_rad = {phi_rad!r}: must be a number (rad)") from None
+    if not np.isfinite(phi):
+        raise EmptyWorkspaceError(f"phi_rad = {phi_rad!r} is not finite: no pose has that "
+                                  "orientation, so the workspace is empty", phi_rad=phi)
+    return phi
+
+
+def _check_bounds(bounds):
+    """User bounds as four finite floats with x_min < x_max and y_min < y_max."""
+    try:
+        b = tuple(float(v) for v in bounds)
+    except (TypeError, ValueError):
+        raise ValueError(f"bounds = {bounds!r}: must be four numbers "
+                         "(x_min, x_max, y_min, y_max) in m") from None
+    if len(b) != 4:
+        raise ValueError(f"bounds = {bounds!r}: must be four numbers "
+                         "(x_min, x_max, y_min, y_max) in m")
+    if not all(np.isfinite(b)):
+        raise ValueError(f"bounds = {bounds!r}: must be finite")
+    for axis, lo, hi in (("x", b[0], b[1]), ("y", b[2], b[3])):
+        if not lo < hi:
+            raise ValueError(f"bounds = {bounds!r}: need {axis}_min < {axis}_max, got "
+                             f"{axis}_min = {lo!r}, {axis}_max = {hi!r}")
+    return b
+
+
+def _common_point(g, phi_rad, tol_m=1e-12):
+    """A point of the three reach annuli at ``phi_rad``, or None when they have none.
+
+    The intersection is compact, so when it is not empty its boundary holds a point, on one
+    of the six bounding circles: either a whole circle lies in the other annuli, or an arc
+    does, and ends where the circle meets another.  So testing one point per circle and
+    every pairwise intersection of the circles decides it exactly.
+    """
+    centres = _reach_centres(g, phi_rad)
+    r_in = np.abs(np.array(g.link1) - np.array(g.link2))
+    r_out = np.array(g.link1) + np.array(g.link2)
+    circles = [(centres[i], r) for i in range(3) for r in (r_in[i], r_out[i])]
+    cand = [c + (r, 0.0) for c, r in circles]
+    for a in range(len(circles)):
+        for b in range(a + 1, len(circles)):
+            (ca_, ra), (cb, rb) = circles[a], circles[b]
+            d = float(np.linalg.norm(cb - ca_))
+            if d == 0 or d > ra + rb or d < abs(ra - rb):
+                continue
+            along = (d * d + ra * ra - rb * rb) / (2 * d)
+            h = np.sqrt(max(ra * ra - along * along, 0.0))
+            u = (cb - ca_) / d
+            mid = ca_ + along * u
+            cand += [mid + h * np.array([-u[1], u[0]]), mid - h * np.array([-u[1], u[0]])]
+    cand = np.array(cand)
+    r = np.linalg.norm(cand[:, None, :] - centres[None], axis=2)
+    ok = np.all((r >= r_in - tol_m) & (r <= r_out + tol_m), axis=1)
+    return cand[np.argmax(ok)] if ok.any() else None
+
+
+def _require_workspace(params, phi_rad):
+    """Raise EmptyWorkspaceError when no pose at ``phi_rad`` reaches all three chains."""
+    g = params.geometry
+    if _common_point(g, phi_rad) is None:
+        raise EmptyWorkspaceError(
+            f"the workspace is empty at phi = {np.degrees(phi_rad):.6g} deg: no pose reaches "
+            f"all three chains (the annuli of radii |l1 - l2| to l1 + l2 = "
+            f"{_fmt(np.abs(np.array(g.link1) - np.array(g.link2)))} to "
+            f"{_fmt(np.array(g.link1) + np.array(g.link2))} m about A_i - R(phi) c_i = "
+            f"{_fmt(_reach_centres(g, phi_rad))} m have no common point)", phi_rad=phi_rad)
+
+
+def _fmt(a):
+    return np.array2string(np.asarray(a), precision=4, separator=", ")
+
+
 def default_bounds(params=None, phi_rad=0.0, margin_m=0.01):
     """A box (x_min, x_max, y_min, y_max) in m that holds the workspace at ``phi_rad``.
 
     P must lie within l1 + l2 of A_i - R(phi) c_i for every chain: the intersection of the
-    three bounding squares, widened by ``margin_m``.
+    three bounding squares, widened by ``margin_m``.  The box is empty (x_min > x_max or
+    y_min > y_max) when the squares do not meet.
     """
-    g = _params(params).geometry
-    c, s = np.cos(phi_rad), np.sin(phi_rad)
-    centres = g.base_array - g.platform_array @ np.array([[c, s], [-s, c]])
-    reach = np.array(g.link1) + np.array(g.link2)
-    lo = np.max(centres - reach[:, None], axis=0) - margin_m
-    hi = np.min(centres + reach[:, None], axis=0) + margin_m
-    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+    return reach_box(_params(params).geometry, phi_rad, margin_m)
 
 
 def _evaluate(params, poses, mode, progress, desc):
@@ -134,12 +209,10 @@ class WorkspaceMap:
 
 
 def _grid(params, phi_rad, resolution, bounds):
-    if int(resolution) < 2:
-        raise ValueError(f"resolution = {resolution!r}: need at least 2 points per axis")
-    x0, x1, y0, y1 = bounds if bounds is not None else default_bounds(params, phi_rad)
-    if not (x1 > x0 and y1 > y0):
-        raise ValueError(f"bounds = {bounds!r}: need x_min < x_max and y_min < y_max")
-    return np.linspace(x0, x1, int(resolution)), np.linspace(y0, y1, int(resolution))
+    n = _count("resolution", resolution, 2)
+    x0, x1, y0, y1 = _check_bounds(bounds) if bounds is not None else default_bounds(params,
+                                                                                   phi_rad)
+    return np.linspace(x0, x1, n), np.linspace(y0, y1, n)
 
 
 def fixed_orientation_map(params=None, phi_rad=0.0, mode=None, resolution=400, bounds=None,
@@ -159,9 +232,20 @@ def fixed_orientation_map(params=None, phi_rad=0.0, mode=None, resolution=400, b
         In m; defaults to :func:`default_bounds`.
     progress : bool
         Show a progress bar on the terminal when the map takes longer than a second.
+
+    Raises
+    ------
+    EmptyWorkspaceError
+        If no pose at ``phi_rad`` reaches all three chains (links too short for the base,
+        say), or ``phi_rad`` is not finite.
+    ValueError
+        If ``resolution`` is not an integer >= 2, or ``bounds`` are not four finite numbers
+        with x_min < x_max and y_min < y_max.
     """
     params = _params(params)
     m = kin._mode(mode, params)
+    phi_rad = _check_phi(phi_rad)
+    _require_workspace(params, phi_rad)
     x, y = _grid(params, phi_rad, resolution, bounds)
     X, Y = np.meshgrid(x, y)
     poses = np.stack([X.ravel(), Y.ravel(), np.full(X.size, float(phi_rad))], 1)
@@ -226,11 +310,26 @@ def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bou
 
     ``n_phi`` orientations are sampled uniformly on [-pi, pi); the default bounds hold every
     orientation's workspace (the box of a chain's reach about A_i, widened by max |c_i|).
+
+    Raises
+    ------
+    EmptyWorkspaceError
+        If no sampled orientation has a pose that reaches all three chains.
+    ValueError
+        If ``resolution`` is not an integer >= 2, ``n_phi`` not an integer >= 1, or
+        ``bounds`` are not four finite numbers with x_min < x_max and y_min < y_max.
     """
     params = _params(params)
     m = kin._mode(mode, params)
-    if int(n_phi) < 1:
-        raise ValueError(f"n_phi = {n_phi!r}: need at least one orientation")
+    n_phi = _count("n_phi", n_phi, 1)
+    phi = -np.pi + 2 * np.pi * np.arange(n_phi) / n_phi
+    if all(_common_point(params.geometry, p) is None for p in phi):
+        g = params.geometry
+        raise EmptyWorkspaceError(
+            f"the orientation workspace is empty: at none of the {n_phi} sampled orientations "
+            "does a pose reach all three chains (links l1 = "
+            f"{_fmt(g.link1)} m, l2 = {_fmt(g.link2)} m are too short for the base and "
+            "platform)")
     if bounds is None:
         g = params.geometry
         r = float(np.max(np.array(g.link1) + np.array(g.link2))
@@ -238,7 +337,6 @@ def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bou
         A = g.base_array
         bounds = (A[:, 0].max() - r, A[:, 0].min() + r, A[:, 1].max() - r, A[:, 1].min() + r)
     x, y = _grid(params, 0.0, resolution, bounds)
-    phi = -np.pi + 2 * np.pi * np.arange(int(n_phi)) / int(n_phi)
     X, Y, PHI = np.meshgrid(x, y, phi, indexing="ij")
     poses = np.stack([X.ravel(), Y.ravel(), PHI.ravel()], 1)
     km = kin.model(params)
@@ -254,111 +352,28 @@ def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bou
     return OrientationWorkspace(x, y, phi, tuple(int(v) for v in m), cube)
 
 
-def _ray_hits(km, m, poses, angles, kind, step_m, max_radius_m):
-    """Distance along each ray (N, K angles) to the first singular point of ``kind``.
-
-    Bracketed at ``step_m`` and refined by bisection to 1e-7 m; ``inf`` where none lies
-    within ``max_radius_m``.  Type II rays end at the workspace boundary.
-    """
-    n, k = angles.shape
-    dirs = np.stack([np.cos(angles), np.sin(angles), np.zeros_like(angles)], -1)  # (N, K, 3)
-    radii = np.arange(1, int(np.ceil(max_radius_m / step_m)) + 1) * step_m
-
-    def measure(pts):
-        margin, det_a = km.evaluate(km.det_A_margin, pts.reshape(-1, 3), m)
-        return margin.min(axis=1).reshape(pts.shape[:-1]), det_a[:, 0].reshape(pts.shape[:-1])
-
-    _, det0 = measure(poses)
-    ref = np.sign(det0)
-
-    def is_hit(margin, det_a, ref_sign):
-        if kind == "I":
-            return margin < 0
-        # a sign change of det A, or the boundary, which ends the ray
-        return (margin < 0) | (np.sign(det_a) != ref_sign)
-
-    margin, det_a = measure(poses[:, None, None, :] + radii[None, None, :, None]
-                            * dirs[:, :, None, :])
-    hit = is_hit(margin, det_a, ref[:, None, None])
-    any_hit = hit.any(axis=2)
-    first = np.argmax(hit, axis=2)
-    if kind == "II":
-        # rays that left the workspace before det A changed sign found no type II point
-        any_hit &= margin[np.arange(n)[:, None], np.arange(k)[None, :], first] >= 0
-    rows, rays = np.nonzero(any_hit)
-    hi = radii[first[rows, rays]]
-    lo = np.where(first[rows, rays] > 0, radii[np.maximum(first[rows, rays] - 1, 0)], 0.0)
-    d = dirs[rows, rays]
-    while len(hi) and np.max(hi - lo) > 1e-7:
-        mid = 0.5 * (lo + hi)
-        mg, da = measure(poses[rows] + mid[:, None] * d)
-        h = is_hit(mg, da, ref[rows])
-        hi, lo = np.where(h, mid, hi), np.where(h, lo, mid)
-    out = np.full((n, k), np.inf)
-    out[rows, rays] = hi
-    return out
-
-
-def distance_to_singularity(poses, params=None, mode=None, n_rays=90, step_m=0.005,
-                            max_radius_m=0.6, refinements=3):
-    """Distance from each pose to the nearest singular pose of the same orientation.
-
-    Rays leave each pose in ``n_rays`` directions of the (x, y) plane, with the orientation
-    held; along each, the first unreachable point (the workspace boundary, where det B = 0:
-    type I) and the first sign change of det A inside the workspace (type II) are bracketed
-    at ``step_m`` and refined by bisection to 1e-7 m.  Then, ``refinements`` times, rays
-    are cast again about the best direction at a quarter of the previous spacing, which
-    shrinks the angular error of the distance by about 16 each time.  A singular set
-    narrower than ``step_m`` across a ray can be missed.
-
-    Returns
-    -------
-    type_I_m, type_II_m : ndarray, shape (N,)
-        Distances in m (0 for a pose outside the workspace or exactly singular); ``inf``
-        where no singular pose lies within ``max_radius_m``.
-    """
-    params = _params(params)
-    m = kin._mode(mode, params)
-    km = kin.model(params)
-    poses = np.atleast_2d(np.asarray(poses, dtype=float))
-    n = len(poses)
-    margin0, det0 = (a[:, 0] if a.shape[1] == 1 else a.min(axis=1)
-                     for a in km.evaluate(km.det_A_margin, poses, m))
-    out = []
-    for kind in ("I", "II"):
-        spacing = 2 * np.pi / n_rays
-        angles = np.tile(np.arange(n_rays) * spacing, (n, 1))
-        dist = _ray_hits(km, m, poses, angles, kind, step_m, max_radius_m)
-        best_d, best_a = dist.min(axis=1), angles[np.arange(n), dist.argmin(axis=1)]
-        for _ in range(refinements):
-            spacing /= 4
-            angles = best_a[:, None] + spacing * np.arange(-4, 5)[None, :]
-            dist = _ray_hits(km, m, poses, angles, kind, step_m, max_radius_m)
-            j = dist.argmin(axis=1)
-            better = dist[np.arange(n), j] < best_d
-            best_d = np.where(better, dist[np.arange(n), j], best_d)
-            best_a = np.where(better, angles[np.arange(n), j], best_a)
-        out.append(best_d)
-    outside = margin0 < 0
-    return np.where(outside, 0.0, out[0]), np.where(outside | (det0 == 0), 0.0, out[1])
-
-
 @dataclass(frozen=True)
 class TrajectoryCheck:
-    """Result of :func:`check_trajectory` (lengths in m, times in s)."""
+    """Result of :func:`check_trajectory` (lengths in m, times in s).
+
+    The determinants, the condition number and the distances are taken over the samples
+    inside the workspace only (outside it they are undefined); they are None when no
+    sample is inside.  ``min_distance_type_II_m`` is ``inf`` (``null`` in JSON) when no
+    type II pose lies within the search radius of :func:`distance_to_singularity`.
+    """
 
     samples: int
     inside_workspace: bool
     crosses_singularity: bool
     first_outside_time_s: float | None
     first_singular_time_s: float | None
-    min_abs_det_A_normalized: float
-    min_abs_det_B_normalized: float
-    max_condition_number: float
-    min_distance_type_I_m: float
-    min_distance_type_II_m: float
-    min_distance_m: float
-    min_distance_time_s: float
+    min_abs_det_A_normalized: float | None
+    min_abs_det_B_normalized: float | None
+    max_condition_number: float | None
+    min_distance_type_I_m: float | None
+    min_distance_type_II_m: float | None
+    min_distance_m: float | None
+    min_distance_time_s: float | None
     tolerance: float
     mode: tuple
 
@@ -367,7 +382,19 @@ class TrajectoryCheck:
         """True when the trajectory stays inside the workspace and away from singularities."""
         return self.inside_workspace and not self.crosses_singularity
 
+    def distances_text(self) -> str:
+        """The distances for printing, in mm: ``"86.03 mm (type I 86.03 mm, type II ...)"``."""
+        if self.min_distance_m is None:
+            return "undefined (no sample inside the workspace)"
+
+        def mm(v):
+            return f"{v * 1e3:.2f} mm" if v is not None and np.isfinite(v) else "none near"
+
+        return (f"{mm(self.min_distance_m)} (type I {mm(self.min_distance_type_I_m)}, "
+                f"type II {mm(self.min_distance_type_II_m)})")
+
     def to_dict(self) -> dict:
+        """Plain JSON types; non-finite numbers become None."""
         d = asdict(self)
         d["mode"] = list(self.mode)
         d["ok"] = self.ok
@@ -375,7 +402,8 @@ class TrajectoryCheck:
                 for k, v in d.items()}
 
     def to_json(self, path=None) -> str:
-        text = json.dumps(self.to_dict(), indent=2)
+        """Strict JSON (no NaN or Infinity); written to ``path`` when given."""
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         if path is not None:
             Path(path).write_text(text + "\n", encoding="utf-8")
         return text
@@ -388,16 +416,25 @@ def check_trajectory(t, poses, params=None, mode=None, tol=1e-3, distance_sample
     Parameters
     ----------
     t : array_like, shape (N,)
-        Sample times, s.
+        Sample times, s, increasing.
     poses : array_like, shape (N, 3)
         Platform poses (x m, y m, phi rad).
     tol : float
         A sample is singular when ``|det_A_normalized|`` or ``|det_B_normalized|`` is below
         ``tol``; a sign change of det A between samples is a crossing whatever its size.
     distance_samples : int
-        The distance to the nearest singular pose is computed at this many evenly spaced
-        samples, then at every sample around the closest of them (distance is 1-Lipschitz
-        along the path, so the minimum is found exactly when the path is finely sampled).
+        The distance to the nearest singular pose (:func:`distance_to_singularity`) is
+        computed at every sample inside the workspace when they have at most this many
+        distinct orientations (its cost is per orientation).  Otherwise it is computed at
+        this many evenly spaced samples, then at every sample around the closest of them
+        (distance is 1-Lipschitz along the path, so the minimum is found when the path
+        is finely sampled).  The type I distance is exact at every sample.
+
+    Raises
+    ------
+    TrajectoryError
+        If the arrays do not have matching shapes, hold non-finite values, or ``t`` does
+        not increase.
     """
     params = _params(params)
     t = np.asarray(t, dtype=float).ravel()
@@ -406,11 +443,19 @@ def check_trajectory(t, poses, params=None, mode=None, tol=1e-3, distance_sample
         raise TrajectoryError(
             f"trajectory: need N times and an (N, 3) array of poses, got {t.shape} and "
             f"{poses.shape}")
-    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(poses))):
-        raise TrajectoryError("trajectory: contains non-finite values")
+    for name, a in (("t", t), ("poses", poses)):
+        if not np.all(np.isfinite(a)):
+            k = int(np.argmax(~np.isfinite(a.reshape(len(t), -1)).any(axis=1)))
+            raise TrajectoryError(f"trajectory: {name}[{k}] = {a[k]!r} is not finite")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise TrajectoryError(f"trajectory: t does not increase at sample {k} "
+                              f"(t[{k - 1}] = {t[k - 1]!r}, t[{k}] = {t[k]!r})")
+    distance_samples = _count("distance_samples", distance_samples, 1)
     m = kin._mode(mode, params)
     raw = _evaluate(params, poses, m, progress, "trajectory")
-    inside = raw["margin"].min(axis=1) >= 0
+    margin = raw["margin"].min(axis=1)
+    inside = margin >= 0
     dA, dB = raw["det_A_n"], raw["det_B_n"]
     singular = inside & ((np.abs(dA) < tol) | (np.abs(dB) < tol))
     flips = np.zeros(len(t), dtype=bool)
@@ -420,72 +465,116 @@ def check_trajectory(t, poses, params=None, mode=None, tol=1e-3, distance_sample
     def first_time(mask):
         return float(t[np.argmax(mask)]) if mask.any() else None
 
-    # distance on a subsample, then exactly around its minimum
-    idx = np.unique(np.linspace(0, len(t) - 1, min(distance_samples, len(t))).astype(int))
-    d1, d2 = distance_to_singularity(poses[idx], params, m)
-    k = int(np.argmin(np.minimum(d1, d2)))
-    lo = idx[max(k - 1, 0)]
-    hi = idx[min(k + 1, len(idx) - 1)]
-    e1, e2 = distance_to_singularity(poses[lo:hi + 1], params, m)
-    d1 = np.concatenate([d1, e1])
-    d2 = np.concatenate([d2, e2])
-    where = np.concatenate([idx, np.arange(lo, hi + 1)])
-    dmin = np.minimum(d1, d2)
-    best = int(np.argmin(dmin))
-    r = inside
+    where = np.nonzero(inside)[0]
+    none = dict(min_abs_det_A_normalized=None, min_abs_det_B_normalized=None,
+                max_condition_number=None, min_distance_type_I_m=None,
+                min_distance_type_II_m=None, min_distance_m=None, min_distance_time_s=None)
+    if len(where):
+        d1 = margin.copy()  # the type I distance of a reachable pose is its reach margin
+        d2 = np.full(len(t), np.nan)
+        if len(np.unique(poses[where, 2])) <= distance_samples:
+            d2[where] = distance_to_singularity(poses[where], params, m)[1]
+        else:
+            # on a subsample, then at every sample around its minimum
+            idx = where[np.unique(np.linspace(0, len(where) - 1, distance_samples).astype(int))]
+            d2[idx] = distance_to_singularity(poses[idx], params, m)[1]
+            k = int(np.argmin(np.minimum(d1[idx], d2[idx])))
+            lo, hi = idx[max(k - 1, 0)], idx[min(k + 1, len(idx) - 1)]
+            near = where[(where > lo) & (where < hi) & np.isnan(d2[where])]
+            d2[near] = distance_to_singularity(poses[near], params, m)[1]
+        known = where[~np.isnan(d2[where])]
+        dmin = np.minimum(d1[known], d2[known])
+        best = int(np.argmin(dmin))
+        none = dict(
+            min_abs_det_A_normalized=float(np.min(np.abs(dA[where]))),
+            min_abs_det_B_normalized=float(np.min(np.abs(dB[where]))),
+            max_condition_number=float(np.max(raw["cond"][where])),
+            min_distance_type_I_m=float(d1[where].min()),
+            min_distance_type_II_m=float(d2[known].min()),
+            min_distance_m=float(dmin[best]),
+            min_distance_time_s=float(t[known[best]]))
     return TrajectoryCheck(
         samples=len(t),
         inside_workspace=bool(inside.all()),
         crosses_singularity=bool(singular.any()),
         first_outside_time_s=first_time(~inside),
         first_singular_time_s=first_time(singular),
-        min_abs_det_A_normalized=float(np.min(np.abs(dA[r]))) if r.any() else 0.0,
-        min_abs_det_B_normalized=float(np.min(np.abs(dB[r]))) if r.any() else 0.0,
-        max_condition_number=float(np.max(raw["cond"][r])) if r.any() else float("inf"),
-        min_distance_type_I_m=float(d1.min()),
-        min_distance_type_II_m=float(d2.min()),
-        min_distance_m=float(dmin[best]),
-        min_distance_time_s=float(t[where[best]]),
         tolerance=float(tol),
         mode=tuple(int(v) for v in m),
+        **none,
     )
+
+
+_COLUMNS = ("t", "x", "y", "phi")
 
 
 def load_trajectory_csv(path):
     """Read a trajectory CSV with columns t, x, y, phi (s, m, m, rad); a header is optional.
 
+    The file must be UTF-8 text (a byte-order mark is allowed) with at least two rows of
+    four finite numbers and strictly increasing times.
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+    poses : ndarray, shape (N, 3)
+
     Raises
     ------
     TrajectoryError
-        If the file cannot be read, a row does not hold four numbers, or times decrease.
+        Naming the file, and the line, row and column at fault: if the file cannot be read
+        or is not UTF-8 text, the header is not t, x, y, phi, a row does not hold four
+        numbers, a value is NaN or infinite, times do not increase, or there are fewer
+        than two rows.
     """
     path = Path(path)
     try:
-        with path.open(newline="", encoding="utf-8") as f:
-            rows = [r for r in csv.reader(f) if r and any(c.strip() for c in r)]
+        raw = path.read_bytes()
     except OSError as exc:
         raise TrajectoryError(f"{path}: cannot read the trajectory ({exc.strerror})") from exc
-    if rows and rows[0] and not _is_float(rows[0][0]):
-        header = [c.strip().lower() for c in rows[0]]
-        if header != ["t", "x", "y", "phi"]:
-            raise TrajectoryError(f"{path}: header {rows[0]!r} must be t, x, y, phi")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise TrajectoryError(
+            f"{path}: not UTF-8 text: byte {raw[exc.start:exc.start + 1]!r} at byte offset "
+            f"{exc.start} (line {line}) {exc.reason}; save the file as UTF-8") from None
+    reader = csv.reader(io.StringIO(text.removeprefix("\ufeff"), newline=""))
+    rows = [(reader.line_num, r) for r in reader if r and any(c.strip() for c in r)]
+    if rows and not _parses(rows[0][1][0]):
+        line, row = rows[0]
+        if [c.strip().lower() for c in row] != list(_COLUMNS):
+            raise TrajectoryError(f"{path}: line {line}: header {row!r} must be t, x, y, phi")
         rows = rows[1:]
     data = []
-    for k, row in enumerate(rows, start=1):
-        if len(row) != 4 or not all(_is_float(c) for c in row):
-            raise TrajectoryError(f"{path}: data row {k} = {row!r}: expected 4 numbers t,x,y,phi")
-        data.append([float(c) for c in row])
-    if not data:
-        raise TrajectoryError(f"{path}: no trajectory samples")
+    for k, (line, row) in enumerate(rows, start=1):
+        where = f"{path}: line {line} (data row {k})"
+        if len(row) != 4:
+            raise TrajectoryError(f"{where} = {row!r}: expected 4 numbers t,x,y,phi, "
+                                  f"got {len(row)} fields")
+        values = []
+        for name, cell in zip(_COLUMNS, row, strict=True):
+            if not _parses(cell):
+                raise TrajectoryError(f"{where}, column {name} = {cell!r}: not a number")
+            v = float(cell)
+            if not np.isfinite(v):
+                raise TrajectoryError(f"{where}, column {name} = {cell.strip()!r}: not a "
+                                      "finite number")
+            values.append(v)
+        if data and not values[0] > data[-1][0]:
+            raise TrajectoryError(f"{where}, column t = {row[0].strip()!r}: time does not "
+                                  f"increase (previous row t = {data[-1][0]!r})")
+        data.append(values)
+    if len(data) < 2:
+        raise TrajectoryError(f"{path}: {len(data)} trajectory samples: need at least 2 rows "
+                              "of t, x, y, phi")
     data = np.array(data)
-    if np.any(np.diff(data[:, 0]) < 0):
-        k = int(np.argmax(np.diff(data[:, 0]) < 0)) + 2
-        raise TrajectoryError(f"{path}: time decreases at data row {k}")
     return data[:, 0], data[:, 1:]
 
 
-def _is_float(text) -> bool:
+def _parses(text) -> bool:
     try:
-        return np.isfinite(float(text))
+        float(text)
     except ValueError:
         return False
+    return True
