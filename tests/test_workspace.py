@@ -284,6 +284,33 @@ def test_distances_on_the_paper_circle_match_an_independent_dense_computation():
     assert c.min_distance_m == pytest.approx(c.min_distance_type_I_m)
 
 
+@pytest.mark.parametrize("kwargs", [
+    {"grid_step_m": 0.04, "refinements": 0},  # the boundary samples alone
+    {"boundary_step_m": 1.0},  # 8 boundary samples per circle: the clipped grid edges alone
+])
+def test_each_search_finds_the_sliver_on_its_own(kwargs):
+    pose = paper_trajectory()[1][90]
+    exact = ws.distance_to_singularity(pose)[1][0]
+    assert exact < 0.1544
+    assert ws.distance_to_singularity(pose, **kwargs)[1][0] == pytest.approx(exact, abs=1e-4)
+
+
+def test_an_edge_leaving_the_workspace_is_clipped_at_the_boundary():
+    # x = 0.63: det A changes sign at y ~ 0.5105, the hole of chain 3 starts at y ~ 0.5145
+    from rrr_analysis.singular_distance import _Locus
+
+    km = kin.model(PAPER)
+    locus = _Locus(km, np.array([1.0, 1.0, 1.0]), PAPER, 0.0)
+    a, b = np.array([[0.63, 0.509]]), np.array([[0.63, 0.516]])
+    ends = (locus.measure(a), locus.measure(b))
+    assert ends[0][0][0] > 0 > ends[1][0][0]
+    rows, p_in, p_out = locus.line_brackets(a, b, ends)
+    assert list(rows) == [0]
+    assert_allclose(p_in, a)
+    assert abs(_annulus_distance([*p_out[0], 0.0])) < 1e-12
+    assert locus.measure(p_out)[1][0] * ends[0][1][0] < 0
+
+
 def test_type_II_distance_is_never_below_the_locus():
     """The result is an upper bound: the dense nodes cannot be nearer by more than h."""
     poses = np.array([[0.5, 0.35, 0.0], [0.52, 0.37, 0.0], [0.35, -0.1, 0.0]])
