@@ -13,7 +13,13 @@ import functools
 import signal
 import sys
 
-from .errors import ConfigError, OutputError, RunTooLargeError, TrajectoryError
+from .errors import (
+    ConfigError,
+    EmptyWorkspaceError,
+    OutputError,
+    RunTooLargeError,
+    TrajectoryError,
+)
 
 __all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main"]
 
@@ -27,7 +33,8 @@ def _on_sigterm(signum, frame):
 
 
 #: errors that mean "bad input": exit status 2
-_INPUT_ERRORS = (ConfigError, TrajectoryError, OutputError, RunTooLargeError)
+_INPUT_ERRORS = (ConfigError, TrajectoryError, OutputError, RunTooLargeError,
+                 EmptyWorkspaceError)
 
 
 def _run(prog):
@@ -217,12 +224,13 @@ def workspace_main(argv=None) -> int:
             print(f"  crosses a singularity:  {check.crosses_singularity}"
                   + ("" if not check.crosses_singularity
                      else f" (first at t = {check.first_singular_time_s:g} s)"))
-            print(f"  min |det A| (normalized): {check.min_abs_det_A_normalized:.4g}")
-            print(f"  min |det B| (normalized): {check.min_abs_det_B_normalized:.4g}")
-            print(f"  max condition number:     {check.max_condition_number:.4g}")
-            print(f"  distance to nearest singular pose: {check.min_distance_m * 1e3:.2f} mm "
-                  f"(type I {check.min_distance_type_I_m * 1e3:.2f} mm, type II "
-                  f"{check.min_distance_type_II_m * 1e3:.2f} mm)")
+            def g(v):
+                return "undefined (no sample inside the workspace)" if v is None else f"{v:.4g}"
+
+            print(f"  min |det A| (normalized): {g(check.min_abs_det_A_normalized)}")
+            print(f"  min |det B| (normalized): {g(check.min_abs_det_B_normalized)}")
+            print(f"  max condition number:     {g(check.max_condition_number)}")
+            print(f"  distance to nearest singular pose: {check.distances_text()}")
         print(f"wrote {args.out}/")
     return 0 if check is None or check.ok else 1
 
