@@ -113,7 +113,8 @@ def _require_workspace(params, phi_rad):
 
 
 def _fmt(a):
-    return np.array2string(np.asarray(a), precision=4, separator=", ")
+    """An array on one line (error messages are one line)."""
+    return str(np.round(np.asarray(a, dtype=float), 4).tolist())
 
 
 def default_bounds(params=None, phi_rad=0.0, margin_m=0.01):

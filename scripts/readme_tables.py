@@ -63,15 +63,24 @@ def multirate() -> str:
 
 
 def nonsync_dt() -> str:
-    """NONSYNC in case 1 at shorter control periods."""
+    """Why the SMC sampled at 10 ms falls short, and NONSYNC at shorter control periods."""
     import rrr_analysis as rrr
 
+    m = rrr.RobotParams.paper().motor
+    tau_m = m.J * m.Ra / (m.Kt * m.Kb)
+    text = (f"the motor's mechanical time constant J Ra / (Kt Kb) = {tau_m * 1e3:.2g} ms is "
+            f"far shorter than the sample, so each sample realizes only about tau_m / dt = "
+            f"{tau_m / 0.01:.0%} of the commanded change; ")
     parts = []
     for dt in (1e-3, 2e-4):
-        m = rrr.simulate(1, "NONSYNC", dt_s=dt).metrics()
-        parts.append(f"at dt = {dt:g} s NONSYNC enters the 1 mm band at "
-                     f"{m['time_to_band_s']:.2f} s")
-    return "; ".join(parts) + "."
+        t = rrr.simulate(1, "NONSYNC", dt_s=dt).metrics()["time_to_band_s"]
+        parts.append(f"at dt = {dt:g} s NONSYNC enters the 1 mm band at {_band(t)}")
+    from rrr_analysis.controllers import SMCSettings
+
+    C = SMCSettings().C
+    slow = np.log(30.0 / 1.0) / C  # e^-Ct from the 30 mm initial offset down to 1 mm
+    return (text + ", ".join(parts) + f" (the design's slow pole, e^-{C:g}t from 30 mm, "
+            f"reaches 1 mm at {slow:.2f} s).")
 
 
 def smc_analysis() -> str:
@@ -150,7 +159,44 @@ def lyapunov() -> str:
                     f"{x['realized_nonpositive_fraction_after_transient']:.1%}")
 
         rows.append(f"| {case} | {f(d)} | {f(b['NONSYNC'])} | {f(b['SYNC2_no_learning'])} |")
+    rows.append("")
+    rows.append(f"In case 2, eta is not eq. (34) of the network's own weights (a w_ij pinned at "
+                f"the w_min guard, the q guard or the eta_max clip) at "
+                f"{d['guarded_fraction']:.1%} of the steps and actuators, "
+                f"{d['guarded_fraction_after_transient']:.1%} after the first second, and at "
+                f"every step from t = {d['all_guarded_from_s']:.2f} s on; the w_ij guard "
+                f"fires {d['guard_hits']['w_small']:,} times in the run.")
     return "\n".join(rows)
+
+
+def claims() -> str:
+    """The paper's claims judged from the default runs (as the report judges them)."""
+    import contextlib
+
+    import rrr_analysis as rrr
+    from rrr_analysis.analysis.lyapunov import BASELINES
+    from rrr_analysis.report.claims import judge_claims
+
+    M = {}
+    for case in rrr.CASES:
+        runs = {}
+        for ctrl in rrr.CONTROLLERS:
+            with contextlib.suppress(rrr.SimulationDivergedError):
+                runs[ctrl] = rrr.simulate(case, ctrl)
+        M[case] = {c: r.metrics() for c, r in runs.items()}
+        if "SYNC2" in runs:
+            base = {n: runs[n] if n in runs and not extra else
+                    rrr.simulate(case, ctrl, **extra) for n, (ctrl, extra) in BASELINES.items()}
+            M[case]["SYNC2"]["lyapunov"] = rrr.lyapunov_report(runs["SYNC2"],
+                                                               baselines=base).to_dict()
+    verdicts = judge_claims({"cases": M})
+    word = {True: "holds", False: "fails", None: "not evaluated"}
+    rows = ["| claim (section 4) | verdict | evidence |", "| --- | --- | --- |"]
+    for v in verdicts:
+        rows.append(f"| {v['claim']} | **{word[v['verdict']]}** | {v['evidence']} |")
+    held = sum(v["verdict"] is True for v in verdicts)
+    verb = "holds" if held == 1 else "hold"
+    return f"{held} of the {len(verdicts)} claims {verb}.\n\n" + "\n".join(rows)
 
 
 def workspace() -> str:
@@ -166,19 +212,19 @@ def workspace() -> str:
             f"{c.min_distance_type_II_m * 1e3:.0f} mm.")
 
 
-BLOCKS = {"cases": cases, "multirate": multirate, "nonsync_dt": nonsync_dt,
+BLOCKS = {"claims": claims, "cases": cases, "multirate": multirate, "nonsync_dt": nonsync_dt,
           "smc_analysis": smc_analysis, "coupling": coupling, "lyapunov": lyapunov,
           "workspace": workspace}
 #: blocks too slow for the default test run (checked with ``pytest -m slow``)
 SLOW = ("multirate",)
 
-_BLOCK = re.compile(r"<!-- generated: (\w+) -->\n(.*?)\n<!-- end: \1 -->", re.S)
+_BLOCK = re.compile(r"<!-- generated: (\w+) -->\n(.*?)<!-- end: \1 -->", re.S)
 
 
 def readme_blocks(text=None) -> dict:
     """The generated blocks as they stand in the README: name -> text."""
     text = README.read_text(encoding="utf-8") if text is None else text
-    return {m.group(1): m.group(2) for m in _BLOCK.finditer(text)}
+    return {m.group(1): m.group(2).rstrip("\n") for m in _BLOCK.finditer(text)}
 
 
 def main(argv=None) -> int:

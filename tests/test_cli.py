@@ -30,10 +30,31 @@ def _cmd(command, *args):
     return [sys.executable, "-c", code, *map(str, args)]
 
 
-def run(command, *args, cwd=None, env=None, timeout=300):
-    e = {**os.environ, "MPLBACKEND": "Agg", **(env or {})}
-    return subprocess.run(_cmd(command, *args), cwd=cwd, env=e, capture_output=True, text=True,
-                          timeout=timeout)
+class Ran:
+    def __init__(self, returncode, stdout, stderr):
+        self.returncode, self.stdout, self.stderr = returncode, stdout, stderr
+
+
+def run(command, *args, cwd=None):
+    """Run a command in this process (as its entry point does), capturing its output."""
+    import contextlib
+    import io
+
+    from rrr_analysis import cli
+
+    out, err = io.StringIO(), io.StringIO()
+    old = os.getcwd()
+    try:
+        if cwd is not None:
+            os.chdir(cwd)
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            try:
+                rc = getattr(cli, ENTRY[command])([str(a) for a in args])
+            except SystemExit as exc:  # --help, --version and argparse errors
+                rc = exc.code
+    finally:
+        os.chdir(old)
+    return Ran(rc, out.getvalue(), err.getvalue())
 
 
 def one_line(stderr):
@@ -109,10 +130,11 @@ def test_out_dot_works(tmp_path):
 
 def test_output_folders_get_the_users_umask(tmp_path):
     out = tmp_path / "new" / "r"
-    code = ("import os, sys; os.umask(0o022); from rrr_analysis.cli import report_main; "
-            "sys.exit(report_main())")
-    r = subprocess.run([sys.executable, "-c", code, *FAST["rrr-report"], "--out", str(out)],
-                       capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"})
+    old = os.umask(0o022)
+    try:
+        r = run("rrr-report", *FAST["rrr-report"], "--out", out)
+    finally:
+        os.umask(old)
     assert r.returncode == 0, r.stderr
     for d in (out.parent, out, out / "figures", out / "results"):
         assert stat.S_IMODE(d.stat().st_mode) == 0o755, d

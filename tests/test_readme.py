@@ -1,5 +1,7 @@
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -24,3 +26,34 @@ def test_readme_opens_with_the_main_job_and_the_test_command():
     # CI runs exactly the README's test command
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     assert tests in ci
+
+
+def _tables():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_tables",
+                                                  ROOT / "scripts" / "readme_tables.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+T = _tables()
+_FAST = [n for n in T.BLOCKS if n not in T.SLOW]
+
+
+def test_every_generated_block_is_in_the_readme():
+    assert set(T.readme_blocks()) == set(T.BLOCKS)
+
+
+@pytest.mark.parametrize("name", _FAST)
+def test_readme_numbers_are_what_the_code_gives(name):
+    """Every result number of the README is generated (scripts/readme_tables.py --write)."""
+    assert T.readme_blocks()[name] == T.BLOCKS[name](), (
+        f"README block {name!r} is stale: run python scripts/readme_tables.py --write {name}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", T.SLOW)
+def test_slow_readme_numbers_are_what_the_code_gives(name):
+    assert T.readme_blocks()[name] == T.BLOCKS[name]()
