@@ -311,3 +311,31 @@ def test_every_json_file_is_strict_json(tmp_path):
     assert len(files) >= 2
     for f in files:
         _strict(f)
+
+
+@pytest.mark.parametrize("command, args", [
+    ("rrr-report", ["--case", "1"]),
+    ("rrr-workspace", ["--check-trajectory"]),
+    ("rrr-smc-analysis", []),
+    ("rrr-lyapunov", ["--case", "2"]),
+])
+@pytest.mark.parametrize("delay_s", [0.1, 0.8])
+def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path, tmpenv, command, args,
+                                                       delay_s):
+    """Early (while the libraries import) and later (while the command computes)."""
+    env, tmpdir = tmpenv
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "mine.txt").write_text("m")
+    p = subprocess.Popen(_cmd(command, *args, "--out", out),
+                         env={**os.environ, "MPLBACKEND": "Agg", **env},
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True, preexec_fn=_default_signals)
+    time.sleep(delay_s)
+    assert p.poll() is None, "the command ended before the signal"
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "interrupted" in one_line(err)
+    assert [q.name for q in out.iterdir()] == ["mine.txt"]
+    assert list(tmpdir.iterdir()) == []
