@@ -332,7 +332,7 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path, tmpenv, command
                          stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                          start_new_session=True, preexec_fn=_default_signals)
     time.sleep(delay_s)
-    assert p.poll() is None, "the command ended before the signal"
+    assert p.poll() is None, f"the command ended before the signal: {p.communicate()[1]}"
     os.killpg(p.pid, signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
