@@ -20,7 +20,7 @@ def _poles(rows):
 def plot_pole_map(summary):
     """Design poles, continuous closed loop and the sampled loop's s-equivalents."""
     loop = summary["loop"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
     d = np.array(loop["design_poles"])
     ax.plot(d, np.zeros_like(d), "k+", ms=14, mew=2, label="design (-C, -K)")
     c = _poles(loop["continuous_poles"])
@@ -43,12 +43,12 @@ def plot_loop_bode_nyquist(loop):
     omega = np.logspace(-2, 5, 800)
     resp = L.frequency_response(omega)
     g = np.squeeze(resp.frdata)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     ax = axes[0]
     ax.semilogx(omega, 20 * np.log10(np.abs(g)), label="|L| (dB)")
     ax2 = ax.twinx()
     ax2.semilogx(omega, np.degrees(np.unwrap(np.angle(g))), color="tab:orange")
-    ax.set_xlabel("omega (rad/s)")
+    ax.set_xlabel(r"$\omega$ (rad/s)")
     ax.set_ylabel("|L| (dB)")
     ax2.set_ylabel("phase (deg)", color="tab:orange")
     ax.axhline(0, color="0.6", lw=0.8)
@@ -60,6 +60,8 @@ def plot_loop_bode_nyquist(loop):
     ax.set_xlim(-3, 2)
     ax.set_ylim(-3, 3)
     ax.set_aspect("equal")
+    ax.set_xlabel(r"Re $L(j\omega)$ (V/V)")
+    ax.set_ylabel(r"Im $L(j\omega)$ (V/V)")
     ax.set_title("Nyquist (-1 marked)")
     return fig
 
@@ -67,7 +69,7 @@ def plot_loop_bode_nyquist(loop):
 def plot_dt_sweep(summary):
     sw = summary["dt_sweep"]
     dts = np.array(sw["dt_s"])
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     ax = axes[0]
     ax.loglog(dts, np.maximum(sw["design_deviation"], 1e-6))
     ax.axhline(sw["tolerance"], color="r", ls="--", label=f"tolerance {sw['tolerance']:.0%}")
@@ -75,7 +77,7 @@ def plot_dt_sweep(summary):
         ax.axvline(sw["design_lost_beyond_dt_s"], color="0.5", ls=":",
                    label=f"design lost beyond {sw['design_lost_beyond_dt_s']:.2g} s")
     ax.set_xlabel("sample time dt (s)")
-    ax.set_ylabel("deviation of slow poles from -C, -K")
+    ax.set_ylabel("relative deviation of slow poles from -C, -K (-)")
     ax.legend(fontsize=8)
     ax.set_title("Closed-loop poles against dt")
     ax = axes[1]
@@ -102,7 +104,7 @@ def plot_mismatch(summary, dt=None):
     """
     mm = {k: v for k, v in summary["mismatch"].items() if k != "direct_drive"}
     dt = dt or summary["loop"]["sampled_dt_s"]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), layout="constrained")
     for ax, (name, data) in zip(axes.ravel(), mm.items(), strict=False):
         f = np.array([p["factor"] for p in data["points"]])
         cont = np.array([sorted(_poles(p["continuous_poles"]), key=abs)[:2]
@@ -122,17 +124,17 @@ def plot_mismatch(summary, dt=None):
         rng = data["sampled_stable_range"]
         stable = f"{rng[0]:.3g} to {rng[1]:.3g}" if rng else "nowhere"
         ax.set_title(f"true {name} / nominal (sampled loop stable {stable})", fontsize=9)
-        ax.set_ylabel("slow poles, Re s (solid), Im s (dotted)")
+        ax.set_xlabel(f"true {name} / nominal {name} (-)")
+        ax.set_ylabel("slow poles (1/s): Re solid, Im dotted")
         ax.legend(fontsize=7)
-    fig.tight_layout()
     return fig
 
 
 def plot_coupling(summary):
     c = summary["coupling"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
     ax.loglog(c["freqs_hz"], c["max_offdiagonal_ratio"])
     ax.set_xlabel("frequency (Hz)")
-    ax.set_ylabel("max |G_ij| / |G_ii| over the circle")
+    ax.set_ylabel("max |G_ij| / |G_ii| over the circle (-)")
     ax.set_title(f"Coupling V_j -> theta_m,i of the multibody plant (N = {c['gear_ratio']:g})")
     return fig
