@@ -13,7 +13,6 @@ import io
 import json
 import multiprocessing
 import re
-import subprocess
 from pathlib import Path
 
 import jinja2
@@ -21,6 +20,7 @@ import matplotlib
 import numpy as np
 from tqdm import tqdm
 
+from .._provenance import build_info
 from ..analysis.lyapunov import lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
 from ..controllers import CONTROLLERS, default_settings, make_controller
@@ -30,9 +30,10 @@ from ..simulation import SimulationDivergedError, simulate
 from ..workspace import check_trajectory
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
-from .figures import case_figures
+from .figures import case_figures, workspace_figures
 from .output import atomic_output_entries
-from .pdf import write_pdf
+from .pdf import section_titles, write_pdf
+from .tables import DASH, SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, sig, table_rows, tracking_rows
 
 __all__ = ["build_report", "parse_cases", "parse_controllers", "parse_settings",
            "METRIC_COLUMNS"]
@@ -106,12 +107,9 @@ def _validate(cases, controllers, params, overrides):
 
 
 def _git_commit():
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent,
-                             capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() if out.returncode == 0 else None
-    except (OSError, subprocess.SubprocessError):
-        return None
+    """The commit of the source the package was built or is run from (see
+    :func:`rrr_analysis._provenance.build_info`), or None."""
+    return build_info()["commit"]
 
 
 def _versions():
@@ -135,16 +133,19 @@ def _jsonable(o):
 
 
 def _fmt(value, how):
-    if value is None:
-        return "never" if how == "time" else "-"
-    if how == "mrad":
-        return f"{value * 1e3:.3g}"
-    if how == "mrad3":
-        return " / ".join(f"{v * 1e3:.3g}" for v in value)
+    """A metric as table text: 3 significant digits (:func:`tables.sig`), "–" if missing."""
     if how == "time":
-        return f"{value:.3g}"
+        return "never" if value is None else sig(value)
+    if value is None:
+        return DASH
+    if how == "mrad":
+        return sig(value * 1e3)
+    if how == "mrad3":
+        return " / ".join(sig(v * 1e3) for v in value)
     if how == "lyap":
-        return f"{value[0]:.0%} / {value[1]:.0%}"
+        return " / ".join(DASH if v is None or v != v else f"{v:.0%}" for v in value)
+    if how.startswith("{"):  # a format string of the column list: keep the digits uniform
+        return sig(value)
     return how.format(value)
 
 
@@ -234,7 +235,8 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
         bar.set_postfix_str("figures")
         sections = []
         for key, results, diverged, lyap in case_data:
-            figs = case_figures(key, results, lyap) if results else []
+            figs = case_figures(key, results, lyap, diverged_times(metrics["cases"][key])) \
+                if results else []
             sections.append({"key": key, "case": get_case(key), "figs": figs,
                              "diverged": diverged})
         smc_figs = [("smc_poles", "Closed-loop poles: design, continuous, sampled.",
@@ -245,6 +247,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
                      plot_dt_sweep(smc)),
                     ("smc_mismatch", "Model mismatch: slow poles against J, Kt, Ra, Kb.",
                      plot_mismatch(smc))]
+        smc_figs = workspace_figures(params, paper_trajectory()[1]) + smc_figs
         pdf_job = None
         if "pdf" in formats:
             def pdf_job():
@@ -331,11 +334,20 @@ def _close(sections, smc_figs):
         plt.close(f)
 
 
+def diverged_times(case_metrics) -> dict:
+    """{controller: time of the divergence, s} of one case's metrics (for the figures)."""
+    return {c: m["time_s"] for c, m in case_metrics.items()
+            if "diverged" in m and m.get("time_s") is not None}
+
+
 def metric_rows(case_metrics):
+    """Per controller, the cells of the metrics table (text, in the order of METRIC_COLUMNS)."""
     rows = []
     for ctrl, m in case_metrics.items():
         if "diverged" in m:
-            rows.append({"controller": ctrl, "cells": ["diverged"] + ["-"] *
+            t = m.get("time_s")
+            first = "diverged" if t is None else f"diverged at t = {sig(t)} s"
+            rows.append({"controller": ctrl, "cells": [first] + [DASH] *
                          (len(METRIC_COLUMNS) - 1)})
             continue
         values = []
@@ -344,7 +356,7 @@ def metric_rows(case_metrics):
                 ly = m.get("lyapunov")
                 values.append(_fmt((ly["realized_nonpositive_fraction"],
                                     ly["realized_nonpositive_fraction_after_transient"]),
-                                   "lyap") if ly else "-")
+                                   "lyap") if ly else DASH)
             else:
                 values.append(_fmt(m.get(key), how))
         rows.append({"controller": ctrl, "cells": values})
@@ -355,23 +367,32 @@ def _write_html(path, metrics, sections, smc_figs, svgs):
     env = jinja2.Environment(loader=jinja2.PackageLoader("rrr_analysis.report", "templates"),
                              autoescape=True)
     meta = metrics["meta"]
-    cases = [{"key": s["key"], "title": s["case"].title, "description": s["case"].description,
+    titles = section_titles(sections)
+    title_of = dict(titles)
+    cases = [{"key": s["key"], "title": title_of[f"case-{s['key']}"],
+              "description": s["case"].description,
               "rows": metric_rows(metrics["cases"][s["key"]]), "diverged": s["diverged"],
               "figures": [{"svg": svgs[f"case{s['key']}_{n}"], "caption": c}
                           for n, c, _ in s["figs"]]} for s in sections]
+
+    def figures(workspace):
+        return [{"svg": svgs[n], "caption": c} for n, c, _ in smc_figs
+                if n.startswith("workspace") == workspace]
+
+    smc = metrics["smc_analysis"]
+    tracking_headers, tracking = tracking_rows(smc)
     html = env.get_template("report.html.j2").render(
         title="rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR",
         generated=meta["generated"], command=meta["command"],
-        sections=[{"id": "claims", "title": "The paper's claims against this run"}]
-        + [{"id": f"case-{c['key']}", "title": f"Case {c['key']}: {c['title']}"}
-           for c in cases]
-        + [{"id": "workspace", "title": "Workspace and singularity check"},
-           {"id": "smc", "title": "SMC loop analysis"},
-           {"id": "reproducibility", "title": "Reproducibility"}],
+        sections=[{"id": i, "title": t} for i, t in titles], titles=title_of,
         claims=metrics["claims"], cases=cases, metric_headers=[h for _, h, _ in METRIC_COLUMNS],
-        workspace=metrics["workspace_check"], smc=metrics["smc_analysis"],
-        smc_figures=[{"svg": svgs[n], "caption": c} for n, c, _ in smc_figs],
-        git_commit=meta["git_commit"] or "none", versions=meta["versions"],
+        workspace_rows=table_rows(metrics["workspace_check"], WORKSPACE_ROWS),
+        workspace_figures=figures(True),
+        smc_rows=table_rows(smc, SMC_ROWS, skip=SMC_SKIP),
+        tracking_headers=tracking_headers, tracking=tracking,
+        smc_figures=figures(False),
+        git_commit=meta["git_commit"] or "unknown",
+        versions={k: v or "not installed" for k, v in meta["versions"].items()},
         parameters=json.dumps(meta["parameters"], indent=1),
         settings={k: json.dumps(v, indent=1, default=_jsonable)
                   for k, v in meta["settings"].items()})

@@ -1,7 +1,16 @@
-"""The PDF report: title page, table of contents, then the sections (matplotlib PdfPages)."""
+"""The PDF report: A4 portrait pages with page numbers, an outline, captioned figures and
+tables that continue onto further pages.
+
+matplotlib draws the pages (text, tables, rules) and leaves a box for each figure; pypdf
+then places each figure, as vector graphics, into its box and adds the outline
+(bookmarks), which matplotlib cannot write.  Text flows onto as many pages as it needs:
+nothing is dropped at a page bottom.
+"""
 
 from __future__ import annotations
 
+import functools
+import io
 import json
 import textwrap
 
@@ -9,106 +18,421 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import pypdf  # noqa: E402
 from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
+from matplotlib.font_manager import FontProperties  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.textpath import TextToPath  # noqa: E402
+from pypdf.generic import (  # noqa: E402
+    ArrayObject,
+    DecodedStreamObject,
+    DictionaryObject,
+    FloatObject,
+    NameObject,
+)
 
-__all__ = ["write_pdf"]
+from .tables import SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, table_rows, tracking_rows  # noqa: E402
 
-A4 = (8.27, 11.69)
+__all__ = ["write_pdf", "A4", "section_titles"]
 
-
-def _text_page(title, lines, size=9, mono=False):
-    fig = plt.figure(figsize=A4)
-    fig.text(0.08, 0.95, title, fontsize=15, weight="bold", va="top")
-    y = 0.91
-    for line in lines:
-        for part in (textwrap.wrap(line, 95 if not mono else 100) or [""]):
-            if y < 0.05:
-                break
-            fig.text(0.08, y, part, fontsize=size, va="top",
-                     family="monospace" if mono else "sans-serif")
-            y -= 0.018 * size / 9
-    return fig
+A4 = (8.27, 11.69)  # in, portrait
+MARGIN = (0.5, 0.55, 0.5, 0.75)  # left, top, right, bottom, in
+TEXT_W = A4[0] - MARGIN[0] - MARGIN[2]
+TITLE = "rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR"
+VERDICT = {True: ("HOLDS", "#1a7f37"), False: ("FAILS", "#c62828"),
+           None: ("not evaluated", "#777777")}
 
 
-def _table_page(title, description, headers, rows):
-    """A metrics table, transposed (one column per controller) to fit the page."""
-    fig = plt.figure(figsize=A4)
-    fig.text(0.08, 0.95, title, fontsize=15, weight="bold", va="top")
-    fig.text(0.08, 0.91, "\n".join(textwrap.wrap(description, 95)), fontsize=9, va="top")
-    ax = fig.add_axes([0.08, 0.35, 0.84, 0.5])
-    ax.axis("off")
-    cells = [[h] + [r["cells"][i] for r in rows] for i, h in enumerate(headers)]
-    share = 0.62 / max(len(rows), 1)
-    table = ax.table(cellText=cells, colLabels=["metric"] + [r["controller"] for r in rows],
-                     colWidths=[0.38] + [share] * len(rows), loc="upper center",
-                     cellLoc="left")
-    table.auto_set_font_size(False)
-    table.set_fontsize(8)
-    table.scale(1, 1.5)
-    return fig
+def section_titles(sections):
+    """The report's section titles in order, (id, title): one list for the PDF outline, its
+    contents page and the HTML navigation."""
+    return ([("claims", "The paper's claims against this run")]
+            + [(f"case-{s['key']}", f"Case {s['key']}: {s['case'].title}") for s in sections]
+            + [("workspace", "Workspace and singularity check"),
+               ("smc", "SMC loop analysis"), ("reproducibility", "Reproducibility")])
+
+
+@functools.lru_cache(maxsize=8192)
+def _width_in(word, size, mono, weight):
+    family = "monospace" if mono else "sans-serif"
+    prop = FontProperties(family=family, size=size, weight=weight)
+    w, _, _ = TextToPath().get_text_width_height_descent(word, prop, ismath=False)
+    return w / 72.0
+
+
+def _wrap(text, width_in, size, mono=False, weight="normal"):
+    """Greedy word wrap by the fonts' real widths; a word wider than a line is split."""
+    if mono:  # fixed pitch: hard-wrap at the column, keeping every character
+        cols = max(int(width_in / _width_in("M", size, True, weight)), 10)
+        out = []
+        for line in text.split("\n"):
+            indent = len(line) - len(line.lstrip(" "))
+            out += textwrap.wrap(line, cols, subsequent_indent=" " * (indent + 2),
+                                 break_long_words=True, break_on_hyphens=False,
+                                 drop_whitespace=False) or [""]
+        return [s.rstrip() for s in out]
+    space = _width_in(" ", size, False, weight)
+    out = []
+    for para in text.split("\n"):
+        line, w = "", 0.0
+        for word in para.split(" "):
+            ww = _width_in(word, size, False, weight)
+            while ww > width_in and len(word) > 1:  # split an over-long word
+                cut = len(word) * width_in // ww
+                head, word = word[: max(int(cut) - 1, 1)], word[max(int(cut) - 1, 1):]
+                if line:
+                    out.append(line)
+                out.append(head)
+                line, w = "", 0.0
+                ww = _width_in(word, size, False, weight)
+            if line and w + space + ww > width_in:
+                out.append(line)
+                line, w = word, ww
+            else:
+                line, w = (f"{line} {word}" if line else word), (w + space + ww if line else ww)
+        out.append(line)
+    return out
+
+
+class _Doc:
+    """Flows headings, paragraphs, tables and figure boxes onto A4 pages."""
+
+    def __init__(self, first_page_number=1):
+        self.pages = []  # matplotlib figures, one per page
+        self.boxes = []  # (page index, x, y, scale, figure): figures to place with pypdf
+        self.outline = []  # (level, title, page index)
+        self.n_figures = self.n_tables = 0
+        self.first = first_page_number
+        self.y = 0.0
+        self.new_page()
+
+    # -- primitives ------------------------------------------------------------------------
+    def new_page(self):
+        self.pages.append(plt.figure(figsize=A4))
+        self.y = A4[1] - MARGIN[1]
+
+    @property
+    def fig(self):
+        return self.pages[-1]
+
+    @property
+    def room(self):
+        return self.y - MARGIN[3]
+
+    def _ensure(self, h):
+        if h > self.room and self.y < A4[1] - MARGIN[1] - 1e-9:
+            self.new_page()
+
+    def _text(self, x, y, s, size, mono=False, **kw):
+        self.fig.text(x, y, s, fontsize=size, va="top", parse_math=False,
+                      family="monospace" if mono else "sans-serif",
+                      transform=self.fig.dpi_scale_trans, **kw)
+
+    def _rule(self, y, x0=MARGIN[0], x1=A4[0] - MARGIN[2], lw=0.6, color="0.3"):
+        self.fig.add_artist(Line2D([x0, x1], [y, y], lw=lw, color=color,
+                                   transform=self.fig.dpi_scale_trans))
+
+    # -- blocks ----------------------------------------------------------------------------
+    def heading(self, title, level=1, new_page=None):
+        size = {1: 15, 2: 11.5, 3: 10}[level]
+        lines = _wrap(title, TEXT_W, size, weight="bold")
+        h = len(lines) * size * 1.3 / 72
+        if new_page if new_page is not None else level == 1:
+            if self.y < A4[1] - MARGIN[1] - 1e-9:
+                self.new_page()
+        else:
+            self.y -= 0.12
+        self._ensure(h + 1.2)  # keep a heading with what follows
+        self.outline.append((level, title, len(self.pages) - 1))
+        for line in lines:
+            self._text(MARGIN[0], self.y, line, size, weight="bold")
+            self.y -= size * 1.3 / 72
+        self.y -= 0.08
+
+    def paragraph(self, text, size=9, mono=False, indent=0.0, color="#222222",
+                  weight="normal", after=0.06):
+        lh = size * (1.25 if mono else 1.4) / 72
+        for line in _wrap(text, TEXT_W - indent, size, mono, weight):
+            self._ensure(lh)
+            self._text(MARGIN[0] + indent, self.y, line, size, mono, color=color,
+                       weight=weight)
+            self.y -= lh
+        self.y -= after
+
+    def table(self, headers, rows, widths, align=None, caption=None, size=8,
+              heading_rows=()):
+        """Rows of cell text under a header row; continues, header repeated, on the next
+        page.  ``widths`` are fractions of the text width; ``align`` 'l' or 'r' per column
+        (headers take their column's alignment); rows whose index is in ``heading_rows``
+        span the table in bold."""
+        align = align or ["l"] * len(headers)
+        xs, x = [], MARGIN[0]
+        for w in widths:
+            xs.append(x)
+            x += w * TEXT_W
+        pad = 0.05
+        lh = size * 1.35 / 72
+        self.n_tables += 1
+        label = f"Table {self.n_tables}: {caption}" if caption else None
+
+        def cells(row, weight="normal"):
+            return [_wrap(str(c), widths[i] * TEXT_W - 2 * pad, size, weight=weight)
+                    for i, c in enumerate(row)]
+
+        head = cells(headers, "bold")
+        head_h = max(len(c) for c in head) * lh + 0.06
+
+        def draw_row(wrapped, weight="normal", span=False):
+            if span:
+                for j, line in enumerate(wrapped[0]):
+                    self._text(xs[0] + pad, self.y - 0.03 - j * lh, line, size,
+                               weight="bold")
+            else:
+                for i, lines in enumerate(wrapped):
+                    for j, line in enumerate(lines):
+                        if align[i] == "r":
+                            self._text(xs[i] + widths[i] * TEXT_W - pad,
+                                       self.y - 0.03 - j * lh, line, size, ha="right",
+                                       weight=weight)
+                        else:
+                            self._text(xs[i] + pad, self.y - 0.03 - j * lh, line, size,
+                                       weight=weight)
+            self.y -= max(len(c) for c in wrapped) * lh + 0.06
+
+        def header(cont=False):
+            if label:
+                self.paragraph(label + (" (continued)" if cont else ""), size=8.5,
+                               weight="bold", after=0.02)
+            self._rule(self.y, lw=1.0)
+            draw_row(head, "bold")
+            self._rule(self.y + 0.02)
+
+        body = [(True, [_wrap(str(r[0]), TEXT_W - 2 * pad, size, weight="bold")])
+                if k in heading_rows else (False, cells(r)) for k, r in enumerate(rows)]
+        first_h = max(len(c) for c in body[0][1]) * lh + 0.06 if body else 0
+        self._ensure((lh + 0.1 if label else 0) + head_h + first_h + 0.1)
+        header()
+        for k, (span, wrapped) in enumerate(body):
+            h = max(len(c) for c in wrapped) * lh + 0.06
+            nxt = body[k + 1][1] if span and k + 1 < len(body) else None
+            need = h + (max(len(c) for c in nxt) * lh + 0.06 if nxt else 0)  # keep with next
+            if need > self.room:
+                self._rule(self.y + 0.02, lw=1.0)
+                self.new_page()
+                header(cont=True)
+            draw_row(wrapped, span=span)
+        self._rule(self.y + 0.02, lw=1.0)
+        self.y -= 0.18
+
+    def figure(self, fig, caption):
+        """A box for ``fig`` (scaled to the text width, or to the page) and its caption."""
+        self.n_figures += 1
+        text = f"Figure {self.n_figures}: {caption}"
+        cap = _wrap(text, TEXT_W, 8.5)
+        cap_h = len(cap) * 8.5 * 1.4 / 72 + 0.1
+        w, h = fig.get_size_inches()
+        full = A4[1] - MARGIN[1] - MARGIN[3]
+        scale = min(1.0, TEXT_W / w, (full - cap_h) / h)
+        self._ensure(h * scale + cap_h + 0.05)
+        x = MARGIN[0] + (TEXT_W - w * scale) / 2
+        self.y -= h * scale
+        self.boxes.append((len(self.pages) - 1, x, self.y, scale, fig))
+        self.y -= 0.08
+        for line in cap:
+            self._text(MARGIN[0], self.y, line, 8.5, color="#444444", style="italic")
+            self.y -= 8.5 * 1.4 / 72
+        self.y -= 0.2
+
+    def footers(self, total):
+        for i, fig in enumerate(self.pages):
+            n = self.first + i
+            fig.text(A4[0] / 2, 0.4, f"page {n} of {total}", ha="center", va="center",
+                     fontsize=8, color="#555555", transform=fig.dpi_scale_trans)
+            fig.text(MARGIN[0], 0.4, "rrr_analysis controller comparison", va="center",
+                     fontsize=7, color="#888888", transform=fig.dpi_scale_trans)
+
+    def close(self):
+        for fig in self.pages:
+            plt.close(fig)
+
+
+def _claims(doc, claims):
+    for c in claims:
+        verdict, color = VERDICT[c["verdict"]]
+        doc.paragraph(f"[{verdict}] {c['claim']}", size=9.5, color=color, weight="bold",
+                      after=0.02)
+        doc.paragraph(f"Test: {c['test']}", indent=0.25, after=0.0)
+        doc.paragraph(f"Evidence: {c['evidence']}", indent=0.25, after=0.12)
+
+
+def _rows_table(doc, rows, caption):
+    heads = {k for k, r in enumerate(rows) if r["heading"]}
+    doc.table(["quantity", "value", "unit"],
+              [[r["label"], r["value"], r["unit"]] for r in rows], [0.62, 0.26, 0.12],
+              ["l", "r", "l"], caption=caption, heading_rows=heads)
 
 
 def write_pdf(path, metrics, sections, smc_figs, columns, fmt):
-    """Write the multi-page PDF; the table of contents gives each section's first page."""
+    """Write the PDF report; returns its number of pages.
+
+    ``sections`` are the case sections of :func:`~rrr_analysis.report.build.build_report`;
+    ``smc_figs`` the (name, caption, figure) of the analyses (names starting with
+    ``workspace`` belong to the workspace section); ``columns`` the metric columns and
+    ``fmt`` their formatter (unused here: the rows come from ``build.metric_rows``).
+    """
     from .build import metric_rows
 
     meta = metrics["meta"]
-    pages = []  # (section title or None, figure)
-    claims = metrics["claims"]
-    lines = []
-    for c in claims:
-        verdict = {True: "HOLDS", False: "FAILS", None: "not evaluated"}[c["verdict"]]
-        lines += [f"[{verdict}] {c['claim']}", f"    test: {c['test']}",
-                  f"    evidence: {c['evidence']}", ""]
-    pages.append(("The paper's claims against this run",
-                  _text_page("The paper's claims against this run", lines)))
+    titles = dict(section_titles(sections))
+    doc = _Doc()
+    doc.heading(titles["claims"])
+    _claims(doc, metrics["claims"])
     for s in sections:
         case = s["case"]
-        title = f"Case {s['key']}: {case.title}"
-        desc = case.description + ("  " + "  ".join(s["diverged"]) if s["diverged"] else "")
-        pages.append((title, _table_page(title, desc, [h for _, h, _ in columns],
-                                         metric_rows(metrics["cases"][s["key"]]))))
-        pages += [(None, f) for _, _, f in s["figs"]]
-    ws = metrics["workspace_check"]
-    pages.append(("Workspace and singularity check",
-                  _text_page("Workspace and singularity check of the trajectory",
-                             [f"{k}: {v}" for k, v in ws.items()])))
+        doc.heading(titles[f"case-{s['key']}"])
+        doc.paragraph(case.description)
+        for d in s["diverged"]:
+            doc.paragraph(d, color="#c62828", weight="bold")
+        rows = metric_rows(metrics["cases"][s["key"]])
+        cells = [[h] + [r["cells"][i] for r in rows] for i, (_, h, _) in enumerate(columns)]
+        share = 0.6 / max(len(rows), 1)
+        doc.table(["metric"] + [r["controller"] for r in rows], cells,
+                  [0.4] + [share] * len(rows), ["l"] + ["r"] * len(rows),
+                  caption=f"Case {s['key']}, the controllers' metrics.")
+        for _, caption, fig in s["figs"]:
+            doc.figure(fig, caption)
+    ws_figs = [f for f in smc_figs if f[0].startswith("workspace")]
+    other = [f for f in smc_figs if not f[0].startswith("workspace")]
+    doc.heading(titles["workspace"])
+    doc.paragraph("The paper's circle checked against the workspace and the singularity loci "
+                  "of the mechanism at its working mode.")
+    _rows_table(doc, table_rows(metrics["workspace_check"], WORKSPACE_ROWS),
+                "The reference trajectory against the workspace.")
+    for _, caption, fig in ws_figs:
+        doc.figure(fig, caption)
+    doc.heading(titles["smc"])
     smc = metrics["smc_analysis"]
-    pages.append(("SMC loop analysis", _text_page(
-        "SMC loop analysis", [f"{k}: {json.dumps(v)}" for k, v in smc.items()], size=8)))
-    pages += [(None, f) for _, _, f in smc_figs]
-    repro = [f"command: {meta['command']}", f"git commit: {meta['git_commit'] or 'none'}",
-             f"generated: {meta['generated']}", "", "package versions:"]
-    repro += [f"  {k} {v}" for k, v in meta["versions"].items()]
-    repro += ["", "robot parameters:", json.dumps(meta["parameters"])]
+    _rows_table(doc, table_rows(smc, SMC_ROWS, skip=SMC_SKIP),
+                "One motor's SMC loop: poles, margins, reference step, model mismatch.")
+    headers, trows = tracking_rows(smc)
+    if trows:
+        doc.table(headers, trows, [0.25] * 4, ["r"] * 4,
+                  caption="Tracking of the paper's circle (case 1, NONSYNC) against the "
+                          "sample time.")
+    for _, caption, fig in other:
+        doc.figure(fig, caption)
+    doc.heading(titles["reproducibility"])
+    doc.paragraph(f"Command: {meta['command']}", mono=True, size=8)
+    doc.paragraph(f"Git commit: {meta.get('git_commit') or 'unknown'}", mono=True, size=8)
+    doc.paragraph(f"Generated: {meta['generated']}", mono=True, size=8)
+    doc.table(["package", "version"], [[k, v or "not installed"]
+                                       for k, v in meta["versions"].items()],
+              [0.3, 0.3], ["l", "l"], caption="Package versions.")
+    doc.heading("Robot parameters", level=2)
+    doc.paragraph(json.dumps(meta["parameters"], indent=1), mono=True, size=7)
     for key, s in meta["settings"].items():
-        repro += ["", f"case {key} settings:", json.dumps(s, default=str)]
-    pages.append(("Reproducibility", _text_page("Reproducibility", repro, size=7, mono=True)))
+        doc.heading(f"Case {key} settings", level=2)
+        doc.paragraph(json.dumps(s, indent=1, default=_plain), mono=True, size=7)
 
-    # title page and contents come first: section pages start at 3
-    contents, page = [], 3
-    for title, _ in pages:
-        if title:
-            contents.append(f"{title} {'.' * max(3, 70 - len(title))} {page}")
-        page += 1
-    n_claims = {v: sum(c["verdict"] is v for c in claims) for v in (True, False, None)}
-    title_page = _text_page("rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR", [
-        "Synchronization controllers for a 3-RRR parallel manipulator: the paper's cases "
-        "re-run and compared.", "",
-        f"Cases: {', '.join(s['key'] for s in sections)}",
-        f"Claims: {n_claims[True]} hold, {n_claims[False]} fail, {n_claims[None]} not "
-        "evaluated", "", f"Generated {meta['generated']}", f"Command: {meta['command']}",
-        f"Git commit: {meta['git_commit'] or 'none'}"], size=10)
+    # the front matter: title page and contents, then the numbers of the body's pages
+    front = _Doc()
+    n_claims = {v: sum(c["verdict"] is v for c in metrics["claims"]) for v in VERDICT}
+    front.y -= 1.5
+    front.paragraph(TITLE, size=20, weight="bold", after=0.3)
+    for line in ["Synchronization controllers for a 3-RRR parallel manipulator: the paper's "
+                 "cases re-run and compared.", "",
+                 f"Cases: {', '.join(s['key'] for s in sections)}",
+                 f"Claims: {n_claims[True]} hold, {n_claims[False]} fail, {n_claims[None]} "
+                 "not evaluated", "", f"Generated {meta['generated']}",
+                 f"Command: {meta['command']}",
+                 f"Git commit: {meta.get('git_commit') or 'unknown'}"]:
+        front.paragraph(line, size=11)
+    front.heading("Contents", new_page=True)
+    contents_at = len(front.pages) - 1
+    entries = [(level, t, p) for level, t, p in doc.outline if level <= 2]
+    n_front = len(front.pages) + _contents_pages(len(entries)) - 1
+    for level, t, p in entries:
+        _contents_line(front, level, t, n_front + p + 1)
+    n_front = len(front.pages)
+    total = n_front + len(doc.pages)
+    front.footers(total)
+    doc.first = n_front + 1
+    doc.footers(total)
+
     info = {"Title": "rrr_analysis controller comparison", "Author": "rrr_analysis",
             "Subject": "NONSYNC, SYNC1 and SYNC2 on the paper's cases",
             "Keywords": "3-RRR, sliding mode control, PID neural network, synchronization"}
-    with PdfPages(path, metadata=info) as pdf:
-        for fig in [title_page, _text_page("Contents", contents, size=10)] + \
-                   [f for _, f in pages]:
+    buf = io.BytesIO()
+    with PdfPages(buf, metadata=info) as pdf:
+        for fig in front.pages + doc.pages:
             pdf.savefig(fig)
-    for fig in (title_page,):
-        plt.close(fig)
-    for title, fig in pages:
-        if title:
-            plt.close(fig)
-    return len(pages) + 2
+    front.close()
+    doc.close()
+    writer = pypdf.PdfWriter(clone_from=pypdf.PdfReader(buf))
+    for k, (page, x, y, scale, fig) in enumerate(doc.boxes):
+        fbuf = io.BytesIO()
+        fig.savefig(fbuf, format="pdf")
+        _place(writer, writer.pages[n_front + page], pypdf.PdfReader(fbuf).pages[0],
+               f"/RrrFigure{k}", scale, x * 72, y * 72)
+    writer.add_outline_item("Contents", contents_at)
+    parents = {}
+    for level, t, p in doc.outline:
+        parent = parents.get(level - 1) if level > 1 else None
+        parents[level] = writer.add_outline_item(t, n_front + p, parent=parent)
+    writer.page_mode = "/UseOutlines"
+    writer.add_metadata({f"/{k}": v for k, v in info.items()})
+    with open(path, "wb") as f:
+        writer.write(f)
+    return total
+
+
+def _place(writer, page, src, name, scale, x_pt, y_pt):
+    """Draw page ``src`` of another PDF onto ``page``, scaled, lower left at (x, y) pt.
+
+    The figure becomes a form XObject drawn by one ``Do``: unlike pypdf's
+    ``merge_transformed_page`` this never parses the figure's content stream, which for
+    the time series is most of the work.
+    """
+    form = DecodedStreamObject()
+    form.set_data(src.get_contents().get_data())
+    form.update({NameObject("/Type"): NameObject("/XObject"),
+                 NameObject("/Subtype"): NameObject("/Form"),
+                 NameObject("/BBox"): ArrayObject([FloatObject(float(v))
+                                                   for v in src.mediabox]),
+                 NameObject("/Resources"): src["/Resources"]})
+    ref = writer._add_object(form.flate_encode().clone(writer))
+    resources = page["/Resources"].get_object()
+    if "/XObject" not in resources:
+        resources[NameObject("/XObject")] = DictionaryObject()
+    resources["/XObject"].get_object()[NameObject(name)] = ref
+    draw = DecodedStreamObject()
+    draw.set_data(f"q {scale:.6f} 0 0 {scale:.6f} {x_pt:.3f} {y_pt:.3f} cm {name} Do Q\n"
+                  .encode("ascii"))
+    contents = page.raw_get("/Contents")
+    parts = list(contents.get_object()) if isinstance(contents.get_object(), ArrayObject) \
+        else [contents]
+    page[NameObject("/Contents")] = ArrayObject(parts + [writer._add_object(draw)])
+
+
+def _contents_pages(n_entries):
+    """Pages the contents list needs after its heading (the heading's page included)."""
+    per_page = int((A4[1] - MARGIN[1] - MARGIN[3] - 0.5) / (10 * 1.6 / 72))
+    return max(1, -(-n_entries // per_page))
+
+
+def _contents_line(doc, level, title, page):
+    size, indent = (10, 0.0) if level == 1 else (9, 0.3)
+    lh = size * 1.6 / 72
+    doc._ensure(lh)
+    doc._text(MARGIN[0] + indent, doc.y, title, size, weight="bold" if level == 1 else "normal")
+    doc._text(A4[0] - MARGIN[2], doc.y, str(page), size, ha="right")
+    doc.y -= lh
+
+
+def _plain(o):
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    if isinstance(o, tuple):
+        return list(o)
+    return str(o)
+
