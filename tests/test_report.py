@@ -1,7 +1,13 @@
+import dataclasses
 import json
+import re
 import shutil
 import subprocess
+import sys
+import zipfile
+from html import unescape
 from html.parser import HTMLParser
+from pathlib import Path
 
 import numpy as np
 import pypdf
@@ -10,18 +16,48 @@ import pytest
 from rrr_analysis.cli import report_main
 from rrr_analysis.controllers import CONTROLLERS
 from rrr_analysis.report import build as B
+from rrr_analysis.report import tables as T
 from rrr_analysis.report.claims import judge_claims
+from rrr_analysis.report.pdf import json_text
 from rrr_analysis.scenarios import CASES
 
 
 @pytest.fixture(scope="module")
 def full_report(tmp_path_factory):
-    """The README's main job: rrr-report --case all (into a temporary folder)."""
+    """The README's main job: rrr-report --case all (into a temporary folder).
+
+    Records the axis labels of every figure the report makes, before they are closed, in
+    ``labels.json`` beside the report.
+    """
     out = tmp_path_factory.mktemp("reports")
     (out / "workspace").mkdir()
     (out / "workspace" / "keep.txt").write_text("another tool's output")
-    assert report_main(["--case", "all", "--quiet", "--out", str(out)]) == 0
+    labels = {}
+    close = B._close
+
+    def recording_close(sections, smc_figs):
+        named = [(f"case{s['key']}_{n}", f) for s in sections for n, _, f in s["figs"]]
+        named += [(n, f) for n, _, f in smc_figs]
+        labels.update({n: _axis_labels(f) for n, f in named})
+        close(sections, smc_figs)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(B, "_close", recording_close)
+        assert report_main(["--case", "all", "--quiet", "--out", str(out)]) == 0
+    (tmp_path_factory.getbasetemp() / "labels.json").write_text(json.dumps(labels))
     return out
+
+
+def _axis_labels(fig):
+    """Per visible axes: (x label, y label); the x label of an axes that shares its x axis
+    (stacked panels, twinx) counts."""
+    axes = [a for a in fig.axes if a.get_visible() and a.axison]
+    rows = []
+    for ax in axes:
+        partners = [ax, *ax.get_shared_x_axes().get_siblings(ax)]
+        xl = next((a.get_xlabel() for a in partners if a.get_xlabel()), "")
+        rows.append((xl, ax.get_ylabel()))
+    return rows
 
 
 def test_report_files(full_report):
@@ -110,21 +146,94 @@ def test_overrides_and_escaping_in_a_small_report(tmp_path):
     assert len(data["t"]) == 101
 
 
+def _pdf_text(path):
+    reader = pypdf.PdfReader(str(path))
+    return reader, [p.extract_text() for p in reader.pages]
+
+
 def test_pdf_pages_and_text(full_report):
-    reader = pypdf.PdfReader(str(full_report / "report.pdf"))
+    reader, pages = _pdf_text(full_report / "report.pdf")
     m = json.loads((full_report / "metrics.json").read_text())
-    # title, contents, claims; per case a table and its figures; workspace; SMC text and
-    # 4 figures; reproducibility
-    n_figs = {c: 4 + (1 if CASES[c].settings["disturbance"] else 0) for c in CASES}
-    assert len(reader.pages) == 3 + sum(1 + n for n in n_figs.values()) + 1 + 5 + 1
+    n = len(reader.pages)
+    assert n >= 3 + len(CASES)
     assert reader.metadata.title == "rrr_analysis controller comparison"
-    contents = reader.pages[1].extract_text()
+    contents = pages[1]
     assert "Contents" in contents and "Case 4" in contents and "Reproducibility" in contents
-    claims = reader.pages[2].extract_text()
-    assert ("HOLDS" in claims) or ("FAILS" in claims)
-    case1 = reader.pages[3].extract_text()
-    assert "Case 1" in case1 and all(c in case1 for c in CONTROLLERS)
+    assert ("HOLDS" in pages[2]) or ("FAILS" in pages[2])
+    case1 = next(t for t in pages if "Case 1: Ideal" in t and "metrics" in t)
+    assert all(c in case1 for c in CONTROLLERS)
     assert m["cases"]["1"]["SYNC1"]["time_to_band_s"] is not None
+
+
+def test_pdf_every_page_is_a4_and_numbered(full_report):
+    reader, pages = _pdf_text(full_report / "report.pdf")
+    for k, page in enumerate(reader.pages, start=1):
+        box = page.mediabox
+        assert float(box.width) == pytest.approx(8.27 * 72, abs=0.5), k
+        assert float(box.height) == pytest.approx(11.69 * 72, abs=0.5), k
+        assert f"page {k} of {len(reader.pages)}" in pages[k - 1]
+
+
+def test_pdf_outline_matches_the_sections_and_contents(full_report):
+    reader, pages = _pdf_text(full_report / "report.pdf")
+    top = [o for o in reader.outline if not isinstance(o, list)]
+    titles = [o.title for o in top]
+    expected = ["The paper's claims against this run"] + [
+        f"Case {k}: {c.title}" for k, c in CASES.items()] + [
+        "Workspace and singularity check", "SMC loop analysis", "Reproducibility"]
+    assert titles == ["Contents"] + expected
+    # each bookmark points at the page whose text starts the section, and the contents
+    # page gives that page's number
+    contents = pages[1]
+    for o in top[1:]:
+        k = reader.get_destination_page_number(o)
+        assert o.title in pages[k]
+        assert re.search(re.escape(o.title) + r"\s*" + str(k + 1) + r"\b", contents), o.title
+    # the HTML navigation lists the same sections
+    html = (full_report / "report.html").read_text()
+    nav = html[html.index("<nav>"):html.index("</nav>")]
+    assert [unescape(t) for t in re.findall(r'<a href="#[^"]+">([^<]+)</a>', nav)] == expected
+
+
+def test_pdf_reproducibility_text_is_complete(full_report):
+    """Nothing is cut at a page bottom: the settings of every case, as JSON, and the
+    parameters are in the text (whitespace aside: long lines wrap)."""
+    _, pages = _pdf_text(full_report / "report.pdf")
+    text = "".join("".join(pages).split())
+    m = json.loads((full_report / "metrics.json").read_text())
+    for s in m["meta"]["settings"].values():
+        assert "".join(json_text(s).split()) in text
+    assert "".join(json_text(m["meta"]["parameters"]).split()) in text
+    assert m["meta"]["git_commit"] and m["meta"]["git_commit"] in text
+    # JSON text that the PDF shows parses back to the settings
+    assert json.loads(json_text(m["meta"]["settings"]["2"])) == m["meta"]["settings"]["2"]
+
+
+def test_pdf_captions_every_figure(full_report):
+    _, pages = _pdf_text(full_report / "report.pdf")
+    text = "\n".join(pages)
+    n_figs = len(list((full_report / "figures").glob("*.png")))
+    numbers = [int(k) for k in re.findall(r"Figure (\d+):", text)]
+    assert sorted(set(numbers)) == list(range(1, n_figs + 1))
+
+
+_REPR = re.compile(r"\bNone\b|\bTrue\b|\bFalse\b|\{'|\[\[|\b[a-z]{2,}_[a-z]{2,}")
+
+
+def test_html_workspace_and_smc_are_formatted_tables(full_report):
+    html = (full_report / "report.html").read_text()
+    part = html[html.index('id="workspace"'):html.index('id="reproducibility"')]
+    figures = part.count("<svg")
+    text = re.sub(r"<svg.*?</svg>", "", part, flags=re.S)
+    assert not _REPR.findall(unescape(text)), _REPR.findall(unescape(text))
+    # no 17-digit floats: at most 4 significant digits after a decimal point
+    decimals = re.findall(r"\d+\.\d+", re.sub(r"<[^>]+>", " ", text))
+    assert decimals and all(len(d.replace(".", "").lstrip("0")) <= 4 for d in decimals)
+    assert figures >= 5  # the workspace map and the four SMC figures
+    for words in ("Phase margin", "Inside the workspace at every sample", "rad/s", "mm",
+                  "Smallest distance to a singular pose", "Gain crossover frequency"):
+        assert words in text
+    assert re.search(r"<td>Inside the workspace at every sample</td><td>(yes|no)</td>", text)
 
 
 def _metrics(changes=None):
@@ -212,3 +321,218 @@ def test_html_renders_in_headless_chromium(full_report, tmp_path):
     img = imread(shot)[..., :3]
     assert img.std() > 0.05  # not a blank page
     assert len(np.unique((img.reshape(-1, 3) * 255).astype(int), axis=0)) > 50
+
+
+# -- figures ----------------------------------------------------------------------------------
+
+def test_every_axis_of_every_report_figure_has_a_unit(full_report, tmp_path_factory):
+    labels = json.loads((tmp_path_factory.getbasetemp() / "labels.json").read_text())
+    assert any(n.startswith("workspace") for n in labels) and "smc_poles" in labels
+    assert any(n.endswith("_lyapunov") for n in labels)
+    for name, axes in labels.items():
+        assert axes, name
+        for xl, yl in axes:
+            for label in (xl, yl):
+                assert label and re.search(r"\([^()]+\)", label), (name, label)
+                # the old 'theta (rad) 1': the unit comes last, after the index
+                assert not re.search(r"\) \d+$", label), (name, label)
+
+
+def _truncated(r, m):
+    """``r`` cut after sample m, as the simulator's partial result of a divergence."""
+    n = len(r.t) - 1
+    changes = {}
+    for f in dataclasses.fields(r):
+        v = getattr(r, f.name)
+        if isinstance(v, np.ndarray) and v.ndim and len(v) in (n + 1, n):
+            changes[f.name] = v[: m + 1] if len(v) == n + 1 else v[:m]
+    changes["internals"] = {k: v[:m] for k, v in r.internals.items()}
+    return dataclasses.replace(r, **changes)
+
+
+def test_diverged_runs_end_in_a_marker_with_their_time():
+    import matplotlib.pyplot as plt
+
+    from rrr_analysis import simulate
+    from rrr_analysis.report.figures import case_figures
+
+    full = simulate(1, "NONSYNC", duration_s=1.0)
+    part = _truncated(simulate(1, "SYNC1", duration_s=1.0), 40)
+    t_div = float(part.t[-1])
+    figs = case_figures("1", {"NONSYNC": full, "SYNC1": part},
+                        diverged={"SYNC1": t_div, "SYNC2": 0.25})
+    try:
+        for name, _, fig in figs:
+            texts = [t.get_text() for lg in fig.legends + [a.get_legend() for a in fig.axes
+                                                           if a.get_legend()]
+                     for t in lg.get_texts()]
+            assert any(f"SYNC1 (diverged at t = {t_div:.3g} s)" in t for t in texts), name
+            assert any("SYNC2: diverged at t = 0.25 s (no data)" in t for t in texts), name
+            # an 'x' at the truncated run's last sample, in every panel
+            for ax in fig.axes:
+                xs = [ln for ln in ax.lines if ln.get_marker() == "x" and len(ln.get_xdata())]
+                assert xs, (name, ax.get_ylabel())
+            ax = fig.axes[-1]
+            assert ax.get_xlim()[1] == pytest.approx(float(full.t[-1]))
+        platform = figs[0][2].axes[1]
+        marker = next(ln for ln in platform.lines if ln.get_marker() == "x")
+        assert float(marker.get_xdata()[0]) == pytest.approx(t_div)
+    finally:
+        for _, _, f in figs:
+            plt.close(f)
+
+
+def test_metric_rows_of_a_diverged_run():
+    rows = B.metric_rows({"SYNC2": {"diverged": "simulation diverged at t = 1.234 s: x",
+                                    "time_s": 1.2345},
+                          "NONSYNC": {"rms_platform_error_mm": 1.23456,
+                                      "rms_tracking_error_rad": [1e-3, 2.5e-3, 0.1],
+                                      "time_to_band_s": None}})
+    assert rows[0]["cells"][0] == "diverged at t = 1.23 s"
+    assert set(rows[0]["cells"][1:]) == {T.DASH}
+    cells = dict(zip([k for k, _, _ in B.METRIC_COLUMNS], rows[1]["cells"], strict=True))
+    assert cells["rms_platform_error_mm"] == "1.23"
+    assert cells["rms_tracking_error_rad"] == "1.00 / 2.50 / 100"
+    assert cells["time_to_band_s"] == "never" and cells["max_voltage_V"] == T.DASH
+
+
+# -- tables -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("x, digits, text", [
+    (0.0, 3, "0"), (1.0, 3, "1.00"), (0.99999, 4, "1.000"), (1234.5, 3, "1234"),
+    (-3938.97, 3, "-3939"), (0.0123456, 3, "0.0123"), (1.5e-7, 3, "1.50\u00d710\u207b\u2077"),
+    (2.5e6, 3, "2.50\u00d710\u2076"), (None, 3, T.DASH), (float("nan"), 3, T.DASH),
+    (True, 3, "yes")])
+def test_significant_digits(x, digits, text):
+    assert T.sig(x, digits) == text
+
+
+def test_smc_table_tolerates_renamed_and_new_keys():
+    summary = {"design_poles": [-2.0, -10.0],
+               "sampled_poles_s_equivalent": [[-0.89351, 1.479], [-0.89351, -1.479], None],
+               "margins": {"phase_margin_deg": 10.8009, "disk_gain_margin_dB": 1.3456},
+               "step_info": {"Overshoot": 0.0},
+               "stable_ranges": {"J": [0.2, 2.30695], "Kb": None},
+               "direct_drive": {"sampled_stable": True},
+               "J_stability_limit_upper": 2.3111, "tracking_vs_dt": [{"dt_s": 1e-3}]}
+    rows = T.table_rows(summary, T.SMC_ROWS, skip=T.SMC_SKIP)
+    by = {(r["label"], r["unit"]): r["value"] for r in rows if not r["heading"]}
+    assert by[("Disk gain margin", "dB")] == "1.35"
+    assert by[("Phase margin", "deg")] == "10.8"
+    assert by[("Sampled loop, s = ln z / dt", "1/s")] == "-0.894 \u00b1 1.48j, \u2212\u221e"
+    assert by[("Inertia J", "")] == "0.200 to 2.31"
+    assert by[("Back-EMF constant Kb", "")] == "nowhere"
+    assert by[("Direct drive: sampled loop stable", "")] == "yes"
+    assert by[("J stability limit upper", "")] == "2.31"  # a key no entry names yet
+    headings = [r["label"] for r in rows if r["heading"]]
+    assert "Reference step, sampled loop" not in headings  # no rows: no heading
+    assert headings[-1] == "Other quantities"
+    assert all("tracking" not in r["label"].lower() for r in rows)
+    headers, trows = T.tracking_rows(summary)
+    assert headers[0] == "sample time dt (s)" and trows == [["0.00100", T.DASH, T.DASH,
+                                                               "never"]]
+    # a missing key is skipped, an empty summary gives no rows
+    assert T.table_rows({}, T.SMC_ROWS) == []
+
+
+def test_workspace_table_words_and_units():
+    rows = T.table_rows({"inside_workspace": True, "first_outside_time_s": None,
+                         "min_distance_m": 0.0860254669, "mode": [1, -1, 1]},
+                        T.WORKSPACE_ROWS)
+    assert [(r["value"], r["unit"]) for r in rows] == [("yes", ""), ("none", "s"),
+                                                       ("+1, -1, +1", ""), ("86.0", "mm")]
+
+
+# -- PDF layout -------------------------------------------------------------------------------
+
+def test_pdf_tables_align_headers_and_continue_on_further_pages():
+    from rrr_analysis.report import pdf as P
+
+    doc = P._Doc()
+    rows = [[f"quantity {k}", T.sig(1.2345 * 10 ** (k % 7 - 3)), "mm"] for k in range(150)]
+    doc.table(["quantity", "value", "unit"], rows, [0.6, 0.25, 0.15], ["l", "r", "l"],
+              caption="A long table.")
+    try:
+        assert len(doc.pages) >= 3
+        drawn = [t.get_text() for fig in doc.pages for t in fig.texts]
+        assert all(r[0] in drawn and r[1] in drawn for r in rows)  # every row drawn
+        for k, fig in enumerate(doc.pages):
+            texts = {t.get_text(): t for t in fig.texts}
+            assert ("Table 1: A long table." + (" (continued)" if k else "")) in texts
+            # header and cells share the column's x and alignment
+            for header, col in (("quantity", 0), ("value", 1), ("unit", 2)):
+                h = texts[header]
+                cells = [t for t in fig.texts if t.get_text() in {r[col] for r in rows}]
+                assert cells
+                for c in cells:
+                    assert c.get_position()[0] == pytest.approx(h.get_position()[0])
+                    assert c.get_horizontalalignment() == h.get_horizontalalignment()
+            # nothing below the bottom margin
+            assert min(t.get_position()[1] for t in fig.texts) >= P.MARGIN[3] - 1e-9
+    finally:
+        doc.close()
+
+
+def test_pdf_text_flows_onto_further_pages():
+    from rrr_analysis.report import pdf as P
+
+    doc = P._Doc()
+    lines = [f"line {k:03d} " + "x" * 40 for k in range(400)]
+    doc.paragraph("\n".join(lines), mono=True, size=7)
+    try:
+        drawn = [t.get_text() for fig in doc.pages for t in fig.texts]
+        assert drawn == lines and len(doc.pages) >= 4
+        for fig in doc.pages:
+            assert min(t.get_position()[1] for t in fig.texts) >= P.MARGIN[3] - 1e-9
+        # a line wider than the page wraps, keeping every character
+        wide = "y" * 400
+        doc.paragraph(wide, mono=True, size=7)
+        tail = [t.get_text() for t in doc.pages[-1].texts][-4:]
+        assert "".join(t.strip() for t in tail).endswith(wide)
+    finally:
+        doc.close()
+
+
+# -- provenance -------------------------------------------------------------------------------
+
+def _head(root):
+    return subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_build_info_from_the_file_then_git_then_unknown(tmp_path, monkeypatch):
+    from rrr_analysis import _provenance as P
+
+    pkg = tmp_path / "fakepkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / P.BUILD_INFO_NAME).write_text(json.dumps({"commit": "abc123", "dirty": False}))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert P._from_file("fakepkg") == {"commit": "abc123", "dirty": False}
+    assert P._from_file("rrr_analysis") is None  # a checkout: no file, git instead
+    info = P.build_info()
+    assert info["source"] == "git" and info["commit"] == _head(ROOT)
+    assert B._git_commit() == _head(ROOT)
+    monkeypatch.setattr(P, "_from_file", lambda package="rrr_analysis": {"commit": "abc",
+                                                                         "dirty": True})
+    assert P.build_info() == {"commit": "abc", "dirty": True, "source": "build"}
+    monkeypatch.setattr(P, "_from_file", lambda package="rrr_analysis": None)
+    monkeypatch.setattr(P, "git_info", lambda folder: None)
+    assert P.build_info() == {"commit": None, "dirty": None, "source": "unknown"}
+
+
+@pytest.mark.slow
+def test_a_built_wheel_records_the_commit(tmp_path):
+    """``pip wheel .`` (as ``pip install .`` builds) carries _build_info.json."""
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q",
+                    "-w", str(tmp_path)], check=True, capture_output=True, timeout=600)
+    wheel = next(tmp_path.glob("rrr_analysis-*.whl"))
+    with zipfile.ZipFile(wheel) as z:
+        info = json.loads(z.read("rrr_analysis/_build_info.json"))
+    assert info["commit"] == _head(ROOT)
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.strip()
+    assert info["dirty"] is bool(dirty)

@@ -90,7 +90,7 @@ def plot_dt_sweep(summary):
     ax.loglog([r["dt_s"] for r in tr], [r["final_platform_error_mm"] for r in tr], "s-",
               label="final")
     ax.set_xlabel("sample time dt (s)")
-    ax.set_ylabel("platform error (mm), case 1, NONSYNC")
+    ax.set_ylabel("platform error, case 1, NONSYNC (mm)")
     ax.legend(fontsize=8)
     ax.set_title("Tracking of the paper's circle against dt")
     return fig

@@ -88,7 +88,7 @@ def _grid(results, title, columns, diverged=None, rows=3):
     diverged = dict(diverged or {})
     ncol = len(columns)
     fig, axes = plt.subplots(rows, ncol, figsize=(WIDTH_IN if ncol > 1 else WIDTH_IN * 0.8,
-                                                  6.2 if rows == 3 else 3.0),
+                                                  5.6 if rows == 3 else 3.0),
                              sharex=True, layout="constrained", squeeze=False)
     r0 = _longest(results)
     for col, (label, series, ref) in enumerate(columns):

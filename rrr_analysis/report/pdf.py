@@ -33,7 +33,7 @@ from pypdf.generic import (  # noqa: E402
 
 from .tables import SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, table_rows, tracking_rows  # noqa: E402
 
-__all__ = ["write_pdf", "A4", "section_titles"]
+__all__ = ["write_pdf", "A4", "section_titles", "json_text"]
 
 A4 = (8.27, 11.69)  # in, portrait
 MARGIN = (0.5, 0.55, 0.5, 0.75)  # left, top, right, bottom, in
@@ -329,10 +329,10 @@ def write_pdf(path, metrics, sections, smc_figs, columns, fmt):
                                        for k, v in meta["versions"].items()],
               [0.3, 0.3], ["l", "l"], caption="Package versions.")
     doc.heading("Robot parameters", level=2)
-    doc.paragraph(json.dumps(meta["parameters"], indent=1), mono=True, size=7)
+    doc.paragraph(json_text(meta["parameters"]), mono=True, size=7)
     for key, s in meta["settings"].items():
         doc.heading(f"Case {key} settings", level=2)
-        doc.paragraph(json.dumps(s, indent=1, default=_plain), mono=True, size=7)
+        doc.paragraph(json_text(s), mono=True, size=7)
 
     # the front matter: title page and contents, then the numbers of the body's pages
     front = _Doc()
@@ -374,11 +374,12 @@ def write_pdf(path, metrics, sections, smc_figs, columns, fmt):
         fig.savefig(fbuf, format="pdf")
         _place(writer, writer.pages[n_front + page], pypdf.PdfReader(fbuf).pages[0],
                f"/RrrFigure{k}", scale, x * 72, y * 72)
-    writer.add_outline_item("Contents", contents_at)
+    writer.add_outline_item(title="Contents", page_number=contents_at)
     parents = {}
     for level, t, p in doc.outline:
         parent = parents.get(level - 1) if level > 1 else None
-        parents[level] = writer.add_outline_item(t, n_front + p, parent=parent)
+        parents[level] = writer.add_outline_item(title=t, page_number=n_front + p,
+                                                 parent=parent)
     writer.page_mode = "/UseOutlines"
     writer.add_metadata({f"/{k}": v for k, v in info.items()})
     with open(path, "wb") as f:
@@ -427,6 +428,15 @@ def _contents_line(doc, level, title, page):
     doc._text(MARGIN[0] + indent, doc.y, title, size, weight="bold" if level == 1 else "normal")
     doc._text(A4[0] - MARGIN[2], doc.y, str(page), size, ha="right")
     doc.y -= lh
+
+
+def json_text(obj) -> str:
+    """JSON with one top-level entry per line (nested values compact): a page of text that
+    reads as JSON and parses as JSON."""
+    if not isinstance(obj, dict) or not obj:
+        return json.dumps(obj, default=_plain)
+    items = [f" {json.dumps(k)}: {json.dumps(v, default=_plain)}" for k, v in obj.items()]
+    return "{\n" + ",\n".join(items) + "\n}"
 
 
 def _plain(o):
