@@ -524,15 +524,38 @@ def test_build_info_from_the_file_then_git_then_unknown(tmp_path, monkeypatch):
     assert P.build_info() == {"commit": None, "dirty": None, "source": "unknown"}
 
 
-@pytest.mark.slow
+def test_git_info_sees_a_modified_tracked_file(tmp_path):
+    from rrr_analysis._provenance import git_info
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                       cwd=tmp_path, check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "a.txt").write_text("1")
+    git("add", "a.txt")
+    git("commit", "-q", "-m", "one")
+    (tmp_path / "untracked.txt").write_text("not counted")
+    assert git_info(tmp_path) == {"commit": _head(tmp_path), "dirty": False}
+    (tmp_path / "a.txt").write_text("2")
+    assert git_info(tmp_path)["dirty"] is True
+    assert git_info(tmp_path.parent / "nonexistent") is None
+
+
 def test_a_built_wheel_records_the_commit(tmp_path):
-    """``pip wheel .`` (as ``pip install .`` builds) carries _build_info.json."""
-    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q",
-                    "-w", str(tmp_path)], check=True, capture_output=True, timeout=600)
-    wheel = next(tmp_path.glob("rrr_analysis-*.whl"))
+    """``pip wheel`` (what ``pip install .`` builds) carries _build_info.json with the
+    source's commit and its dirty flag.  Built from a clone of this checkout with one
+    tracked file modified, so the test leaves no build folder here."""
+    src = tmp_path / "src"
+    subprocess.run(["git", "clone", "-q", "--no-hardlinks", str(ROOT), str(src)], check=True,
+                   capture_output=True, timeout=120)
+    readme = src / "README.md"
+    readme.write_text(readme.read_text() + "\nmodified\n")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(src), "--no-deps", "-q",
+                    "-w", str(tmp_path / "whl")], check=True, capture_output=True, timeout=600)
+    wheel = next((tmp_path / "whl").glob("rrr_analysis-*.whl"))
     with zipfile.ZipFile(wheel) as z:
         info = json.loads(z.read("rrr_analysis/_build_info.json"))
-    assert info["commit"] == _head(ROOT)
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=ROOT,
-                           capture_output=True, text=True, check=True).stdout.strip()
-    assert info["dirty"] is bool(dirty)
+        assert "rrr_analysis/report/templates/report.html.j2" in z.namelist()
+    assert info == {"commit": _head(src), "dirty": True}
+    assert _head(src) == _head(ROOT)
