@@ -205,6 +205,9 @@ def test_pdf_reproducibility_text_is_complete(full_report):
         assert "".join(json_text(s).split()) in text
     assert "".join(json_text(m["meta"]["parameters"]).split()) in text
     assert m["meta"]["git_commit"] and m["meta"]["git_commit"] in text
+    html = unescape((full_report / "report.html").read_text())
+    for s in m["meta"]["settings"].values():
+        assert json_text(s) in html
     # JSON text that the PDF shows parses back to the settings
     assert json.loads(json_text(m["meta"]["settings"]["2"])) == m["meta"]["settings"]["2"]
 
@@ -377,6 +380,7 @@ def test_diverged_runs_end_in_a_marker_with_their_time():
         platform = figs[0][2].axes[1]
         marker = next(ln for ln in platform.lines if ln.get_marker() == "x")
         assert float(marker.get_xdata()[0]) == pytest.approx(t_div)
+        assert [t.get_text() for t in platform.texts] == [f"diverged at t = {t_div:.3g} s"]
     finally:
         for _, _, f in figs:
             plt.close(f)

@@ -32,7 +32,7 @@ from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismat
 from .claims import judge_claims
 from .figures import case_figures, workspace_figures
 from .output import atomic_output_entries
-from .pdf import section_titles, write_pdf
+from .pdf import commit_text, json_text, section_titles, write_pdf
 from .tables import DASH, SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, sig, table_rows, tracking_rows
 
 __all__ = ["build_report", "parse_cases", "parse_controllers", "parse_settings",
@@ -391,11 +391,10 @@ def _write_html(path, metrics, sections, smc_figs, svgs):
         smc_rows=table_rows(smc, SMC_ROWS, skip=SMC_SKIP),
         tracking_headers=tracking_headers, tracking=tracking,
         smc_figures=figures(False),
-        git_commit=meta["git_commit"] or "unknown",
+        git_commit=commit_text(meta),
         versions={k: v or "not installed" for k, v in meta["versions"].items()},
-        parameters=json.dumps(meta["parameters"], indent=1),
-        settings={k: json.dumps(v, indent=1, default=_jsonable)
-                  for k, v in meta["settings"].items()})
+        parameters=json_text(meta["parameters"]),
+        settings={k: json_text(v) for k, v in meta["settings"].items()})
     path.write_text(html, encoding="utf-8")
 
 

@@ -27,10 +27,13 @@ def _label(name, diverged):
     return name if t is None else f"{name} (diverged at t = {t:.3g} s)"
 
 
-def _end_marker(ax, name, x, y, diverged, color):
-    """The 'x' at the last sample of a diverged run."""
+def _end_marker(ax, name, x, y, diverged, color, note=False):
+    """The 'x' at the last sample of a diverged run; with ``note``, the time beside it."""
     if name in diverged and len(x) and len(y):
         ax.plot(x[-1], y[-1], "x", color=color, ms=9, mew=2, zorder=5)
+        if note:
+            ax.annotate(f"diverged at t = {diverged[name]:.3g} s", (x[-1], y[-1]),
+                        xytext=(5, 4), textcoords="offset points", fontsize=7, color=color)
 
 
 def _no_data(ax, results, diverged):
@@ -62,13 +65,14 @@ def fig_platform(results, title, diverged=None):
         _end_marker(ax, name, x, y, diverged, c)
         err = np.maximum(r.platform_error_m * 1e3, 1e-4)
         ax2.semilogy(r.t[: len(err)], err, color=c, lw=1)
-        _end_marker(ax2, name, r.t[: len(err)], err, diverged, c)
+        _end_marker(ax2, name, r.t[: len(err)], err, diverged, c, note=True)
     _no_data(ax, results, diverged)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_title("(a) platform path", fontsize=10)
-    ax.legend(fontsize=7)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncol=4,
+               fontsize=7, frameon=False)
     ax2.axhline(1.0, color="0.5", ls=":", lw=1)
     ax2.set_xlim(0, _t_end(results))
     ax2.set_xlabel("t (s)")
@@ -99,7 +103,7 @@ def _grid(results, title, columns, diverged=None, rows=3):
             for k in range(rows):
                 axes[k, col].plot(t, data[:, k], color=c, lw=1,
                                   label=_label(name, diverged))
-                _end_marker(axes[k, col], name, t, data[:, k], diverged, c)
+                _end_marker(axes[k, col], name, t, data[:, k], diverged, c, note=k == 0)
         if ref is not None:
             data = ref(r0)
             for k in range(rows):

@@ -33,7 +33,7 @@ from pypdf.generic import (  # noqa: E402
 
 from .tables import SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, table_rows, tracking_rows  # noqa: E402
 
-__all__ = ["write_pdf", "A4", "section_titles", "json_text"]
+__all__ = ["write_pdf", "A4", "section_titles", "json_text", "commit_text"]
 
 A4 = (8.27, 11.69)  # in, portrait
 MARGIN = (0.5, 0.55, 0.5, 0.75)  # left, top, right, bottom, in
@@ -323,7 +323,7 @@ def write_pdf(path, metrics, sections, smc_figs, columns, fmt):
         doc.figure(fig, caption)
     doc.heading(titles["reproducibility"])
     doc.paragraph(f"Command: {meta['command']}", mono=True, size=8)
-    doc.paragraph(f"Git commit: {meta.get('git_commit') or 'unknown'}", mono=True, size=8)
+    doc.paragraph(f"Git commit: {commit_text(meta)}", mono=True, size=8)
     doc.paragraph(f"Generated: {meta['generated']}", mono=True, size=8)
     doc.table(["package", "version"], [[k, v or "not installed"]
                                        for k, v in meta["versions"].items()],
@@ -345,7 +345,7 @@ def write_pdf(path, metrics, sections, smc_figs, columns, fmt):
                  f"Claims: {n_claims[True]} hold, {n_claims[False]} fail, {n_claims[None]} "
                  "not evaluated", "", f"Generated {meta['generated']}",
                  f"Command: {meta['command']}",
-                 f"Git commit: {meta.get('git_commit') or 'unknown'}"]:
+                 f"Git commit: {commit_text(meta)}"]:
         front.paragraph(line, size=11)
     front.heading("Contents", new_page=True)
     contents_at = len(front.pages) - 1
@@ -428,6 +428,15 @@ def _contents_line(doc, level, title, page):
     doc._text(MARGIN[0] + indent, doc.y, title, size, weight="bold" if level == 1 else "normal")
     doc._text(A4[0] - MARGIN[2], doc.y, str(page), size, ha="right")
     doc.y -= lh
+
+
+def commit_text(meta) -> str:
+    """The source commit for the reports: ``meta["git_commit"]``, and, when ``meta`` has
+    ``build`` (``rrr_analysis._provenance.build_info()``), whether the tree was modified."""
+    commit = meta.get("git_commit") or "unknown"
+    if (meta.get("build") or {}).get("dirty"):
+        commit += " (with uncommitted changes)"
+    return commit
 
 
 def json_text(obj) -> str:
