@@ -231,12 +231,17 @@ class _Doc:
         cap = _wrap(text, TEXT_W, 8.5)
         cap_h = len(cap) * 8.5 * 1.4 / 72 + 0.1
         w, h = fig.get_size_inches()
+        if w > TEXT_W and fig.get_layout_engine() is not None:
+            # a wide figure is laid out again, narrower and a little taller, so that
+            # shrinking it to the text width shrinks its fonts less
+            narrow = max(TEXT_W, 0.8 * w)
+            w, h = narrow, h * (narrow / w) ** 0.5
         full = A4[1] - MARGIN[1] - MARGIN[3]
         scale = min(1.0, TEXT_W / w, (full - cap_h) / h)
         self._ensure(h * scale + cap_h + 0.05)
         x = MARGIN[0] + (TEXT_W - w * scale) / 2
         self.y -= h * scale
-        self.boxes.append((len(self.pages) - 1, x, self.y, scale, fig))
+        self.boxes.append((len(self.pages) - 1, x, self.y, scale, fig, (w, h)))
         self.y -= 0.08
         for line in cap:
             self._text(MARGIN[0], self.y, line, 8.5, color="#444444", style="italic")
@@ -369,9 +374,14 @@ def write_pdf(path, metrics, sections, smc_figs, columns, fmt):
     front.close()
     doc.close()
     writer = pypdf.PdfWriter(clone_from=pypdf.PdfReader(buf))
-    for k, (page, x, y, scale, fig) in enumerate(doc.boxes):
+    for k, (page, x, y, scale, fig, size) in enumerate(doc.boxes):
         fbuf = io.BytesIO()
-        fig.savefig(fbuf, format="pdf")
+        own = tuple(fig.get_size_inches())
+        fig.set_size_inches(size)
+        try:
+            fig.savefig(fbuf, format="pdf")
+        finally:  # the PNG and SVG files keep the figure's own size
+            fig.set_size_inches(own)
         _place(writer, writer.pages[n_front + page], pypdf.PdfReader(fbuf).pages[0],
                f"/RrrFigure{k}", scale, x * 72, y * 72)
     writer.add_outline_item(title="Contents", page_number=contents_at)
