@@ -563,3 +563,15 @@ def test_a_built_wheel_records_the_commit(tmp_path):
         assert "rrr_analysis/report/templates/report.html.j2" in z.namelist()
     assert info == {"commit": _head(src), "dirty": True}
     assert _head(src) == _head(ROOT)
+    # installed (unpacked) outside any checkout, the package reads the commit from the file
+    site = tmp_path / "site"
+    with zipfile.ZipFile(wheel) as z:
+        z.extractall(site)
+    shutil.rmtree(src)  # no git checkout to fall back on
+    out = subprocess.run([sys.executable, "-c", "import json, rrr_analysis._provenance as p; "
+                          "print(p.__file__); print(json.dumps(p.build_info()))"],
+                         cwd=tmp_path, env={"PYTHONPATH": str(site), "PATH": "/usr/bin:/bin"},
+                         capture_output=True, text=True, check=True, timeout=120)
+    where, info_line = out.stdout.strip().splitlines()
+    assert Path(where).is_relative_to(site)
+    assert json.loads(info_line) == {"commit": _head(ROOT), "dirty": True, "source": "build"}
