@@ -120,7 +120,7 @@ class _Doc:
         return self.y - MARGIN[3]
 
     def _ensure(self, h):
-        if h > self.room and self.y < A4[1] - MARGIN[1] - 1e-9:
+        if h > self.room and not self.at_top:
             self.new_page()
 
     def _text(self, x, y, s, size, mono=False, **kw):
@@ -133,14 +133,21 @@ class _Doc:
                                    transform=self.fig.dpi_scale_trans))
 
     # -- blocks ----------------------------------------------------------------------------
+    @property
+    def at_top(self):
+        return self.y >= A4[1] - MARGIN[1] - 1e-9
+
     def heading(self, title, level=1, new_page=None):
+        """A bold heading and an outline entry; a section (level 1) starts a new page
+        unless ``new_page`` says otherwise."""
         size = {1: 15, 2: 11.5, 3: 10}[level]
         lines = _wrap(title, TEXT_W, size, weight="bold")
         h = len(lines) * size * 1.3 / 72
-        if new_page if new_page is not None else level == 1:
-            if self.y < A4[1] - MARGIN[1] - 1e-9:
-                self.new_page()
-        else:
+        if new_page is None:
+            new_page = level == 1
+        if new_page and not self.at_top:
+            self.new_page()
+        elif not new_page:
             self.y -= 0.12
         self._ensure(h + 1.2)  # keep a heading with what follows
         self.outline.append((level, title, len(self.pages) - 1))
