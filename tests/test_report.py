@@ -435,6 +435,10 @@ def test_smc_table_tolerates_renamed_and_new_keys():
     headers, trows = T.tracking_rows(summary)
     assert headers[0] == "sample time dt (s)" and trows == [["0.00100", T.DASH, T.DASH,
                                                                "never"]]
+    # a value of another shape than the entry expects is still shown, in words
+    odd = T.table_rows({"stable_ranges": {"J": {"lower": 0.2, "upper_bisected": 2.31234}}},
+                       T.SMC_ROWS)
+    assert odd[1]["value"] == "Lower 0.200; Upper bisected 2.31"
     # a missing key is skipped, an empty summary gives no rows
     assert T.table_rows({}, T.SMC_ROWS) == []
 

@@ -247,8 +247,11 @@ def table_rows(data, spec, other_heading="Other quantities", skip=()) -> list:
         if pending is not None:
             rows.append(pending)
             pending = None
-        rows.append({"label": label, "value": format_value(value, how), "unit": unit or "",
-                     "heading": False})
+        try:
+            text = format_value(value, how)
+        except (TypeError, ValueError, KeyError, IndexError):  # a value of a new shape
+            text = format_value(value)
+        rows.append({"label": label, "value": text, "unit": unit or "", "heading": False})
     extra = [(p, v) for p, v in _leaves(data) if p not in named
              and p.split(".")[0] not in skip]
     if extra:
