@@ -53,9 +53,9 @@ def plot_loop_bode_nyquist(loop):
     ax.semilogx(omega, 20 * np.log10(np.abs(g)), label="|L(jω)| (dB)")
     ax2 = ax.twinx()
     ax2.semilogx(omega, np.degrees(np.unwrap(np.angle(g))), color="tab:orange")
-    ax.set_xlabel("ω (rad/s)")
-    ax.set_ylabel("|L(jω)| (dB)")
-    ax2.set_ylabel("arg L(jω) (deg)", color="tab:orange")
+    ax.set_xlabel(r"$\omega$ (rad/s)")
+    ax.set_ylabel("|L| (dB)")
+    ax2.set_ylabel("phase (deg)", color="tab:orange")
     ax.axhline(0, color="0.6", lw=0.8)
     ax.set_title("Loop at the plant input: Bode")
     ax = axes[1]
@@ -65,8 +65,8 @@ def plot_loop_bode_nyquist(loop):
     ax.set_xlim(-3, 2)
     ax.set_ylim(-3, 3)
     ax.set_aspect("equal")
-    ax.set_xlabel("Re L(jω)")
-    ax.set_ylabel("Im L(jω)")
+    ax.set_xlabel(r"Re $L(j\omega)$ (V/V)")
+    ax.set_ylabel(r"Im $L(j\omega)$ (V/V)")
     ax.set_title("Nyquist (-1 marked)")
     return fig
 
@@ -96,7 +96,7 @@ def plot_dt_sweep(summary):
     ax.loglog([r["dt_s"] for r in tr], [r["final_platform_error_mm"] for r in tr], "s-",
               label="final")
     ax.set_xlabel("sample time dt (s)")
-    ax.set_ylabel("platform error (mm), case 1, NONSYNC")
+    ax.set_ylabel("platform error, case 1, NONSYNC (mm)")
     ax.legend(fontsize=8)
     ax.set_title("Tracking of the paper's circle against dt")
     return fig
