@@ -375,20 +375,26 @@ def test_significant_digits(x, digits, text):
 
 
 def test_smc_table_tolerates_renamed_and_new_keys():
-    summary = {"design_poles": [-2.0, -10.0],
-               "sampled_poles_s_equivalent": [[-0.89351, 1.479], [-0.89351, -1.479], None],
-               "margins": {"phase_margin_deg": 10.8009, "disk_gain_margin_dB": 1.3456},
-               "step_info": {"Overshoot": 0.0},
-               "stable_ranges": {"J": [0.2, 2.30695], "Kb": None},
+    summary = {"design_poles_per_s": [-2.0, -10.0],
+               "sampled_poles_s_equivalent_per_s": [[-0.89351, 1.479], [-0.89351, -1.479],
+                                                    None],
+               "margins": {"phase_margin_deg": 10.8009, "disk_gain_margin_dB": 1.3456,
+                           "gain_margin": 1.01807},
+               "step_info": {"overshoot_percent": 0.0},
+               "sampled_stable_ranges": {"J": [0.2, 2.30695], "Kb": None},
+               "sampled_stable_limits": {"J": [None, None], "Kb": [0.982264, None]},
                "direct_drive": {"sampled_stable": True},
                "J_stability_limit_upper": 2.3111, "tracking_vs_dt": [{"dt_s": 1e-3}]}
     rows = T.table_rows(summary, T.SMC_ROWS, skip=T.SMC_SKIP)
     by = {(r["label"], r["unit"]): r["value"] for r in rows if not r["heading"]}
     assert by[("Disk gain margin", "dB")] == "1.35"
     assert by[("Phase margin", "deg")] == "10.8"
+    assert by[("Gain margin (linear)", "")] == "1.018"  # 4 digits: the margin is the 0.018
     assert by[("Sampled loop, s = ln z / dt", "1/s")] == "-0.894 \u00b1 1.48j, \u2212\u221e"
-    assert by[("Inertia J", "")] == "0.200 to 2.31"
-    assert by[("Back-EMF constant Kb", "")] == "nowhere"
+    assert by[("Inertia J: stable range", "")] == "0.2000 to 2.307"
+    assert by[("Back-EMF constant Kb: stable range", "")] == "nowhere"
+    assert by[("Back-EMF constant Kb: limits", "")] == "unstable below 0.9823"
+    assert by[("Inertia J: limits", "")] == "none within the sweep"
     assert by[("Direct drive: sampled loop stable", "")] == "yes"
     assert by[("J stability limit upper", "")] == "2.31"  # a key no entry names yet
     headings = [r["label"] for r in rows if r["heading"]]
@@ -399,7 +405,8 @@ def test_smc_table_tolerates_renamed_and_new_keys():
     assert headers[0] == "sample time dt (s)" and trows == [["0.00100", T.DASH, T.DASH,
                                                                "never"]]
     # a value of another shape than the entry expects is still shown, in words
-    odd = T.table_rows({"stable_ranges": {"J": {"lower": 0.2, "upper_bisected": 2.31234}}},
+    odd = T.table_rows({"sampled_stable_ranges": {"J": {"lower": 0.2,
+                                                         "upper_bisected": 2.31234}}},
                        T.SMC_ROWS)
     assert odd[1]["value"] == "Lower 0.200; Upper bisected 2.31"
     # a missing key is skipped, an empty summary gives no rows
@@ -542,3 +549,41 @@ def test_a_built_wheel_records_the_commit(tmp_path):
     where, info_line = out.stdout.strip().splitlines()
     assert Path(where).is_relative_to(site)
     assert json.loads(info_line) == {"commit": _head(ROOT), "dirty": True, "source": "build"}
+
+
+def test_a_report_with_a_diverged_run_plots_it_up_to_the_divergence(tmp_path):
+    """A true Kb 10 % below the nominal destabilizes the SMC: the run diverges, the report
+    is still written, says so, and draws the run up to the divergence."""
+    m = B.build_report(tmp_path, cases=["1"], controllers=["NONSYNC", "SYNC1"],
+                       formats=("html",), overrides={"mismatch.Kb": 0.9}, progress=False)
+    row = m["cases"]["1"]["NONSYNC"]
+    assert "diverged" in row and 0 < row["time_s"] < 6.0
+    assert "diverged" not in m["cases"]["1"]["SYNC1"]
+    html = (tmp_path / "report.html").read_text()
+    assert f"diverged at t = {T.sig(row['time_s'])} s" in unescape(html)
+    assert not (tmp_path / "results" / "case1_NONSYNC.npz").exists()
+    assert (tmp_path / "results" / "case1_SYNC1.npz").exists()
+    # the figure's line for NONSYNC stops at the divergence
+    import matplotlib.pyplot as plt
+
+    from rrr_analysis.report.figures import case_figures
+    from rrr_analysis.simulation import SimulationDivergedError, simulate
+
+    with pytest.raises(SimulationDivergedError) as info:
+        simulate(1, "NONSYNC", mismatch={"Kb": 0.9})
+    part = info.value.partial
+    assert part is not None and part.t[-1] < row["time_s"] <= part.t[-1] + 0.0101
+    figs = case_figures("1", {"NONSYNC": part}, diverged={"NONSYNC": row["time_s"]})
+    texts = []
+    for _, _, f in figs:
+        for ax in f.axes:
+            texts += [t.get_text() for t in ax.texts]
+            if ax.get_legend() is not None:
+                texts += [t.get_text() for t in ax.get_legend().get_texts()]
+    assert any(f"diverged at t = {row['time_s']:.3g} s" in t for t in texts), texts
+    # its time series end at the last sample before the divergence
+    ts = [ln.get_xdata() for _, _, f in figs for ax in f.axes for ln in ax.lines
+          if len(ln.get_xdata()) == len(part.t)]
+    assert ts and all(np.allclose(x, part.t) for x in ts)
+    for _, _, f in figs:
+        plt.close(f)

@@ -123,19 +123,23 @@ def _grid(results, title, columns, diverged=None, rows=3):
 
 def fig_lyapunov(result, report, title, diverged_s=None):
     """SYNC2's learning rate eta of eq. (34), and the predicted and realized dV2."""
+    from ..analysis.lyapunov import aligned_dV2, sync_lyapunov
+
     t = result.t
     internals = result.internals
+    # the realized difference that eta(k) can first affect, V2(k+2) - V2(k+1), at t_k
+    realized = aligned_dV2(sync_lyapunov(result.tracking_error))
     fig, axes = plt.subplots(3, 1, figsize=(WIDTH_IN, 6.0), sharex=True, layout="constrained")
     for k in range(3):
         eta, pred = internals["eta"][:, k], internals["pred_dV2"][:, k]
-        real = internals["realized_dV2"][:, k]
+        real = realized[:, k]
         axes[0].plot(t[: len(eta)], eta, lw=0.8, label=f"actuator {k + 1}")
         axes[1].plot(t[: len(pred)], pred, lw=0.8)
         axes[2].plot(t[: len(real)], real, lw=0.8)
     axes[0].set_yscale("symlog", linthresh=1e-3)
     axes[0].set_ylabel(r"learning rate $\eta$ (1/rad)", fontsize=9)
     axes[1].set_ylabel(r"predicted $\Delta V_2$ (rad$^2$)", fontsize=9)
-    axes[2].set_ylabel(r"realized $\Delta V_2$ (rad$^2$)", fontsize=9)
+    axes[2].set_ylabel(r"realized $V_2(k{+}2) - V_2(k{+}1)$ (rad$^2$)", fontsize=9)
     axes[2].axhline(0, color="0.5", lw=0.8)
     axes[0].legend(fontsize=7, ncol=3)
     axes[0].set_title(r"SYNC2: realized $\Delta V_2 \leq 0$ at "

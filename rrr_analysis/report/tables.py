@@ -44,39 +44,49 @@ WORKSPACE_ROWS = (
 #: the SMC loop analysis (``build._smc_summary``); old and new key names may both be listed
 SMC_ROWS = (
     (None, "Closed-loop poles", None, None),
-    ("design_poles", "Design poles \u2212C, \u2212K", "1/s", "poles"),
-    ("continuous_poles", "Continuous loop", "1/s", "poles"),
-    ("sampled_poles_s_equivalent", "Sampled loop, s = ln z / dt", "1/s", "poles"),
+    ("design_poles_per_s", "Design poles \u2212C, \u2212K", "1/s", "poles"),
+    ("continuous_poles_per_s", "Continuous loop", "1/s", "poles"),
+    ("sampled_poles_s_equivalent_per_s", "Sampled loop, s = ln z / dt", "1/s", "poles"),
     ("sampled_design_deviation", "Sampled slow poles off the design by", "%", "percent"),
-    ("design_lost_beyond_dt_s", "Design lost (poles off by > 10 %) beyond dt", "s",
-     "sig_none"),
+    ("design_lost_beyond_dt_s", "Design lost (poles off by > 10 %) beyond dt (bisected)", "s",
+     "sig4_none"),
     (None, "Stability margins, loop broken at the plant input", None, None),
-    ("margins.gain_margin", "Gain margin", "", "sig"),
+    ("margins.gain_margin", "Gain margin (linear)", "", "sig4"),
     ("margins.gain_margin_dB", "Gain margin", "dB", "sig"),
     ("margins.phase_margin_deg", "Phase margin", "deg", "sig"),
     ("margins.stability_margin", "Stability margin, min |1 + L|", "", "sig"),
+    ("margins.stability_margin_frequency_rad_s", "\u2026 at", "rad/s", "sig"),
     ("margins.gain_crossover_rad_s", "Gain crossover frequency", "rad/s", "sig"),
     ("margins.phase_crossover_rad_s", "Phase crossover frequency", "rad/s", "sig"),
     ("margins.disk_margin", "Disk margin", "", "sig"),
-    ("margins.disk_gain_margin", "Disk gain margin", "", "sig"),
     ("margins.disk_gain_margin_dB", "Disk gain margin", "dB", "sig"),
+    ("margins.disk_gain_interval", "Gains the disk margin guarantees (linear)", "", "range"),
     ("margins.disk_phase_margin_deg", "Disk phase margin", "deg", "sig"),
     (None, "Reference step, continuous loop", None, None),
-    ("step_info.RiseTime", "Rise time", "s", "sig"),
-    ("step_info.SettlingTime", "Settling time", "s", "sig"),
-    ("step_info.Overshoot", "Overshoot", "%", "sig"),
-    ("step_info.SteadyStateValue", "Steady-state value", "", "sig4"),
+    ("step_info.rise_time_s", "Rise time", "s", "sig"),
+    ("step_info.settling_time_s", "Settling time", "s", "sig"),
+    ("step_info.overshoot_percent", "Overshoot", "%", "sig"),
+    ("step_info.steady_state_value_rad", "Steady-state value (unit step)", "rad", "sig4"),
     (None, "Reference step, sampled loop", None, None),
-    ("step_info_sampled.RiseTime", "Rise time", "s", "sig"),
-    ("step_info_sampled.SettlingTime", "Settling time", "s", "sig"),
-    ("step_info_sampled.Overshoot", "Overshoot", "%", "sig"),
-    ("step_info_sampled.SteadyStateValue", "Steady-state value", "", "sig4"),
-    (None, "Model mismatch: true / nominal value for which the sampled loop is stable", None,
-     None),
-    ("stable_ranges.J", "Inertia J", "", "range"),
-    ("stable_ranges.Kt", "Torque constant Kt", "", "range"),
-    ("stable_ranges.Ra", "Armature resistance Ra", "", "range"),
-    ("stable_ranges.Kb", "Back-EMF constant Kb", "", "range"),
+    ("step_info_sampled.rise_time_s", "Rise time", "s", "sig"),
+    ("step_info_sampled.settling_time_s", "Settling time", "s", "sig"),
+    ("step_info_sampled.overshoot_percent", "Overshoot", "%", "sig"),
+    ("step_info_sampled.steady_state_value_rad", "Steady-state value (unit step)", "rad",
+     "sig4"),
+    (None, "Model mismatch: true / nominal value for which the sampled loop is stable "
+           "(bisected; \u2013 where the sweep holds no limit)", None, None),
+    ("sampled_stable_ranges.J", "Inertia J: stable range", "", "range4"),
+    ("sampled_stable_ranges.Kt", "Torque constant Kt: stable range", "", "range4"),
+    ("sampled_stable_ranges.Ra", "Armature resistance Ra: stable range", "", "range4"),
+    ("sampled_stable_ranges.Kb", "Back-EMF constant Kb: stable range", "", "range4"),
+    ("sampled_stable_limits.J", "Inertia J: limits", "", "limits"),
+    ("sampled_stable_limits.Kt", "Torque constant Kt: limits", "", "limits"),
+    ("sampled_stable_limits.Ra", "Armature resistance Ra: limits", "", "limits"),
+    ("sampled_stable_limits.Kb", "Back-EMF constant Kb: limits", "", "limits"),
+    ("continuous_stable_limits.J", "Continuous loop, J: limits", "", "limits"),
+    ("continuous_stable_limits.Kt", "Continuous loop, Kt: limits", "", "limits"),
+    ("continuous_stable_limits.Ra", "Continuous loop, Ra: limits", "", "limits"),
+    ("continuous_stable_limits.Kb", "Continuous loop, Kb: limits", "", "limits"),
     ("direct_drive.inertia_factor", "Direct drive: reflected inertia / J", "", "sig"),
     ("direct_drive.sampled_stable", "Direct drive: sampled loop stable", "", "yesno"),
     ("direct_drive.continuous_stable", "Direct drive: continuous loop stable", "", "yesno"),
@@ -99,8 +109,9 @@ _SUPERSCRIPT = str.maketrans("-0123456789", "\u207b\u2070\u00b9\u00b2\u00b3\u207
                              "\u2076\u2077\u2078\u2079")
 
 #: unit suffixes of key names (longest first), for keys no entry describes
-_SUFFIX_UNITS = (("_rad_s", "rad/s"), ("_dB", "dB"), ("_deg", "deg"), ("_mm", "mm"),
-                 ("_rad", "rad"), ("_Hz", "Hz"), ("_V", "V"), ("_s", "s"), ("_m", "m"))
+_SUFFIX_UNITS = (("_per_s", "1/s"), ("_rad_s", "rad/s"), ("_dB", "dB"), ("_deg", "deg"),
+                 ("_mm", "mm"), ("_rad", "rad"), ("_Hz", "Hz"), ("_V", "V"), ("_s", "s"),
+                 ("_m", "m"))
 
 
 def sig(x, digits=3) -> str:
@@ -162,8 +173,19 @@ def format_value(value, how="sig") -> str:
         return "never" if value is None else sig(value)
     if how == "sig_none":
         return "not within the sweep" if value is None else sig(value)
+    if how == "sig4_none":
+        return "not within the sweep" if value is None else sig(value, 4)
+    if how == "limits":  # [lower, upper], either None where the sweep holds no limit
+        if value is None:
+            return DASH
+        lo, hi = value
+        parts = ([f"unstable below {sig(lo, 4)}"] if lo is not None else []) + \
+                ([f"unstable above {sig(hi, 4)}"] if hi is not None else [])
+        return ", ".join(parts) or "none within the sweep"
     if how == "range":
         return "nowhere" if value is None else f"{sig(value[0])} to {sig(value[1])}"
+    if how == "range4":
+        return "nowhere" if value is None else f"{sig(value[0], 4)} to {sig(value[1], 4)}"
     if value is None:
         return DASH
     if how == "yesno":
