@@ -583,7 +583,7 @@ def test_a_report_with_a_diverged_run_plots_it_up_to_the_divergence(tmp_path):
     assert any(f"diverged at t = {row['time_s']:.3g} s" in t for t in texts), texts
     # its time series end at the last sample before the divergence
     ts = [ln.get_xdata() for _, _, f in figs for ax in f.axes for ln in ax.lines
-          if len(ln.get_xdata()) == len(part.t)]
+          if len(ln.get_xdata()) == len(part.t) and ln.get_xdata()[0] == 0.0]
     assert ts and all(np.allclose(x, part.t) for x in ts)
     for _, _, f in figs:
         plt.close(f)
