@@ -1,6 +1,7 @@
 import dataclasses
 import json
 
+import control
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
@@ -369,3 +370,26 @@ def test_smc_analysis_cli_with_the_tracking_runs(tmp_path):
     tracking = json.loads((out / "summary.json").read_text())["dt_sweep"]["tracking"]
     errors = [r["final_platform_error_mm"] for r in tracking]
     assert errors == sorted(errors)  # coarser sampling, larger final error
+
+
+def test_sampled_step_info_at_short_sample_times(monkeypatch):
+    """python-control's own horizon is too short below about 0.2 ms (it fails inside
+    step_info); the closed form y_k = C (I - Phi)^-1 (I - Phi^k) Gamma must agree with the
+    simulated response, and the sampled step must approach the continuous one as dt -> 0."""
+    loop = S.smc_loop(PAPER.motor)
+    s = loop.settings
+    Ad, Bd = S._zoh(loop.A, loop.B, 1e-4)
+    refd = control.ss(Ad + Bd @ loop.F, Bd * loop.G * s.K * s.C, [[1.0, 0.0, 0.0]], 0, 1e-4)
+    simulated = S._sampled_step_info(refd)
+    monkeypatch.setattr(S, "_STEP_SAMPLES_MAX", 2000)
+    closed_form = S._sampled_step_info(refd)
+    horizon = 10.0 / 2.0  # ten slow time constants, s
+    for key in ("RiseTime", "SettlingTime"):
+        assert closed_form[key] == pytest.approx(simulated[key], abs=2 * horizon / 2000)
+    assert closed_form["SteadyStateValue"] == pytest.approx(1.0, rel=1e-9)
+    monkeypatch.undo()
+    fine = S.loop_analysis(loop, 1e-6)
+    for key in ("rise_time_s", "settling_time_s"):
+        assert fine["step_info_sampled"][key] == pytest.approx(fine["step_info"][key],
+                                                               rel=0.01)
+    assert S.loop_analysis(loop, 2e-4)["step_info_sampled"]["overshoot_percent"] < 1.0

@@ -19,6 +19,7 @@ coefficient of V in eq. (12) is 1 - (Ra J / Kt)(La Kt / (Ra J)) / La = 0, so V d
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import control
@@ -172,10 +173,15 @@ def loop_analysis(loop: SMCLoop, dt=PAPER_DT_S) -> dict:
     info, info_design = control.step_info(ref), control.step_info(design)
     Ad, Bd = _zoh(loop.A, loop.B, dt)
     Ld = control.ss(Ad, Bd, -loop.F, 0, dt)  # the *open* sampled loop
-    gm_d, pm_d, sm_d, w_pc_d, w_gc_d, _ = control.stability_margins(Ld)
+    with warnings.catch_warnings():
+        # python-control says when it switches from its polynomial to its frequency-response
+        # method, which it does for the sampled loop at short dt: a note, not a problem
+        warnings.filterwarnings("ignore", message="stability_margins: Falling back",
+                                category=UserWarning)
+        gm_d, pm_d, sm_d, w_pc_d, w_gc_d, _ = control.stability_margins(Ld)
     refd = control.ss(Ad + Bd @ loop.F, Bd * loop.G * s.K * s.C, np.array([[1.0, 0.0, 0.0]]),
                       0, dt)
-    info_d = control.step_info(refd)
+    info_d = _sampled_step_info(refd)
     cont = closed_loop_poles(loop)
     disc = {m: closed_loop_poles(loop, dt, m) for m in ("neglect", "measured")}
     return {
@@ -216,6 +222,42 @@ def _disk_gain_interval(alpha):
 def _dB(gain):
     gain = float(gain)
     return _f(20 * np.log10(gain)) if gain > 0 else None
+
+
+#: longest sampled step response simulated sample by sample; beyond it the response is
+#: evaluated in closed form on this many samples of the horizon
+_STEP_SAMPLES_MAX = 20000
+
+
+def _sampled_step_info(sysd, t_final_s=None):
+    """``control.step_info`` of a discrete system at any sample time.
+
+    python-control picks the horizon itself and, for short sample times, one too short to
+    see the response settle (it then fails inside ``step_info``).  Here the horizon is
+    ten times the slowest time constant (s-equivalents of the poles), and the response is
+    y_k = C (I - Phi)^-1 (I - Phi^k) Gamma: simulated when the horizon has at most
+    :data:`_STEP_SAMPLES_MAX` samples, evaluated in closed form on that many samples of it
+    otherwise (the times are then resolved to horizon / 20000).
+    """
+    Phi, Gam, C, dt = np.asarray(sysd.A), np.asarray(sysd.B), np.asarray(sysd.C), sysd.dt
+    z = np.linalg.eigvals(Phi)
+    if np.any(np.abs(z) >= 1):
+        return control.step_info(sysd)  # unstable: python-control reports what it can
+    with np.errstate(divide="ignore"):
+        rates = -np.log(np.abs(z)) / dt
+    slow = np.min(rates[np.isfinite(rates) & (rates > 0)])
+    t_final = t_final_s if t_final_s is not None else 10.0 / slow
+    n = int(np.ceil(t_final / dt))
+    yfinal = float((C @ np.linalg.solve(np.eye(len(Phi)) - Phi, Gam)).item())
+    if n <= _STEP_SAMPLES_MAX:
+        return control.step_info(sysd, T=np.arange(n + 1) * dt, yfinal=yfinal)
+    k = np.unique(np.round(np.linspace(0, n, _STEP_SAMPLES_MAX + 1)).astype(int))
+    w, V = np.linalg.eig(Phi)
+    Vinv_G = np.linalg.solve(V, Gam)[:, 0]
+    CV = (C @ V)[0]
+    # x_k = (I - Phi)^-1 (I - Phi^k) Gamma, with Phi = V diag(w) V^-1
+    y = np.real(((1 - w[None, :] ** k[:, None]) / (1 - w[None, :])) @ (CV * Vinv_G))
+    return control.step_info(y, T=k * dt, yfinal=yfinal)
 
 
 def _f(v):
