@@ -12,6 +12,7 @@ import argparse
 import functools
 import signal
 import sys
+from pathlib import Path
 
 from .errors import (
     ConfigError,
@@ -19,6 +20,7 @@ from .errors import (
     OutputError,
     RunTooLargeError,
     TrajectoryError,
+    UnreachablePoseError,
 )
 
 __all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main"]
@@ -32,9 +34,36 @@ def _on_sigterm(signum, frame):
     raise _Terminated()
 
 
+def _interrupt_in(exc):
+    """The KeyboardInterrupt (or SIGTERM) behind ``exc``, if any.
+
+    A signal that arrives while CasADi or numpy runs C code can surface as a SystemError
+    ("... returned a result with an exception set") whose cause is the KeyboardInterrupt.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+#: every entry each command may write in --out (checked before any work: an entry of the same
+#: name that the command did not write is never replaced)
+WORKSPACE_OUTPUTS = tuple(f"{stem}.{ext}" for stem in ("workspace", "dexterity",
+                                                       "orientation_workspace")
+                          for ext in ("png", "pdf")) + (
+    "workspace_map.npz", "orientation_workspace.npz", "trajectory_check.json",
+    "workspace_summary.json")
+SMC_OUTPUTS = tuple(f"{stem}.{ext}" for stem in ("poles", "loop_bode_nyquist", "dt_sweep",
+                                                 "mismatch", "coupling")
+                    for ext in ("png", "pdf")) + ("smc_summary.json",)
+
+
 #: errors that mean "bad input": exit status 2
 _INPUT_ERRORS = (ConfigError, TrajectoryError, OutputError, RunTooLargeError,
-                 EmptyWorkspaceError)
+                 EmptyWorkspaceError, UnreachablePoseError)
 
 
 def _run(prog):
@@ -58,6 +87,12 @@ def _run(prog):
             except _INPUT_ERRORS as exc:
                 return _fail(prog, exc)
             except Exception as exc:  # noqa: BLE001 - one line, never a traceback
+                signal_exc = _interrupt_in(exc)
+                if signal_exc is not None:  # Ctrl-C inside a C extension (CasADi, numpy)
+                    word, code = (("terminated", 143) if isinstance(signal_exc, _Terminated)
+                                  else ("interrupted", 130))
+                    print(f"{prog}: {word}; the output folder is as it was", file=sys.stderr)
+                    return code
                 print(f"{prog}: failed ({type(exc).__name__}: {exc}); the output folder is "
                       "as it was", file=sys.stderr)
                 return 1
@@ -68,6 +103,17 @@ def _run(prog):
         return entry
 
     return wrap
+
+
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Show a default where there is one to show: not for flags, not for None, not twice."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text \
+                or action.required or not action.option_strings:
+            return text
+        return super()._get_help_string(action)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -81,7 +127,7 @@ def _parser(prog, description):
     from . import __version__
 
     parser = _Parser(prog=prog, description=description,
-                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                     formatter_class=_DefaultsFormatter)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     return parser
 
@@ -133,6 +179,7 @@ def workspace_main(argv=None) -> int:
     )
     from .scenarios import paper_trajectory
     from .workspace import (
+        check_map_size,
         check_trajectory,
         fixed_orientation_map,
         load_trajectory_csv,
@@ -174,9 +221,12 @@ def workspace_main(argv=None) -> int:
         trajectory = paper_trajectory()
     elif args.check_trajectory is not None:
         trajectory = load_trajectory_csv(args.check_trajectory)
-    if args.resolution < 2 or args.orientation_resolution < 0 or args.n_phi < 1:
-        return _fail(prog, "--resolution must be >= 2, --orientation-resolution >= 0, "
-                           "--n-phi >= 1")
+    for name, value, low in (("--resolution", args.resolution, 2),
+                             ("--orientation-resolution", args.orientation_resolution, 0),
+                             ("--n-phi", args.n_phi, 1)):
+        if value < low:
+            return _fail(prog, f"{name} {value}: must be >= {low}")
+    check_map_size(args.resolution, args.orientation_resolution, args.n_phi)
     if not args.tol > 0:
         return _fail(prog, f"--tol {args.tol!r}: must be positive")
     mode = args.mode or params.geometry.mode
@@ -188,26 +238,30 @@ def workspace_main(argv=None) -> int:
         phi = 0.0
     progress = not args.quiet
 
-    try:
-        ws = fixed_orientation_map(params, phi, mode, args.resolution, args.bounds, progress)
-        ow = None
-        if args.orientation_resolution:
-            ow = orientation_workspace(params, mode, args.orientation_resolution, args.n_phi,
-                                       progress=progress)
-        check = None
-        if trajectory is not None:
-            check = check_trajectory(*trajectory, params=params, mode=mode, tol=args.tol,
-                                     progress=progress)
-    except ValueError as exc:
-        return _fail(prog, exc)
+    names = [n for n in WORKSPACE_OUTPUTS
+             if (trajectory is not None or not n.startswith("trajectory_check"))
+             and (args.orientation_resolution or not n.startswith("orientation"))]
+    with atomic_output(args.out, prog, names) as tmp:
+        try:
+            ws = fixed_orientation_map(params, phi, mode, args.resolution, args.bounds,
+                                       progress)
+            ow = None
+            if args.orientation_resolution:
+                ow = orientation_workspace(params, mode, args.orientation_resolution,
+                                           args.n_phi, progress=progress)
+            check = None
+            if trajectory is not None:
+                check = check_trajectory(*trajectory, params=params, mode=mode, tol=args.tol,
+                                         progress=progress)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
 
-    poses = None if trajectory is None else trajectory[1]
-    summary = {"workspace": ws.summary(),
-               "orientation_workspace": None if ow is None else ow.summary(),
-               "trajectory_check": None if check is None else check.to_dict(),
-               "parameters": params.to_dict(),
-               "characteristic_length_m": params.geometry.characteristic_length_m}
-    with atomic_output(args.out, prog) as tmp:
+        poses = None if trajectory is None else trajectory[1]
+        summary = {"workspace": ws.summary(),
+                   "orientation_workspace": None if ow is None else ow.summary(),
+                   "trajectory_check": None if check is None else check.to_dict(),
+                   "parameters": params.to_dict(),
+                   "characteristic_length_m": params.geometry.characteristic_length_m}
         save_figure(plot_workspace(ws, poses, params)[0], tmp / "workspace")
         save_figure(plot_dexterity(ws, poses, params)[0], tmp / "dexterity")
         ws.to_npz(tmp / "workspace_map.npz")
@@ -216,7 +270,7 @@ def workspace_main(argv=None) -> int:
             ow.to_npz(tmp / "orientation_workspace.npz")
         if check is not None:
             check.to_json(tmp / "trajectory_check.json")
-        write_json(tmp / "summary.json", summary)
+        write_json(tmp / "workspace_summary.json", summary)
 
     if not args.quiet:
         s = summary["workspace"]
@@ -231,6 +285,7 @@ def workspace_main(argv=None) -> int:
             print(f"  crosses a singularity:  {check.crosses_singularity}"
                   + ("" if not check.crosses_singularity
                      else f" (first at t = {check.first_singular_time_s:g} s)"))
+
             def g(v):
                 return "undefined (no sample inside the workspace)" if v is None else f"{v:.4g}"
 
@@ -275,14 +330,18 @@ def smc_analysis_main(argv=None) -> int:
     if not 0 < args.dt <= 1:
         return _fail(prog, f"--dt {args.dt!r}: must be in (0, 1] s")
     check_output_folder(args.out)
-    summary = full_analysis(params, dt=args.dt, tracking=not args.no_tracking)
-    with atomic_output(args.out, prog) as tmp:
+    with atomic_output(args.out, prog, SMC_OUTPUTS) as tmp:
+        try:
+            summary = full_analysis(params, dt=args.dt, tracking=not args.no_tracking)
+        except UnreachablePoseError as exc:
+            raise ConfigError(f"the paper's reference circle is not inside this robot's "
+                              f"workspace: {exc}") from None
         save_figure(plot_pole_map(summary), tmp / "poles")
         save_figure(plot_loop_bode_nyquist(smc_loop(params.motor)), tmp / "loop_bode_nyquist")
         save_figure(plot_dt_sweep(summary), tmp / "dt_sweep")
         save_figure(plot_mismatch(summary), tmp / "mismatch")
         save_figure(plot_coupling(summary), tmp / "coupling")
-        write_json(tmp / "summary.json", summary, indent=1)
+        write_json(tmp / "smc_summary.json", summary, indent=1)
     if not args.quiet:
         loop, sw, mm = summary["loop"], summary["dt_sweep"], summary["mismatch"]
         cp = ", ".join(f"{p[0]:.3g}{p[1]:+.3g}j" for p in loop["continuous_poles_per_s"])
@@ -319,7 +378,6 @@ def lyapunov_main(argv=None) -> int:
     from .report.figures import fig_lyapunov
     from .report.output import atomic_output, check_output_folder
     from .report.workspace_figures import save_figure
-    from .simulation import SimulationDivergedError
 
     parser = _parser(
         "rrr-lyapunov",
@@ -329,7 +387,9 @@ def lyapunov_main(argv=None) -> int:
         "fraction for NONSYNC and for SYNC2 with eta = 0.  Exit status 1 when the predicted "
         "condition fails beyond rounding.")
     parser.add_argument("--case", required=True, help="case key (1, 2, ...)")
-    parser.add_argument("--controller", default="SYNC2")
+    parser.add_argument("--controller", default="SYNC2", choices=["SYNC2"],
+                        help="the controller whose learning rate is checked (only SYNC2 has "
+                             "a PIDNNC)")
     parser.add_argument("--config", metavar="TOML", help="robot parameters")
     parser.add_argument("--transient-s", type=_finite, default=1.0,
                         help="initial transient excluded from the 'after' fraction, s")
@@ -342,16 +402,14 @@ def lyapunov_main(argv=None) -> int:
     out = args.out or f"reports/lyapunov/case{args.case}"
     params = _params(args.config)
     check_output_folder(out)
-    try:
-        report, result = lyapunov_check(args.case, args.controller, params, args.transient_s,
-                                        baselines=not args.no_baselines)
-    except SimulationDivergedError as exc:
-        print(f"{parser.prog}: {exc}", file=sys.stderr)
-        return 1
-    except ValueError as exc:
-        return _fail(parser.prog, exc)
-    data = report.to_dict()
-    with atomic_output(out, parser.prog) as tmp:
+    stem = f"lyapunov_case{args.case}"
+    with atomic_output(out, parser.prog, (f"{stem}.png", f"{stem}.pdf", f"{stem}.json")) as tmp:
+        try:
+            report, result = lyapunov_check(args.case, args.controller, params,
+                                            args.transient_s, baselines=not args.no_baselines)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        data = report.to_dict()
         save_figure(fig_lyapunov(result, report, f"Case {report.case}"),
                     tmp / f"lyapunov_case{report.case}")
         write_json(tmp / f"lyapunov_case{report.case}.json", data)
@@ -419,6 +477,8 @@ def report_main(argv=None) -> int:
     if not args.quiet:
         verdicts = [c["verdict"] for c in metrics["claims"]]
         files = ", ".join([f"report.{f}" for f in formats] + ["metrics.json", "metrics.csv"])
-        print(f"wrote {files} in {args.out}/: {verdicts.count(True)} of the paper's claims "
-              f"hold, {verdicts.count(False)} fail, {verdicts.count(None)} not evaluated")
+        held = verdicts.count(True)
+        print(f"wrote {files} in {Path(args.out).resolve()}/: {held} of the paper's "
+              f"{len(verdicts)} claims {'holds' if held == 1 else 'hold'}, "
+              f"{verdicts.count(False)} fail, {verdicts.count(None)} not evaluated")
     return 0

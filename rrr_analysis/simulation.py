@@ -21,7 +21,6 @@ import csv
 import dataclasses
 import functools
 import json
-import os
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -29,9 +28,10 @@ import numpy as np
 
 from . import kinematics as kin
 from ._compile import compiled
+from ._memory import check_memory
 from .controllers import make_controller
 from .dynamics import make_plant
-from .errors import ConfigError, ForwardKinematicsError, RunTooLargeError
+from .errors import ConfigError, ForwardKinematicsError
 from .params import RobotParams
 from .scenarios import disturbance_torques, get_case, reference_circle
 
@@ -284,27 +284,6 @@ class _Stepper:
 _BYTES_PER_SAMPLE, _BYTES_PER_FINE_SAMPLE = 2500, 400
 
 
-def _available_memory_bytes():
-    try:
-        with open("/proc/meminfo", encoding="ascii") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def _bytes(n):
-    for unit in ("B", "kB", "MB", "GB", "TB"):
-        if n < 1000 or unit == "TB":
-            return f"{n:.3g} {unit}"
-        n /= 1000
-
-
 def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> int:
     """The number of control periods of a run, after checking that its arrays fit in
     memory.
@@ -320,12 +299,9 @@ def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> in
         raise ConfigError(f"duration_s = {duration_s!r} is shorter than one control period "
                           f"(dt_s = {dt_s!r})")
     need = n * _BYTES_PER_SAMPLE + n * smc_substeps * _BYTES_PER_FINE_SAMPLE
-    avail = _available_memory_bytes() if available_bytes is None else available_bytes
-    if avail is not None and need > 0.8 * avail:
-        raise RunTooLargeError(
-            f"duration_s = {duration_s!r} with dt_s = {dt_s!r} (smc_substeps = "
-            f"{smc_substeps}) is {n:.3g} control periods: the run would need about "
-            f"{_bytes(need)} of memory, and {_bytes(avail)} is available")
+    check_memory(need, f"duration_s = {duration_s!r} with dt_s = {dt_s!r} (smc_substeps = "
+                       f"{smc_substeps}) is {n:.3g} control periods: the run",
+                 available=available_bytes)
     return n
 
 

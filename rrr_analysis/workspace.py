@@ -17,6 +17,7 @@ import numpy as np
 from tqdm import tqdm
 
 from . import kinematics as kin
+from ._memory import check_memory
 from .errors import EmptyWorkspaceError, TrajectoryError
 from .params import RobotParams
 from .singular_distance import count_arg as _count
@@ -33,6 +34,7 @@ __all__ = [
     "check_trajectory",
     "distance_to_singularity",
     "load_trajectory_csv",
+    "check_map_size",
 ]
 
 
@@ -117,6 +119,30 @@ def _fmt(a):
     return str(np.round(np.asarray(a, dtype=float), 4).tolist())
 
 
+#: peak memory per pose of the maps, bytes: measured (tracemalloc) 216 for the fixed-
+#: orientation map and 62 for the orientation workspace, with margin
+_MAP_BYTES_PER_POSE, _ORIENTATION_BYTES_PER_POSE = 400, 150
+
+
+def check_map_size(resolution, orientation_resolution=0, n_phi=0, available_bytes=None):
+    """Refuse, before allocating, maps that would not fit in memory.
+
+    Raises
+    ------
+    RunTooLargeError
+        Naming the resolution and the memory the map would need.
+    """
+    if resolution:
+        check_memory(resolution**2 * _MAP_BYTES_PER_POSE,
+                     f"--resolution {resolution} ({resolution**2:.3g} poses): the map",
+                     available=available_bytes)
+    if orientation_resolution and n_phi:
+        n = orientation_resolution**2 * n_phi
+        check_memory(n * _ORIENTATION_BYTES_PER_POSE,
+                     f"--orientation-resolution {orientation_resolution} with --n-phi {n_phi} "
+                     f"({n:.3g} poses): the orientation workspace", available=available_bytes)
+
+
 def default_bounds(params=None, phi_rad=0.0, margin_m=0.01):
     """A box (x_min, x_max, y_min, y_max) in m that holds the workspace at ``phi_rad``.
 
@@ -133,7 +159,7 @@ def _evaluate(params, poses, mode, progress, desc):
     n = len(poses)
     parts = []
     bar = tqdm(total=n, desc=desc, unit="pose", unit_scale=True, delay=1.0,
-               disable=not progress, leave=False)
+               disable=None if progress else True, leave=False)
     with bar:
         for start in range(0, n, kin.CHUNK * 4):
             parts.append(kin._measures_raw(km, poses[start:start + kin.CHUNK * 4], mode))
@@ -247,6 +273,7 @@ def fixed_orientation_map(params=None, phi_rad=0.0, mode=None, resolution=400, b
     m = kin._mode(mode, params)
     phi_rad = _check_phi(phi_rad)
     _require_workspace(params, phi_rad)
+    check_map_size(_count("resolution", resolution, 2))
     x, y = _grid(params, phi_rad, resolution, bounds)
     X, Y = np.meshgrid(x, y)
     poses = np.stack([X.ravel(), Y.ravel(), np.full(X.size, float(phi_rad))], 1)
@@ -323,6 +350,7 @@ def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bou
     params = _params(params)
     m = kin._mode(mode, params)
     n_phi = _count("n_phi", n_phi, 1)
+    check_map_size(0, _count("resolution", resolution, 2), n_phi)
     phi = -np.pi + 2 * np.pi * np.arange(n_phi) / n_phi
     if all(_common_point(params.geometry, p) is None for p in phi):
         g = params.geometry
@@ -344,7 +372,7 @@ def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bou
     reach = np.empty(len(poses), dtype=bool)
     step = kin.CHUNK * 4
     with tqdm(total=len(poses), desc="orientation workspace", unit="pose", unit_scale=True,
-              delay=1.0, disable=not progress, leave=False) as bar:
+              delay=1.0, disable=None if progress else True, leave=False) as bar:
         for start in range(0, len(poses), step):
             (margin,) = km.evaluate(km.reach, poses[start:start + step])
             reach[start:start + step] = margin.min(axis=1) >= 0

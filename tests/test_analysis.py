@@ -340,8 +340,9 @@ def test_lyapunov_cli(tmp_path, capsys):
     assert data["case"] == "1" and data["predicted_nonpositive_fraction"] == 1.0
     assert (tmp_path / "l" / "lyapunov_case1.png").stat().st_size > 0
     assert lyapunov_main(["--case", "7", "--out", str(tmp_path / "m")]) == 2
-    assert lyapunov_main(["--case", "1", "--controller", "NONSYNC",
-                          "--out", str(tmp_path / "m")]) == 2
+    with pytest.raises(SystemExit) as bad:  # argparse: one line, exit status 2
+        lyapunov_main(["--case", "1", "--controller", "NONSYNC", "--out", str(tmp_path / "m")])
+    assert bad.value.code == 2
     assert not (tmp_path / "m").exists()
 
 
@@ -355,7 +356,7 @@ def test_lyapunov_cli_reports_a_failed_prediction(tmp_path, monkeypatch, capsys)
 def test_smc_analysis_cli(tmp_path, capsys):
     out = tmp_path / "a"
     assert smc_analysis_main(["--no-tracking", "--out", str(out)]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "smc_summary.json").read_text())
     assert summary["loop"]["design_poles_per_s"] == [-2.0, -10.0]
     for name in ("poles", "loop_bode_nyquist", "dt_sweep", "mismatch", "coupling"):
         assert (out / f"{name}.png").stat().st_size > 0
@@ -367,7 +368,7 @@ def test_smc_analysis_cli(tmp_path, capsys):
 def test_smc_analysis_cli_with_the_tracking_runs(tmp_path):
     out = tmp_path / "a"
     assert smc_analysis_main(["--out", str(out), "--quiet"]) == 0
-    tracking = json.loads((out / "summary.json").read_text())["dt_sweep"]["tracking"]
+    tracking = json.loads((out / "smc_summary.json").read_text())["dt_sweep"]["tracking"]
     errors = [r["final_platform_error_mm"] for r in tracking]
     assert errors == sorted(errors)  # coarser sampling, larger final error
 

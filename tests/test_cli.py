@@ -96,7 +96,7 @@ def test_an_entry_the_command_no_longer_writes_is_removed_and_nothing_else(tmp_p
     r = run("rrr-workspace", *FAST["rrr-workspace"], "--out", out)
     assert r.returncode == 0, r.stderr
     assert not (out / "trajectory_check.json").exists()  # the previous run's, now stale
-    assert (out / "summary.json").exists() and (out / "mine.json").read_text() == "{}"
+    assert (out / "workspace_summary.json").exists() and (out / "mine.json").read_text() == "{}"
 
 
 def test_a_replaced_entry_is_the_users_and_is_not_removed(tmp_path):
@@ -124,7 +124,8 @@ def test_out_dot_works(tmp_path):
     (tmp_path / "keep.txt").write_text("k")
     r = run("rrr-workspace", *FAST["rrr-workspace"], "--out", ".", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert (tmp_path / "summary.json").exists() and (tmp_path / "keep.txt").read_text() == "k"
+    assert (tmp_path / "workspace_summary.json").exists()
+    assert (tmp_path / "keep.txt").read_text() == "k"
     assert not [p for p in tmp_path.iterdir() if "partial" in p.name]
 
 
@@ -264,7 +265,7 @@ def test_bad_report_arguments_are_one_line(tmp_path, args, fragment):
     ("rrr-workspace", ["--tol", "0"], "--tol 0.0: must be positive"),
     ("rrr-smc-analysis", ["--dt", "-1"], "--dt -1.0"),
     ("rrr-smc-analysis", ["--dt", "inf"], "must be a finite number"),
-    ("rrr-lyapunov", ["--case", "1", "--controller", "NONSYNC"], "controller 'NONSYNC'"),
+    ("rrr-lyapunov", ["--case", "1", "--controller", "NONSYNC"], "invalid choice: 'NONSYNC'"),
     ("rrr-lyapunov", ["--case", "7"], "case '7'"),
 ])
 def test_bad_arguments_of_the_other_commands(tmp_path, command, args, fragment):
@@ -339,3 +340,104 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path, tmpenv, command
     assert "interrupted" in one_line(err)
     assert [q.name for q in out.iterdir()] == ["mine.txt"]
     assert list(tmpdir.iterdir()) == []
+
+
+def test_a_signal_surfacing_as_a_systemerror_in_c_code_is_still_an_interrupt(capsys):
+    """CasADi can turn a KeyboardInterrupt raised in its C++ code into a SystemError whose
+    cause is the interrupt: it is still Ctrl-C (exit 130), not a failure."""
+    from rrr_analysis import cli
+
+    def body(argv):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise SystemError("<function DM.__array__> returned a result with an exception "
+                              "set") from exc
+
+    assert cli._run("rrr-x")(body)([]) == 130
+    assert "interrupted" in one_line(capsys.readouterr().err)
+
+    def failing(argv):
+        raise SystemError("a real one")
+
+    assert cli._run("rrr-x")(failing)([]) == 1
+
+
+def test_an_interrupted_run_leaves_no_folder_it_created(tmp_path):
+    out = tmp_path / "new" / "deeper"
+    p = subprocess.Popen(_cmd("rrr-smc-analysis", "--out", out),
+                         env={**os.environ, "MPLBACKEND": "Agg"}, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.PIPE, text=True, start_new_session=True,
+                         preexec_fn=_default_signals)
+    deadline = time.time() + 60
+    while time.time() < deadline and not out.exists():
+        time.sleep(0.02)
+    assert out.exists(), "the run did not start"
+    os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert list(tmp_path.iterdir()) == []  # neither new/ nor new/deeper/ is left
+
+
+def test_a_users_entry_with_a_commands_name_is_never_replaced(tmp_path):
+    out = tmp_path / "r"
+    (out / "figures").mkdir(parents=True)
+    (out / "figures" / "my_plot.png").write_text("mine")
+    r = run("rrr-report", *FAST["rrr-report"], "--out", out)
+    assert r.returncode == 2
+    assert "figures exists and is not the one rrr-report wrote" in one_line(r.stderr)
+    assert (out / "figures" / "my_plot.png").read_text() == "mine"
+    assert sorted(p.name for p in out.iterdir()) == ["figures"]
+
+
+def test_a_file_deleted_and_written_anew_by_the_user_is_theirs(tmp_path):
+    """Even when the file system gives the new file the old inode number."""
+    out = tmp_path / "r"
+    assert run("rrr-report", *FAST["rrr-report"], "--out", out).returncode == 0
+    (out / "report.html").unlink()
+    (out / "report.html").write_text("mine")
+    args = [a if a != "html" else "pdf" for a in FAST["rrr-report"]]
+    r = run("rrr-report", *args, "--out", out)  # would remove the old report.html
+    assert r.returncode == 0, r.stderr
+    assert (out / "report.html").read_text() == "mine"
+    r = run("rrr-report", *FAST["rrr-report"], "--out", out)  # would replace it
+    assert r.returncode == 2 and "report.html exists" in one_line(r.stderr)
+    assert (out / "report.html").read_text() == "mine"
+
+
+@pytest.mark.parametrize("out, fragment", [("", "empty path"),
+                                           ("/proc/rrr_no_such/x", "cannot create")])
+def test_an_unusable_out_is_one_line(tmp_path, out, fragment):
+    r = run("rrr-workspace", *FAST["rrr-workspace"], "--out", out, cwd=tmp_path)
+    assert r.returncode == 2
+    assert fragment in one_line(r.stderr)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--resolution", "100000"], "--resolution 100000"),
+    (["--resolution", "30", "--orientation-resolution", "20000"],
+     "--orientation-resolution 20000"),
+    (["--resolution", "30", "--n-phi", "100000000"], "--n-phi 100000000"),
+    (["--resolution", "1"], "--resolution 1: must be >= 2"),
+])
+def test_maps_too_large_for_memory_are_refused(tmp_path, args, fragment):
+    r = run("rrr-workspace", *args, "--out", tmp_path / "o")
+    assert r.returncode == 2
+    line = one_line(r.stderr)
+    assert fragment in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_an_unreachable_start_or_trajectory_is_found_before_any_run(tmp_path):
+    r = run("rrr-report", *FAST["rrr-report"], "--set", "initial_pose=[5,5,0]",
+            "--out", tmp_path / "o")
+    assert r.returncode == 2
+    assert "initial_pose = [5.0, 5.0, 0.0]: chain 1 cannot reach" in one_line(r.stderr)
+    cfg = tmp_path / "short.toml"
+    cfg.write_text("[geometry]\nlink1 = [0.1, 0.1, 0.1]\nlink2 = [0.1, 0.1, 0.1]\n")
+    for command in ("rrr-report", "rrr-smc-analysis"):
+        r = run(command, *FAST[command], "--config", cfg, "--out", tmp_path / "o")
+        assert r.returncode == 2
+        assert "reference circle is not inside this robot's workspace" in one_line(r.stderr)
+    assert not (tmp_path / "o").exists()

@@ -191,10 +191,10 @@ def test_cli_check_trajectory(tmp_path, capsys):
                          "--orientation-resolution", "20", "--n-phi", "36", "--out", str(out)])
     assert rc == 0
     for name in ("workspace.png", "workspace.pdf", "dexterity.png", "dexterity.pdf",
-                 "orientation_workspace.png", "workspace_map.npz", "summary.json",
+                 "orientation_workspace.png", "workspace_map.npz", "workspace_summary.json",
                  "trajectory_check.json"):
         assert (out / name).stat().st_size > 0, name
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((out / "workspace_summary.json").read_text())
     assert summary["trajectory_check"]["ok"] is True
     assert summary["workspace"]["reachable_area_m2"] > 0.5
     assert "distance to nearest singular pose" in capsys.readouterr().out

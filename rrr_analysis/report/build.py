@@ -25,8 +25,9 @@ from .._provenance import build_info
 from ..analysis.lyapunov import BASELINES, lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
 from ..controllers import CONTROLLERS, default_settings, make_controller
-from ..errors import ConfigError
+from ..errors import ConfigError, SingularPoseError, UnreachablePoseError
 from ..jsonio import write_json
+from ..kinematics import inverse_kinematics
 from ..params import RobotParams
 from ..scenarios import CASES, get_case, paper_trajectory
 from ..simulation import SimulationDivergedError, check_run_size, simulate
@@ -138,8 +139,19 @@ def parse_settings(items) -> dict:
 def _validate(cases, controllers, params, overrides):
     """Fail before any work on a bad setting: resolve every case and build each controller."""
     resolved = {}
+    _, reference = paper_trajectory()
+    try:
+        inverse_kinematics(reference, params)
+    except (UnreachablePoseError, SingularPoseError) as exc:
+        raise ConfigError(f"the paper's reference circle is not inside this robot's "
+                          f"workspace: {exc}") from None
     for key in cases:
         s = get_case(key).resolved(overrides)  # ConfigError naming the key and the value
+        try:
+            inverse_kinematics(np.asarray(s["initial_pose"], float), params)
+        except (UnreachablePoseError, SingularPoseError) as exc:
+            raise ConfigError(f"case {key}: initial_pose = {s['initial_pose']}: {exc}") \
+                from None
         check_run_size(s["dt_s"], s["duration_s"], s["smc_substeps"])
         for name in controllers:
             try:
@@ -228,7 +240,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
     resolved = _validate(cases, controllers, params, overrides)
     command = command or "rrr_analysis.report.build_report()"
     total = len(cases) * len(controllers) + 3
-    bar = tqdm(total=total, desc="rrr-report", unit="step", disable=not progress)
+    bar = tqdm(total=total, desc="rrr-report", unit="step", disable=None if progress else True)
 
     # every figure stays open until the PDF and the HTML are written: no pyplot warning
     with bar, matplotlib.rc_context({"figure.max_open_warning": 0}), \

@@ -49,7 +49,11 @@ def _longest(results):
 
 
 def _t_end(results):
-    return float(_longest(results).t[-1])
+    """The time axis' right end: the longest run's last sample (at least one sample on, so
+    that a run that diverged at its first sample still has an axis)."""
+    t = _longest(results).t
+    dt = float(t[1] - t[0]) if len(t) > 1 else 0.01
+    return max(float(t[-1]), dt)
 
 
 def fig_platform(results, title, diverged=None):

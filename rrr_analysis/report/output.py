@@ -4,12 +4,15 @@ A run writes into a temporary folder *inside* the output folder.  When the run h
 succeeded, each new entry replaces the entry of the same name, and the entries that this
 command wrote last time but not this time are removed; every other entry of the folder (a
 user's files, another command's output) is left alone.  On any failure, Ctrl-C or SIGTERM
-the temporary folder is removed and the folder is exactly as it was.
+the temporary folder is removed, and so are the folders the run created, and the output
+folder is exactly as it was.
 
 Which entries a command wrote is recorded in a small hidden manifest,
-``.rrr_analysis-<command>.json``, with the inode of each entry: an entry that has been
-replaced since (by a user, or by another command) is no longer this command's and is never
-removed.
+``.rrr_analysis-<command>.json``, with the identity of each entry (inode, size and
+modification time).  An entry of the same name that is not recorded there, or has changed
+since (a user's file, or another command's), is never replaced or removed: the run stops
+with :class:`~rrr_analysis.errors.OutputError` naming it, before any work when the
+command names its entries up front.
 """
 
 from __future__ import annotations
@@ -43,12 +46,13 @@ def check_output_folder(out) -> Path:
     Raises
     ------
     OutputError
-        When ``out`` (or one of its parents) is an existing file, or the nearest existing
-        parent is not writable.
+        When ``out`` is empty, is an existing file, has a file among its parents, or the
+        nearest existing parent is not writable.
     """
+    if out is None or str(out).strip() == "":
+        raise OutputError(f"--out {'' if out is None else str(out)!r}: empty path (use . for "
+                          "the current folder)")
     out = Path(out)
-    if str(out) == "":
-        raise OutputError("--out '': empty path")
     if out.exists() and not out.is_dir():
         raise OutputError(f"--out {str(out)!r}: is an existing file, not a folder (it was "
                           "left untouched)")
@@ -68,21 +72,43 @@ def _manifest_path(out: Path, command: str) -> Path:
     return out / f"{MANIFEST_PREFIX}{command}.json"
 
 
+def _identity(path: Path) -> list:
+    st = os.lstat(path)
+    return [st.st_ino, st.st_size if not path.is_dir() else 0, st.st_mtime_ns]
+
+
 def _read_manifest(path: Path) -> dict:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-        entries = data.get("entries", {})
-        return {str(k): int(v) for k, v in entries.items()}
+        return {str(k): [int(x) for x in v] for k, v in data.get("entries", {}).items()}
     except (OSError, ValueError, AttributeError, TypeError):
         return {}
 
 
-def _remove(path: Path):
-    if path.is_dir() and not path.is_symlink():
-        shutil.rmtree(path, ignore_errors=True)
-    else:
-        with contextlib.suppress(OSError):
-            path.unlink()
+def _ours(path: Path, manifest: dict) -> bool:
+    """Whether ``path`` is the entry this command recorded (the same inode, size and
+    modification time: a file a user deleted and wrote anew is not)."""
+    recorded = manifest.get(path.name)
+    if recorded is None:
+        return False
+    try:
+        return _identity(path) == recorded
+    except OSError:
+        return False
+
+
+def _exists(path: Path) -> bool:
+    return path.exists() or path.is_symlink()
+
+
+def _check_names(out: Path, names, manifest: dict, command: str):
+    for name in names:
+        target = out / name
+        if _exists(target) and not _ours(target, manifest):
+            raise OutputError(
+                f"--out {str(out)!r}: {name} exists and is not the one {command} wrote there "
+                f"last (a file of yours, or changed since); move it away or choose another "
+                f"--out: nothing was written")
 
 
 @contextlib.contextmanager
@@ -101,8 +127,36 @@ def _signals_blocked():
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
+def _make_folder(out: Path, mask: int) -> list:
+    """Create ``out`` and its missing parents (with the umask's permissions); returns the
+    folders created, deepest last.  OSError becomes OutputError."""
+    missing = []
+    p = out
+    while not _exists(p):
+        missing.append(p)
+        if p.parent == p:
+            break
+        p = p.parent
+    created = []
+    try:
+        for d in reversed(missing):
+            d.mkdir()
+            created.append(d)
+    except OSError as exc:
+        _remove_created(created)
+        raise OutputError(f"--out {str(out)!r}: cannot create {str(exc.filename or out)!r} "
+                          f"({exc.strerror})") from None
+    return created
+
+
+def _remove_created(created):
+    for d in reversed(created):
+        with contextlib.suppress(OSError):
+            d.rmdir()  # only if still empty
+
+
 @contextlib.contextmanager
-def atomic_output(out, command: str):
+def atomic_output(out, command: str, names=()):
     """Yield a temporary folder inside ``out``; on success its entries become ``out``'s.
 
     Parameters
@@ -113,43 +167,61 @@ def atomic_output(out, command: str):
         Who writes (``"rrr-report"``, ``"rrr-workspace"``, ...): names the manifest, so
         that an entry this command wrote last time and does not write now is removed, and
         nothing else.
+    names : iterable of str
+        Entries the run may write, checked before it starts (see the module docstring);
+        every entry it does write is checked again before the swap.
+
+    Raises
+    ------
+    OutputError
+        When ``out`` cannot be created or written, or an entry of the same name as one of
+        the run's is not this command's.
 
     On an exception (including KeyboardInterrupt and the SIGTERM that the command-line
-    entry points turn into one) the temporary folder is removed and ``out`` is untouched.
+    entry points turn into one) the temporary folder and the folders the run created are
+    removed, and ``out`` is untouched.
     """
     out = check_output_folder(out)
     mask = _umask()
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX, dir=out))
+    manifest_file = _manifest_path(out, command)
+    previous = _read_manifest(manifest_file) if manifest_file.exists() else {}
+    if out.is_dir():
+        _check_names(out, names, previous, command)
+    created = _make_folder(out, mask)
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX, dir=out))
+    except OSError as exc:
+        _remove_created(created)
+        raise OutputError(f"--out {str(out)!r}: cannot write there ({exc.strerror})") from None
     try:
         os.chmod(tmp, 0o777 & ~mask)  # mkdtemp makes 0700; the output gets the umask's
         yield tmp
+        entries = sorted(tmp.iterdir())
+        _check_names(out, [e.name for e in entries], previous, command)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        _remove_created(created)
         raise
-    manifest = _manifest_path(out, command)
-    previous = _read_manifest(manifest)
     with _signals_blocked():
         old = Path(tempfile.mkdtemp(prefix=_OLD_PREFIX, dir=out))
         try:
             written = {}
-            for entry in sorted(tmp.iterdir()):
+            for entry in entries:
                 target = out / entry.name
-                if target.exists() or target.is_symlink():
+                if _exists(target):
                     target.rename(old / entry.name)
                 entry.rename(target)
-                written[entry.name] = os.lstat(target).st_ino
-            for name, inode in previous.items():
+                written[entry.name] = _identity(target)
+            for name in previous:
                 stale = out / name
                 if name in written or "/" in name or name.startswith(MANIFEST_PREFIX):
                     continue
-                with contextlib.suppress(OSError):
-                    if os.lstat(stale).st_ino == inode:  # still the one this command wrote
-                        stale.rename(old / name)
+                if _exists(stale) and _ours(stale, previous):
+                    stale.rename(old / name)
             text = json.dumps({"command": command, "entries": written}, indent=1) + "\n"
             part = out / f"{_TMP_PREFIX}manifest"
             part.write_text(text, encoding="utf-8")
-            part.replace(manifest)
+            part.replace(manifest_file)
         finally:
             shutil.rmtree(old, ignore_errors=True)
             shutil.rmtree(tmp, ignore_errors=True)

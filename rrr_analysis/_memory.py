@@ -1,0 +1,41 @@
+"""How much memory a computation may take: checked before allocating, never by the kernel."""
+
+from __future__ import annotations
+
+import os
+
+__all__ = ["available_bytes", "human_bytes", "check_memory"]
+
+
+def available_bytes():
+    """Memory available now (MemAvailable of /proc/meminfo), else the physical memory, else
+    None when neither can be read."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def human_bytes(n) -> str:
+    for unit in ("B", "kB", "MB", "GB", "TB"):
+        if n < 1000 or unit == "TB":
+            return f"{n:.3g} {unit}"
+        n /= 1000
+
+
+def check_memory(need_bytes, what, available=None, fraction=0.8):
+    """Raise RunTooLargeError naming ``what`` when ``need_bytes`` exceeds ``fraction`` of
+    the memory available."""
+    from .errors import RunTooLargeError
+
+    avail = available_bytes() if available is None else available
+    if avail is not None and need_bytes > fraction * avail:
+        raise RunTooLargeError(f"{what}: would need about {human_bytes(need_bytes)} of memory, "
+                               f"and {human_bytes(avail)} is available")
