@@ -66,6 +66,12 @@ PACKAGES = ("rrr_analysis", "casadi", "control", "numpy", "scipy", "matplotlib",
 FORMATS = ("html", "pdf")
 
 
+def report_entries(formats) -> list:
+    """The entries of ``--out`` a report in ``formats`` writes."""
+    return [f"report.{f}" for f in formats] + ["metrics.json", "metrics.csv", "figures",
+                                               "results"]
+
+
 def parse_cases(text) -> list:
     """``all`` or a comma-separated list of case keys.
 
@@ -244,7 +250,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
 
     # every figure stays open until the PDF and the HTML are written: no pyplot warning
     with bar, matplotlib.rc_context({"figure.max_open_warning": 0}), \
-            atomic_output(out, "rrr-report") as tmp:
+            atomic_output(out, "rrr-report", report_entries(formats)) as tmp:
         (tmp / "figures").mkdir()
         (tmp / "results").mkdir()
         metrics = {"cases": {}, "meta": {}}
