@@ -26,12 +26,12 @@ from .errors import (
 __all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main"]
 
 
-class _Terminated(KeyboardInterrupt):
-    """SIGTERM, raised like Ctrl-C so that every cleanup path runs."""
+from . import _interrupt
+from ._interrupt import Terminated as _Terminated
 
 
-def _on_sigterm(signum, frame):
-    raise _Terminated()
+def _on_signal(signum, frame):
+    _interrupt.request(signum)  # records it (a signal CasADi swallows is seen later) and raises
 
 
 def _interrupt_in(exc):
@@ -72,12 +72,18 @@ def _run(prog):
     def wrap(main):
         @functools.wraps(main)
         def entry(argv=None) -> int:
+            _interrupt.reset()
+            old = {}
             try:
-                old = signal.signal(signal.SIGTERM, _on_sigterm)
+                for sig in (signal.SIGTERM, signal.SIGINT):
+                    if signal.getsignal(sig) is not signal.SIG_IGN:  # nohup, background jobs
+                        old[sig] = signal.signal(sig, _on_signal)
             except ValueError:  # not the main thread
-                old = None
+                pass
             try:
-                return main(argv)
+                rc = main(argv)
+                _interrupt.check()  # a signal swallowed in C code still ends the command
+                return rc
             except _Terminated:
                 print(f"{prog}: terminated; the output folder is as it was", file=sys.stderr)
                 return 143
@@ -97,8 +103,8 @@ def _run(prog):
                       "as it was", file=sys.stderr)
                 return 1
             finally:
-                if old is not None:
-                    signal.signal(signal.SIGTERM, old)
+                for sig, handler in old.items():
+                    signal.signal(sig, handler)
 
         return entry
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from . import _interrupt
 from . import kinematics as kin
 from ._compile import compiled
 from ._memory import check_memory
@@ -421,6 +422,8 @@ def simulate(case, controller, params=None, **overrides) -> SimulationResult:
                                   f"workspace (chain {int(np.argmin(margin)) + 1})")
         if k == n:
             break
+        if not k % 64:
+            _interrupt.check()  # a signal swallowed by CasADi's C++ code stops the run here
         f = k * m_in  # index of t_k on the fine grid
         # the sync law once per dt (its voltage held), the tracking law every h = dt / m_in
         sync = ctrl.sync_voltage(N * th_r[f], th_m)

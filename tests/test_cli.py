@@ -169,11 +169,12 @@ def test_a_signal_mid_run_leaves_the_previous_output_and_no_litter(tmp_path, tmp
                                                                    word):
     env, tmpdir = tmpenv
     out = tmp_path / "r"
-    out.mkdir()
-    (out / "report.html").write_text("previous")
+    assert run("rrr-report", *FAST["rrr-report"], "--out", out).returncode == 0  # previous
     (out / "thesis.tex").write_text("x")
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
     # case 3 compiles the multibody plant into TMPDIR: the signal lands during the runs
-    p = subprocess.Popen(_cmd("rrr-report", "--case", "3", "--quiet", "--out", out),
+    p = subprocess.Popen(_cmd("rrr-report", "--case", "3", "--format", "html", "--quiet",
+                              "--out", out),
                          env={**os.environ, "MPLBACKEND": "Agg", **env},
                          stderr=subprocess.PIPE, text=True, start_new_session=True,
                          preexec_fn=_default_signals)
@@ -186,8 +187,7 @@ def test_a_signal_mid_run_leaves_the_previous_output_and_no_litter(tmp_path, tmp
     _, err = p.communicate(timeout=60)
     assert p.returncode == code, err
     assert word in one_line(err)
-    assert (out / "report.html").read_text() == "previous"
-    assert (out / "thesis.tex").read_text() == "x"
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
     assert not _partial(out)
     assert list(tmpdir.iterdir()) == []  # no compile folder left
 

@@ -242,21 +242,24 @@ def test_html_workspace_and_smc_are_formatted_tables(full_report):
     assert re.search(r"<td>Inside the workspace at every sample</td><td>(yes|no)</td>", text)
 
 
+def _snapshot(folder):
+    return {str(p.relative_to(folder)): (p.read_bytes() if p.is_file() else None)
+            for p in sorted(folder.rglob("*"))}
+
+
 def test_a_failed_run_leaves_the_previous_report_intact(tmp_path, monkeypatch):
-    (tmp_path / "report.html").write_text("previous report")
-    (tmp_path / "figures").mkdir()
-    (tmp_path / "figures" / "old.png").write_bytes(b"old")
+    args = ["--case", "1", "--controllers", "NONSYNC", "--format", "html", "--quiet",
+            "--out", str(tmp_path)]
+    assert report_main(args) == 0  # the previous report
+    (tmp_path / "notes.txt").write_text("mine")
+    before = _snapshot(tmp_path)
 
     def broken(*args, **kwargs):
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(B, "check_trajectory", broken)  # fails after the simulations
-    rc = report_main(["--case", "1", "--controllers", "NONSYNC", "--quiet",
-                      "--out", str(tmp_path)])
-    assert rc == 1
-    assert (tmp_path / "report.html").read_text() == "previous report"
-    assert (tmp_path / "figures" / "old.png").read_bytes() == b"old"
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["figures", "report.html"]
+    assert report_main(args) == 1
+    assert _snapshot(tmp_path) == before  # every byte of every entry, and no new entry
 
 
 @pytest.mark.parametrize("args", [["--case", "9"], ["--controllers", "NONSYNC,PID"],

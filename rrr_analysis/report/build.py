@@ -21,6 +21,7 @@ import matplotlib
 import numpy as np
 from tqdm import tqdm
 
+from .. import _interrupt
 from .._provenance import build_info
 from ..analysis.lyapunov import BASELINES, lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
@@ -274,6 +275,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
                     metrics["cases"][key][name] = m
                     r.to_npz(tmp / "results" / f"case{key}_{name}.npz")
                 bar.update(1)
+                _interrupt.check()
             lyap = None
             if "SYNC2" in results:
                 # the realized fraction means something only beside baselines: NONSYNC and

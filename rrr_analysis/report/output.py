@@ -25,6 +25,7 @@ import signal
 import tempfile
 from pathlib import Path
 
+from .. import _interrupt
 from ..errors import OutputError
 
 __all__ = ["atomic_output", "check_output_folder", "MANIFEST_PREFIX"]
@@ -196,6 +197,7 @@ def atomic_output(out, command: str, names=()):
     try:
         os.chmod(tmp, 0o777 & ~mask)  # mkdtemp makes 0700; the output gets the umask's
         yield tmp
+        _interrupt.check()  # a Ctrl-C that C code swallowed: do not write this output
         entries = sorted(tmp.iterdir())
         _check_names(out, [e.name for e in entries], previous, command)
     except BaseException:

@@ -1,0 +1,44 @@
+"""Ctrl-C and SIGTERM that cannot be lost.
+
+The command-line entry points raise KeyboardInterrupt (or :class:`Terminated`) from their
+signal handlers, and also record the signal here.  A signal that lands while CasADi runs
+C++ code can be swallowed there (CasADi checks for signals itself and may clear the Python
+error), so the long loops call :func:`check` now and then, and the output folder's swap
+calls it last: an interrupted run never writes its output, and stops soon.
+"""
+
+from __future__ import annotations
+
+import signal
+
+__all__ = ["Terminated", "request", "reset", "requested", "check"]
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C so that every cleanup path runs."""
+
+
+_requested = None
+
+
+def request(signum):
+    """Record ``signum`` and raise the matching exception (for signal handlers)."""
+    global _requested
+    _requested = signum
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def reset():
+    global _requested
+    _requested = None
+
+
+def requested():
+    """The signal recorded since :func:`reset`, or None."""
+    return _requested
+
+
+def check():
+    """Raise again for a recorded signal (cheap when there is none)."""
+    if _requested is not None:
+        raise Terminated() if _requested == signal.SIGTERM else KeyboardInterrupt()
