@@ -441,3 +441,25 @@ def test_an_unreachable_start_or_trajectory_is_found_before_any_run(tmp_path):
         assert r.returncode == 2
         assert "reference circle is not inside this robot's workspace" in one_line(r.stderr)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_signal_swallowed_in_c_code_still_stops_the_command(tmp_path, capsys):
+    """CasADi's C++ code can swallow the exception a signal handler raises: the signal is
+    recorded, the output is not swapped in, and the command ends as interrupted."""
+    from rrr_analysis import _interrupt, cli
+    from rrr_analysis.report.output import atomic_output
+
+    def body(argv):
+        with atomic_output(tmp_path / "o", "rrr-x") as tmp:
+            (tmp / "a.txt").write_text("new")
+            try:
+                _interrupt.request(signal.SIGTERM)
+            except KeyboardInterrupt:
+                pass  # what C++ code may do with it
+        return 0
+
+    assert cli._run("rrr-x")(body)([]) == 143
+    assert "terminated" in one_line(capsys.readouterr().err)
+    assert not (tmp_path / "o").exists()
+    # the record does not outlive the command
+    assert cli._run("rrr-x")(lambda argv: 0)([]) == 0
