@@ -26,6 +26,8 @@ _EXPORTS = {
     ".scenarios": ("CASES", "Case", "get_case", "paper_trajectory", "reference_circle"),
     ".settings": ("SETTINGS", "Setting", "describe_settings", "validate_settings"),
     ".simulation": ("SimulationDivergedError", "SimulationResult", "simulate"),
+    ".trajectories": ("CircleTrajectory", "SampledTrajectory", "QuinticTrajectory",
+                      "SinusoidDisturbance", "NoDisturbance"),
     ".workspace": ("OrientationWorkspace", "TrajectoryCheck", "WorkspaceMap",
                    "check_trajectory", "distance_to_singularity", "fixed_orientation_map",
                    "load_trajectory_csv", "orientation_workspace"),

@@ -9,6 +9,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .settings import DISTURBANCE_KEYS, SETTINGS, validate_settings
+from .trajectories import CircleTrajectory, SinusoidDisturbance
 
 __all__ = ["PAPER_DT_S", "PAPER_DURATION_S", "reference_circle", "paper_trajectory", "COMMON",
            "PAPER_DISTURBANCE", "PAPER_MISMATCH", "Case", "CASES", "get_case",
@@ -33,13 +34,7 @@ def reference_circle(t, centre_m=(0.5, 0.35), radius_m=0.03, omega_rad_s=np.pi /
     pose, pose_dot, pose_ddot : ndarray, shape (len(t), 3)
         Pose (m, m, rad) and its first and second time derivatives.
     """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    c, s = np.cos(omega_rad_s * t), np.sin(omega_rad_s * t)
-    zero, one = np.zeros_like(t), np.ones_like(t)
-    pose = np.stack([centre_m[0] + radius_m * c, centre_m[1] + radius_m * s, phi_rad * one], 1)
-    vel = np.stack([-radius_m * omega_rad_s * s, radius_m * omega_rad_s * c, zero], 1)
-    acc = np.stack([-radius_m * omega_rad_s**2 * c, -radius_m * omega_rad_s**2 * s, zero], 1)
-    return pose, vel, acc
+    return CircleTrajectory(centre_m, radius_m, omega_rad_s, phi_rad).sample(t)
 
 
 def paper_trajectory(dt_s=PAPER_DT_S, duration_s=PAPER_DURATION_S):
@@ -167,15 +162,4 @@ def disturbance_torques(settings: dict, t_s: np.ndarray, rng: np.random.Generato
     d = settings.get("disturbance")
     if d is None:
         return np.zeros((len(t_s), 3))
-    d = {**PAPER_DISTURBANCE, **d}
-    amp, freq = np.asarray(d["amplitudes_Nm"], float), np.asarray(d["frequencies_Hz"], float)
-    phase, noise = np.asarray(d["phases_rad"], float), np.asarray(d["noise_std_Nm"], float)
-    for name, v in (("amplitudes_Nm", amp), ("frequencies_Hz", freq), ("phases_rad", phase),
-                    ("noise_std_Nm", noise)):
-        if v.shape != (3,):
-            raise ValueError(f"disturbance.{name} = {d[name]!r}: expected 3 values")
-    if np.any(noise < 0):
-        raise ValueError(f"disturbance.noise_std_Nm = {d['noise_std_Nm']!r}: must be >= 0")
-    t = np.asarray(t_s, float)[:, None]
-    tau = amp * np.sin(2 * np.pi * freq * t + phase)
-    return tau + rng.standard_normal((len(t_s), 3)) * noise
+    return SinusoidDisturbance(**{**PAPER_DISTURBANCE, **d}).torques(t_s, rng)
