@@ -116,7 +116,7 @@ class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if action.default in (None, False, argparse.SUPPRESS) or "default" in text \
+        if action.default in (None, False, [], argparse.SUPPRESS) or "default" in text \
                 or action.required or not action.option_strings:
             return text
         return super()._get_help_string(action)
