@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from .errors import ConfigError
+from .trajectories import SinusoidDisturbance
 
 __all__ = ["Setting", "SETTINGS", "validate_settings", "describe_settings", "DISTURBANCE_KEYS",
            "MISMATCH_KEYS"]
@@ -130,6 +131,9 @@ DISTURBANCE_KEYS = ("amplitudes_Nm", "frequencies_Hz", "phases_rad", "noise_std_
 #: plant parameters that a mismatch may scale (true = factor x nominal)
 MISMATCH_KEYS = ("J", "Kt", "Kb", "Ra", "b", "La")
 
+#: case 2's disturbance: the defaults of the disturbance object itself
+_DISTURBANCE = {f.name: list(f.default) for f in dataclasses.fields(SinusoidDisturbance)}
+
 _TOP = [
     _s("dt_s", "float", "s", 0.01, "control period", low=0.0, low_open=True, high=1.0),
     _s("duration_s", "float", "s", 6.0, "length of the run", low=0.0, low_open=True),
@@ -141,12 +145,13 @@ _TOP = [
     _s("seed", "int", "", 0, "seed of the disturbance noise", low=0),
     _s("disturbance", "group", "", None, "load torques at the motor shafts (null: none; a "
        "table starts from case 2's values)", optional=True),
-    _s("disturbance.amplitudes_Nm", "vector3", "N m", [1.0e-5, 0.75e-5, 0.5e-5],
+    _s("disturbance.amplitudes_Nm", "vector3", "N m", _DISTURBANCE["amplitudes_Nm"],
        "sinusoid amplitude per actuator"),
-    _s("disturbance.frequencies_Hz", "vector3", "Hz", [0.5, 0.8, 1.3],
+    _s("disturbance.frequencies_Hz", "vector3", "Hz", _DISTURBANCE["frequencies_Hz"],
        "sinusoid frequency per actuator (cycles per second)", low=0.0),
-    _s("disturbance.phases_rad", "vector3", "rad", [0.0, 0.0, 0.0], "sinusoid phase"),
-    _s("disturbance.noise_std_Nm", "vector3", "N m", [2.5e-6, 0.0, 0.0],
+    _s("disturbance.phases_rad", "vector3", "rad", _DISTURBANCE["phases_rad"],
+       "sinusoid phase"),
+    _s("disturbance.noise_std_Nm", "vector3", "N m", _DISTURBANCE["noise_std_Nm"],
        "standard deviation of the white noise per control period", low=0.0),
     _s("mismatch", "group", "", None, "true plant parameters as factors of the controller's "
        "nominal ones (null: none)", optional=True),
