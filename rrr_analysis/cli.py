@@ -14,6 +14,8 @@ import signal
 import sys
 from pathlib import Path
 
+from . import _interrupt
+from ._interrupt import Terminated as _Terminated
 from .errors import (
     ConfigError,
     EmptyWorkspaceError,
@@ -24,10 +26,6 @@ from .errors import (
 )
 
 __all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main"]
-
-
-from . import _interrupt
-from ._interrupt import Terminated as _Terminated
 
 
 def _on_signal(signum, frame):
@@ -47,6 +45,13 @@ def _interrupt_in(exc):
             return exc
         exc = exc.__cause__ or exc.__context__
     return None
+
+
+def _interrupted(prog, exc) -> int:
+    """One line for Ctrl-C (exit status 130) or SIGTERM (143)."""
+    word, code = ("terminated", 143) if isinstance(exc, _Terminated) else ("interrupted", 130)
+    print(f"{prog}: {word}; the output folder is as it was", file=sys.stderr)
+    return code
 
 
 #: every entry each command may write in --out (checked before any work: an entry of the same
@@ -84,21 +89,14 @@ def _run(prog):
                 rc = main(argv)
                 _interrupt.check()  # a signal swallowed in C code still ends the command
                 return rc
-            except _Terminated:
-                print(f"{prog}: terminated; the output folder is as it was", file=sys.stderr)
-                return 143
-            except KeyboardInterrupt:
-                print(f"{prog}: interrupted; the output folder is as it was", file=sys.stderr)
-                return 130
+            except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
+                return _interrupted(prog, exc)
             except _INPUT_ERRORS as exc:
                 return _fail(prog, exc)
             except Exception as exc:  # noqa: BLE001 - one line, never a traceback
                 signal_exc = _interrupt_in(exc)
                 if signal_exc is not None:  # Ctrl-C inside a C extension (CasADi, numpy)
-                    word, code = (("terminated", 143) if isinstance(signal_exc, _Terminated)
-                                  else ("interrupted", 130))
-                    print(f"{prog}: {word}; the output folder is as it was", file=sys.stderr)
-                    return code
+                    return _interrupted(prog, signal_exc)
                 print(f"{prog}: failed ({type(exc).__name__}: {exc}); the output folder is "
                       "as it was", file=sys.stderr)
                 return 1

@@ -33,6 +33,7 @@ from ._memory import check_memory
 from .controllers import make_controller
 from .dynamics import make_plant
 from .errors import ConfigError, ForwardKinematicsError
+from .jsonio import jsonable
 from .params import RobotParams
 from .scenarios import disturbance_torques, get_case, reference_circle
 
@@ -158,7 +159,7 @@ class SimulationResult:
         data.update({f"internal__{k}": v for k, v in self.internals.items()})
         meta = {"case": self.case, "controller": self.controller, "settings": self.settings,
                 "guard_hits": self.guard_hits}
-        np.savez_compressed(path, meta=json.dumps(meta, default=_jsonable), **data)
+        np.savez_compressed(path, meta=json.dumps(jsonable(meta)), **data)
 
     @classmethod
     def from_npz(cls, path) -> SimulationResult:
@@ -191,14 +192,6 @@ class SimulationResult:
             w.writerow(cols)
             for r in range(n):
                 w.writerow([f"{cols[c][r]:.10g}" for c in cols])
-
-
-def _jsonable(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    raise TypeError(f"not JSON serializable: {type(o).__name__}")
 
 
 def _plant_params(params: RobotParams, mismatch):

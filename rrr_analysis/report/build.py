@@ -186,16 +186,6 @@ def _versions():
     return out
 
 
-def _jsonable(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, tuple):
-        return list(o)
-    raise TypeError(type(o).__name__)
-
-
 def _fmt(value, how):
     """A metric as table text: 3 significant digits (:func:`tables.sig`), "–" if missing."""
     if how == "time":

@@ -128,9 +128,9 @@ def _signals_blocked():
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def _make_folder(out: Path, mask: int) -> list:
-    """Create ``out`` and its missing parents (with the umask's permissions); returns the
-    folders created, deepest last.  OSError becomes OutputError."""
+def _make_folder(out: Path) -> list:
+    """Create ``out`` and its missing parents (mkdir applies the umask); returns the folders
+    created, deepest last.  OSError becomes OutputError."""
     missing = []
     p = out
     while not _exists(p):
@@ -188,7 +188,7 @@ def atomic_output(out, command: str, names=()):
     previous = _read_manifest(manifest_file) if manifest_file.exists() else {}
     if out.is_dir():
         _check_names(out, names, previous, command)
-    created = _make_folder(out, mask)
+    created = _make_folder(out)
     try:
         tmp = Path(tempfile.mkdtemp(prefix=_TMP_PREFIX, dir=out))
     except OSError as exc:
