@@ -32,6 +32,23 @@ def _on_signal(signum, frame):
     _interrupt.request(signum)  # records it (a signal CasADi swallows is seen later) and raises
 
 
+def _quiet_unraisable(previous):
+    """A ``sys.unraisablehook`` that drops our own signal's exception.
+
+    A signal that lands in a callback Python cannot raise from (an import lock's weakref
+    callback, a ``__del__``) is printed as "Exception ignored in ..." with a traceback.  The
+    signal is recorded all the same, and :func:`_interrupt.check` ends the command soon after
+    with its one line, so the noise is dropped; anything else goes to ``previous``.
+    """
+
+    def hook(unraisable):
+        if isinstance(unraisable.exc_value, KeyboardInterrupt) and _interrupt.requested():
+            return
+        previous(unraisable)
+
+    return hook
+
+
 def _interrupt_in(exc):
     """The KeyboardInterrupt (or SIGTERM) behind ``exc``, if any.
 
@@ -85,6 +102,8 @@ def _run(prog):
                         old[sig] = signal.signal(sig, _on_signal)
             except ValueError:  # not the main thread
                 pass
+            previous_hook = sys.unraisablehook
+            sys.unraisablehook = _quiet_unraisable(previous_hook)
             try:
                 rc = main(argv)
                 _interrupt.check()  # a signal swallowed in C code still ends the command
@@ -101,6 +120,7 @@ def _run(prog):
                       "as it was", file=sys.stderr)
                 return 1
             finally:
+                sys.unraisablehook = previous_hook
                 for sig, handler in old.items():
                     signal.signal(sig, handler)
 

@@ -463,3 +463,40 @@ def test_a_signal_swallowed_in_c_code_still_stops_the_command(tmp_path, capsys):
     assert not (tmp_path / "o").exists()
     # the record does not outlive the command
     assert cli._run("rrr-x")(lambda argv: 0)([]) == 0
+
+
+def test_a_signal_in_a_callback_python_cannot_raise_from_is_one_line(capsys, monkeypatch):
+    """A signal landing in an import lock's weakref callback or a ``__del__`` is printed by
+    Python as "Exception ignored in ..." with a traceback: the command still ends with its
+    one line (the signal is recorded), and an unrelated unraisable error is still shown."""
+    import gc
+
+    from rrr_analysis import _interrupt, cli
+
+    shown = []  # what Python's own hook would print
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: shown.append(u.exc_value))
+
+    class SignalInDel:
+        def __del__(self):
+            _interrupt.request(signal.SIGINT)
+
+    def body(argv):
+        SignalInDel()
+        gc.collect()
+        return 0
+
+    assert cli._run("rrr-x")(body)([]) == 130
+    assert "interrupted" in one_line(capsys.readouterr().err)
+    assert shown == []
+
+    class OtherErrorInDel:
+        def __del__(self):
+            raise ValueError("not a signal")
+
+    def other(argv):
+        OtherErrorInDel()
+        gc.collect()
+        return 0
+
+    assert cli._run("rrr-x")(other)([]) == 0
+    assert [str(e) for e in shown] == ["not a signal"]
