@@ -12,8 +12,11 @@ __version__ = "0.1.0"
 #: public name -> submodule that defines it
 _EXPORTS = {
     ".analysis": ("full_analysis", "lyapunov_check", "lyapunov_report"),
-    ".controllers": ("CONTROLLERS", "default_settings", "make_controller"),
-    ".dynamics": ("DEFAULT_GEAR_RATIO", "PLANTS", "Plant", "linearize", "make_plant",
+    ".controllers": ("CONTROLLERS", "default_settings", "make_controller", "ControlLaw",
+                     "LawContext", "Reference", "Measurement", "ControlSettings", "PaperLaw",
+                     "LAWS", "make_law", "register_law"),
+    ".dynamics": ("DEFAULT_GEAR_RATIO", "PLANTS", "Plant", "DecoupledPlant", "MultibodyPlant",
+                  "linearize", "make_plant",
                   "mass_matrix", "motor_matrices", "motor_zoh", "trajectory_operating_point"),
     ".errors": ("ConfigError", "ForwardKinematicsError", "SingularPoseError",
                 "TrajectoryError", "UnreachablePoseError", "OutputError", "RunTooLargeError",
@@ -23,7 +26,8 @@ _EXPORTS = {
                     "inverse_kinematics_full", "jacobians", "loop_closure",
                     "singularity_measures", "working_mode"),
     ".params": ("Geometry", "Masses", "Motor", "RobotParams"),
-    ".scenarios": ("CASES", "Case", "get_case", "paper_trajectory", "reference_circle"),
+    ".scenarios": ("CASES", "Case", "get_case", "paper_trajectory", "reference_circle",
+                   "Scenario", "Mismatch", "get_scenario"),
     ".settings": ("SETTINGS", "Setting", "describe_settings", "validate_settings"),
     ".simulation": ("SimulationDivergedError", "SimulationResult", "simulate"),
     ".trajectories": ("CircleTrajectory", "SampledTrajectory", "QuinticTrajectory",

@@ -51,13 +51,23 @@ __all__ = [
     "motor_zoh",
     "mass_matrix",
     "Plant",
+    "DecoupledPlant",
+    "MultibodyPlant",
+    "Stepper",
     "make_plant",
+    "RK4_SUBSTEP_S",
     "linearize",
     "trajectory_operating_point",
 ]
 
 #: elbow sine below which :func:`mass_matrix` calls a pose type I singular
 SINGULAR_ELBOW_SINE = 1e-6
+
+#: RK4 substep of the multibody plant: 0.5 ms, against the fastest pole of about 3,700 1/s
+#: (|lambda h| = 1.85, inside RK4's real stability interval of 2.78; the fast electrical
+#: mode is damped by 0.29 per substep).  The simulator's agreement with a tight CVODES
+#: integration of the same sampled loop is tested.
+RK4_SUBSTEP_S = 5e-4
 
 #: plant names accepted by :func:`make_plant`
 PLANTS = ("decoupled", "multibody")
@@ -246,10 +256,36 @@ class Plant:
     state_names: tuple
     input_names: tuple
     output_names: tuple
-    rhs: ca.Function
-    output: ca.Function
-    energy: ca.Function
     _cache: dict = field(default_factory=dict, repr=False)
+
+    # The symbolic model is built on first use: a mismatched copy of a plant that is only
+    # stepped (by compiled code with the motor parameters as inputs) never builds it.
+    @functools.cached_property
+    def _functions(self):
+        build = _decoupled if isinstance(self, DecoupledPlant) else _multibody
+        xdot, y, energy, x, u = build(self.params, self.gear_ratio,
+                                      self.settings["gravity_m_s2"], self.settings["mode"])
+        # common-subexpression elimination: the IK terms recur in every body's Jacobian
+        xdot, y, energy = ca.cse(xdot), ca.cse(y), ca.cse(energy)
+        n = self.name
+        return (ca.Function(f"{n}_rhs", [x, u], [xdot], ["x", "u"], ["xdot"]),
+                ca.Function(f"{n}_output", [x, u], [y], ["x", "u"], ["y"]),
+                ca.Function(f"{n}_energy", [x], [energy], ["x"], ["E"]))
+
+    @property
+    def rhs(self) -> ca.Function:
+        """``rhs(x, u) -> xdot``."""
+        return self._functions[0]
+
+    @property
+    def output(self) -> ca.Function:
+        """``output(x, u) -> y``."""
+        return self._functions[1]
+
+    @property
+    def energy(self) -> ca.Function:
+        """``energy(x) -> E``, J."""
+        return self._functions[2]
 
     @property
     def nx(self) -> int:
@@ -271,12 +307,41 @@ class Plant:
 
     def rest_state(self, pose) -> np.ndarray:
         """The state at rest (zero rates and currents) with the platform at ``pose``."""
-        pose = np.asarray(pose, dtype=float)
-        if self.name == "multibody":
-            kin.inverse_kinematics(pose, self.params, self.settings["mode"])
-            return np.concatenate([pose, np.zeros(6)])
-        theta = kin.inverse_kinematics(pose, self.params, self.settings.get("mode"))
-        return np.concatenate([self.gear_ratio * theta, np.zeros(6)])
+        raise NotImplementedError
+
+    #: whether the plant's state holds the platform pose (measured), or the pose follows
+    #: from the joint angles by forward kinematics
+    measures_pose = False
+
+    def with_params(self, params: RobotParams) -> Plant:
+        """The same model (class, gear ratio, gravity, working mode) with other parameters
+        (a mismatched plant: the truth the controller's nominal model differs from)."""
+        return make_plant(self.name, params, gear_ratio=self.gear_ratio,
+                          gravity_m_s2=self.settings["gravity_m_s2"],
+                          mode=self.settings["mode"])
+
+    def default_substeps(self, dt_s) -> int:
+        """Integration substeps per period ``dt_s`` when the setting ``substeps`` is null."""
+        return 1
+
+    def stepper(self, dt_s, substeps=None, integrator="rk4") -> Stepper:
+        """A :class:`Stepper` over periods of ``dt_s`` with the input held (cached)."""
+        key = ("stepper", float(dt_s), substeps, integrator)
+        if key not in self._cache:
+            self._cache[key] = self._make_stepper(float(dt_s), substeps, integrator)
+        return self._cache[key]
+
+    def platform_pose(self, t, theta, pose_ref, recorded):
+        """The platform poses of a run (n, 3): ``recorded`` (the measured poses) when the
+        plant measures them, else the forward kinematics of the joint angles ``theta``.
+
+        Raises
+        ------
+        SimulationDivergedError
+            When the joint angles assemble no pose near the reference, or only in another
+            working mode.
+        """
+        return recorded
 
     def evaluate_rhs(self, x, u) -> np.ndarray:
         return np.asarray(self.rhs(x, u)).ravel()
@@ -310,11 +375,235 @@ class Plant:
 
     def zoh(self, dt_s):
         """Exact ZOH discretization (Ad, Bd) of a linear plant (the decoupled one)."""
-        if self.name != "decoupled":
-            raise ValueError(f"plant {self.name!r} is nonlinear: use integrator(), or "
-                             "linearize() and discretize the linear model")
+        raise ValueError(f"plant {self.name!r} is nonlinear: use integrator(), or "
+                         "linearize() and discretize the linear model")
+
+    def operating_point(self, pose, vel, acc):
+        """State and input (x0 (9,), u0 (6,), load torques zero) that follow the pose
+        (m, m, rad) with velocity ``vel`` and acceleration ``acc`` exactly: the inverse
+        dynamics (the La di/dt term of the voltage, 1e-4 of it here, is neglected)."""
+        raise NotImplementedError
+
+
+class Stepper:
+    """Propagates a plant over one period with the input held, and measures its state.
+
+    ``step(x, u) -> x`` (u = voltages and load torques, (6,)); ``measure(x, last_theta)``
+    -> :class:`~rrr_analysis.controllers.law.Measurement`-like tuple
+    ``(theta_m, omega_m, current, pose, theta)``: motor shaft angles (unwrapped), speeds,
+    currents, the pose (None when the plant does not measure it) and the joint angles.
+    ``check(pose)``: None, or why the pose is outside the workspace.
+    """
+
+    def check(self, pose):
+        return None
+
+
+class DecoupledPlant(Plant):
+    """Three independent motors, eqs. (5)-(6): linear, stepped exactly (ZOH)."""
+
+    STATES = _names("theta_m") + _names("omega_m") + _names("i")
+    OUTPUTS = _OUTPUTS
+
+    def rest_state(self, pose) -> np.ndarray:
+        """The state at rest (zero rates and currents) with the platform at ``pose``."""
+        pose = np.asarray(pose, dtype=float)
+        theta = kin.inverse_kinematics(pose, self.params, self.settings.get("mode"))
+        return np.concatenate([self.gear_ratio * theta, np.zeros(6)])
+
+    def zoh(self, dt_s):
+        """Exact ZOH discretization (Ad, Bd)."""
         A, B, _, _ = _jacobians(self, np.zeros(self.nx), np.zeros(self.nu))
         return _zoh(A, B, dt_s)
+
+    def _make_stepper(self, dt_s, substeps, integrator):
+        return _ZOHStepper(*self.zoh(dt_s))
+
+    def platform_pose(self, t, theta, pose_ref, recorded=None):
+        from .errors import ForwardKinematicsError, SimulationDivergedError
+
+        params = self.params
+        try:
+            pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
+        except ForwardKinematicsError as exc:
+            k = exc.index or 0
+            raise SimulationDivergedError(
+                t[k], f"the measured joint angles {np.round(theta[k], 6).tolist()} rad "
+                      "assemble no platform pose near the reference (the platform left the "
+                      "workspace)") from exc
+        mode = np.asarray(self.settings["mode"])
+        modes = kin.working_mode(pose, theta, params)
+        bad = np.flatnonzero(np.any(modes != mode, axis=1))
+        if bad.size:
+            k = int(bad[0])
+            raise SimulationDivergedError(
+                t[k], f"the measured joint angles assemble only in working mode "
+                      f"{modes[k].tolist()}, not {mode.tolist()}")
+        return pose
+
+    def operating_point(self, pose, vel, acc):
+        mot, N = self.params.motor, self.gear_ratio
+        theta, theta_dot, theta_ddot = (a[0] for a in kin.actuator_trajectory(
+            pose, vel, acc, params=self.params, mode=self.settings["mode"]))  # exact by AD
+        w = N * theta_dot
+        i = (mot.J * N * theta_ddot + mot.b * w) / mot.Kt
+        x0 = np.concatenate([N * np.angle(np.exp(1j * theta)), w, i])
+        return x0, np.concatenate([mot.Ra * i + mot.Kb * w, np.zeros(3)])
+
+
+class _ZOHStepper(Stepper):
+    def __init__(self, Ad, Bd):
+        self.Ad, self.Bd = Ad, Bd
+
+    def step(self, x, u):
+        return self.Ad @ x + self.Bd @ u
+
+    def measure(self, x, last_theta=None):
+        return x[0:3], x[3:6], x[6:9], None, None
+
+
+class MultibodyPlant(Plant):
+    """The three motors driving the closed chain through the gear ratio: nonlinear,
+    stepped by compiled fixed-step RK4 (or CVODES, for checking); the pose is measured."""
+
+    measures_pose = True
+    STATES = ("x", "y", "phi", "xdot", "ydot", "phidot") + _names("i")
+    OUTPUTS = _OUTPUTS + ("x", "y", "phi")
+
+    def rest_state(self, pose) -> np.ndarray:
+        """The state at rest (zero rates and currents) with the platform at ``pose``."""
+        pose = np.asarray(pose, dtype=float)
+        kin.inverse_kinematics(pose, self.params, self.settings["mode"])  # reachable?
+        return np.concatenate([pose, np.zeros(6)])
+
+    def default_substeps(self, dt_s) -> int:
+        return max(1, int(np.ceil(dt_s / RK4_SUBSTEP_S - 1e-9)))
+
+    def _make_stepper(self, dt_s, substeps, integrator):
+        return _RK4Stepper(self, dt_s, substeps or self.default_substeps(dt_s), integrator)
+
+    def operating_point(self, pose, vel, acc):
+        mot = self.params.motor
+        theta_dot = kin.actuator_trajectory(pose, vel, acc, params=self.params,
+                                            mode=self.settings["mode"])[1][0]
+        w = self.gear_ratio * theta_dot
+        # torque from the model itself: solve rhs(x, u) = [vel, acc, *] for the currents
+        x0 = np.concatenate([pose, vel, np.zeros(3)])
+        f0 = self.evaluate_rhs(x0, np.zeros(6))[3:6]
+        cols = []
+        for k in range(3):
+            xk = x0.copy()
+            xk[6 + k] = 1.0
+            cols.append(self.evaluate_rhs(xk, np.zeros(6))[3:6] - f0)
+        i = np.linalg.solve(np.array(cols).T, acc - f0)
+        x0[6:] = i
+        return x0, np.concatenate([mot.Ra * i + mot.Kb * w, np.zeros(3)])
+
+
+#: the motor parameters that are inputs of the compiled multibody step, in this order
+MOTOR_INPUTS = ("J", "Kt", "Kb", "Ra", "b", "La")
+
+
+@functools.lru_cache(maxsize=16)
+def _multibody_step(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps):
+    """The compiled multibody step with the motor parameters as inputs, built once per
+    geometry, masses, gear ratio and period (a mismatch draw only changes the inputs):
+    ``step(x, u, motor) -> (xf, y, margin)`` and ``measure(x) -> (y, margin)``, y the
+    outputs and margin the workspace margin of the pose."""
+    from ._compile import compiled
+    from .params import RobotParams
+
+    params = RobotParams(geometry=geometry, masses=masses)
+    p = ca.SX.sym("motor", len(MOTOR_INPUTS))
+    motor = type("SymbolicMotor", (), dict(zip(MOTOR_INPUTS, ca.vertsplit(p), strict=True)))
+    xdot, y, _, xs, us = _multibody(params, gear_ratio, gravity, mode, motor=motor)
+    rhs = ca.Function("multibody_rhs_p", [xs, us, p], [ca.cse(xdot)], ["x", "u", "motor"],
+                      ["xdot"])
+    out = ca.Function("multibody_output", [xs], [ca.cse(y)], ["x"], ["y"])
+    x, u, m = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("motor", len(MOTOR_INPUTS))
+    F = ca.integrator("multibody_rk4", "rk", {"x": x, "u": u, "p": m, "ode": rhs(x, u, m)},
+                      0.0, dt_s, {"number_of_finite_elements": substeps, "simplify": True})
+    reach = kin.model(params).reach
+    ix = MultibodyPlant.OUTPUTS.index("x")
+
+    def measured(state):
+        yv = out(state)
+        return yv, reach(yv[ix:ix + 3])
+
+    xf = F(x0=x, u=u, p=m)["xf"]
+    step = ca.Function("multibody_step", [x, u, m], [xf, *measured(xf)],
+                       ["x", "u", "motor"], ["xf", "y", "margin"])
+    meas = ca.Function("multibody_measure", [x], list(measured(x)), ["x"], ["y", "margin"])
+    return compiled(step), compiled(meas)
+
+
+class _RK4Stepper(Stepper):
+    """RK4 over one period, fused with the measurement and the workspace margin of the new
+    state into one compiled function with the motor parameters as inputs, called without
+    copies (``buffer``).  ``integrator='cvodes'`` (for checking) steps a tight BDF
+    integrator of the plant's own model instead."""
+
+    def __init__(self, plant, dt_s, substeps, integrator):
+        self.gear_ratio = plant.gear_ratio
+        p = plant.params
+        step, self._meas = _multibody_step(p.geometry, p.masses, plant.gear_ratio,
+                                           plant.settings["gravity_m_s2"],
+                                           plant.settings["mode"], dt_s, substeps)
+        if integrator == "cvodes":
+            F = plant.integrator(dt_s, reltol=1e-11, abstol=1e-13)
+            x, u, m = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("m", len(MOTOR_INPUTS))
+            xf = F(x0=x, u=u)["xf"]
+            y, margin = self._meas(xf)
+            step = ca.Function("multibody_cvodes_step", [x, u, m], [xf, y, margin],
+                               ["x", "u", "motor"], ["xf", "y", "margin"])
+        elif integrator != "rk4":
+            raise ValueError(f"integrator = {integrator!r}: choose 'rk4' or 'cvodes'")
+        self._step = step
+        self._x, self._u = np.zeros(9), np.zeros(6)
+        self._motor = np.array([getattr(p.motor, k) for k in MOTOR_INPUTS], dtype=float)
+        self._xf, self._y = np.zeros(9), np.zeros(len(MultibodyPlant.OUTPUTS))
+        self._margin = np.zeros(3)
+        self._buf, self._trigger = step.buffer()
+        for i, a in enumerate((self._x, self._u, self._motor)):
+            self._buf.set_arg(i, memoryview(a))
+        for i, a in enumerate((self._xf, self._y, self._margin)):
+            self._buf.set_res(i, memoryview(a))
+        self._fresh = None  # the state whose measurement the last step computed
+        o = {name: MultibodyPlant.OUTPUTS.index(name) for name in ("theta1", "omega_m1",
+                                                                   "i1", "x")}
+        self._slices = tuple(slice(o[k], o[k] + 3) for k in ("theta1", "omega_m1", "i1", "x"))
+
+    def step(self, x, u):
+        self._x[:], self._u[:] = x, u
+        self._trigger()
+        xf = self._xf.copy()
+        self._fresh = (xf, self._y.copy(), self._margin.copy())
+        return xf
+
+    def _measured(self, x):
+        fresh = self._fresh
+        if fresh is not None and fresh[0] is x:
+            return fresh[1], fresh[2]
+        return (np.asarray(v).ravel() for v in self._meas(x))
+
+    def measure(self, x, last_theta):
+        y, margin = self._measured(x)
+        self._last_margin = margin
+        s_th, s_w, s_i, s_x = self._slices
+        th = y[s_th]
+        # the joint angles, not N theta: the IK folds theta into (-pi, pi], and only the
+        # joint angle can be unwrapped by whole turns for any real gear ratio N (a joint turn
+        # is N shaft turns)
+        if last_theta is not None:
+            th = last_theta + np.angle(np.exp(1j * (th - last_theta)))
+        return self.gear_ratio * th, y[s_w], y[s_i], y[s_x], th
+
+    def check(self, pose):
+        margin = self._last_margin
+        if np.any(margin < 0):
+            return (f"platform pose {np.round(pose, 6).tolist()} left the workspace (chain "
+                    f"{int(np.argmin(margin)) + 1})")
+        return None
 
 
 def _decoupled(params: RobotParams, gear_ratio, gravity_m_s2, mode):
@@ -326,13 +615,13 @@ def _decoupled(params: RobotParams, gear_ratio, gravity_m_s2, mode):
                       (V - mot.Ra * i - mot.Kb * w) / mot.La)
     y = ca.vertcat(th / gear_ratio, th, w, i)
     energy = 0.5 * mot.J * ca.sumsqr(w) + 0.5 * mot.La * ca.sumsqr(i)
-    states = _names("theta_m") + _names("omega_m") + _names("i")
-    outputs = _OUTPUTS
-    return states, outputs, xdot, y, energy, x, u
+    return xdot, y, energy, x, u
 
 
-def _multibody(params: RobotParams, gear_ratio, gravity_m_s2, mode):
-    mot = params.motor
+def _multibody(params: RobotParams, gear_ratio, gravity_m_s2, mode, motor=None):
+    """The multibody model's expressions; ``motor`` (any object with J, Kt, Kb, Ra, b, La,
+    numbers or SX symbols) replaces ``params.motor``."""
+    mot = motor if motor is not None else params.motor
     N = gear_ratio
     x, u = ca.SX.sym("x", 9), ca.SX.sym("u", 6)
     X, Xd, i = x[0:3], x[3:6], x[6:9]
@@ -360,9 +649,7 @@ def _multibody(params: RobotParams, gear_ratio, gravity_m_s2, mode):
     xdot = ca.vertcat(Xd, Xdd, di)
     y = ca.vertcat(theta, N * theta, N * theta_dot, i, X)
     energy = T + potential + 0.5 * mot.La * ca.sumsqr(i)
-    states = ("x", "y", "phi", "xdot", "ydot", "phidot") + _names("i")
-    outputs = _OUTPUTS + ("x", "y", "phi")
-    return states, outputs, xdot, y, energy, x, u
+    return xdot, y, energy, x, u
 
 
 def make_plant(name, params=None, *, gear_ratio=None, gravity_m_s2=(0.0, 0.0), mode=None):
@@ -397,18 +684,10 @@ def make_plant(name, params=None, *, gear_ratio=None, gravity_m_s2=(0.0, 0.0), m
     if len(gravity) != 2:
         raise ValueError(f"gravity_m_s2 = {gravity_m_s2!r}: expected an in-plane vector (gx, gy)")
     m = tuple(int(v) for v in kin._mode(mode, params))
-    build = _decoupled if name == "decoupled" else _multibody
-    states, outputs, xdot, y, energy, x, u = build(params, N, gravity, m)
-    # common-subexpression elimination: the IK terms recur in every body's Jacobian
-    xdot, y, energy = ca.cse(xdot), ca.cse(y), ca.cse(energy)
-    return Plant(
-        name=name, params=params,
-        settings={"gear_ratio": N, "gravity_m_s2": gravity, "mode": m},
-        state_names=states, input_names=_INPUTS, output_names=outputs,
-        rhs=ca.Function(f"{name}_rhs", [x, u], [xdot], ["x", "u"], ["xdot"]),
-        output=ca.Function(f"{name}_output", [x, u], [y], ["x", "u"], ["y"]),
-        energy=ca.Function(f"{name}_energy", [x], [energy], ["x"], ["E"]),
-    )
+    cls = DecoupledPlant if name == "decoupled" else MultibodyPlant
+    return cls(name=name, params=params,
+               settings={"gear_ratio": N, "gravity_m_s2": gravity, "mode": m},
+               state_names=cls.STATES, input_names=_INPUTS, output_names=cls.OUTPUTS)
 
 
 # -- linearization ---------------------------------------------------------------------------
@@ -442,39 +721,29 @@ def linearize(plant: Plant, x0, u0) -> control.StateSpace:
                               name=f"{plant.name}_lin")
 
 
-def trajectory_operating_point(plant: Plant, t_s: float):
-    """State and input on the paper's reference circle at time ``t_s``.
+def trajectory_operating_point(plant: Plant, t_s: float, trajectory=None):
+    """State and input on a reference trajectory at time ``t_s``.
 
     The state follows the reference exactly; the input is the inverse dynamics: the joint
     torques that produce the reference acceleration, the currents that give them, and the
     voltages Ra i + Kb w (the La di/dt term, 1e-4 of it here, is neglected).
+
+    Parameters
+    ----------
+    plant : Plant
+    t_s : float
+        Time on the trajectory, s.
+    trajectory : object with ``sample(t)``, optional
+        Default: the paper's circle (:class:`~rrr_analysis.trajectories.CircleTrajectory`);
+        pass a scenario's ``trajectory`` for its own reference.
 
     Returns
     -------
     x0 : ndarray (9,)
     u0 : ndarray (6,)  (load torques zero)
     """
-    from .scenarios import reference_circle
+    from .trajectories import CircleTrajectory
 
-    pose, vel, acc = (a[0] for a in reference_circle([t_s]))
-    p, mot, N = plant.params, plant.params.motor, plant.gear_ratio
-    mode = plant.settings["mode"]
-    theta, theta_dot, theta_ddot = (a[0] for a in kin.actuator_trajectory(
-        pose, vel, acc, params=p, mode=mode))  # exact by AD
-    w = N * theta_dot
-    if plant.name == "multibody":
-        # torque from the model itself: solve rhs(x, u) = [vel, acc, *] for the currents
-        x0 = np.concatenate([pose, vel, np.zeros(3)])
-        f0 = plant.evaluate_rhs(x0, np.zeros(6))[3:6]
-        cols = []
-        for k in range(3):
-            xk = x0.copy()
-            xk[6 + k] = 1.0
-            cols.append(plant.evaluate_rhs(xk, np.zeros(6))[3:6] - f0)
-        i = np.linalg.solve(np.array(cols).T, acc - f0)
-        x0[6:] = i
-    else:
-        i = (mot.J * N * theta_ddot + mot.b * w) / mot.Kt
-        x0 = np.concatenate([N * np.angle(np.exp(1j * theta)), w, i])
-    u0 = np.concatenate([mot.Ra * i + mot.Kb * w, np.zeros(3)])
-    return x0, u0
+    trajectory = trajectory if trajectory is not None else CircleTrajectory()
+    pose, vel, acc = (a[0] for a in trajectory.sample([t_s]))
+    return plant.operating_point(pose, vel, acc)

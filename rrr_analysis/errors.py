@@ -5,6 +5,7 @@ input was wrong and why.
 """
 
 __all__ = [
+    "SimulationDivergedError",
     "ConfigError",
     "EmptyWorkspaceError",
     "UnreachablePoseError",
@@ -89,3 +90,18 @@ class EmptyWorkspaceError(ValueError):
     def __init__(self, message, phi_rad=None):
         self.phi_rad = phi_rad
         super().__init__(message)
+
+
+class SimulationDivergedError(RuntimeError):
+    """The closed loop diverged: a state became non-finite or the pose left the workspace.
+
+    Attributes: ``time_s``, ``where`` (which quantity, with its value) and ``partial``
+    (the run up to the divergence, for plotting; None when nothing was recorded).
+    """
+
+    def __init__(self, time_s, where, partial=None):
+        self.time_s, self.where = float(time_s), where
+        #: the run up to the last sample before the divergence (a SimulationResult), or
+        #: None when it diverged at the first sample
+        self.partial = partial
+        super().__init__(f"simulation diverged at t = {self.time_s:.4g} s: {where}")

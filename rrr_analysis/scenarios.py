@@ -1,19 +1,42 @@
-"""Reference trajectories, disturbances and the registry of the paper's test cases (section 4)."""
+"""Scenarios: everything a run needs, as one frozen typed object; and the registry of the
+paper's test cases (section 4).
+
+A :class:`Scenario` holds the control period and duration, the reference trajectory and the
+disturbance (objects with ``sample(t)`` and ``torques(t, rng)``), the initial pose, the
+plant settings, the parameter mismatch, the seed and every controller setting::
+
+    sc = get_scenario("2").replace(**{"control.smc.K": 20.0, "dt_s": 1e-3})
+    sc.to_dict() == Scenario.from_dict(sc.to_dict()).to_dict()     # JSON and TOML too
+
+Overrides are validated by the one description of every setting,
+:data:`rrr_analysis.settings.SETTINGS` (the table ``rrr-report --list-settings`` prints).
+"""
 
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass
+import dataclasses
+import json
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from .controllers import ControlSettings
 from .errors import ConfigError
-from .settings import DISTURBANCE_KEYS, SETTINGS, validate_settings
-from .trajectories import CircleTrajectory, SinusoidDisturbance
+from .settings import DISTURBANCE_KEYS, MISMATCH_KEYS, SETTINGS, validate_settings
+from .trajectories import (
+    CircleTrajectory,
+    NoDisturbance,
+    QuinticTrajectory,
+    SampledTrajectory,
+    SinusoidDisturbance,
+)
 
 __all__ = ["PAPER_DT_S", "PAPER_DURATION_S", "reference_circle", "paper_trajectory", "COMMON",
            "PAPER_DISTURBANCE", "PAPER_MISMATCH", "Case", "CASES", "get_case",
-           "apply_overrides", "disturbance_torques"]
+           "apply_overrides", "disturbance_torques", "Scenario", "Mismatch", "get_scenario",
+           "TRAJECTORY_KINDS"]
 
 PAPER_DT_S = 0.01
 PAPER_DURATION_S = 6.0
@@ -163,3 +186,350 @@ def disturbance_torques(settings: dict, t_s: np.ndarray, rng: np.random.Generato
     if d is None:
         return np.zeros((len(t_s), 3))
     return SinusoidDisturbance(**{**PAPER_DISTURBANCE, **d}).torques(t_s, rng)
+
+
+# -- the scenario -----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Mismatch:
+    """The true plant's motor parameters as factors of the controller's nominal ones."""
+
+    J: float = 1.0
+    Kt: float = 1.0
+    Kb: float = 1.0
+    Ra: float = 1.0
+    b: float = 1.0
+    La: float = 1.0
+
+    def apply(self, params):
+        """``params`` with the motor scaled by these factors."""
+        motor = dataclasses.replace(params.motor, **{k: getattr(params.motor, k) *
+                                                     getattr(self, k) for k in MISMATCH_KEYS})
+        return dataclasses.replace(params, motor=motor)
+
+
+#: trajectory classes a scenario's dict form names by ``kind``
+TRAJECTORY_KINDS = {"circle": CircleTrajectory, "sampled": SampledTrajectory,
+                    "quintic": QuinticTrajectory}
+
+
+def _trajectory_to_dict(traj) -> dict:
+    for kind, cls in TRAJECTORY_KINDS.items():
+        if type(traj) is cls:
+            data = {f.name: getattr(traj, f.name) for f in dataclasses.fields(cls)
+                    if not f.name.startswith("_")}
+            return {"kind": kind, **json.loads(json.dumps(data))}  # tuples -> lists
+    raise ConfigError(f"trajectory {traj!r}: a {type(traj).__name__} has no dict form (only "
+                      f"{', '.join(TRAJECTORY_KINDS)} do); pass the object to replace()")
+
+
+def _trajectory_from_dict(data) -> object:
+    if not isinstance(data, dict):
+        raise ConfigError(f"trajectory = {data!r}: expected a table with a 'kind' "
+                          f"({', '.join(TRAJECTORY_KINDS)}) or a trajectory object")
+    data = dict(data)
+    kind = data.pop("kind", "circle")
+    if kind not in TRAJECTORY_KINDS:
+        raise ConfigError(f"trajectory.kind = {kind!r}: unknown (choose from "
+                          f"{', '.join(TRAJECTORY_KINDS)})")
+    cls = TRAJECTORY_KINDS[kind]
+    known = [f.name for f in dataclasses.fields(cls) if not f.name.startswith("_")]
+    unknown = sorted(set(data) - set(known))
+    if unknown:
+        raise ConfigError(f"unknown setting 'trajectory.{unknown[0]}' for a {kind} trajectory "
+                          f"(known: {', '.join('trajectory.' + k for k in known)})")
+    try:
+        return cls(**{k: tuple(map(tuple, v)) if k == "poses" else
+                      tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+    except TypeError as exc:
+        raise ConfigError(f"trajectory ({kind}): {exc}") from None
+
+
+def _is_trajectory(value) -> bool:
+    return callable(getattr(value, "sample", None))
+
+
+def _is_disturbance(value) -> bool:
+    return callable(getattr(value, "torques", None))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one run needs, typed and frozen (build one with :func:`get_scenario` and
+    :meth:`replace`).
+
+    Attributes
+    ----------
+    dt_s, duration_s : float
+        Control period and length of the run, s.
+    trajectory : object
+        The reference, ``sample(t) -> (pose, pose_dot, pose_ddot)``.
+    disturbance : object
+        Load torques at the motor shafts, ``torques(t, rng) -> (len(t), 3)`` N m.
+    initial_pose : tuple
+        Platform pose at rest at t = 0 (m, m, rad).
+    plant : str
+        ``'decoupled'`` or ``'multibody'``.
+    gear_ratio : float or None
+        Motor shaft angle per joint angle (None: the plant's default).
+    integrator, substeps, smc_substeps
+        How the plant is stepped and how often the tracking law runs (see
+        ``--list-settings``).
+    mismatch : Mismatch or None
+        The true plant's motor parameters as factors of the nominal ones.
+    seed : int
+        Seed of the disturbance noise.
+    control : ControlSettings
+        Every controller setting.
+    key, title, description : str
+        Where the scenario came from (a case key, or ``'custom'``).
+    """
+
+    dt_s: float = 0.01
+    duration_s: float = 6.0
+    trajectory: object = field(default_factory=CircleTrajectory)
+    disturbance: object = field(default_factory=NoDisturbance)
+    initial_pose: tuple = (0.5, 0.35, 0.0)
+    plant: str = "decoupled"
+    gear_ratio: float | None = None
+    integrator: str = "rk4"
+    substeps: int | None = None
+    smc_substeps: int = 1
+    mismatch: Mismatch | None = None
+    seed: int = 0
+    control: ControlSettings = field(default_factory=ControlSettings)
+    key: str = "custom"
+    title: str = ""
+    description: str = ""
+
+    def __post_init__(self):
+        if not _is_trajectory(self.trajectory):
+            raise ConfigError(f"trajectory = {self.trajectory!r}: needs a sample(t) method")
+        if not _is_disturbance(self.disturbance):
+            raise ConfigError(f"disturbance = {self.disturbance!r}: needs a torques(t, rng) "
+                              "method")
+        if not isinstance(self.control, ControlSettings):
+            raise ConfigError(f"control = {self.control!r}: expected ControlSettings")
+        # the settings part goes through the one validator (types, ranges, cross rules)
+        checked = validate_settings(self._settings(serializable=False))
+        for name in ("dt_s", "duration_s", "seed", "plant", "gear_ratio", "integrator",
+                     "substeps", "smc_substeps"):
+            object.__setattr__(self, name, checked[name])
+        object.__setattr__(self, "initial_pose", tuple(checked["initial_pose"]))
+
+    # -- conversions -----------------------------------------------------------------------
+
+    def _settings(self, serializable=True) -> dict:
+        """The settings in the form of :data:`rrr_analysis.settings.SETTINGS`."""
+        d = self.disturbance
+        if isinstance(d, NoDisturbance):
+            dist = None
+        elif type(d) is SinusoidDisturbance:
+            dist = {k: list(getattr(d, k)) for k in DISTURBANCE_KEYS}
+        elif serializable:
+            raise ConfigError(f"disturbance {d!r}: a {type(d).__name__} has no dict form; "
+                              "pass the object to replace()")
+        else:
+            dist = None  # checked as an object above
+        return {
+            "dt_s": self.dt_s, "duration_s": self.duration_s, "plant": self.plant,
+            "gear_ratio": self.gear_ratio, "initial_pose": list(self.initial_pose),
+            "seed": self.seed, "disturbance": dist,
+            "mismatch": None if self.mismatch is None else dataclasses.asdict(self.mismatch),
+            "integrator": self.integrator, "substeps": self.substeps,
+            "smc_substeps": self.smc_substeps, "control": self.control.to_dict(),
+        }
+
+    def settings(self) -> dict:
+        """The checked settings as a plain dict (what ``Case.resolved`` returns), with the
+        disturbance as its table (None for none)."""
+        return self._settings(serializable=False)
+
+    def to_dict(self) -> dict:
+        """Everything as plain data (numbers, strings, lists, dicts, None): JSON-ready, and
+        exactly what :meth:`from_dict` takes back.
+
+        Raises
+        ------
+        ConfigError
+            When the trajectory or the disturbance is a user's object without a dict form.
+        """
+        return {"key": self.key, "title": self.title, "description": self.description,
+                **self._settings(), "trajectory": _trajectory_to_dict(self.trajectory)}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> Scenario:
+        """The scenario of :meth:`to_dict` (missing settings take their defaults).
+
+        Raises
+        ------
+        ConfigError
+            Naming the first unknown key or bad value.
+        """
+        if not isinstance(data, dict):
+            raise ConfigError(f"scenario = {data!r}: expected a table of settings")
+        data = dict(data)
+        meta = {k: str(data.pop(k)) for k in ("key", "title", "description") if k in data}
+        traj = data.pop("trajectory", None)
+        trajectory = traj if _is_trajectory(traj) else (
+            CircleTrajectory() if traj is None else _trajectory_from_dict(traj))
+        dist = data.get("disturbance")
+        if _is_disturbance(dist):
+            data["disturbance"] = None
+        s = validate_settings({**COMMON, **data})
+        disturbance = dist if _is_disturbance(dist) else (
+            NoDisturbance() if s["disturbance"] is None
+            else SinusoidDisturbance(**s["disturbance"]))
+        mismatch = None if s["mismatch"] is None else Mismatch(**s["mismatch"])
+        try:
+            control = ControlSettings.from_dict(s["control"])
+        except ValueError as exc:
+            raise ConfigError(f"control: {exc}") from None
+        return cls(dt_s=s["dt_s"], duration_s=s["duration_s"], trajectory=trajectory,
+                   disturbance=disturbance, initial_pose=tuple(s["initial_pose"]),
+                   plant=s["plant"], gear_ratio=s["gear_ratio"], integrator=s["integrator"],
+                   substeps=s["substeps"], smc_substeps=s["smc_substeps"], mismatch=mismatch,
+                   seed=s["seed"], control=control, **meta)
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as JSON text (floats written exactly: they read back equal)."""
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False)
+
+    @classmethod
+    def from_json(cls, text: str) -> Scenario:
+        return cls.from_dict(json.loads(text))
+
+    def to_toml(self) -> str:
+        """:meth:`to_dict` as TOML text.  TOML has no null: a setting that is None is left
+        out, and reads back as its default (None for every optional setting)."""
+        return _toml(self.to_dict())
+
+    @classmethod
+    def from_toml(cls, text: str) -> Scenario:
+        """The scenario of :meth:`to_toml` text.
+
+        Raises
+        ------
+        ConfigError
+            For TOML that does not parse, or a bad setting.
+        """
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            import tomli as tomllib
+        try:
+            return cls.from_dict(tomllib.loads(text))
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"scenario TOML: {exc}") from None
+
+    # -- changing it -------------------------------------------------------------------------
+
+    def replace(self, **overrides) -> Scenario:
+        """A new scenario with ``overrides`` applied: setting names (``dt_s=1e-3``), dotted
+        paths (``**{"control.smc.K": 20.0, "trajectory.radius_m": 0.02}``), tables that
+        merge into a group (``disturbance={"amplitudes_Nm": [...]}``), or objects
+        (``trajectory=QuinticTrajectory(...)``, ``disturbance=MyDisturbance()``,
+        ``control=ControlSettings(...)``, ``mismatch=Mismatch(J=1.1)``).
+
+        Raises
+        ------
+        ConfigError
+            Naming the first unknown key or bad value (the same rules and ranges that
+            ``rrr-report --list-settings`` prints).
+        """
+        trajectory, disturbance = self.trajectory, self.disturbance
+        plain = {}
+        for key, value in overrides.items():
+            if key == "trajectory":
+                trajectory = value if _is_trajectory(value) else _trajectory_from_dict(value)
+            elif key.startswith("trajectory."):
+                trajectory = _replace_field(trajectory, key, value)
+            elif key == "disturbance" and _is_disturbance(value):
+                disturbance = value
+            elif key in ("key", "title", "description"):
+                plain[key] = value
+            else:
+                if dataclasses.is_dataclass(value) and not isinstance(value, type):
+                    value = value.to_dict() if hasattr(value, "to_dict") else \
+                        dataclasses.asdict(value)
+                plain[key] = value
+        meta = {k: plain.pop(k) for k in ("key", "title", "description") if k in plain}
+        custom = None if isinstance(disturbance, (NoDisturbance, SinusoidDisturbance)) \
+            or "disturbance" in plain else disturbance  # a table (or None) replaces it
+        if custom is not None and any(k.startswith("disturbance.") for k in plain):
+            raise ConfigError("disturbance: the scenario's disturbance is an object without "
+                              "settings; replace it with an object or a table")
+        base = self._settings(serializable=False)
+        if disturbance is not self.disturbance:  # replaced by an object
+            base["disturbance"] = None if custom is not None or isinstance(
+                disturbance, NoDisturbance) else {k: list(getattr(disturbance, k))
+                                                  for k in DISTURBANCE_KEYS}
+        settings = apply_overrides(base, plain)
+        if custom is not None:
+            settings["disturbance"] = custom
+        data = {"key": self.key, "title": self.title, "description": self.description,
+                **meta, **settings, "trajectory": trajectory}
+        return Scenario.from_dict(data)
+
+
+def _replace_field(obj, key, value):
+    name = key.split(".", 1)[1]
+    if not dataclasses.is_dataclass(obj):
+        raise ConfigError(f"{key}: the trajectory {obj!r} has no settings")
+    known = [f.name for f in dataclasses.fields(obj) if not f.name.startswith("_")]
+    if name not in known:
+        raise ConfigError(f"unknown setting {key!r} for {type(obj).__name__} (known: "
+                          f"{', '.join('trajectory.' + k for k in known)})")
+    try:
+        return dataclasses.replace(obj, **{name: tuple(value) if isinstance(value, list)
+                                           else value})
+    except TypeError as exc:
+        raise ConfigError(f"{key} = {value!r}: {exc}") from None
+
+
+def get_scenario(key) -> Scenario:
+    """The paper's case ``key`` ('1'..'4'; an int works too) as a :class:`Scenario`.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key.
+    """
+    case = get_case(key)
+    return Scenario.from_dict({"key": case.key, "title": case.title,
+                               "description": case.description, **case.settings})
+
+
+# -- a small TOML writer (tomllib only reads) ------------------------------------------------
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise ConfigError(f"{v!r}: not a finite number")
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)  # a TOML basic string is a JSON string
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise ConfigError(f"{v!r}: no TOML form")
+
+
+def _toml(data: dict, prefix: str = "") -> str:
+    lines, tables = [], []
+    for k, v in data.items():
+        if v is None:
+            continue
+        if isinstance(v, dict):
+            tables.append((k, v))
+        else:
+            lines.append(f"{k} = {_toml_value(v)}")
+    out = "\n".join(lines)
+    for k, v in tables:
+        name = f"{prefix}{k}"
+        body = _toml(v, name + ".")
+        out += f"\n\n[{name}]\n{body}" if body else f"\n\n[{name}]"
+    return out.strip("\n") + ("\n" if not prefix else "")

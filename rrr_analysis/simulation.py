@@ -18,24 +18,21 @@ from __future__ import annotations
 
 import contextlib
 import csv
-import dataclasses
 import functools
 import json
 from dataclasses import dataclass, field
 
-import casadi as ca
 import numpy as np
 
 from . import _interrupt
 from . import kinematics as kin
-from ._compile import compiled
 from ._memory import check_memory
-from .controllers import make_controller
-from .dynamics import make_plant
-from .errors import ConfigError, ForwardKinematicsError
+from .controllers import LawContext, Measurement, Reference, make_law
+from .dynamics import RK4_SUBSTEP_S, make_plant
+from .errors import ConfigError, SimulationDivergedError
 from .jsonio import jsonable
 from .params import RobotParams
-from .scenarios import disturbance_torques, get_case, reference_circle
+from .scenarios import Scenario, get_scenario
 
 __all__ = ["SimulationResult", "SimulationDivergedError", "simulate", "check_run_size",
            "BAND_MM", "RK4_SUBSTEP_S"]
@@ -45,26 +42,6 @@ BAND_MM = 1.0
 #: default initial transient excluded from the "after the transient" metrics, s: every run
 #: starts 30 mm off the reference, so a maximum over the whole run is that offset
 TRANSIENT_S = 1.0
-#: RK4 substep of the multibody plant: 0.5 ms, against the fastest pole of about 3,700 1/s
-#: (|lambda h| = 1.85, inside RK4's real stability interval of 2.78; the fast electrical
-#: mode is damped by 0.29 per substep).  The simulator's agreement with a tight CVODES
-#: integration of the same sampled loop is tested.
-RK4_SUBSTEP_S = 5e-4
-
-
-class SimulationDivergedError(RuntimeError):
-    """The closed loop diverged: a state became non-finite or the pose left the workspace.
-
-    Attributes: ``time_s``, ``where`` (which quantity, with its value) and ``partial``
-    (the run up to the divergence, for plotting; None when nothing was recorded).
-    """
-
-    def __init__(self, time_s, where, partial=None):
-        self.time_s, self.where = float(time_s), where
-        #: the run up to the last sample before the divergence (a SimulationResult), or
-        #: None when it diverged at the first sample
-        self.partial = partial
-        super().__init__(f"simulation diverged at t = {self.time_s:.4g} s: {where}")
 
 
 @dataclass
@@ -194,83 +171,15 @@ class SimulationResult:
                 w.writerow([f"{cols[c][r]:.10g}" for c in cols])
 
 
-def _plant_params(params: RobotParams, mismatch):
-    if not mismatch:
-        return params
-    known = {"J", "Kt", "Ra", "Kb", "b", "La"}
-    unknown = set(mismatch) - known
-    if unknown:
-        raise ValueError(f"unknown mismatch factor(s) {sorted(unknown)} (known: "
-                         f"{', '.join(sorted(known))})")
-    for k, v in mismatch.items():
-        if not (isinstance(v, (int, float)) and v > 0):
-            raise ValueError(f"mismatch.{k} = {v!r}: must be a positive factor")
-    motor = dataclasses.replace(params.motor, **{k: getattr(params.motor, k) * v
-                                                 for k, v in mismatch.items()})
-    return dataclasses.replace(params, motor=motor)
-
-
 @functools.lru_cache(maxsize=16)
 def _cached_plant(name, params, gear_ratio, mode):
     return make_plant(name, params, gear_ratio=gear_ratio, mode=mode)
 
 
-@functools.lru_cache(maxsize=16)
-def _stepper(plant, dt, substeps, integrator):
-    return _Stepper(plant, dt, substeps, integrator)
-
-
-class _Stepper:
-    """Propagates the plant over one sample with the input held.
-
-    ``measure(x)`` returns (angle, omega_m, current, pose): the angle is the motor shaft
-    angle theta_m for the decoupled plant (its state), and the joint angle theta folded
-    into (-pi, pi] for the multibody plant (pose None and not None tell them apart).
-
-    ``integrator``: 'rk4' (compiled fixed-step RK4, the default) or 'cvodes' (tight BDF,
-    for checking); the decoupled plant is always propagated exactly (ZOH).
-    """
-
-    def __init__(self, plant, dt, substeps=None, integrator="rk4"):
-        self.plant = plant
-        if plant.name == "decoupled":
-            self.Ad, self.Bd = plant.zoh(dt)
-            self.step = lambda x, u: self.Ad @ x + self.Bd @ u
-            self.measure = lambda x: (x[0:3], x[3:6], x[6:9], None)
-        else:
-            n = substeps or max(1, int(np.ceil(dt / RK4_SUBSTEP_S - 1e-9)))
-            rhs = compiled(plant.rhs)
-            x, u = ca.MX.sym("x", plant.nx), ca.MX.sym("u", plant.nu)
-            if integrator == "rk4":
-                F = ca.integrator(f"{plant.name}_rk4", "rk", {"x": x, "u": u,
-                                                             "ode": rhs(x, u)},
-                                  0.0, dt, {"number_of_finite_elements": n, "simplify": True})
-            elif integrator == "cvodes":
-                F = plant.integrator(dt, reltol=1e-11, abstol=1e-13)
-            else:
-                raise ValueError(f"integrator = {integrator!r}: choose 'rk4' or 'cvodes'")
-            out = compiled(plant.output)
-            names = F.name_in()
-            ix, iu, ixf = names.index("x0"), names.index("u"), F.name_out().index("xf")
-            args = [ca.DM()] * len(names)
-
-            def step(x, u):
-                args[ix], args[iu] = ca.DM(x), ca.DM(u)
-                return np.asarray(F.call(args)[ixf]).ravel()
-
-            self.step = step
-            # the joint angles, not N theta: the IK folds theta into (-pi, pi], and only the
-            # joint angle can be unwrapped by whole turns for any real gear ratio N
-            idx = {name: plant.output_index(name) for name in ("theta1", "omega_m1", "i1",
-                                                                 "x")}
-
-            def measure(x):
-                y = np.asarray(out(x, np.zeros(plant.nu))).ravel()
-                return (y[idx["theta1"]:idx["theta1"] + 3],
-                        y[idx["omega_m1"]:idx["omega_m1"] + 3], y[idx["i1"]:idx["i1"] + 3],
-                        y[idx["x"]:idx["x"] + 3])
-
-            self.measure = measure
+@functools.lru_cache(maxsize=32)
+def _true_plant(nominal, mismatch):
+    """The plant with the mismatch applied to its motor (cached: built once per draw)."""
+    return nominal.with_params(mismatch.apply(nominal.params))
 
 
 #: memory a run holds per control period (records of every law included) and per
@@ -299,175 +208,182 @@ def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> in
     return n
 
 
-def simulate(case, controller, params=None, **overrides) -> SimulationResult:
-    """Run one controller through one case.
+def simulate(scenario, law, plant=None, *, params=None, **overrides) -> SimulationResult:
+    """Run a control law through a scenario on a plant.
 
     Parameters
     ----------
-    case : str or int
-        A key of :data:`rrr_analysis.scenarios.CASES`.
-    controller : {'NONSYNC', 'SYNC1', 'SYNC2'}
-    params : RobotParams, optional
-        The nominal robot (the controller's model); defaults to the paper's.
+    scenario : Scenario, str or int
+        A :class:`~rrr_analysis.scenarios.Scenario`, or the key of one of the paper's cases
+        (:func:`~rrr_analysis.scenarios.get_scenario`).
+    law : ControlLaw or str
+        Any object of the :class:`~rrr_analysis.controllers.law.ControlLaw` protocol, or a
+        registered name ('NONSYNC', 'SYNC1', 'SYNC2', ...: :func:`make_law`, built with the
+        scenario's controller settings).
+    plant : Plant, RobotParams or str, optional
+        The nominal plant (the law's model; the truth too, unless the scenario has a
+        mismatch, which scales its motor).  Default: the scenario's plant model on the
+        paper's robot.  A :class:`~rrr_analysis.params.RobotParams` here (or as
+        ``params``) is the nominal robot, with the scenario's plant model; a string is the
+        scenario's setting ``plant`` (the model's name).
     **overrides
-        Any case setting (``dt_s``, ``duration_s``, ``seed``, ``plant``, ``gear_ratio``,
-        ``initial_pose``, ``disturbance``, ``mismatch``, ``control``) or dotted path
-        (pass a dict: ``simulate(2, "SYNC2", **{"control.smc.K": 20.0})``).
+        Settings of the scenario (:meth:`Scenario.replace`): ``dt_s=1e-3``, or dotted
+        paths passed as a dict, ``simulate(2, "SYNC2", **{"control.smc.K": 20.0})``.
+
+    Returns
+    -------
+    SimulationResult
 
     Raises
     ------
     SimulationDivergedError
         When a state becomes non-finite or the platform leaves the workspace.
-    ValueError
-        For an unknown case, controller or setting.
+    ConfigError
+        For an unknown case, law or setting, or a law that breaks the protocol.
     """
-    base = get_case(case)
-    s = base.resolved(overrides)
-    params = params if params is not None else RobotParams.paper()
-    dt, T = float(s["dt_s"]), float(s["duration_s"])
-    if not (dt > 0 and T > 0):
-        raise ValueError(f"dt_s = {dt!r} and duration_s = {T!r} must be positive")
-    m_in = s["smc_substeps"]
+    if isinstance(plant, RobotParams):
+        params, plant = plant, None
+    elif isinstance(plant, str):  # the setting of the same name: the scenario's plant model
+        overrides["plant"], plant = plant, None
+    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
+    if overrides:
+        sc = sc.replace(**overrides)
+    if isinstance(law, str):
+        name, law = law, make_law(law, sc.control)
+    else:
+        name = getattr(law, "name", type(law).__name__)
+        if not (callable(getattr(law, "step", None)) and callable(getattr(law, "reset", None))):
+            raise ConfigError(f"law {law!r}: not a ControlLaw (needs reset(context) and "
+                              "step(k, t, reference, measurement))")
+    if plant is None:
+        params = params if params is not None else RobotParams.paper()
+        nominal = _cached_plant(sc.plant, params, sc.gear_ratio, tuple(params.geometry.mode))
+    else:
+        nominal = plant
+    params = nominal.params
+    true = nominal if sc.mismatch is None else _true_plant(nominal, sc.mismatch)
+    return _run(sc, law, name, nominal, true)
+
+
+def _run(sc, law, name, nominal, plant) -> SimulationResult:
+    dt, T = sc.dt_s, sc.duration_s
+    m_in = sc.smc_substeps
     n = check_run_size(dt, T, m_in)
     t = np.arange(n + 1) * dt
-    h = dt / m_in  # period of the tracking law; the sync law runs every dt
-    t_fine = np.arange(n * m_in + 1) * h
-    mode = params.geometry.mode
-    plant = _cached_plant(s["plant"], _plant_params(params, s["mismatch"]), s["gear_ratio"],
-                          tuple(mode))
-    N = plant.gear_ratio
-    ctrl = make_controller(controller, params.motor, dt, s["control"], gear_ratio=N)
-    rng = np.random.default_rng(s["seed"])
-    tau = disturbance_torques(s, t[:-1], rng)
+    h = dt / m_in  # period of the law; results are recorded every dt
+    preview = int(getattr(law, "preview", 0) or 0)
+    if preview < 0:
+        raise ConfigError(f"law {name!r}: preview = {preview!r} must be >= 0")
+    # the trajectory past the end of the run too, so that every preview is full
+    t_fine = np.arange(n * m_in + 1 + preview) * h
+    params, N = nominal.params, plant.gear_ratio
+    mode = tuple(plant.settings["mode"])
+    v_max = sc.control.v_max_V
+    rng = np.random.default_rng(sc.seed)
+    tau = sc.disturbance.torques(t[:-1], rng)
 
-    pose_f, vel, acc = reference_circle(t_fine)
+    pose_f, vel, acc = sc.trajectory.sample(t_fine)
     th_r, dth_r, ddth_r = kin.actuator_trajectory(pose_f, vel, acc, params, mode)
-    pose_ref = pose_f[::m_in]
-    x = plant.rest_state(s["initial_pose"])
-    substeps = s.get("substeps")
-    if substeps is None and plant.name == "multibody":
-        substeps = max(1, int(np.ceil(h / RK4_SUBSTEP_S - 1e-9)))
-    stepper = _stepper(plant, h, substeps, s.get("integrator", "rk4"))
-    angle0, _, _, pose0 = stepper.measure(x)
-    th_m0 = angle0 if pose0 is None else N * angle0
+    pose_ref = pose_f[:n * m_in + 1:m_in]
+    x = plant.rest_state(sc.initial_pose)
+    substeps = sc.substeps
+    stepper = plant.stepper(h, substeps, sc.integrator)
+    th_m0, _, _, _, last = stepper.measure(x, None)
     # put the reference on the measured angles' branch (the same turn)
     th_r = th_r + 2 * np.pi * np.round((th_m0 / N - th_r[0]) / (2 * np.pi))
-    th_r_out = th_r[::m_in]
+    th_r_out = th_r[:n * m_in + 1:m_in]
+    arrays = {"theta_m": N * th_r, "dtheta_m": N * dth_r, "ddtheta_m": N * ddth_r,
+              "pose": pose_f, "pose_dot": vel, "pose_ddot": acc}
+
+    law.reset(LawContext(params=params, plant_name=nominal.name, gear_ratio=N, dt_s=h,
+                         control_period_s=dt, substeps=m_in, v_max_V=v_max,
+                         trajectory=sc.trajectory, settings=sc.control,
+                         plant_factory=lambda: nominal))
 
     rec = {k: np.empty((n + 1, 3)) for k in ("theta_m", "omega_m", "current", "pose")}
     volt, v_track, v_sync = (np.zeros((n, 3)) for _ in range(3))
     sat = np.zeros((n, 3), dtype=bool)
     records = []
-    last = [th_m0 / N]  # the last joint angle, unwrapped
-    km = kin.model(params)  # the workspace check of each multibody sample
     u = np.zeros(6)  # (voltages, load torques) held over each step
-
-    def read(x):
-        th_m, w_m, cur, pose = stepper.measure(x)
-        if pose is not None:
-            # a joint angle folded into (-pi, pi]: unwrap it by whole turns of the joint,
-            # then gear it (unwrapping N theta by turns of the shaft is wrong for
-            # non-integer N: a joint turn is N shaft turns)
-            th = last[0] + np.angle(np.exp(1j * (th_m - last[0])))
-            last[0] = th
-            th_m = N * th
-        return th_m, w_m, cur, pose
 
     def result(keep, pose):
         """The run's first ``keep`` samples (all of them: n + 1) as a SimulationResult."""
         periods = min(keep, n)
-        internals = ctrl.sync.unpack(records[:periods]) \
-            if ctrl.sync is not None and records[:periods] else {}
-        if "V2" in internals:
-            internals["realized_dV2"] = np.diff(internals["V2"], axis=0)
+        internals = _collect(records[:periods])
+        finish = getattr(law, "finish", None)
+        if internals and callable(finish):
+            internals = finish(internals)
+        settings = sc.settings()
+        settings["gear_ratio"] = N
         return SimulationResult(
-            case=base.key, controller=controller, settings=_settings_record(s, N),
+            case=sc.key, controller=name, settings=settings,
             t=t[:keep], pose_ref=pose_ref[:keep], pose=pose[:keep],
             theta_ref=th_r_out[:keep], theta=rec["theta_m"][:keep] / N,
             omega_m=rec["omega_m"][:keep], current=rec["current"][:keep],
             voltage=volt[:periods], voltage_track=v_track[:periods],
             voltage_sync=v_sync[:periods], disturbance=tau[:periods], saturated=sat[:periods],
-            internals=internals, guard_hits=ctrl.guard_hits)
+            internals=internals, guard_hits=dict(getattr(law, "guard_hits", None) or {}))
 
     def diverged(k, where):
         """The error for a divergence found at sample k, carrying the run up to k - 1."""
         exc = SimulationDivergedError(t[k], where)
         if k > 0:
-            if plant.name == "decoupled":
-                with contextlib.suppress(SimulationDivergedError):
-                    exc.partial = result(k, _platform_pose(t[:k], rec["theta_m"][:k] / N,
-                                                           pose_ref[:k], params))
-            else:
-                exc.partial = result(k, rec["pose"])
+            with contextlib.suppress(SimulationDivergedError):
+                exc.partial = result(k, plant.platform_pose(
+                    t[:k], rec["theta_m"][:k] / N, pose_ref[:k], rec["pose"][:k]))
         return exc
 
     for k in range(n + 1):
-        th_m, w_m, cur, pose = read(x)
+        th_m, w_m, cur, pose, last = stepper.measure(x, last)
         if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere
             bad = int(np.argmax(~np.isfinite(x)))
             raise diverged(k, f"state {plant.state_names[bad]} = {x[bad]!r}")
         rec["theta_m"][k], rec["omega_m"][k], rec["current"][k] = th_m, w_m, cur
         if pose is not None:
             rec["pose"][k] = pose
-            margin = km.evaluate(km.reach, pose)[0]
-            if np.any(margin < 0):
-                raise diverged(k, f"platform pose {np.round(pose, 6).tolist()} left the "
-                                  f"workspace (chain {int(np.argmin(margin)) + 1})")
+            where = stepper.check(pose)
+            if where is not None:
+                raise diverged(k, where)
         if k == n:
             break
         if not k % 64:
             _interrupt.check()  # a signal swallowed by CasADi's C++ code stops the run here
-        f = k * m_in  # index of t_k on the fine grid
-        # the sync law once per dt (its voltage held), the tracking law every h = dt / m_in
-        sync = ctrl.sync_voltage(N * th_r[f], th_m)
         u[3:] = tau[k]
         for j in range(m_in):
             if j:
-                th_m, w_m, cur, _ = read(x)
-            vj, pj = ctrl.step(N * th_r[f + j], N * dth_r[f + j], N * ddth_r[f + j], th_m, w_m,
-                               cur, sync=sync)
+                th_m, w_m, cur, pose, last = stepper.measure(x, last)
+            f = k * m_in + j  # index on the law's grid
+            vj, rj = law.step(f, t_fine[f], Reference(arrays, f, preview),
+                              Measurement(th_m, w_m, cur, pose))
+            vj = np.asarray(vj, dtype=float)
+            if vj.shape != (3,):
+                raise ConfigError(f"law {name!r}: step returned a voltage of shape "
+                                  f"{vj.shape}, expected (3,)")
             if j == 0:
-                v, parts = vj, pj
+                v_raw, record = vj, rj
+            vj = np.minimum(np.maximum(vj, -v_max), v_max)  # the amplifier's limit
+            if j == 0:
+                v = vj
             u[:3] = vj
             x = stepper.step(x, u)
-        volt[k], v_track[k], sat[k] = v, parts["v_track_V"], parts["saturated"]
-        if "v_sync_V" in parts:
-            v_sync[k] = parts["v_sync_V"]
-            records.append(parts["record"])
+        volt[k] = v
+        record = dict(record or {})
+        v_track[k] = record.pop("v_track_V", v)
+        if "v_sync_V" in record:
+            v_sync[k] = record.pop("v_sync_V")
+        sat[k] = record.pop("saturated", np.abs(v_raw) > v_max)
+        records.append(record)
 
-    if plant.name == "decoupled":
-        try:
-            pose = _platform_pose(t, rec["theta_m"] / N, pose_ref, params)
-        except SimulationDivergedError as exc:
-            k = int(round(exc.time_s / dt))
-            raise diverged(k, exc.where) from exc
-    else:
-        pose = rec["pose"]
+    try:
+        pose = plant.platform_pose(t, rec["theta_m"] / N, pose_ref, rec["pose"])
+    except SimulationDivergedError as exc:
+        raise diverged(int(round(exc.time_s / dt)), exc.where) from exc
     return result(n + 1, pose)
 
 
-def _settings_record(s, N):
-    out = dict(s)
-    out["gear_ratio"] = N
-    return out
-
-
-def _platform_pose(t, theta, pose_ref, params):
-    """Forward kinematics of the measured joint angles, started at the reference pose."""
-    try:
-        pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
-    except ForwardKinematicsError as exc:
-        k = exc.index or 0
-        raise SimulationDivergedError(
-            t[k], f"the measured joint angles {np.round(theta[k], 6).tolist()} rad assemble "
-                  "no platform pose near the reference (the platform left the workspace)") \
-            from exc
-    mode = np.asarray(params.geometry.mode)
-    modes = kin.working_mode(pose, theta, params)
-    bad = np.flatnonzero(np.any(modes != mode, axis=1))
-    if bad.size:
-        k = int(bad[0])
-        raise SimulationDivergedError(
-            t[k], f"the measured joint angles assemble only in working mode "
-                  f"{modes[k].tolist()}, not {mode.tolist()}")
-    return pose
+def _collect(records) -> dict:
+    """The records of the steps, stacked per key (keys missing in a step are skipped)."""
+    if not records or not any(records):
+        return {}
+    keys = dict.fromkeys(k for r in records for k in r)
+    return {k: np.asarray([r[k] for r in records if k in r]) for k in keys}

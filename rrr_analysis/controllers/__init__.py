@@ -1,7 +1,14 @@
-"""The paper's three controllers behind one small interface.
+"""Control laws: the paper's three controllers, a registry of law factories, and the
+settings every law reads.
 
-A controller maps references and measurements (motor shaft coordinates, arrays of 3) to
-saturated voltages, one control period at a time::
+The engine drives any :class:`~rrr_analysis.controllers.law.ControlLaw`; the registry turns
+a name into one::
+
+    law = make_law("SYNC2", ControlSettings())     # or make_law("SYNC2", {"smc": {"K": 20}})
+    register_law("MYLAW", lambda settings: MyLaw(settings))
+
+The paper's controllers are also available one control period at a time, without the
+engine (the form the laws are built on)::
 
     ctrl = make_controller("SYNC2", motor, dt_s=0.01)
     v, parts = ctrl.step(theta_r, dtheta_r, ddtheta_r, theta, omega, current)
@@ -18,16 +25,21 @@ integrating while the saturation holds in the direction it pushes (anti-windup).
 from __future__ import annotations
 
 import dataclasses
+import functools
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..params import Motor
 from .anfis import ANFIS, ANFISSettings, FuzzyPD, FuzzySettings
+from .law import ControlLaw, LawContext, Measurement, Reference
 from .pidnn import PIDNN, PIDNNSettings
 from .smc import SMC, SMCSettings
 
 __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNNSettings",
-           "FuzzySettings", "ANFISSettings", "default_settings", "SETTINGS_CLASSES"]
+           "FuzzySettings", "ANFISSettings", "default_settings", "SETTINGS_CLASSES",
+           "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
+           "PaperLaw", "LAWS", "make_law", "register_law"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
@@ -98,10 +110,8 @@ class Controller:
             parts["record"] = record
             v = v + v_sync
         saturated = np.abs(v) > self.v_max
-        if isinstance(self.sync, PIDNN) and saturated.any():
-            w1 = np.array([row[0] for row in self.sync.wo])
-            pushing = np.sign(self.sync.integral_increment() * w1) == np.sign(v)
-            self.sync.hold_integral(saturated & pushing)
+        if self.sync is not None and saturated.any():
+            self.sync.anti_windup(v, saturated)  # the sync law's own business
         parts["saturated"] = saturated
         return np.minimum(np.maximum(v, -self.v_max), self.v_max), parts
 
@@ -149,3 +159,141 @@ def make_controller(name, motor: Motor, dt_s: float, settings: dict | None = Non
         tracking = SMC(motor, _build("smc", settings.get("smc")), dt_s)
         sync = PIDNN(_build("pidnn", settings.get("pidnn"))) if name == "SYNC2" else None
     return Controller(name, tracking, sync, v_max, gear_ratio)
+
+
+# -- the settings of every law, typed ---------------------------------------------------------
+
+@dataclass(frozen=True)
+class ControlSettings:
+    """Every controller setting of a scenario: the amplifier's limit and one settings object
+    per law component (the defaults are the paper's; see ``rrr-report --list-settings``)."""
+
+    v_max_V: float = 24.0
+    smc: SMCSettings = field(default_factory=SMCSettings)
+    pidnn: PIDNNSettings = field(default_factory=PIDNNSettings)
+    fuzzy: FuzzySettings = field(default_factory=FuzzySettings)
+    anfis: ANFISSettings = field(default_factory=ANFISSettings)
+
+    def to_dict(self) -> dict:
+        """Every setting as a nested dict (the form of :func:`default_settings`)."""
+        out = {name: dataclasses.asdict(getattr(self, name)) for name in SETTINGS_CLASSES}
+        return {"v_max_V": self.v_max_V, **out}
+
+    @classmethod
+    def from_dict(cls, data: dict | None) -> ControlSettings:
+        """From a nested dict of overrides of the defaults (checked by the settings classes).
+
+        Raises
+        ------
+        ValueError
+            For an unknown group or setting, or a value its settings class rejects.
+        """
+        full = default_settings(data)
+        v_max = full["v_max_V"]
+        if isinstance(v_max, bool) or not (isinstance(v_max, (int, float)) and v_max > 0):
+            raise ValueError(f"v_max_V = {v_max!r}: must be a positive number of volts")
+        return cls(v_max_V=float(v_max),
+                   **{name: _build(name, full[name]) for name in SETTINGS_CLASSES})
+
+
+# -- the paper's controllers as laws ------------------------------------------------------------
+
+class PaperLaw:
+    """``NONSYNC``, ``SYNC1`` or ``SYNC2`` through the :class:`ControlLaw` protocol.
+
+    The synchronization law runs once per control period and its voltage is held while the
+    tracking law runs every law period (multirate, ``smc_substeps`` > 1).  Records per
+    control period: ``v_track_V``, ``v_sync_V``, ``saturated``, and the synchronization
+    law's internals (for SYNC2 the PIDNNC's eta, p, q, S, V2, ... and the realized
+    dV2 = V2(t+1) - V2(t); for SYNC1 the ANFIS's eps and u_sync_V).
+    """
+
+    preview = 0
+
+    def __init__(self, name: str, settings: ControlSettings | None = None):
+        if name not in CONTROLLERS:
+            raise ValueError(f"controller {name!r}: unknown (choose from "
+                             f"{', '.join(CONTROLLERS)})")
+        self.name = name
+        self.settings = settings if settings is not None else ControlSettings()
+        self.controller = None
+
+    def __repr__(self):
+        return f"PaperLaw({self.name!r})"
+
+    def reset(self, context: LawContext):
+        overrides = {**self.settings.to_dict(), "v_max_V": context.v_max_V}
+        self.controller = make_controller(self.name, context.motor, context.dt_s, overrides,
+                                          gear_ratio=context.gear_ratio)
+        self._substeps = context.substeps
+        self._sync = None
+
+    @property
+    def guard_hits(self) -> dict:
+        return self.controller.guard_hits if self.controller is not None else {}
+
+    def step(self, k, t, reference, measurement):
+        ctrl = self.controller
+        if k % self._substeps == 0:  # the sync law once per control period, then held
+            self._sync = ctrl.sync_voltage(reference.theta_m, measurement.theta_m)
+        v, parts = ctrl.step(reference.theta_m, reference.dtheta_m, reference.ddtheta_m,
+                             measurement.theta_m, measurement.omega_m, measurement.current,
+                             sync=self._sync)
+        record = {"v_track_V": parts["v_track_V"], "saturated": parts["saturated"]}
+        if ctrl.sync is not None:
+            record["v_sync_V"] = parts["v_sync_V"]
+            if isinstance(ctrl.sync, PIDNN):
+                record["pidnn_row"] = parts["record"]
+            else:
+                record.update(parts["record"])
+        return v, record
+
+    def finish(self, internals: dict) -> dict:
+        """The collected records, with the PIDNNC's rows unpacked into named arrays."""
+        rows = internals.pop("pidnn_row", None)
+        if rows is not None and len(rows):
+            internals.update(PIDNN.unpack(rows))
+            internals["realized_dV2"] = np.diff(internals["V2"], axis=0)
+        return internals
+
+
+#: registered law factories: name -> factory(ControlSettings) -> ControlLaw
+LAWS: dict = {name: functools.partial(PaperLaw, name) for name in CONTROLLERS}
+
+
+def register_law(name: str, factory, *, replace: bool = False):
+    """Register ``factory(settings: ControlSettings) -> ControlLaw`` under ``name``.
+
+    Raises
+    ------
+    ValueError
+        When ``name`` is taken (pass ``replace=True`` to replace it) or empty.
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"law name {name!r}: must be a non-empty string")
+    if name in LAWS and not replace:
+        raise ValueError(f"law {name!r} is registered already (replace=True replaces it)")
+    if not callable(factory):
+        raise ValueError(f"law {name!r}: the factory {factory!r} is not callable")
+    LAWS[name] = factory
+
+
+def make_law(name: str, settings=None):
+    """The registered law ``name`` built with ``settings`` (a :class:`ControlSettings`, a
+    nested dict of overrides such as ``{"smc": {"K": 20.0}}``, or None for the defaults).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown name or a bad setting.
+    """
+    from ..errors import ConfigError
+
+    if name not in LAWS:
+        raise ConfigError(f"controller {name!r}: unknown (choose from {', '.join(LAWS)})")
+    if not isinstance(settings, ControlSettings):
+        try:
+            settings = ControlSettings.from_dict(settings)
+        except ValueError as exc:
+            raise ConfigError(f"control: {exc}") from None
+    return LAWS[name](settings)

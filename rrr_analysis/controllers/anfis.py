@@ -154,6 +154,9 @@ class ANFIS:
             self.width = np.maximum(self.width - grad * z**2, 0.05)
         return u, {"eps": eps, "u_sync_V": u}
 
+    def anti_windup(self, v, saturated):
+        """Nothing to hold: the compensator has no integrator."""
+
     @staticmethod
     def unpack(rows) -> dict:
         """Named arrays over the steps from the records of ``step``."""

@@ -218,6 +218,13 @@ class PIDNN:
             col += width
         return out
 
+    def anti_windup(self, v, saturated):
+        """Stop integrating where the voltage ``v`` saturates (mask ``saturated``) in the
+        direction this step's integration pushes it."""
+        w1 = np.array([row[0] for row in self.wo])
+        pushing = np.sign(self.integral_increment() * w1) == np.sign(v)
+        self.hold_integral(saturated & pushing)
+
     def hold_integral(self, mask):
         """Anti-windup: undo this step's integration for the actuators in ``mask``."""
         for k in range(3):

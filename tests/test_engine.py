@@ -1,0 +1,269 @@
+"""The open engine: Scenario, the ControlLaw protocol, the law registry and plant classes."""
+
+import json
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose, assert_array_equal
+
+import rrr_analysis as rrr
+from rrr_analysis import kinematics as kin
+from rrr_analysis.controllers import LAWS, ControlSettings, make_law, register_law
+from rrr_analysis.dynamics import DecoupledPlant, MultibodyPlant, make_plant
+from rrr_analysis.errors import ConfigError
+from rrr_analysis.scenarios import Mismatch, Scenario, get_scenario
+from rrr_analysis.trajectories import (
+    CircleTrajectory,
+    NoDisturbance,
+    QuinticTrajectory,
+    SampledTrajectory,
+    SinusoidDisturbance,
+)
+
+
+class MySMC:
+    """NONSYNC written from the paper's eq. (12) through the protocol alone: no toolkit
+    controller code, only the context's nominal motor and limits."""
+
+    preview = 0
+
+    def reset(self, context):
+        m, s = context.motor, context.settings.smc
+        self.gain = m.Ra * m.J / m.Kt
+        self.w_coeff = (m.Ra * m.b + m.Kb * m.Kt) / (m.Ra * m.J) - s.C
+        self.K, self.C, self.v_max = s.K, s.C, context.v_max_V
+
+    def step(self, k, t, reference, measurement):
+        e = reference.theta_m - measurement.theta_m
+        sigma = reference.dtheta_m - measurement.omega_m + self.C * e  # eq. (7)
+        v = self.gain * (reference.ddtheta_m + self.C * reference.dtheta_m
+                         + self.w_coeff * measurement.omega_m + self.K * sigma)  # eq. (12)
+        return np.clip(v, -self.v_max, self.v_max), {"sigma": sigma}
+
+
+@pytest.mark.parametrize("case, duration", [("2", 6.0), ("3", 0.5), ("4", 6.0)])
+def test_a_users_law_reproduces_nonsync(case, duration):
+    ours = rrr.simulate(case, MySMC(), duration_s=duration)
+    built_in = rrr.simulate(case, "NONSYNC", duration_s=duration)
+    assert ours.controller == "MySMC"
+    scale = np.max(np.abs(built_in.theta))
+    assert np.max(np.abs(ours.theta - built_in.theta)) <= 1e-12 * scale
+    assert_allclose(ours.voltage, built_in.voltage, rtol=0, atol=1e-12)
+    assert_allclose(ours.pose, built_in.pose, rtol=0, atol=1e-12)
+    # the record is collected per control period
+    assert ours.internals["sigma"].shape == (len(ours.t) - 1, 3)
+
+
+def test_records_are_stacked_whatever_the_law():
+    class Counter:
+        preview = 0
+
+        def reset(self, context):
+            self.dt = context.dt_s
+
+        def step(self, k, t, reference, measurement):
+            return np.zeros(3), {"k": k, "t": t, "pose_given": measurement.pose is not None}
+
+    r = rrr.simulate(1, Counter(), duration_s=0.2)
+    assert_array_equal(r.internals["k"], np.arange(20))
+    assert_allclose(r.internals["t"], r.t[:-1], atol=1e-15)
+    assert not r.internals["pose_given"].any()
+    assert_array_equal(r.voltage_track, r.voltage)  # no tracking part named: the voltage
+
+
+def test_a_preview_law_sees_the_next_samples_even_past_the_end():
+    seen = {}
+
+    class Looker:
+        preview = 5
+
+        def reset(self, context):
+            seen["dt"] = context.dt_s
+
+        def step(self, k, t, reference, measurement):
+            seen[k] = (reference.preview_theta_m.copy(), reference.preview_pose.copy())
+            assert_array_equal(reference.preview_theta_m[0], reference.theta_m)
+            return np.zeros(3), {}
+
+    traj = QuinticTrajectory((0.5, 0.35, 0.0), (0.51, 0.36, 0.05), 0.3)
+    sc = get_scenario(1).replace(trajectory=traj, duration_s=0.3, initial_pose=[0.5, 0.35, 0])
+    r = rrr.simulate(sc, Looker())
+    n = len(r.t) - 1
+    for k in (0, 7, n - 1):
+        th, pose = seen[k]
+        assert th.shape == pose.shape == (6, 3)
+        t = (k + np.arange(6)) * seen["dt"]
+        assert_allclose(pose, traj.sample(t)[0], atol=1e-15)
+        want = kin.actuator_trajectory(*traj.sample(t), rrr.RobotParams.paper())[0]
+        assert_allclose(th, want + 2 * np.pi * np.round((th[0] - want[0]) / (2 * np.pi)),
+                        atol=1e-12)
+    # past the end of the run the quintic is held at its goal
+    assert_allclose(seen[n - 1][1][-1], traj.goal, atol=1e-15)
+
+
+def test_the_reference_is_the_scenarios_trajectory():
+    traj = QuinticTrajectory((0.5, 0.35, 0.0), (0.52, 0.34, -0.05), 1.0, t_start_s=0.2)
+    r = rrr.simulate(get_scenario(1).replace(trajectory=traj, duration_s=3.0), "NONSYNC")
+    assert_allclose(r.pose_ref, traj.sample(r.t)[0], atol=1e-15)
+    # the controller follows it to the goal: the error shrinks while the goal is held
+    err = np.linalg.norm(r.pose[:, :2] - np.asarray(traj.goal[:2]), axis=1)
+    assert err[-1] < 0.5 * err[np.searchsorted(r.t, 1.2)] and err[-1] < 5e-3
+
+
+def test_the_amplifier_limits_any_law_and_a_bad_voltage_is_an_error():
+    class Shouting:
+        preview = 0
+
+        def reset(self, context):
+            pass
+
+        def step(self, k, t, reference, measurement):
+            return np.array([100.0, -100.0, 1e-4]), {}
+
+    r = rrr.simulate(1, Shouting(), duration_s=0.05, **{"control.v_max_V": 1e-3})
+    assert_array_equal(r.voltage[0], [1e-3, -1e-3, 1e-4])
+    assert_array_equal(r.saturated[0], [True, True, False])
+
+    class Wrong(Shouting):
+        def step(self, k, t, reference, measurement):
+            return np.zeros(2), {}
+
+    with pytest.raises(ConfigError, match="shape"):
+        rrr.simulate(1, Wrong(), duration_s=0.05)
+    with pytest.raises(ConfigError, match="not a ControlLaw"):
+        rrr.simulate(1, object(), duration_s=0.05)
+
+
+def test_the_registry_builds_paper_laws_and_users_laws():
+    assert {"NONSYNC", "SYNC1", "SYNC2"} <= set(LAWS)
+    law = make_law("SYNC2", {"smc": {"K": 20.0}})
+    assert law.settings.smc.K == 20.0
+    with pytest.raises(ConfigError, match="NOPE"):
+        make_law("NOPE")
+    with pytest.raises(ConfigError, match="K"):
+        make_law("NONSYNC", {"smc": {"K": -1.0}})
+    register_law("TEST-MYSMC", lambda settings: MySMC())
+    try:
+        with pytest.raises(ValueError, match="registered already"):
+            register_law("TEST-MYSMC", lambda settings: MySMC())
+        a = rrr.simulate(2, "TEST-MYSMC", duration_s=0.5)
+        b = rrr.simulate(2, MySMC(), duration_s=0.5)
+        assert_array_equal(a.theta, b.theta)
+        assert a.controller == "TEST-MYSMC"
+    finally:
+        del LAWS["TEST-MYSMC"]
+
+
+def test_a_scenario_object_runs_exactly_like_a_case_key_with_overrides():
+    over = {"control.smc.K": 20.0, "dt_s": 0.005, "seed": 3}
+    a = rrr.simulate(2, "SYNC2", **over)
+    b = rrr.simulate(get_scenario("2").replace(**over), "SYNC2")
+    for name in a._ARRAYS:
+        assert_array_equal(getattr(a, name), getattr(b, name))
+    assert_array_equal(a.internals["eta"], b.internals["eta"])
+
+
+# -- Scenario ---------------------------------------------------------------------------------
+
+def _scenarios():
+    base = [get_scenario(k) for k in "1234"]
+    traj = SampledTrajectory((0.0, 0.5, 1.0), ((0.5, 0.35, 0.0), (0.51, 0.35, 0.01),
+                                                (0.5, 0.36, 0.0)))
+    base.append(base[1].replace(trajectory=traj, **{"control.pidnn.eta_max": 0.5,
+                                                      "mismatch.Kb": 0.98, "gear_ratio": 7.3}))
+    base.append(base[0].replace(trajectory=QuinticTrajectory((0.5, 0.35, 0), (0.5, 0.36, 0.1),
+                                                             2.0), substeps=3))
+    return base
+
+
+@pytest.mark.parametrize("sc", _scenarios(), ids=lambda s: s.key + s.trajectory.__class__.__name__)
+def test_scenario_round_trips_through_dict_json_and_toml(sc):
+    d = sc.to_dict()
+    assert Scenario.from_dict(d) == sc
+    assert Scenario.from_dict(json.loads(json.dumps(d))) == sc
+    assert Scenario.from_json(sc.to_json()) == sc
+    assert Scenario.from_toml(sc.to_toml()) == sc
+    assert Scenario.from_dict(d).to_dict() == d
+
+
+def test_get_scenario_is_the_paper_case():
+    sc = get_scenario(4)
+    assert sc.key == "4" and sc.dt_s == 0.01 and sc.duration_s == 6.0
+    assert isinstance(sc.disturbance, SinusoidDisturbance)
+    assert sc.mismatch == Mismatch(J=1.2, Kt=0.8, Ra=1.2)
+    assert sc.trajectory == CircleTrajectory()
+    assert isinstance(get_scenario(1).disturbance, NoDisturbance)
+    assert get_scenario(3).plant == "multibody"
+    with pytest.raises(ConfigError, match="case 9"):
+        get_scenario(9)
+
+
+def test_replace_is_validated_and_leaves_the_original():
+    sc = get_scenario(2)
+    new = sc.replace(**{"control.smc.K": 20, "dt_s": 1e-3, "trajectory.radius_m": 0.02})
+    assert new.control.smc.K == 20.0 and isinstance(new.dt_s, float)
+    assert new.trajectory.radius_m == 0.02 and sc.trajectory.radius_m == 0.03
+    assert sc.control.smc.K == 10.0
+    with pytest.raises(AttributeError):
+        sc.dt_s = 1.0  # frozen
+    for key, value, fragment in [
+        ("dt_s", -1.0, "dt_s"),
+        ("dt_s", "fast", "dt_s"),
+        ("control.smc.K", "abc", "control.smc.K"),
+        ("control.smc.nope", 1.0, "control.smc.nope"),
+        ("nope", 1, "nope"),
+        ("disturbance.amplitudes_Nm", [float("nan"), 0, 0], "amplitudes_Nm"),
+        ("trajectory.radius_m", -0.01, "radius_m"),
+        ("trajectory.nope", 1.0, "trajectory.nope"),
+        ("trajectory", {"kind": "spiral"}, "spiral"),
+        ("mismatch.Kb", 0.0, "mismatch.Kb"),
+        ("plant", "rigid", "plant"),
+    ]:
+        with pytest.raises(ConfigError, match=fragment.replace(".", r"\.")):
+            sc.replace(**{key: value})
+
+
+def test_user_objects_in_a_scenario():
+    class Kick:
+        def torques(self, t, rng):
+            return np.where(np.asarray(t)[:, None] > 0.1, 1e-5, 0.0) * np.ones((1, 3))
+
+    sc = get_scenario(1).replace(disturbance=Kick(), duration_s=0.3)
+    r = rrr.simulate(sc, "NONSYNC")
+    assert_array_equal(r.disturbance[:11], 0.0)
+    assert_array_equal(r.disturbance[11:], 1e-5)
+    with pytest.raises(ConfigError, match="no dict form"):
+        sc.to_dict()
+    assert sc.replace(dt_s=0.005).disturbance is sc.disturbance
+    with pytest.raises(ConfigError, match="disturbance"):
+        sc.replace(**{"disturbance.amplitudes_Nm": [1, 2, 3]})
+    assert isinstance(sc.replace(disturbance=None).disturbance, NoDisturbance)
+    sc2 = sc.replace(control=ControlSettings(v_max_V=12.0), mismatch=Mismatch(J=1.1))
+    assert sc2.control.v_max_V == 12.0 and sc2.mismatch.J == 1.1
+
+
+# -- plants -------------------------------------------------------------------------------------
+
+def test_plants_are_classes_and_a_plant_can_be_passed():
+    assert isinstance(make_plant("decoupled"), DecoupledPlant)
+    assert isinstance(make_plant("multibody"), MultibodyPlant)
+    plant = make_plant("decoupled", gear_ratio=2.0)
+    a = rrr.simulate(2, "NONSYNC", plant, duration_s=1.0)
+    b = rrr.simulate(2, "NONSYNC", gear_ratio=2.0, duration_s=1.0)
+    assert_array_equal(a.theta, b.theta)
+    assert a.settings["gear_ratio"] == 2.0
+
+
+def test_the_operating_point_follows_any_trajectory():
+    traj = QuinticTrajectory((0.5, 0.35, 0.0), (0.52, 0.36, 0.05), 1.0)
+    for name in ("decoupled", "multibody"):
+        plant = make_plant(name)
+        x0, u0 = rrr.trajectory_operating_point(plant, 0.4, trajectory=traj)
+        pose, vel, acc = (a[0] for a in traj.sample([0.4]))
+        if name == "multibody":
+            assert_allclose(x0[:6], np.concatenate([pose, vel]), atol=1e-15)
+            # the currents give the trajectory's acceleration
+            assert_allclose(plant.evaluate_rhs(x0, np.zeros(6))[3:6], acc, atol=1e-9)
+        else:
+            th, dth, _ = kin.actuator_trajectory(pose, vel, acc, rrr.RobotParams.paper())
+            assert_allclose(x0[3:6], dth[0], atol=1e-12)
