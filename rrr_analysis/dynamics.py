@@ -419,6 +419,13 @@ class DecoupledPlant(Plant):
     def _make_stepper(self, dt_s, substeps, integrator):
         return _ZOHStepper(*self.zoh(dt_s))
 
+    def symbolic_step(self, dt_s):
+        """The step over ``dt_s`` for the engine's compiled loop: (``step(x, u, constants)
+        -> x_next``, ``measure(x) -> (theta_m, omega_m, current)`` stacked, constants)."""
+        Ad, Bd = self.zoh(dt_s)
+        return _zoh_functions(), _zoh_measure(), np.concatenate([Ad.ravel(order="F"),
+                                                                Bd.ravel(order="F")])
+
     def platform_pose(self, t, theta, pose_ref, recorded=None):
         from .errors import ForwardKinematicsError, SimulationDivergedError
 
@@ -449,6 +456,20 @@ class DecoupledPlant(Plant):
         i = (mot.J * N * theta_ddot + mot.b * w) / mot.Kt
         x0 = np.concatenate([N * np.angle(np.exp(1j * theta)), w, i])
         return x0, np.concatenate([mot.Ra * i + mot.Kb * w, np.zeros(3)])
+
+
+@functools.lru_cache(maxsize=1)
+def _zoh_functions():
+    x, u, p = ca.SX.sym("x", 9), ca.SX.sym("u", 6), ca.SX.sym("constants", 81 + 54)
+    Ad, Bd = ca.reshape(p[:81], 9, 9), ca.reshape(p[81:], 9, 6)
+    return ca.Function("zoh_step", [x, u, p], [Ad @ x + Bd @ u], ["x", "u", "constants"],
+                       ["x_next"])
+
+
+@functools.lru_cache(maxsize=1)
+def _zoh_measure():
+    x = ca.SX.sym("x", 9)
+    return ca.Function("zoh_measure", [x], [x], ["x"], ["measurement"])
 
 
 class _ZOHStepper(Stepper):

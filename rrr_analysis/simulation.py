@@ -208,7 +208,8 @@ def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> in
     return n
 
 
-def simulate(scenario, law, plant=None, *, params=None, **overrides) -> SimulationResult:
+def simulate(scenario, law, plant=None, *, params=None, engine="auto",
+             **overrides) -> SimulationResult:
     """Run a control law through a scenario on a plant.
 
     Parameters
@@ -226,6 +227,11 @@ def simulate(scenario, law, plant=None, *, params=None, **overrides) -> Simulati
         paper's robot.  A :class:`~rrr_analysis.params.RobotParams` here (or as
         ``params``) is the nominal robot, with the scenario's plant model; a string is the
         scenario's setting ``plant`` (the model's name).
+    engine : {'auto', 'python'}
+        ``auto``: a law with a symbolic step (:meth:`PaperLaw.symbolic`, NONSYNC) on a
+        plant with one (the decoupled plant) runs as one compiled loop; everything else
+        step by step in Python.  ``python``: always step by step.  The two agree to
+        rounding (tested to 1e-12).
     **overrides
         Settings of the scenario (:meth:`Scenario.replace`): ``dt_s=1e-3``, or dotted
         paths passed as a dict, ``simulate(2, "SYNC2", **{"control.smc.K": 20.0})``.
@@ -241,6 +247,8 @@ def simulate(scenario, law, plant=None, *, params=None, **overrides) -> Simulati
     ConfigError
         For an unknown case, law or setting, or a law that breaks the protocol.
     """
+    if engine not in ("auto", "python"):
+        raise ConfigError(f"engine = {engine!r}: choose 'auto' or 'python'")
     if isinstance(plant, RobotParams):
         params, plant = plant, None
     elif isinstance(plant, str):  # the setting of the same name: the scenario's plant model
@@ -262,10 +270,100 @@ def simulate(scenario, law, plant=None, *, params=None, **overrides) -> Simulati
         nominal = plant
     params = nominal.params
     true = nominal if sc.mismatch is None else _true_plant(nominal, sc.mismatch)
-    return _run(sc, law, name, nominal, true)
+    return _run(sc, law, name, nominal, true, engine)
 
 
-def _run(sc, law, name, nominal, plant) -> SimulationResult:
+#: periods per call of the compiled loop (and between checks for a swallowed Ctrl-C)
+CHUNK = 64
+
+
+_FUSED: dict = {}
+
+
+def _fused_chunk(law_key, law_build, plant_step, plant_measure, chunk):
+    """The compiled loop of :func:`_build_fused_chunk`, built once per law structure
+    (``law_key``), plant step and chunk."""
+    key = (law_key, plant_step.name(), plant_measure.name(), chunk)
+    if key not in _FUSED:
+        _FUSED[key] = _build_fused_chunk(law_key, law_build, plant_step, plant_measure, chunk)
+    return _FUSED[key]
+
+
+def _build_fused_chunk(law_key, law_build, plant_step, plant_measure, chunk):
+    """One compiled function for ``chunk`` periods of plant and law:
+    ``(x0, state0, references (9, chunk), torques (3, chunk), plant constants, law
+    constants) -> (x after each period, law state after each, voltages, records)``."""
+    import casadi as ca
+
+    from ._compile import compiled
+
+    law_step = law_build()
+    x, s = ca.MX.sym("x", plant_step.size1_in(0)), ca.MX.sym("state", law_step.size1_in(0))
+    ref, tau = ca.MX.sym("reference", 9), ca.MX.sym("torque", 3)
+    p, q = ca.MX.sym("p", plant_step.size1_in(2)), ca.MX.sym("q", law_step.size1_in(3))
+    out = law_step(state=s, reference=ref, measurement=plant_measure(x), constants=q)
+    x_next = plant_step(x, ca.vertcat(out["voltage"], tau), p)
+    period = ca.Function("period", [x, s, ref, tau, p, q],
+                         [x_next, out["state_next"], out["voltage"], out["record"]])
+    loop = period.mapaccum("periods", chunk, 2)  # x and the law state carry over
+    refs, taus = ca.MX.sym("references", 9, chunk), ca.MX.sym("torques", 3, chunk)
+    xs, ss, vs, rs = loop(x, s, refs, taus, ca.repmat(p, 1, chunk), ca.repmat(q, 1, chunk))
+    return compiled(ca.Function(f"loop_{'_'.join(map(str, law_key))}",
+                                [x, s, refs, taus, p, q], [xs, ss, vs, rs],
+                                ["x0", "state0", "references", "torques", "p", "q"],
+                                ["x", "state", "voltage", "record"]))
+
+
+def _fused_loop(law, context, plant, engine):
+    """The compiled loop of a law that has a symbolic step on a plant that has one, as a
+    function filling the run's arrays; None for the step-by-step Python loop."""
+    if engine == "python":
+        return None
+    make_law_step = getattr(law, "symbolic", None)
+    make_plant_step = getattr(plant, "symbolic_step", None)
+    if not (callable(make_law_step) and callable(make_plant_step)):
+        return None
+    sym = make_law_step(context)
+    if sym is None:
+        return None
+    step, measure, p = make_plant_step(context.dt_s)
+    chunk = _fused_chunk(sym.key, sym.build, step, measure, CHUNK)
+    widths = dict(sym.records)
+
+    def run(x, ref, tau, rec, volt, v_track, sat):
+        """Fills the arrays; returns the first period whose state is not finite, or None."""
+        n = len(ref)
+        refs, taus = np.zeros((9, CHUNK)), np.zeros((3, CHUNK))
+        state = sym.state0
+        xs = np.empty((n + 1, len(x)))
+        xs[0] = x
+        for c0 in range(0, n, CHUNK):
+            _interrupt.check()  # a signal swallowed by CasADi's C++ code stops the run here
+            r = min(CHUNK, n - c0)
+            refs[:, :r], taus[:, :r] = ref[c0:c0 + r].T, tau[c0:c0 + r].T
+            if r < CHUNK:
+                refs[:, r:], taus[:, r:] = 0.0, 0.0
+            X, S, V, R = (np.asarray(a) for a in chunk(x, state, refs, taus, p,
+                                                       sym.constants))
+            xs[c0 + 1:c0 + r + 1] = X[:, :r].T
+            volt[c0:c0 + r] = V[:, :r].T
+            v_track[c0:c0 + r] = R[:widths["v_track_V"], :r].T
+            sat[c0:c0 + r] = R[widths["v_track_V"]:, :r].T > 0.5
+            x, state = X[:, r - 1], S[:, r - 1]
+            if not np.all(np.isfinite(X[:, :r])):
+                break
+        finite = np.all(np.isfinite(xs), axis=1)
+        k_bad = None if finite.all() else int(np.argmin(finite))
+        keep = n + 1 if k_bad is None else k_bad + 1
+        y = np.asarray(measure(xs[:keep].T)).T  # (theta_m, omega_m, current) per sample
+        rec["theta_m"][:keep], rec["omega_m"][:keep], rec["current"][:keep] = \
+            y[:, 0:3], y[:, 3:6], y[:, 6:9]
+        return k_bad
+
+    return run
+
+
+def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     dt, T = sc.dt_s, sc.duration_s
     m_in = sc.smc_substeps
     n = check_run_size(dt, T, m_in)
@@ -295,10 +393,12 @@ def _run(sc, law, name, nominal, plant) -> SimulationResult:
     arrays = {"theta_m": N * th_r, "dtheta_m": N * dth_r, "ddtheta_m": N * ddth_r,
               "pose": pose_f, "pose_dot": vel, "pose_ddot": acc}
 
-    law.reset(LawContext(params=params, plant_name=nominal.name, gear_ratio=N, dt_s=h,
+    context = LawContext(params=params, plant_name=nominal.name, gear_ratio=N, dt_s=h,
                          control_period_s=dt, substeps=m_in, v_max_V=v_max,
                          trajectory=sc.trajectory, settings=sc.control,
-                         plant_factory=lambda: nominal))
+                         plant_factory=lambda: nominal)
+    law.reset(context)
+    fused = _fused_loop(law, context, plant, engine) if m_in == 1 and not preview else None
 
     rec = {k: np.empty((n + 1, 3)) for k in ("theta_m", "omega_m", "current", "pose")}
     volt, v_track, v_sync = (np.zeros((n, 3)) for _ in range(3))
@@ -333,7 +433,16 @@ def _run(sc, law, name, nominal, plant) -> SimulationResult:
                     t[:k], rec["theta_m"][:k] / N, pose_ref[:k], rec["pose"][:k]))
         return exc
 
-    for k in range(n + 1):
+    if fused is not None:  # the whole loop in compiled code, 64 periods per call
+        ref = np.hstack([arrays["theta_m"], arrays["dtheta_m"], arrays["ddtheta_m"]])[:n]
+        k_bad = fused(x, ref, tau, rec, volt, v_track, sat)
+        if k_bad is not None:
+            xk = np.concatenate([rec["theta_m"][k_bad], rec["omega_m"][k_bad],
+                                 rec["current"][k_bad]])
+            bad = int(np.argmax(~np.isfinite(xk)))
+            raise diverged(k_bad, f"state {plant.state_names[bad]} = {xk[bad]!r}")
+        records = [{}] * n
+    for k in range(n + 1 if fused is None else 0):
         th_m, w_m, cur, pose, last = stepper.measure(x, last)
         if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere
             bad = int(np.argmax(~np.isfinite(x)))

@@ -267,3 +267,37 @@ def test_the_operating_point_follows_any_trajectory():
         else:
             th, dth, _ = kin.actuator_trajectory(pose, vel, acc, rrr.RobotParams.paper())
             assert_allclose(x0[3:6], dth[0], atol=1e-12)
+
+
+# -- the compiled loop ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("settings", [
+    {},
+    {"control.smc.didt": "measured", "control.smc.switching_gain": 0.5},
+    {"control.v_max_V": 0.005, "control.smc.K": 40.0},  # saturates
+])
+def test_the_compiled_loop_agrees_with_the_python_steps(settings):
+    a = rrr.simulate(2, "NONSYNC", **settings)
+    b = rrr.simulate(2, "NONSYNC", engine="python", **settings)
+    for name in a._ARRAYS:
+        assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12, err_msg=name)
+    if "control.v_max_V" in settings:
+        assert a.saturated.any() and not a.saturated.all()
+
+
+def test_the_compiled_loop_reports_a_divergence_like_the_python_steps():
+    over = {"control.smc.K": 1e4, "duration_s": 2.0}
+    errors = []
+    for engine in ("auto", "python"):
+        with pytest.raises(rrr.SimulationDivergedError) as info:
+            rrr.simulate(1, "NONSYNC", engine=engine, **over)
+        errors.append(info.value)
+    assert errors[0].time_s == errors[1].time_s
+    assert str(errors[0]) == str(errors[1])
+    assert errors[0].partial is not None
+    assert_allclose(errors[0].partial.theta, errors[1].partial.theta, rtol=0, atol=1e-12)
+
+
+def test_engine_must_be_known():
+    with pytest.raises(ConfigError, match="engine = 'fast'"):
+        rrr.simulate(1, "NONSYNC", engine="fast")

@@ -39,7 +39,7 @@ from .smc import SMC, SMCSettings
 __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNNSettings",
            "FuzzySettings", "ANFISSettings", "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
-           "PaperLaw", "LAWS", "make_law", "register_law"]
+           "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
@@ -248,6 +248,26 @@ class PaperLaw:
                 record.update(parts["record"])
         return v, record
 
+    def symbolic(self, context: LawContext):
+        """The law as one CasADi step for the engine's compiled loop, or None.
+
+        NONSYNC only (the SMC of eq. (12), with every SMC setting): the same arithmetic in
+        the same order as :meth:`SMC.voltage`, so the compiled loop agrees with this law's
+        Python steps to rounding (they differ only in how a matrix product sums).
+        """
+        if self.name != "NONSYNC" or context.substeps != 1:
+            return None
+        s = self.settings.smc
+        smc = SMC(context.motor, s, context.dt_s)
+        constants = np.array([smc._gain, smc._w_coeff, smc._di_coeff, s.C, s.K,
+                              s.switching_gain, s.boundary_layer, context.dt_s,
+                              context.v_max_V])
+        return SymbolicLaw(build=functools.partial(_smc_step, s.didt == "measured",
+                                                   bool(s.switching_gain)),
+                           key=("NONSYNC", s.didt, bool(s.switching_gain)),
+                           state0=np.zeros(4), constants=constants,
+                           records=(("v_track_V", 3), ("saturated", 3)))
+
     def finish(self, internals: dict) -> dict:
         """The collected records, with the PIDNNC's rows unpacked into named arrays."""
         rows = internals.pop("pidnn_row", None)
@@ -255,6 +275,51 @@ class PaperLaw:
             internals.update(PIDNN.unpack(rows))
             internals["realized_dV2"] = np.diff(internals["V2"], axis=0)
         return internals
+
+
+@dataclass(frozen=True, eq=False)
+class SymbolicLaw:
+    """A law's step as a CasADi function, for the engine's compiled loop.
+
+    ``build()`` returns ``step(state, reference, measurement, constants) -> (voltage (3),
+    state_next, record)``: reference = (theta_m, dtheta_m, ddtheta_m), measurement =
+    (theta_m, omega_m, current), each 3 values at the motor shafts; ``record`` stacks the
+    ``records`` (name, width) in order.  ``key`` names the structure (one compiled loop per
+    key); ``constants`` are the numbers (gains, limits) passed in at run time.
+    """
+
+    build: object
+    key: tuple
+    state0: np.ndarray
+    constants: np.ndarray
+    records: tuple
+
+
+def _smc_step(measured_didt, switching):
+    """The NONSYNC step of :meth:`PaperLaw.symbolic` (eqs. (7), (12), the saturation)."""
+    import casadi as ca
+
+    state, ref = ca.SX.sym("state", 4), ca.SX.sym("reference", 9)
+    meas, q = ca.SX.sym("measurement", 9), ca.SX.sym("constants", 9)
+    th_r, dth_r, ddth_r = ref[0:3], ref[3:6], ref[6:9]
+    th, w, cur = meas[0:3], meas[3:6], meas[6:9]
+    gain, w_coeff, di_coeff, C, K, sw, layer, dt, v_max = ca.vertsplit(q)
+    e, de = th_r - th, dth_r - w
+    sigma = de + C * e  # eq. (7)
+    bracket = ddth_r + C * dth_r + w_coeff * w + K * sigma
+    state_next = state
+    if measured_didt:
+        i_prev, started = state[0:3], state[3]
+        bracket = ca.if_else(started, bracket + di_coeff * (cur - i_prev) / dt, bracket)
+        state_next = ca.vertcat(cur, 1)
+    if switching:
+        bracket = bracket + sw * ca.fmin(ca.fmax(sigma / layer, -1), 1)
+    v_track = gain * bracket  # eq. (12)
+    v = ca.fmin(ca.fmax(v_track, -v_max), v_max)
+    return ca.Function("nonsync_step", [state, ref, meas, q],
+                       [v, state_next, ca.vertcat(v_track, ca.fabs(v_track) > v_max)],
+                       ["state", "reference", "measurement", "constants"],
+                       ["voltage", "state_next", "record"])
 
 
 #: registered law factories: name -> factory(ControlSettings) -> ControlLaw
