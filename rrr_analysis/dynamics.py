@@ -412,9 +412,13 @@ class DecoupledPlant(Plant):
         return np.concatenate([self.gear_ratio * theta, np.zeros(6)])
 
     def zoh(self, dt_s):
-        """Exact ZOH discretization (Ad, Bd)."""
-        A, B, _, _ = _jacobians(self, np.zeros(self.nx), np.zeros(self.nu))
-        return _zoh(A, B, dt_s)
+        """Exact ZOH discretization (Ad, Bd) (cached per period)."""
+        key = ("zoh", float(dt_s))
+        if key not in self._cache:
+            A, B, _, _ = _jacobians(self, np.zeros(self.nx), np.zeros(self.nu))
+            self._cache[key] = _zoh(A, B, dt_s)
+        Ad, Bd = self._cache[key]
+        return Ad.copy(), Bd.copy()
 
     def _make_stepper(self, dt_s, substeps, integrator):
         return _ZOHStepper(*self.zoh(dt_s))
@@ -473,11 +477,26 @@ def _zoh_measure():
 
 
 class _ZOHStepper(Stepper):
+    """x_next = Ad x + Bd u, through the compiled step of the engine's compiled loop, so
+    that both loops sum the products in the same order (numpy's matrix product sums in an
+    order that depends on the BLAS build and the CPU)."""
+
     def __init__(self, Ad, Bd):
+        from ._compile import compiled
+
         self.Ad, self.Bd = Ad, Bd
+        self._x, self._u, self._xf = np.zeros(9), np.zeros(6), np.zeros(9)
+        self._p = np.concatenate([Ad.ravel(order="F"), Bd.ravel(order="F")])
+        self._f = compiled(_zoh_functions())  # alive as long as the buffer
+        self._buf, self._trigger = self._f.buffer()
+        for i, a in enumerate((self._x, self._u, self._p)):
+            self._buf.set_arg(i, memoryview(a))
+        self._buf.set_res(0, memoryview(self._xf))
 
     def step(self, x, u):
-        return self.Ad @ x + self.Bd @ u
+        self._x[:], self._u[:] = x, u
+        self._trigger()
+        return self._xf.copy()
 
     def measure(self, x, last_theta=None):
         return x[0:3], x[3:6], x[6:9], None, None

@@ -330,35 +330,66 @@ def _fused_loop(law, context, plant, engine):
     chunk = _fused_chunk(sym.key, sym.build, step, measure, CHUNK)
     widths = dict(sym.records)
 
-    def run(x, ref, tau, rec, volt, v_track, sat):
-        """Fills the arrays; returns the first period whose state is not finite, or None."""
+    # one call per chunk through a buffer: a (rows, cols) matrix of CasADi is column-major,
+    # the memory of a C-ordered numpy array (cols, rows)
+    n_s, n_r = len(sym.state0), sum(w for _, w in sym.records)
+    x0, s0 = np.zeros(9), np.zeros(n_s)
+    refs, taus = np.zeros((CHUNK, 9)), np.zeros((CHUNK, 3))
+    consts = np.array(sym.constants, dtype=float)
+    X, S = np.zeros((CHUNK, 9)), np.zeros((CHUNK, n_s))
+    V, R = np.zeros((CHUNK, 3)), np.zeros((CHUNK, n_r))
+    buf, trigger = chunk.buffer()
+    # the buffer holds raw pointers: every array stays alive as long as ``run``
+    arrays = (x0, s0, refs, taus, np.ascontiguousarray(p, dtype=float), consts, X, S, V, R)
+    for i, arr in enumerate(arrays[:6]):
+        buf.set_arg(i, memoryview(arr))
+    for i, arr in enumerate(arrays[6:]):
+        buf.set_res(i, memoryview(arr))
+
+    def run(x, ref, tau, rec, volt, v_track, v_sync, sat):
+        """Fills the arrays; returns (the first sample whose state is not finite, or None;
+        the other records of the periods run, stacked by name)."""
+        assert arrays[4] is not None and buf is not None  # kept alive with the buffer
         n = len(ref)
-        refs, taus = np.zeros((9, CHUNK)), np.zeros((3, CHUNK))
-        state = sym.state0
-        xs = np.empty((n + 1, len(x)))
+        x0[:], s0[:] = x, sym.state0
+        xs = np.empty((n + 1, 9))
         xs[0] = x
+        rows = np.empty((n, n_r))
+        done = 0
         for c0 in range(0, n, CHUNK):
             _interrupt.check()  # a signal swallowed by CasADi's C++ code stops the run here
             r = min(CHUNK, n - c0)
-            refs[:, :r], taus[:, :r] = ref[c0:c0 + r].T, tau[c0:c0 + r].T
+            refs[:r], taus[:r] = ref[c0:c0 + r], tau[c0:c0 + r]
             if r < CHUNK:
-                refs[:, r:], taus[:, r:] = 0.0, 0.0
-            X, S, V, R = (np.asarray(a) for a in chunk(x, state, refs, taus, p,
-                                                       sym.constants))
-            xs[c0 + 1:c0 + r + 1] = X[:, :r].T
-            volt[c0:c0 + r] = V[:, :r].T
-            v_track[c0:c0 + r] = R[:widths["v_track_V"], :r].T
-            sat[c0:c0 + r] = R[widths["v_track_V"]:, :r].T > 0.5
-            x, state = X[:, r - 1], S[:, r - 1]
-            if not np.all(np.isfinite(X[:, :r])):
+                refs[r:], taus[r:] = 0.0, 0.0
+            trigger()
+            xs[c0 + 1:c0 + r + 1] = X[:r]
+            volt[c0:c0 + r] = V[:r]
+            rows[c0:c0 + r] = R[:r]
+            done = c0 + r
+            x0[:], s0[:] = X[r - 1], S[r - 1]
+            if not np.all(np.isfinite(X[:r])):
                 break
-        finite = np.all(np.isfinite(xs), axis=1)
+        finite = np.all(np.isfinite(xs[:done + 1]), axis=1)
         k_bad = None if finite.all() else int(np.argmin(finite))
-        keep = n + 1 if k_bad is None else k_bad + 1
+        keep = done + 1 if k_bad is None else k_bad + 1
         y = np.asarray(measure(xs[:keep].T)).T  # (theta_m, omega_m, current) per sample
         rec["theta_m"][:keep], rec["omega_m"][:keep], rec["current"][:keep] = \
             y[:, 0:3], y[:, 3:6], y[:, 6:9]
-        return k_bad
+        others, col = {}, 0
+        for name, width in sym.records:
+            block = rows[:keep - 1, col:col + width] if k_bad is not None else \
+                rows[:, col:col + width]
+            col += width
+            if name == "v_track_V":
+                v_track[:len(block)] = block
+            elif name == "v_sync_V":
+                v_sync[:len(block)] = block
+            elif name == "saturated":
+                sat[:len(block)] = block > 0.5
+            else:
+                others[name] = block[:, 0] if width == 1 else block
+        return k_bad, others
 
     return run
 
@@ -409,7 +440,8 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     def result(keep, pose):
         """The run's first ``keep`` samples (all of them: n + 1) as a SimulationResult."""
         periods = min(keep, n)
-        internals = _collect(records[:periods])
+        internals = _collect(records[:periods]) if fused is None else \
+            {k: v[:periods] for k, v in fused_records.items() if len(v[:periods])}
         finish = getattr(law, "finish", None)
         if internals and callable(finish):
             internals = finish(internals)
@@ -435,13 +467,12 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
 
     if fused is not None:  # the whole loop in compiled code, 64 periods per call
         ref = np.hstack([arrays["theta_m"], arrays["dtheta_m"], arrays["ddtheta_m"]])[:n]
-        k_bad = fused(x, ref, tau, rec, volt, v_track, sat)
+        k_bad, fused_records = fused(x, ref, tau, rec, volt, v_track, v_sync, sat)
         if k_bad is not None:
             xk = np.concatenate([rec["theta_m"][k_bad], rec["omega_m"][k_bad],
                                  rec["current"][k_bad]])
             bad = int(np.argmax(~np.isfinite(xk)))
             raise diverged(k_bad, f"state {plant.state_names[bad]} = {xk[bad]!r}")
-        records = [{}] * n
     for k in range(n + 1 if fused is None else 0):
         th_m, w_m, cur, pose, last = stepper.measure(x, last)
         if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere

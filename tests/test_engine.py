@@ -271,18 +271,34 @@ def test_the_operating_point_follows_any_trajectory():
 
 # -- the compiled loop ------------------------------------------------------------------------
 
-@pytest.mark.parametrize("settings", [
-    {},
-    {"control.smc.didt": "measured", "control.smc.switching_gain": 0.5},
-    {"control.v_max_V": 0.005, "control.smc.K": 40.0},  # saturates
+@pytest.mark.parametrize("law, settings", [
+    ("NONSYNC", {}),
+    ("NONSYNC", {"control.smc.didt": "measured", "control.smc.switching_gain": 0.5}),
+    ("NONSYNC", {"control.v_max_V": 0.005, "control.smc.K": 40.0}),  # saturates
+    ("SYNC2", {}),
+    ("SYNC2", {"control.pidnn.eta_max": 1e-3, "mismatch.J": 1.2}),  # clips eta
+    ("SYNC2", {"control.pidnn.learning": False, "control.pidnn.clip_inputs": False}),
+    ("SYNC2", {"control.v_max_V": 0.003, "control.pidnn.output_gain_V": 1e-4,
+               "duration_s": 1.0, "control.smc.didt": "measured"}),  # anti-windup acts
+    ("SYNC2", {"control.pidnn.w_min": 0.2, "control.pidnn.q_min": 1e-3,
+               "control.pidnn.du_min": 1e-6, "control.pidnn.sign0": -1}),  # guards fire
 ])
-def test_the_compiled_loop_agrees_with_the_python_steps(settings):
-    a = rrr.simulate(2, "NONSYNC", **settings)
-    b = rrr.simulate(2, "NONSYNC", engine="python", **settings)
+def test_the_compiled_loop_gives_the_python_steps_results(law, settings):
+    """Bitwise: the compiled step is the Python law's arithmetic in the same order."""
+    a = rrr.simulate(2, law, **settings)
+    b = rrr.simulate(2, law, engine="python", **settings)
     for name in a._ARRAYS:
-        assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12, err_msg=name)
+        assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert sorted(a.internals) == sorted(b.internals)
+    for name in b.internals:
+        assert_array_equal(a.internals[name], b.internals[name], err_msg=name)
+    assert a.guard_hits == b.guard_hits
     if "control.v_max_V" in settings:
         assert a.saturated.any() and not a.saturated.all()
+    if "control.pidnn.eta_max" in settings:
+        assert a.guard_hits["eta_clipped"] > 0
+    if "control.pidnn.w_min" in settings:
+        assert a.guard_hits["q_small"] > 0 and a.guard_hits["w_small"] > 0
 
 
 def test_the_compiled_loop_reports_a_divergence_like_the_python_steps():

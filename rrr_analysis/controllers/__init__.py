@@ -217,6 +217,7 @@ class PaperLaw:
         self.name = name
         self.settings = settings if settings is not None else ControlSettings()
         self.controller = None
+        self._compiled_guard_hits = None
 
     def __repr__(self):
         return f"PaperLaw({self.name!r})"
@@ -227,9 +228,12 @@ class PaperLaw:
                                           gear_ratio=context.gear_ratio)
         self._substeps = context.substeps
         self._sync = None
+        self._compiled_guard_hits = None
 
     @property
     def guard_hits(self) -> dict:
+        if self._compiled_guard_hits is not None:
+            return dict(self._compiled_guard_hits)
         return self.controller.guard_hits if self.controller is not None else {}
 
     def step(self, k, t, reference, measurement):
@@ -251,25 +255,42 @@ class PaperLaw:
     def symbolic(self, context: LawContext):
         """The law as one CasADi step for the engine's compiled loop, or None.
 
-        NONSYNC only (the SMC of eq. (12), with every SMC setting): the same arithmetic in
-        the same order as :meth:`SMC.voltage`, so the compiled loop agrees with this law's
-        Python steps to rounding (they differ only in how a matrix product sums).
+        NONSYNC and SYNC2 (every SMC and PIDNNC setting; see :mod:`.symbolic`): the same
+        arithmetic in the same order as the Python law, so the compiled loop gives the
+        Python steps' results.  SYNC1 and multirate runs: None (step by step).
         """
-        if self.name != "NONSYNC" or context.substeps != 1:
+        from . import symbolic
+
+        if self.name == "SYNC1" or context.substeps != 1:
             return None
         s = self.settings.smc
         smc = SMC(context.motor, s, context.dt_s)
-        constants = np.array([smc._gain, smc._w_coeff, smc._di_coeff, s.C, s.K,
-                              s.switching_gain, s.boundary_layer, context.dt_s,
-                              context.v_max_V])
-        return SymbolicLaw(build=functools.partial(_smc_step, s.didt == "measured",
-                                                   bool(s.switching_gain)),
-                           key=("NONSYNC", s.didt, bool(s.switching_gain)),
-                           state0=np.zeros(4), constants=constants,
-                           records=(("v_track_V", 3), ("saturated", 3)))
+        constants = [smc._gain, smc._w_coeff, smc._di_coeff, s.C, s.K, s.switching_gain,
+                     s.boundary_layer, context.dt_s, context.v_max_V]
+        structure = (s.didt == "measured", bool(s.switching_gain))
+        if self.name == "NONSYNC":
+            return SymbolicLaw(build=functools.partial(symbolic.smc_step, *structure),
+                               key=("NONSYNC", *structure), state0=np.zeros(4),
+                               constants=np.array(constants),
+                               records=(("v_track_V", 3), ("saturated", 3)))
+        p = self.settings.pidnn
+        net = PIDNN(p)
+        constants += [net.Kj, net._in_gain, p.eps_min, p.output_gain_V, p.w_min, p.q_min,
+                      p.du_min, p.eta_max if p.eta_max is not None else 0.0, p.w_out0,
+                      context.gear_ratio, 2.0]
+        structure += (p.clip_inputs, p.eta_max is not None, p.learning)
+        return SymbolicLaw(build=functools.partial(symbolic.sync2_step, *structure),
+                           key=("SYNC2", *structure),
+                           state0=np.array([0.0] * 4 + symbolic.pidnn_state0(p)),
+                           constants=np.array(constants), records=symbolic.SYNC2_RECORDS)
 
     def finish(self, internals: dict) -> dict:
-        """The collected records, with the PIDNNC's rows unpacked into named arrays."""
+        """The collected records, with the PIDNNC's rows unpacked into named arrays (and
+        the guard counts of a compiled run summed into :attr:`guard_hits`)."""
+        counts = {key[6:]: int(round(internals.pop(key).sum())) for key in list(internals)
+                  if key.startswith("guard_")}
+        if counts:
+            self._compiled_guard_hits = counts
         rows = internals.pop("pidnn_row", None)
         if rows is not None and len(rows):
             internals.update(PIDNN.unpack(rows))
@@ -293,33 +314,6 @@ class SymbolicLaw:
     state0: np.ndarray
     constants: np.ndarray
     records: tuple
-
-
-def _smc_step(measured_didt, switching):
-    """The NONSYNC step of :meth:`PaperLaw.symbolic` (eqs. (7), (12), the saturation)."""
-    import casadi as ca
-
-    state, ref = ca.SX.sym("state", 4), ca.SX.sym("reference", 9)
-    meas, q = ca.SX.sym("measurement", 9), ca.SX.sym("constants", 9)
-    th_r, dth_r, ddth_r = ref[0:3], ref[3:6], ref[6:9]
-    th, w, cur = meas[0:3], meas[3:6], meas[6:9]
-    gain, w_coeff, di_coeff, C, K, sw, layer, dt, v_max = ca.vertsplit(q)
-    e, de = th_r - th, dth_r - w
-    sigma = de + C * e  # eq. (7)
-    bracket = ddth_r + C * dth_r + w_coeff * w + K * sigma
-    state_next = state
-    if measured_didt:
-        i_prev, started = state[0:3], state[3]
-        bracket = ca.if_else(started, bracket + di_coeff * (cur - i_prev) / dt, bracket)
-        state_next = ca.vertcat(cur, 1)
-    if switching:
-        bracket = bracket + sw * ca.fmin(ca.fmax(sigma / layer, -1), 1)
-    v_track = gain * bracket  # eq. (12)
-    v = ca.fmin(ca.fmax(v_track, -v_max), v_max)
-    return ca.Function("nonsync_step", [state, ref, meas, q],
-                       [v, state_next, ca.vertcat(v_track, ca.fabs(v_track) > v_max)],
-                       ["state", "reference", "measurement", "constants"],
-                       ["voltage", "state_next", "record"])
 
 
 #: registered law factories: name -> factory(ControlSettings) -> ControlLaw
