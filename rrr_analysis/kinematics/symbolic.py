@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .errors import ForwardKinematicsError, SingularPoseError, UnreachablePoseError
-from .params import RobotParams
+from ..errors import ForwardKinematicsError, SingularPoseError, UnreachablePoseError
+from ..params import RobotParams
 
 __all__ = [
     "CHUNK",
@@ -553,7 +553,7 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
     km = model(params)
     if compiled:
         if not hasattr(km, "_fk_native"):
-            from ._compile import compiled as _native
+            from .._compile import compiled as _native
 
             km._fk_native = _native(km.fk_unrolled)
         (pose,) = km.evaluate(km._fk_native, g, th)
