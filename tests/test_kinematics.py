@@ -117,10 +117,27 @@ def test_batches_equal_single_calls():
     assert_allclose(m.condition_number[5], kin.singularity_measures(P[5]).condition_number)
 
 
+def _count_mapped_rows(monkeypatch):
+    """Record the rows of every mapped call (one entry per chunk)."""
+    rows, mapped = [], kin.batch.BatchEvaluator.mapped
+
+    def spy(self, f, n):
+        rows.append(n)
+        return mapped(self, f, n)
+
+    monkeypatch.setattr(kin.batch.BatchEvaluator, "mapped", spy)
+    return rows
+
+
 def test_batches_longer_than_a_chunk(monkeypatch):
-    monkeypatch.setattr(kin, "CHUNK", 16)
     P = np.column_stack([np.linspace(0.45, 0.55, 40), np.full(40, 0.35), np.zeros(40)])
+    rows = _count_mapped_rows(monkeypatch)
+    kin.inverse_kinematics(P)
+    assert rows == [64]  # one chunk (padded to a power of two) at the default CHUNK
+    monkeypatch.setattr(kin, "CHUNK", 16)  # the package's setting is the one batching reads
+    rows.clear()
     theta = kin.inverse_kinematics(P)
+    assert rows == [16, 16, 8]  # 40 rows: two chunks of 16 and the last 8
     assert_allclose(theta[33], kin.inverse_kinematics(P[33]), atol=0)
 
 

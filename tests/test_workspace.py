@@ -110,6 +110,23 @@ def test_trajectory_crossing_type_II_is_reported():
     assert c.crosses_singularity and not c.ok
 
 
+def test_maps_are_evaluated_in_chunks_of_the_kinematics_setting(monkeypatch):
+    whole = ws.fixed_orientation_map(resolution=10)
+    rows, mapped = [], kin.batch.BatchEvaluator.mapped
+
+    def spy(self, f, n):  # one call per chunk
+        rows.append(n)
+        return mapped(self, f, n)
+
+    monkeypatch.setattr(kin.batch.BatchEvaluator, "mapped", spy)
+    monkeypatch.setattr(kin, "CHUNK", 16)
+    chunked = ws.fixed_orientation_map(resolution=10)
+    # 100 poses in blocks of 4 CHUNK = 64 rows (64 + 36), each block in chunks of 16
+    assert rows == [16, 16, 16, 16, 16, 16, 4]
+    for name in ("reach_margin_m", "det_A_normalized", "det_B_normalized", "condition_number"):
+        np.testing.assert_array_equal(getattr(chunked, name), getattr(whole, name))
+
+
 def test_orientation_workspace():
     o = ws.orientation_workspace(resolution=40, n_phi=72)
     km = kin.model(PAPER)
