@@ -60,14 +60,15 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
     g, single_g = _poses("guess", guess)
     km = model(params)
     if compiled:
-        (pose,) = km.evaluate(km.batch.compiled(km.fk_unrolled), g, th)
+        newton = km.batch.compiled(km.fk_unrolled)
     else:
-        (pose,) = km.evaluate(km.fk_newton, g, th)
+        newton = km.fk_newton
+    pose = km.evaluate(newton, pose0=g, theta=th)["pose"]
     th2 = np.broadcast_to(np.atleast_2d(th), pose.shape)
     res = np.full(len(pose), np.inf)
     ok = np.all(np.isfinite(pose), axis=1)
     if np.any(ok):
-        (r,) = km.evaluate(km.residual, pose[ok], th2[ok])
+        r = km.evaluate(km.residual, pose=pose[ok], theta=th2[ok])["residual"]
         res[ok] = np.max(np.abs(r), axis=1)
     bad = np.flatnonzero(~(res < FK_RESIDUAL_TOL))
     if bad.size:
@@ -183,11 +184,11 @@ def forward_kinematics_all(theta, params=None):
         if len(cands) == 0:
             out.append(np.empty((0, 3)))
             continue
-        (sol,) = km.evaluate(km.fk_newton, cands, row)
+        sol = km.evaluate(km.fk_newton, pose0=cands, theta=row)["pose"]
         ok = np.all(np.isfinite(sol), axis=1)
         sol = sol[ok]
         if len(sol):
-            (r,) = km.evaluate(km.residual, sol, row)
+            r = km.evaluate(km.residual, pose=sol, theta=row)["residual"]
             sol = sol[np.max(np.abs(r), axis=1) < FK_RESIDUAL_TOL]
         sol[:, 2] = _wrap_np(sol[:, 2])
         out.append(_dedupe(sol, km.char_length_m))

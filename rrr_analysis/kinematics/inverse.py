@@ -114,11 +114,12 @@ def inverse_kinematics_full(pose, params=None, mode=None) -> IKSolution:
     arr, single = _poses("pose", pose)
     m = _mode(mode, params)
     km = model(params)
-    theta, rel, plat, absl, dist, margin = km.evaluate(km.ik, arr, m)
-    km.raise_unreachable(margin, dist, None if single else 0)
+    ik = km.evaluate(km.ik, pose=arr, mode=m)
+    km.raise_unreachable(ik["margin"], ik["distance"], None if single else 0)
     pick = (lambda a: a[0]) if single else (lambda a: a)
-    return IKSolution(pick(theta), pick(rel), pick(plat), pick(absl), pick(dist),
-                      tuple(int(v) for v in m))
+    return IKSolution(pick(ik["theta"]), pick(ik["link2_relative"]),
+                      pick(ik["platform_relative"]), pick(ik["link2_absolute"]),
+                      pick(ik["distance"]), tuple(int(v) for v in m))
 
 
 def inverse_kinematics(pose, params=None, mode=None) -> np.ndarray:
@@ -154,12 +155,12 @@ def actuator_trajectory(pose, pose_dot, pose_ddot, params=None, mode=None):
     arr, _ = _poses("pose", pose)
     m = _mode(mode, params)
     km = model(params)
-    th, dth, ddth, margin = km.evaluate(km.ik_rates, np.atleast_2d(arr),
-                                        np.atleast_2d(pose_dot), np.atleast_2d(pose_ddot), m)
-    if np.any(margin < 0):
-        ik = km.evaluate(km.ik, np.atleast_2d(arr), m)
-        km.raise_unreachable(margin, ik[4], 0)
-    return np.unwrap(th, axis=0), dth, ddth
+    r = km.evaluate(km.ik_rates, pose=np.atleast_2d(arr), pose_dot=np.atleast_2d(pose_dot),
+                    pose_ddot=np.atleast_2d(pose_ddot), mode=m)
+    if np.any(r["margin"] < 0):
+        ik = km.evaluate(km.ik, pose=np.atleast_2d(arr), mode=m)
+        km.raise_unreachable(r["margin"], ik["distance"], 0)
+    return np.unwrap(r["theta"], axis=0), r["theta_dot"], r["theta_ddot"]
 
 
 def loop_closure(pose, theta, params=None) -> np.ndarray:
@@ -168,7 +169,7 @@ def loop_closure(pose, theta, params=None) -> np.ndarray:
     arr, single = _poses("pose", pose)
     th, _ = _poses("theta", theta)
     km = model(params)
-    (res,) = km.evaluate(km.residual, arr, th)
+    res = km.evaluate(km.residual, pose=arr, theta=th)["residual"]
     return res[0] if single and th.ndim == 1 else res
 
 
@@ -190,8 +191,8 @@ def jacobians(pose, theta, params=None):
     arr, single_p = _poses("pose", pose)
     th, single_t = _poses("theta", theta)
     km = model(params)
-    A_flat, B_flat = km.evaluate(km.jacobians_flat, arr, th)
-    A, B = (M.reshape(-1, 3, 3, order="F") for M in (A_flat, B_flat))
+    flat = km.evaluate(km.jacobians_flat, pose=arr, theta=th)
+    A, B = (flat[k].reshape(-1, 3, 3, order="F") for k in ("A", "B"))
     return (A[0], B[0]) if single_p and single_t else (A, B)
 
 
@@ -222,20 +223,20 @@ def inverse_jacobian(pose, theta=None, params=None, mode=None) -> np.ndarray:
     return -A / b[..., :, None]
 
 
-
 def _measures_raw(km: KinematicModel, poses: np.ndarray, mode: np.ndarray):
     """Singularity measures of a batch, with the reach margin (no error on unreachable)."""
-    theta, margin, A_h, b, det_A, det_B, det_A_n, det_B_n = km.evaluate(km.measures, poses, mode)
-    A_h = A_h.reshape(-1, 3, 3, order="F")
+    r = km.evaluate(km.measures, pose=poses, mode=mode)
+    A_h = r["A_h"].reshape(-1, 3, 3, order="F")
     with np.errstate(divide="ignore", invalid="ignore"):
-        J_h = -A_h / b[:, :, None]
+        J_h = -A_h / r["B_diag"][:, :, None]
         finite = np.all(np.isfinite(J_h), axis=(1, 2))
         cond = np.full(len(poses), np.inf)
         if np.any(finite):
             s = np.linalg.svd(J_h[finite], compute_uv=False)
             cond[finite] = np.where(s[:, -1] > 0, s[:, 0] / s[:, -1], np.inf)
-    return dict(theta=theta, margin=margin, det_A=det_A[:, 0], det_B=det_B[:, 0],
-                det_A_n=det_A_n[:, 0], det_B_n=det_B_n[:, 0], cond=cond)
+    return dict(theta=r["theta"], margin=r["margin"], det_A=r["det_A"][:, 0],
+                det_B=r["det_B"][:, 0], det_A_n=r["det_A_n"][:, 0], det_B_n=r["det_B_n"][:, 0],
+                cond=cond)
 
 
 def singularity_measures(pose, params=None, mode=None) -> SingularityMeasures:
@@ -252,8 +253,8 @@ def singularity_measures(pose, params=None, mode=None) -> SingularityMeasures:
     m = _mode(mode, params)
     raw = _measures_raw(km, np.atleast_2d(arr), m)
     if np.any(raw["margin"] < 0):
-        ik = km.evaluate(km.ik, np.atleast_2d(arr), m)
-        km.raise_unreachable(raw["margin"], ik[4], None if single else 0)
+        ik = km.evaluate(km.ik, pose=np.atleast_2d(arr), mode=m)
+        km.raise_unreachable(raw["margin"], ik["distance"], None if single else 0)
     pick = (lambda a: a[0]) if single else (lambda a: a)
     return SingularityMeasures(pick(raw["det_A"]), pick(raw["det_B"]), pick(raw["det_A_n"]),
                                pick(raw["det_B_n"]), pick(raw["cond"]), km.char_length_m)

@@ -62,9 +62,9 @@ class KinematicModel:
         ``reach_margin(pose) -> margin`` and ``(pose, mode) -> (margin, det_A_n)``: cheap
         subsets for dense sweeps.
     fk_newton, fk_unrolled : casadi.Function
-        ``(pose0, theta) -> pose`` and ``(guess, theta) -> pose``: Newton on the loop
-        closure from a guess, by ``casadi.rootfinder`` or :data:`FK_UNROLLED_ITERATIONS`
-        unrolled steps (an SX graph that compiles).
+        ``(pose0, theta) -> pose``: Newton on the loop closure from the guess ``pose0``,
+        by ``casadi.rootfinder`` or :data:`FK_UNROLLED_ITERATIONS` unrolled steps (an SX
+        graph that compiles).
     """
 
     def __init__(self, params: RobotParams):
@@ -124,7 +124,8 @@ class KinematicModel:
         )
 
         # Everything a map needs at a pose, in one Function: IK, then both Jacobians.
-        A_ik, B_ik = self.jacobians(pose, th)
+        jac = self.jacobians(pose=pose, theta=th)
+        A_ik, B_ik = jac["A"], jac["B"]
         L = self.char_length_m
         A_h = A_ik @ ca.diag(ca.vertcat(1, 1, 1 / L))
         row_scale = ca.diag(1 / (2 * ca.DM(self.l2)))
@@ -161,12 +162,13 @@ class KinematicModel:
         )
 
         # Newton unrolled for a fixed number of iterations: an SX graph that compiles, for
-        # long batches with good guesses (the simulator's pose along a run)
+        # long batches with good guesses (the simulator's pose along a run).  Its inputs are
+        # named like the rootfinder's (which names x0 "pose0"), so either serves one call.
         xk = pose
         for _ in range(FK_UNROLLED_ITERATIONS):
             xk = xk - ca.solve(ca.substitute(jac_A, pose, xk), ca.substitute(residual, pose, xk))
         self.fk_unrolled = ca.Function("fk_unrolled", [pose, theta], [ca.cse(xk)],
-                                       ["guess", "theta"], ["pose"])
+                                       ["pose0", "theta"], ["pose"])
 
     # -- batched evaluation (see .batch) -------------------------------------------------
     def evaluate(self, f: ca.Function, /, *args, **inputs):
