@@ -1,3 +1,6 @@
+import re
+
+import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
@@ -141,6 +144,28 @@ def test_batches_longer_than_a_chunk(monkeypatch):
     assert_allclose(theta[33], kin.inverse_kinematics(P[33]), atol=0)
 
 
+def test_every_function_is_named_and_evaluates_by_name():
+    km = kin.model(PAPER)
+    functions = [f for f in vars(km).values() if isinstance(f, ca.Function)]
+    assert len(functions) == 10
+    for f in functions:  # CasADi's defaults are i0, i1, ... and o0, o1, ...
+        names = f.name_in() + f.name_out()
+        assert not any(re.fullmatch(r"[io]\d+", n) for n in names), (f.name(), names)
+    P = np.array([[0.5, 0.35, 0.0], [0.45, 0.3, 0.1], [0.55, 0.4, -0.1]])
+    mode = np.ones(3)
+    by_name = km.evaluate(km.ik, pose=P, mode=mode)
+    assert list(by_name) == km.ik.name_out()
+    for name, value in zip(km.ik.name_out(), km.evaluate(km.ik, P, mode), strict=True):
+        np.testing.assert_array_equal(by_name[name], value)
+    assert km.evaluate(km.ik, pose=np.empty((0, 3)), mode=mode)["theta"].shape == (0, 3)
+    with pytest.raises(TypeError, match=r"missing \['mode'\]"):
+        km.evaluate(km.ik, pose=P)
+    with pytest.raises(TypeError, match=r"unknown \['guess'\]"):
+        km.evaluate(km.ik, pose=P, mode=mode, guess=P)
+    with pytest.raises(TypeError, match="all by position or all by name"):
+        km.evaluate(km.ik, P, mode=mode)
+
+
 def test_type_II_singularity_at_concurrent_link2_lines():
     """Build a robot whose three link-2 lines meet at one point Q: det A = 0 there."""
     pose = np.array([0.5, 0.3, 0.1])
@@ -175,7 +200,7 @@ def _stretched_pose(chain, length):
             [np.cos(ang), np.sin(ang)])
         pose = np.array([P[0], P[1], 0.0])
         km = kin.model(PAPER)
-        margin = km.evaluate(km.reach, pose)[0][0]
+        margin = km.evaluate(km.reach, pose=pose)["margin"][0]
         others = [i for i in range(3) if i != chain]
         if np.all(margin[others] > 0.05):
             return pose

@@ -107,7 +107,7 @@ class BatchEvaluator:
 
     def _rows(self, f: ca.Function, inputs) -> list[np.ndarray]:
         rows = [np.atleast_2d(np.asarray(a, dtype=float)) for a in inputs]
-        n = max(r.shape[0] for r in rows)
+        (n,) = np.broadcast_shapes(*(r.shape[:1] for r in rows))  # 1 row broadcasts
         cols = [np.broadcast_to(r, (n, r.shape[1])) for r in rows]
         outs = [np.empty((n, f.numel_out(i))) for i in range(f.n_out())]
         chunk = chunk_size()
