@@ -75,10 +75,11 @@ class _Locus:
         if len(xy) == 0:
             return np.empty(0), np.empty(0)
         poses = np.column_stack([xy, np.full(len(xy), self.phi)])
-        margin, det_a = self.km.evaluate(self.km.det_A_margin, poses, self.mode)
+        r = self.km.evaluate(self.km.det_A_margin, pose=poses, mode=self.mode)
+        margin = r["margin"]
         if skip_chain is not None:
             margin = np.where(np.arange(3)[None, :] == skip_chain[:, None], np.inf, margin)
-        return margin.min(axis=1), det_a[:, 0]
+        return margin.min(axis=1), r["det_A_n"][:, 0]
 
     def exit_along(self, a, b):
         """Parameter s in [0, 1] where the segment a -> b (``a`` reachable) first leaves the
@@ -405,8 +406,8 @@ def distance_to_singularity(poses, params=None, mode=None, grid_step_m=0.0025,
     type_I, type_II = np.full(n, np.nan), np.full(n, np.nan)
     if n == 0:
         return type_I, type_II
-    margin, det0 = km.evaluate(km.det_A_margin, poses, m)
-    margin = margin.min(axis=1)
+    at_poses = km.evaluate(km.det_A_margin, pose=poses, mode=m)
+    margin, det0 = at_poses["margin"].min(axis=1), at_poses["det_A_n"]
     inside = margin >= 0
     type_I[inside] = np.where(margin[inside] <= max_radius_m, margin[inside], np.inf)
     for phi in np.unique(poses[inside, 2]):

@@ -374,7 +374,7 @@ def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bou
     with tqdm(total=len(poses), desc="orientation workspace", unit="pose", unit_scale=True,
               delay=1.0, disable=None if progress else True, leave=False) as bar:
         for start in range(0, len(poses), step):
-            (margin,) = km.evaluate(km.reach, poses[start:start + step])
+            margin = km.evaluate(km.reach, pose=poses[start:start + step])["margin"]
             reach[start:start + step] = margin.min(axis=1) >= 0
             bar.update(min(step, len(poses) - start))
     cube = reach.reshape(X.shape).transpose(1, 0, 2)  # -> [iy, ix, k]

@@ -40,7 +40,7 @@ def test_reachable_region_is_the_intersection_of_annuli():
     pts = np.column_stack([rng.uniform(x0, x1, 200_000), rng.uniform(y0, y1, 200_000),
                            np.zeros(200_000)])
     km = kin.model(PAPER)
-    inside = km.evaluate(km.reach, pts)[0].min(axis=1) >= 0
+    inside = km.evaluate(km.reach, pose=pts)["margin"].min(axis=1) >= 0
     mc_area = inside.mean() * (x1 - x0) * (y1 - y0)
     assert m.reachable_area_m2 == pytest.approx(mc_area, rel=0.03)
     # the measures are NaN exactly where unreachable, finite elsewhere
@@ -132,7 +132,7 @@ def test_orientation_workspace():
     km = kin.model(PAPER)
     iy, ix = 20, 20
     poses = np.column_stack([np.full(72, o.x_m[ix]), np.full(72, o.y_m[iy]), o.phi_rad])
-    expected = km.evaluate(km.reach, poses)[0].min(axis=1) >= 0
+    expected = km.evaluate(km.reach, pose=poses)["margin"].min(axis=1) >= 0
     assert_allclose(o.reachable[iy, ix], expected)
     assert o.range_rad[iy, ix] == pytest.approx(expected.sum() * 2 * np.pi / 72)
     s = o.summary()
@@ -253,10 +253,10 @@ def _dense_type_II_points(box, h=5e-4, arc_step=1e-5):
     x = np.arange(box[0], box[1], h)
     y = np.arange(box[2], box[3], h)
     X, Y = np.meshgrid(x, y)
-    mg, dA = km.evaluate(km.det_A_margin, np.column_stack([X.ravel(), Y.ravel(),
-                                                           np.zeros(X.size)]), mode)
-    r = (mg.min(axis=1) >= 0).reshape(X.shape)
-    dA = dA[:, 0].reshape(X.shape)
+    grid = km.evaluate(km.det_A_margin, pose=np.column_stack([X.ravel(), Y.ravel(),
+                                                              np.zeros(X.size)]), mode=mode)
+    r = (grid["margin"].min(axis=1) >= 0).reshape(X.shape)
+    dA = grid["det_A_n"][:, 0].reshape(X.shape)
     hit = np.zeros_like(r)
     for a, b in (((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
                  ((slice(1, None), slice(None)), (slice(None, -1), slice(None)))):
@@ -276,7 +276,8 @@ def _dense_type_II_points(box, h=5e-4, arc_step=1e-5):
                 continue
             # on the boundary: inside the other two annuli
             on = np.array([_annulus_distance([*p, 0.0]) for p in q]) > -1e-12
-            qm, qd = km.evaluate(km.det_A_margin, np.column_stack([q, np.zeros(len(q))]), mode)
+            qd = km.evaluate(km.det_A_margin, pose=np.column_stack([q, np.zeros(len(q))]),
+                             mode=mode)["det_A_n"]
             flip = on[1:] & on[:-1] & (np.sign(qd[1:, 0]) != np.sign(qd[:-1, 0]))
             pts.append(q[1:][flip])
     return np.vstack(pts)
