@@ -116,6 +116,11 @@ def _run(prog):
                 signal_exc = _interrupt_in(exc)
                 if signal_exc is not None:  # Ctrl-C inside a C extension (CasADi, numpy)
                     return _interrupted(prog, signal_exc)
+                if _interrupt.requested() is not None:
+                    # a failure that a recorded signal caused without chaining it (an
+                    # import cut short by Ctrl-C surfaces as an ImportError)
+                    return _interrupted(prog, _Terminated() if _interrupt.requested() ==
+                                        signal.SIGTERM else KeyboardInterrupt())
                 print(f"{prog}: failed ({type(exc).__name__}: {exc}); the output folder is "
                       "as it was", file=sys.stderr)
                 return 1

@@ -139,7 +139,8 @@ def _bodies(params: RobotParams, pose, mode):
     """Centres of mass, angles, masses and inertias of every moving body, as SX of pose."""
     g = params.geometry
     km = kin.model(params)
-    theta, _, _, link2_abs, _, _ = km.ik(pose, mode)
+    ik = km.ik(pose=pose, mode=mode)
+    theta, link2_abs = ik["theta"], ik["link2_absolute"]
     I1, I2, Ip = params.inertias()
     m = params.masses
     P, phi = pose[:2], pose[2]
@@ -208,7 +209,8 @@ def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
             f"folded (type I singularity; sine of its elbow angle {sine[k, chain]:.3g}): the "
             "mass matrix is unbounded there")
     m = kin._mode(mode, params)
-    (flat,) = kin.model(params).evaluate(_mass_matrix_function(params), np.atleast_2d(pose), m)
+    flat = kin.model(params).evaluate(_mass_matrix_function(params), pose=np.atleast_2d(pose),
+                                      mode=m)["M"]
     M = flat.reshape(-1, 3, 3, order="F")
     if not np.all(np.isfinite(M)):
         k = int(np.argmax(~np.all(np.isfinite(M), axis=(1, 2))))
@@ -415,7 +417,8 @@ class DecoupledPlant(Plant):
         """Exact ZOH discretization (Ad, Bd) (cached per period)."""
         key = ("zoh", float(dt_s))
         if key not in self._cache:
-            A, B, _, _ = _jacobians(self, np.zeros(self.nx), np.zeros(self.nu))
+            jac = _jacobians(self, np.zeros(self.nx), np.zeros(self.nu))
+            A, B = jac["A"], jac["B"]
             self._cache[key] = _zoh(A, B, dt_s)
         Ad, Bd = self._cache[key]
         return Ad.copy(), Bd.copy()
@@ -741,7 +744,7 @@ def _jacobians(plant: Plant, x0, u0):
             f"{plant.name}_linearization", [x, u],
             [ca.jacobian(f, x), ca.jacobian(f, u), ca.jacobian(h, x), ca.jacobian(h, u)],
             ["x", "u"], ["A", "B", "C", "D"])
-    return [np.asarray(M) for M in plant._cache[key](x0, u0)]
+    return {k: np.asarray(M) for k, M in plant._cache[key](x=x0, u=u0).items()}
 
 
 def linearize(plant: Plant, x0, u0) -> control.StateSpace:
@@ -755,7 +758,8 @@ def linearize(plant: Plant, x0, u0) -> control.StateSpace:
     if x0.shape != (plant.nx,) or u0.shape != (plant.nu,):
         raise ValueError(f"linearize: x0 needs {plant.nx} and u0 {plant.nu} values, got "
                          f"{x0.shape} and {u0.shape}")
-    A, B, C, D = _jacobians(plant, x0, u0)
+    jac = _jacobians(plant, x0, u0)
+    A, B, C, D = (jac[k] for k in ("A", "B", "C", "D"))
     return control.StateSpace(A, B, C, D, states=list(plant.state_names),
                               inputs=list(plant.input_names), outputs=list(plant.output_names),
                               name=f"{plant.name}_lin")

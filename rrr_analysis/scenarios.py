@@ -422,6 +422,19 @@ class Scenario:
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"scenario TOML: {exc}") from None
 
+    def reference(self):
+        """The sample times t = k dt_s of the run and the reference poses there:
+        ``(t (n + 1,), poses (n + 1, 3))``."""
+        t = np.arange(int(round(self.duration_s / self.dt_s)) + 1) * self.dt_s
+        return t, self.trajectory.sample(t)[0]
+
+    def check_workspace(self, params=None, **options):
+        """:func:`rrr_analysis.workspace.check_trajectory` of this scenario's reference at
+        the run's sample times (``options`` go to it: ``tol``, ``mode``, ...)."""
+        from .workspace import check_trajectory
+
+        return check_trajectory(*self.reference(), params=params, **options)
+
     # -- changing it -------------------------------------------------------------------------
 
     def replace(self, **overrides) -> Scenario:

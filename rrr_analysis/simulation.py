@@ -298,11 +298,14 @@ def _build_fused_chunk(law_key, law_build, plant_step, plant_measure, chunk):
     from ._compile import compiled
 
     law_step = law_build()
-    x, s = ca.MX.sym("x", plant_step.size1_in(0)), ca.MX.sym("state", law_step.size1_in(0))
+    x = ca.MX.sym("x", plant_step.size1_in("x"))
+    s = ca.MX.sym("state", law_step.size1_in("state"))
     ref, tau = ca.MX.sym("reference", 9), ca.MX.sym("torque", 3)
-    p, q = ca.MX.sym("p", plant_step.size1_in(2)), ca.MX.sym("q", law_step.size1_in(3))
-    out = law_step(state=s, reference=ref, measurement=plant_measure(x), constants=q)
-    x_next = plant_step(x, ca.vertcat(out["voltage"], tau), p)
+    p = ca.MX.sym("p", plant_step.size1_in("constants"))
+    q = ca.MX.sym("q", law_step.size1_in("constants"))
+    y = plant_measure(x=x)["measurement"]
+    out = law_step(state=s, reference=ref, measurement=y, constants=q)
+    x_next = plant_step(x=x, u=ca.vertcat(out["voltage"], tau), constants=p)["x_next"]
     period = ca.Function("period", [x, s, ref, tau, p, q],
                          [x_next, out["state_next"], out["voltage"], out["record"]])
     loop = period.mapaccum("periods", chunk, 2)  # x and the law state carry over
@@ -328,7 +331,6 @@ def _fused_loop(law, context, plant, engine):
         return None
     step, measure, p = make_plant_step(context.dt_s)
     chunk = _fused_chunk(sym.key, sym.build, step, measure, CHUNK)
-    widths = dict(sym.records)
 
     # one call per chunk through a buffer: a (rows, cols) matrix of CasADi is column-major,
     # the memory of a C-ordered numpy array (cols, rows)
@@ -412,7 +414,8 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     tau = sc.disturbance.torques(t[:-1], rng)
 
     pose_f, vel, acc = sc.trajectory.sample(t_fine)
-    th_r, dth_r, ddth_r = kin.actuator_trajectory(pose_f, vel, acc, params, mode)
+    th_r, dth_r, ddth_r = kin.actuator_trajectory(pose_f, vel, acc, params, mode,
+                                                  compiled=True)
     pose_ref = pose_f[:n * m_in + 1:m_in]
     x = plant.rest_state(sc.initial_pose)
     substeps = sc.substeps

@@ -500,3 +500,24 @@ def test_a_signal_in_a_callback_python_cannot_raise_from_is_one_line(capsys, mon
 
     assert cli._run("rrr-x")(other)([]) == 0
     assert [str(e) for e in shown] == ["not a signal"]
+
+
+def test_a_failure_after_a_recorded_signal_is_the_interrupt(capsys):
+    """Ctrl-C during an import can surface as an unchained ImportError: once the signal is
+    recorded, the command ends as interrupted (130), not as failed (1)."""
+    from rrr_analysis import _interrupt, cli
+
+    def body(argv):
+        try:
+            _interrupt.request(signal.SIGINT)
+        except KeyboardInterrupt:
+            pass
+        raise ImportError("cannot import name 'x' (most likely due to a circular import)")
+
+    assert cli._run("rrr-x")(body)([]) == 130
+    assert "interrupted" in one_line(capsys.readouterr().err)
+
+    def failing(argv):
+        raise ImportError("a real one")
+
+    assert cli._run("rrr-x")(failing)([]) == 1

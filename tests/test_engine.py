@@ -317,3 +317,13 @@ def test_the_compiled_loop_reports_a_divergence_like_the_python_steps():
 def test_engine_must_be_known():
     with pytest.raises(ConfigError, match="engine = 'fast'"):
         rrr.simulate(1, "NONSYNC", engine="fast")
+
+
+def test_the_workspace_check_takes_the_scenarios_trajectory():
+    paper = get_scenario(1).check_workspace()
+    t, poses = rrr.paper_trajectory()
+    assert_allclose(paper.min_distance_m, rrr.check_trajectory(t, poses).min_distance_m)
+    # a quintic that runs out of the reachable workspace fails the check
+    out = get_scenario(1).replace(trajectory=QuinticTrajectory((0.5, 0.35, 0), (2.0, 0.35, 0),
+                                                               2.0), duration_s=2.0)
+    assert paper.ok and not out.check_workspace().ok

@@ -57,9 +57,10 @@ def test_sync_lyapunov_is_the_pidnn_V2_and_applies_to_any_run():
 
 def test_eta_of_step_k_first_moves_the_error_at_sample_k_plus_2(monkeypatch):
     """The engine's timing behind aligned_dV2: a different eta(k) (a different w(k+1))
-    leaves theta(k+1) bit for bit and changes theta(k+2)."""
+    leaves theta(k+1) bit for bit and changes theta(k+2).  Step by step (the compiled loop
+    does not call PIDNN.step; it gives the same results, tested in test_engine.py)."""
     k0 = 5
-    base = simulate(1, "SYNC2", duration_s=0.2)
+    base = simulate(1, "SYNC2", duration_s=0.2, engine="python")
     original = PIDNN.step
 
     def perturbed(self, e):
@@ -70,7 +71,7 @@ def test_eta_of_step_k_first_moves_the_error_at_sample_k_plus_2(monkeypatch):
         return out
 
     monkeypatch.setattr(PIDNN, "step", perturbed)
-    moved = simulate(1, "SYNC2", duration_s=0.2)
+    moved = simulate(1, "SYNC2", duration_s=0.2, engine="python")
     assert np.array_equal(moved.theta[:k0 + 2], base.theta[:k0 + 2])
     assert np.any(moved.theta[k0 + 2] != base.theta[k0 + 2])
     V2a, V2b = sync_lyapunov(base.tracking_error), sync_lyapunov(moved.tracking_error)

@@ -47,7 +47,7 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
     compiled : bool
         Use :data:`FK_UNROLLED_ITERATIONS` Newton steps compiled to native code instead
         of ``casadi.rootfinder`` (for long batches with close guesses, such as a simulated
-        run; 20 times faster there).  The same residual check applies.
+        run; 20 times faster there).  The same residual check applies (compiled too).
 
     Raises
     ------
@@ -68,7 +68,8 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
     res = np.full(len(pose), np.inf)
     ok = np.all(np.isfinite(pose), axis=1)
     if np.any(ok):
-        r = km.evaluate(km.residual, pose=pose[ok], theta=th2[ok])["residual"]
+        residual = km.batch.compiled(km.residual) if compiled else km.residual
+        r = km.evaluate(residual, pose=pose[ok], theta=th2[ok])["residual"]
         res[ok] = np.max(np.abs(r), axis=1)
     bad = np.flatnonzero(~(res < FK_RESIDUAL_TOL))
     if bad.size:

@@ -136,11 +136,13 @@ def inverse_kinematics(pose, params=None, mode=None) -> np.ndarray:
     return inverse_kinematics_full(pose, params, mode).theta
 
 
-def actuator_trajectory(pose, pose_dot, pose_ddot, params=None, mode=None):
+def actuator_trajectory(pose, pose_dot, pose_ddot, params=None, mode=None, compiled=False):
     """Actuated angles and their first two time derivatives along a platform trajectory.
 
     theta' = J pose' and theta'' = J pose'' + (dJ/dt) pose', exact by CasADi AD.  The
     angles are unwrapped along the trajectory (continuous, not folded into (-pi, pi]).
+    ``compiled``: evaluate the same expressions as native code (the simulator's use: the
+    same numbers, several times faster on long trajectories).
 
     Returns
     -------
@@ -155,7 +157,8 @@ def actuator_trajectory(pose, pose_dot, pose_ddot, params=None, mode=None):
     arr, _ = _poses("pose", pose)
     m = _mode(mode, params)
     km = model(params)
-    r = km.evaluate(km.ik_rates, pose=np.atleast_2d(arr), pose_dot=np.atleast_2d(pose_dot),
+    rates = km.batch.compiled(km.ik_rates) if compiled else km.ik_rates
+    r = km.evaluate(rates, pose=np.atleast_2d(arr), pose_dot=np.atleast_2d(pose_dot),
                     pose_ddot=np.atleast_2d(pose_ddot), mode=m)
     if np.any(r["margin"] < 0):
         ik = km.evaluate(km.ik, pose=np.atleast_2d(arr), mode=m)
