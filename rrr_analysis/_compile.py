@@ -1,25 +1,80 @@
 """Compile a CasADi Function to native code for the simulator's hot loop.
 
-The generated C is compiled with the system C compiler into a per-process temporary folder
-(about 0.5 s for the multibody right-hand side, 5 times faster to evaluate than CasADi's
-virtual machine).  Where no compiler works, the Function is used as it is, with a warning.
+The generated C is compiled with the system C compiler (about 0.5 s for the multibody
+right-hand side, which then evaluates 5 times faster than on CasADi's virtual machine) and
+kept in an on-disk cache shared by all processes of the user, so that only the first process
+to need a Function pays for the compiler.
+
+The cache folder is ``$RRR_ANALYSIS_CACHE``, else ``$XDG_CACHE_HOME/rrr_analysis``, else
+``~/.cache/rrr_analysis``; the libraries live in a versioned subfolder of it, one file per
+sha256 of the generated C, the compiler command and flags, the CasADi version and the
+platform.  A library is built in a private folder beside its final name and moved there with
+``os.replace``, so that no process ever loads a half-written file; it ends with a checksum,
+and one that is damaged (truncated, overwritten) or does not load is built again.  Where the
+cache folder cannot be created or written, the libraries go to a per-process temporary
+folder, removed at exit.  Where no compiler works, the Function is used as it is, with a
+warning.  The least recently used libraries go when the cache passes
+:data:`MAX_CACHE_BYTES`.
 """
 
 from __future__ import annotations
 
 import atexit
+import hashlib
 import os
+import platform
+import shlex
 import shutil
+import signal
 import subprocess
+import sys
 import tempfile
+import time
 import warnings
+from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiled"]
+__all__ = ["compiled", "cache_folder"]
 
+#: bump when the layout or the build changes: old libraries are then never loaded
+CACHE_VERSION = "v1"
+#: what the compiler is given besides the source and the output
+CFLAGS = ("-shared", "-fPIC", "-O1", "-pipe")
+#: the cache's size beyond which the least recently used libraries are removed, bytes
+#: (a multibody plant is about 50 kB; every mismatch factor or robot is a plant of its own)
+MAX_CACHE_BYTES = 256 * 2**20
+#: a build folder older than this was left by a killed process, s
+STALE_BUILD_S = 24 * 3600
+#: ends every cached library, followed by the sha256 of the bytes before it (the dynamic
+#: loader ignores bytes past the ELF data)
+SEAL = b"\0rrr_analysis-sha256:"
+
+# Per-process state, as a compiler cache needs: what this process has loaded, and its
+# fallback folder.
+_LOADED: dict = {}
 _DIR = None
-_CACHE: dict = {}
+
+
+class _CompileError(RuntimeError):
+    pass
+
+
+def cache_folder() -> Path:
+    """The folder of this version's compiled libraries (it may not exist yet).
+
+    Raises
+    ------
+    RuntimeError
+        If no cache folder is set and the home folder cannot be determined.
+    """
+    root = os.environ.get("RRR_ANALYSIS_CACHE")
+    if not root:
+        xdg = os.environ.get("XDG_CACHE_HOME")
+        # the XDG spec: a relative XDG_CACHE_HOME is invalid and is ignored
+        base = Path(xdg) if xdg and os.path.isabs(xdg) else Path.home() / ".cache"
+        root = base / "rrr_analysis"
+    return Path(os.path.abspath(root)) / f"compiled-{CACHE_VERSION}"
 
 
 def _workdir():
@@ -27,33 +82,178 @@ def _workdir():
     if _DIR is None:
         _DIR = tempfile.mkdtemp(prefix="rrr_analysis_cc_")
         atexit.register(shutil.rmtree, _DIR, ignore_errors=True)
-    return _DIR
+    return Path(_DIR)
+
+
+def _compiler():
+    """The compiler's command (``$CC`` may hold arguments, as in ``ccache gcc``), or None."""
+    try:
+        argv = shlex.split(os.environ.get("CC") or "gcc")
+    except ValueError:
+        return None
+    return argv if argv and shutil.which(argv[0]) is not None else None
+
+
+def _key(code: str, argv) -> str:
+    h = hashlib.sha256()
+    for part in (CACHE_VERSION, ca.__version__, sys.platform, platform.machine(),
+                 shlex.join([*argv, *CFLAGS]), code):
+        h.update(part.encode())
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def _seal(lib: Path):
+    data = lib.read_bytes()
+    with open(lib, "ab") as fh:
+        fh.write(SEAL + hashlib.sha256(data).digest())
+
+
+def _intact(lib: Path) -> bool:
+    """Whether ``lib`` is whole: a truncated or damaged library can crash the process that
+    loads it (SIGBUS), so it is checked before it is loaded."""
+    try:
+        data = lib.read_bytes()
+    except OSError:
+        return False
+    n = len(SEAL) + hashlib.sha256().digest_size
+    body, seal = data[:-n], data[-n:]
+    return len(data) > n and seal == SEAL + hashlib.sha256(body).digest()
+
+
+def _load(name, lib: Path):
+    """The library's Function, or None if it is missing, damaged or does not load."""
+    if not _intact(lib):
+        return None
+    try:
+        out = ca.external(name, str(lib))
+    except RuntimeError:  # not a library, or without the Function
+        return None
+    try:
+        os.utime(lib)  # recently used: the last to be evicted
+    except OSError:
+        pass
+    return out
+
+
+def _run(cmd, scratch):
+    """Run the compiler in ``scratch``, with its own temporary files there too.
+
+    In a session of its own, so that on Ctrl-C or any error the whole compiler (driver,
+    cc1, as, ld) is killed before its folder is removed: nothing can write there after.
+    """
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env={**os.environ, "TMPDIR": str(scratch)},
+                            cwd=scratch, start_new_session=True)
+    try:
+        _, err = proc.communicate()
+    except BaseException:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except OSError:
+            pass
+        proc.wait()
+        raise
+    if proc.returncode != 0:
+        lines = err.decode(errors="replace").strip().splitlines()
+        raise _CompileError(f"{shlex.join(cmd[:1])} exited with status {proc.returncode}"
+                            + (f": {lines[0]}" if lines else ""))
+
+
+def _build(name, code, argv, folder: Path, filename) -> Path:
+    """Compile ``code`` to ``folder/filename``, never leaving anything else behind.
+
+    Raises
+    ------
+    OSError
+        If ``folder`` cannot be created or written.
+    _CompileError
+        If the compiler fails.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as build:
+        (Path(build) / f"{name}.c").write_text(code, encoding="utf-8")
+        # relative names: the same library, byte for byte, whichever folder it is built in
+        _run([*argv, *CFLAGS, f"{name}.c", "-o", f"{name}.so"], build)
+        _seal(Path(build) / f"{name}.so")
+        os.replace(Path(build) / f"{name}.so", folder / filename)  # the old or the new, never half
+    return folder / filename
+
+
+def _prune(folder: Path, keep: Path):
+    """Remove the least recently used libraries past :data:`MAX_CACHE_BYTES`, and build
+    folders a killed process left.  Best effort: another process may be doing the same."""
+    now = time.time()
+    libs = []
+    try:
+        entries = list(os.scandir(folder))
+        total = keep.stat().st_size
+    except OSError:
+        return
+    for e in entries:
+        try:
+            st = e.stat(follow_symlinks=False)
+            if e.name.startswith(".build-") and now - st.st_mtime > STALE_BUILD_S:
+                shutil.rmtree(e.path, ignore_errors=True)
+            elif e.name.endswith(".so") and e.path != str(keep):
+                libs.append((st.st_mtime, st.st_size, e.path))
+        except OSError:
+            continue
+    total += sum(size for _, size, _ in libs)
+    for _, size, path in sorted(libs):
+        if total <= MAX_CACHE_BYTES:
+            break
+        try:
+            os.unlink(path)
+        except OSError:
+            continue
+        total -= size
+
+
+def _native(f: ca.Function) -> ca.Function:
+    argv = _compiler()
+    if argv is None:
+        warnings.warn(f"no C compiler ({os.environ.get('CC') or 'gcc'}) found; {f.name()} runs "
+                      "on CasADi's virtual machine, which is slower", RuntimeWarning, stacklevel=3)
+        return f
+    name = f.name()
+    gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    gen.add(f)
+    code = gen.dump()
+    filename = f"{name}-{_key(code, argv)}.so"
+    try:
+        folder = cache_folder()
+    except RuntimeError:  # no home folder
+        folder = None
+    for seen in (folder, _DIR):  # built before, by any process or by this one
+        out = _load(name, Path(seen) / filename) if seen is not None else None
+        if out is not None:
+            return out
+    try:
+        try:
+            if folder is None:
+                raise OSError("no cache folder")
+            lib = _build(name, code, argv, folder, filename)
+            _prune(folder, lib)
+        except OSError:  # read-only or unusable cache: this process's own folder
+            lib = _build(name, code, argv, _workdir(), filename)
+        out = _load(name, lib)
+        if out is None:
+            raise _CompileError(f"the compiled library {lib} does not load")
+        return out
+    except (_CompileError, OSError) as exc:
+        warnings.warn(f"could not compile {name} ({exc}); using CasADi's virtual machine, which "
+                      "is slower", RuntimeWarning, stacklevel=3)
+        return f
 
 
 def compiled(f: ca.Function) -> ca.Function:
-    """``f`` compiled to a shared library and loaded back (same name, inputs, outputs)."""
+    """``f`` compiled to a shared library and loaded back (same name, inputs, outputs).
+
+    The library comes from the on-disk cache when a process has built it before; ``f``
+    itself is returned, with a warning, where no compiler works.
+    """
     key = (f.name(), f.serialize())
-    if key in _CACHE:
-        return _CACHE[key]
-    cc = os.environ.get("CC", "gcc")
-    out = f
-    if shutil.which(cc) is not None:
-        d = _workdir()
-        stem = f"{f.name()}_{len(_CACHE)}"
-        try:
-            gen = ca.CodeGenerator(f"{stem}.c", {"with_header": False})
-            gen.add(f)
-            gen.generate(d + os.sep)
-            lib = os.path.join(d, f"{stem}.so")
-            subprocess.run([cc, "-shared", "-fPIC", "-O1", os.path.join(d, f"{stem}.c"), "-o",
-                            lib], check=True, capture_output=True)
-            out = ca.external(f.name(), lib)
-        except (subprocess.CalledProcessError, RuntimeError, OSError) as exc:
-            warnings.warn(f"could not compile {f.name()} ({exc}); using CasADi's virtual "
-                          "machine, which is slower", RuntimeWarning, stacklevel=2)
-            out = f
-    else:
-        warnings.warn(f"no C compiler ({cc}) found; {f.name()} runs on CasADi's virtual "
-                      "machine, which is slower", RuntimeWarning, stacklevel=2)
-    _CACHE[key] = out
-    return out
+    if key not in _LOADED:
+        _LOADED[key] = _native(f)
+    return _LOADED[key]
