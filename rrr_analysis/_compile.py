@@ -12,9 +12,9 @@ platform.  A library is built in a private folder beside its final name and move
 ``os.replace``, so that no process ever loads a half-written file; it ends with a checksum,
 and one that is damaged (truncated, overwritten) or does not load is built again.  Where the
 cache folder cannot be created or written, the libraries go to a per-process temporary
-folder, removed at exit.  Where no compiler works, the Function is used as it is, with a
-warning.  The least recently used libraries go when the cache passes
-:data:`MAX_CACHE_BYTES`.
+folder, removed at exit.  Where no compiler works, the Function is used as it is, with one
+warning per process (none after :func:`quiet`, or with ``RRR_ANALYSIS_QUIET=1``).  The least
+recently used libraries go when the cache passes :data:`MAX_CACHE_BYTES`.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compiled", "cache_folder"]
+__all__ = ["compiled", "cache_folder", "quiet"]
 
 #: bump when the layout or the build changes: old libraries are then never loaded
 CACHE_VERSION = "v1"
@@ -50,14 +50,33 @@ STALE_BUILD_S = 24 * 3600
 #: loader ignores bytes past the ELF data)
 SEAL = b"\0rrr_analysis-sha256:"
 
-# Per-process state, as a compiler cache needs: what this process has loaded, and its
-# fallback folder.
+# Per-process state, as a compiler cache needs: what this process has loaded, its fallback
+# folder, and whether the one warning has been given.
 _LOADED: dict = {}
 _DIR = None
+_WARNED = False
+_QUIET = False
 
 
 class _CompileError(RuntimeError):
     pass
+
+
+def quiet(flag: bool = True) -> None:
+    """Give no warning when a Function has to run on CasADi's virtual machine.
+
+    For the command-line tools' ``--quiet``; ``RRR_ANALYSIS_QUIET=1`` does the same.
+    """
+    global _QUIET
+    _QUIET = bool(flag)
+
+
+def _warn_once(message):
+    global _WARNED
+    if _WARNED or _QUIET or os.environ.get("RRR_ANALYSIS_QUIET", "") not in ("", "0"):
+        return
+    _WARNED = True
+    warnings.warn(message, RuntimeWarning, stacklevel=4)
 
 
 def cache_folder() -> Path:
@@ -213,8 +232,8 @@ def _prune(folder: Path, keep: Path):
 def _native(f: ca.Function) -> ca.Function:
     argv = _compiler()
     if argv is None:
-        warnings.warn(f"no C compiler ({os.environ.get('CC') or 'gcc'}) found; {f.name()} runs "
-                      "on CasADi's virtual machine, which is slower", RuntimeWarning, stacklevel=3)
+        _warn_once(f"no C compiler ({os.environ.get('CC') or 'gcc'}) found: CasADi Functions "
+                   "run on CasADi's virtual machine, which is slower (set CC to a C compiler)")
         return f
     name = f.name()
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
@@ -242,8 +261,8 @@ def _native(f: ca.Function) -> ca.Function:
             raise _CompileError(f"the compiled library {lib} does not load")
         return out
     except (_CompileError, OSError) as exc:
-        warnings.warn(f"could not compile {name} ({exc}); using CasADi's virtual machine, which "
-                      "is slower", RuntimeWarning, stacklevel=3)
+        _warn_once(f"could not compile {name} ({exc}): it and any other Function that fails "
+                   "to compile run on CasADi's virtual machine, which is slower")
         return f
 
 
@@ -251,7 +270,7 @@ def compiled(f: ca.Function) -> ca.Function:
     """``f`` compiled to a shared library and loaded back (same name, inputs, outputs).
 
     The library comes from the on-disk cache when a process has built it before; ``f``
-    itself is returned, with a warning, where no compiler works.
+    itself is returned (and one warning given per process) where no compiler works.
     """
     key = (f.name(), f.serialize())
     if key not in _LOADED:

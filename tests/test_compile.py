@@ -161,6 +161,29 @@ def test_a_corrupt_library_is_built_again(tmp_path, env, damage):
     assert runs(tmp_path) == 2
 
 
+@pytest.mark.parametrize("cc", ["no-such-compiler", "false"])
+def test_without_a_working_compiler_one_warning_for_all_functions(tmp_path, env, cc):
+    env["CC"] = str(tmp_path / cc) if cc == "no-such-compiler" else cc
+    out = child(env, "toy1,toy2")
+    assert_correct(out, "toy1,toy2", native=False)
+    assert len(out["warnings"]) == 1, out["warnings"]
+    assert "virtual machine" in out["warnings"][0]
+    cache = Path(env["RRR_ANALYSIS_CACHE"])
+    assert not cache.exists() or [p for p in cache.rglob("*") if p.is_file()] == []
+    assert list(Path(env["TMPDIR"]).iterdir()) == []
+
+
+@pytest.mark.parametrize("how", ["quiet()", "RRR_ANALYSIS_QUIET=1"])
+def test_quiet_gives_no_warning(tmp_path, env, how):
+    env["CC"] = str(tmp_path / "no-such-compiler")
+    if how == "quiet()":
+        out = child(env, "toy1,toy2", "--quiet")
+    else:
+        out = child({**env, "RRR_ANALYSIS_QUIET": "1"}, "toy1,toy2")
+    assert_correct(out, "toy1,toy2", native=False)
+    assert out["warnings"] == []
+
+
 def test_an_unusable_cache_folder_compiles_into_tmpdir_silently(tmp_path, env):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
