@@ -12,6 +12,7 @@ import argparse
 import functools
 import signal
 import sys
+import warnings
 from pathlib import Path
 
 from . import _interrupt
@@ -47,6 +48,15 @@ def _quiet_unraisable(previous):
         previous(unraisable)
 
     return hook
+
+
+def _one_line_warning(prog):
+    """Warnings as one line, ``prog: warning: message`` (no file, line or source)."""
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"{prog}: warning: {message}", file=file or sys.stderr)
+
+    return show
 
 
 def _interrupt_in(exc):
@@ -104,6 +114,8 @@ def _run(prog):
                 pass
             previous_hook = sys.unraisablehook
             sys.unraisablehook = _quiet_unraisable(previous_hook)
+            previous_show = warnings.showwarning
+            warnings.showwarning = _one_line_warning(prog)
             try:
                 rc = main(argv)
                 _interrupt.check()  # a signal swallowed in C code still ends the command
@@ -126,6 +138,7 @@ def _run(prog):
                 return 1
             finally:
                 sys.unraisablehook = previous_hook
+                warnings.showwarning = previous_show
                 for sig, handler in old.items():
                     signal.signal(sig, handler)
 
@@ -241,6 +254,9 @@ def workspace_main(argv=None) -> int:
     parser.add_argument("--out", default="reports/workspace", help="output folder")
     parser.add_argument("--quiet", action="store_true", help="no progress bars or summary")
     args = parser.parse_args(argv)
+    from . import _compile
+
+    _compile.quiet(args.quiet)  # no "no C compiler" warning under --quiet
     prog = parser.prog
 
     params = _params(args.config)
@@ -354,6 +370,9 @@ def smc_analysis_main(argv=None) -> int:
                         help="skip the tracking simulations of the dt sweep (fast)")
     parser.add_argument("--quiet", action="store_true", help="no summary")
     args = parser.parse_args(argv)
+    from . import _compile
+
+    _compile.quiet(args.quiet)  # no "no C compiler" warning under --quiet
     prog = parser.prog
     params = _params(args.config)
     if not 0 < args.dt <= 1:
@@ -427,7 +446,12 @@ def lyapunov_main(argv=None) -> int:
     parser.add_argument("--json", action="store_true", help="print the JSON summary")
     parser.add_argument("--out", default=None,
                         help="output folder (default reports/lyapunov/case<N>)")
+    parser.add_argument("--quiet", action="store_true",
+                        help="no verdict on stdout and no warnings (the exit status stays)")
     args = parser.parse_args(argv)
+    from . import _compile
+
+    _compile.quiet(args.quiet)  # no "no C compiler" warning under --quiet
     out = args.out or f"reports/lyapunov/case{args.case}"
     params = _params(args.config)
     check_output_folder(out)
@@ -444,7 +468,7 @@ def lyapunov_main(argv=None) -> int:
         write_json(tmp / f"lyapunov_case{report.case}.json", data)
     if args.json:
         print(dumps(data))
-    else:
+    elif not args.quiet:
         print(report.verdict())
     return 0 if report.ok else 1
 
@@ -488,6 +512,9 @@ def report_main(argv=None) -> int:
                              "allowed values) and exit")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
+    from . import _compile
+
+    _compile.quiet(args.quiet)  # no "no C compiler" warning under --quiet
     if args.list_settings:
         from .settings import describe_settings
 

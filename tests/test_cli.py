@@ -521,3 +521,19 @@ def test_a_failure_after_a_recorded_signal_is_the_interrupt(capsys):
         raise ImportError("a real one")
 
     assert cli._run("rrr-x")(failing)([]) == 1
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_without_a_compiler_one_warning_and_none_under_quiet(tmp_path, quiet):
+    """Everything runs on CasADi's virtual machine; the warning comes once per process."""
+    env = {**os.environ, "MPLBACKEND": "Agg", "CC": str(tmp_path / "no-such-cc"),
+           "RRR_ANALYSIS_CACHE": str(tmp_path / "cache")}
+    args = ["--case", "1", "--out", tmp_path / "o"] + (["--quiet"] if quiet else [])
+    p = subprocess.run(_cmd("rrr-lyapunov", *args), env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "o" / "lyapunov_case1.json").exists()
+    if quiet:
+        assert p.stderr == "" and p.stdout == ""
+    else:  # one line, however many functions fell back
+        assert one_line(p.stderr).startswith("rrr-lyapunov: warning: no C compiler")
