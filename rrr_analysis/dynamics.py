@@ -54,6 +54,7 @@ __all__ = [
     "DecoupledPlant",
     "MultibodyPlant",
     "Stepper",
+    "SymbolicPlant",
     "make_plant",
     "RK4_SUBSTEP_S",
     "linearize",
@@ -426,12 +427,13 @@ class DecoupledPlant(Plant):
     def _make_stepper(self, dt_s, substeps, integrator):
         return _ZOHStepper(*self.zoh(dt_s))
 
-    def symbolic_step(self, dt_s):
-        """The step over ``dt_s`` for the engine's compiled loop: (``step(x, u, constants)
-        -> x_next``, ``measure(x) -> (theta_m, omega_m, current)`` stacked, constants)."""
+    def symbolic_step(self, dt_s, substeps=None) -> SymbolicPlant:
+        """The step over ``dt_s`` for the engine's compiled loop (the ZOH, with Ad and Bd as
+        inputs, so a new period or motor compiles nothing; ``substeps`` is unused: the ZOH
+        is exact)."""
         Ad, Bd = self.zoh(dt_s)
-        return _zoh_functions(), _zoh_measure(), np.concatenate([Ad.ravel(order="F"),
-                                                                Bd.ravel(order="F")])
+        return SymbolicPlant(_zoh_functions(), _zoh_measure(),
+                             np.concatenate([Ad.ravel(order="F"), Bd.ravel(order="F")]))
 
     def platform_pose(self, t, theta, pose_ref, recorded=None):
         from .errors import ForwardKinematicsError, SimulationDivergedError
@@ -475,8 +477,24 @@ def _zoh_functions():
 
 @functools.lru_cache(maxsize=1)
 def _zoh_measure():
-    x = ca.SX.sym("x", 9)
-    return ca.Function("zoh_measure", [x], [x], ["x"], ["measurement"])
+    x, last = ca.SX.sym("x", 9), ca.SX.sym("last", 3)
+    return ca.Function("zoh_measure", [x, last], [x, ca.DM.zeros(3), ca.DM.ones(3), last],
+                       ["x", "last"], ["measurement", "pose", "margin", "last_next"])
+
+
+@dataclass(frozen=True, eq=False)
+class SymbolicPlant:
+    """A plant's step for the engine's compiled loop.
+
+    ``step(x, u, constants) -> x_next``; ``measure(x, last) -> (measurement, pose, margin,
+    last_next)``: measurement = (theta_m, omega_m, current) with the joint angles unwrapped
+    from ``last`` (the previous sample's), the pose (zeros where it is not measured) and the
+    workspace margin (positive inside); ``constants`` the numbers passed in at run time.
+    """
+
+    step: ca.Function
+    measure: ca.Function
+    constants: np.ndarray
 
 
 class _ZOHStepper(Stepper):
@@ -524,6 +542,17 @@ class MultibodyPlant(Plant):
 
     def _make_stepper(self, dt_s, substeps, integrator):
         return _RK4Stepper(self, dt_s, substeps or self.default_substeps(dt_s), integrator)
+
+    def symbolic_step(self, dt_s, substeps=None) -> SymbolicPlant:
+        """The RK4 step over ``dt_s`` for the engine's compiled loop, with the motor
+        parameters as inputs (a mismatch draw compiles nothing)."""
+        p = self.params
+        step, measure = _multibody_symbolic(p.geometry, p.masses, self.gear_ratio,
+                                            self.settings["gravity_m_s2"],
+                                            self.settings["mode"], float(dt_s),
+                                            substeps or self.default_substeps(dt_s))
+        return SymbolicPlant(step, measure, np.array([getattr(p.motor, k)
+                                                      for k in MOTOR_INPUTS], dtype=float))
 
     def operating_point(self, pose, vel, acc):
         mot = self.params.motor
@@ -578,6 +607,38 @@ def _multibody_step(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps)
                        ["x", "u", "motor"], ["xf", "y", "margin"])
     meas = ca.Function("multibody_measure", [x], list(measured(x)), ["x"], ["y", "margin"])
     return compiled(step), compiled(meas)
+
+
+@functools.lru_cache(maxsize=16)
+def _multibody_symbolic(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps):
+    """The multibody step and measurement of :class:`SymbolicPlant`, uncompiled (the
+    engine compiles them into its loop): the same expressions as :func:`_multibody_step`."""
+    from .params import RobotParams
+
+    params = RobotParams(geometry=geometry, masses=masses)
+    p = ca.SX.sym("motor", len(MOTOR_INPUTS))
+    motor = type("SymbolicMotor", (), dict(zip(MOTOR_INPUTS, ca.vertsplit(p), strict=True)))
+    xdot, y, _, xs, us = _multibody(params, gear_ratio, gravity, mode, motor=motor)
+    rhs = ca.Function("multibody_rhs_p", [xs, us, p], [ca.cse(xdot)], ["x", "u", "motor"],
+                      ["xdot"])
+    x, u, m = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("motor", len(MOTOR_INPUTS))
+    F = ca.integrator("multibody_rk4", "rk", {"x": x, "u": u, "p": m, "ode": rhs(x, u, m)},
+                      0.0, dt_s, {"number_of_finite_elements": substeps, "simplify": True})
+    step = ca.Function("multibody_symbolic_step", [x, u, m], [F(x0=x, u=u, p=m)["xf"]],
+                       ["x", "u", "constants"], ["x_next"])
+    o = {k: MultibodyPlant.OUTPUTS.index(k) for k in ("theta1", "omega_m1", "i1", "x")}
+    xsx, last = ca.SX.sym("x", 9), ca.SX.sym("last", 3)
+    yv = ca.Function("multibody_output", [xs], [ca.cse(y)], ["x"], ["y"])(xsx)
+    theta = yv[o["theta1"]:o["theta1"] + 3]
+    d = theta - last
+    th = last + ca.atan2(ca.sin(d), ca.cos(d))  # unwrapped by whole turns of the joint
+    pose = yv[o["x"]:o["x"] + 3]
+    measure = ca.Function(
+        "multibody_symbolic_measure", [xsx, last],
+        [ca.vertcat(gear_ratio * th, yv[o["omega_m1"]:o["omega_m1"] + 3],
+                    yv[o["i1"]:o["i1"] + 3]), pose, kin.model(params).reach(pose), th],
+        ["x", "last"], ["measurement", "pose", "margin", "last_next"])
+    return step, measure
 
 
 class _RK4Stepper(Stepper):

@@ -29,6 +29,7 @@ from . import kinematics as kin
 from ._memory import check_memory
 from .controllers import LawContext, Measurement, Reference, make_law
 from .dynamics import RK4_SUBSTEP_S, make_plant
+from .dynamics import SymbolicPlant as SymbolicPlantLike
 from .errors import ConfigError, SimulationDivergedError
 from .jsonio import jsonable
 from .params import RobotParams
@@ -276,51 +277,54 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
 #: periods per call of the compiled loop (and between checks for a swallowed Ctrl-C)
 CHUNK = 64
 
-
 _FUSED: dict = {}
 
 
-def _fused_chunk(law_key, law_build, plant_step, plant_measure, chunk):
+def _fused_chunk(law_key, law_build, plant: SymbolicPlantLike, chunk):
     """The compiled loop of :func:`_build_fused_chunk`, built once per law structure
     (``law_key``), plant step and chunk."""
-    key = (law_key, plant_step.name(), plant_measure.name(), chunk)
+    key = (law_key, id(plant.step), id(plant.measure), chunk)
     if key not in _FUSED:
-        _FUSED[key] = _build_fused_chunk(law_key, law_build, plant_step, plant_measure, chunk)
-    return _FUSED[key]
+        _FUSED[key] = (_build_fused_chunk(law_build, plant, chunk), plant)  # keeps ids valid
+    return _FUSED[key][0]
 
 
-def _build_fused_chunk(law_key, law_build, plant_step, plant_measure, chunk):
-    """One compiled function for ``chunk`` periods of plant and law:
-    ``(x0, state0, references (9, chunk), torques (3, chunk), plant constants, law
-    constants) -> (x after each period, law state after each, voltages, records)``."""
+def _build_fused_chunk(law_build, plant, chunk):
+    """One compiled function for ``chunk`` periods of plant and law: ``(x0, law state0,
+    last joint angles0, references (9, chunk), torques (3, chunk), plant constants, law
+    constants) -> (x after each period, law state after each, last angles after each,
+    voltages, records, and the measurement, pose and workspace margin at the start of each
+    period)``."""
     import casadi as ca
 
     from ._compile import compiled
 
-    law_step = law_build()
-    x = ca.MX.sym("x", plant_step.size1_in("x"))
+    law_step, step, measure = law_build(), plant.step, plant.measure
+    x = ca.MX.sym("x", step.size1_in("x"))
     s = ca.MX.sym("state", law_step.size1_in("state"))
+    last = ca.MX.sym("last", 3)
     ref, tau = ca.MX.sym("reference", 9), ca.MX.sym("torque", 3)
-    p = ca.MX.sym("p", plant_step.size1_in("constants"))
+    p = ca.MX.sym("p", step.size1_in("constants"))
     q = ca.MX.sym("q", law_step.size1_in("constants"))
-    y = plant_measure(x=x)["measurement"]
-    out = law_step(state=s, reference=ref, measurement=y, constants=q)
-    x_next = plant_step(x=x, u=ca.vertcat(out["voltage"], tau), constants=p)["x_next"]
-    period = ca.Function("period", [x, s, ref, tau, p, q],
-                         [x_next, out["state_next"], out["voltage"], out["record"]])
-    loop = period.mapaccum("periods", chunk, 2)  # x and the law state carry over
+    m = measure(x=x, last=last)
+    out = law_step(state=s, reference=ref, measurement=m["measurement"], constants=q)
+    x_next = step(x=x, u=ca.vertcat(out["voltage"], tau), constants=p)["x_next"]
+    period = ca.Function("period", [x, s, last, ref, tau, p, q],
+                         [x_next, out["state_next"], m["last_next"], out["voltage"],
+                          out["record"], m["measurement"], m["pose"], m["margin"]])
+    loop = period.mapaccum("periods", chunk, 3)  # x, the law state and the angles carry over
     refs, taus = ca.MX.sym("references", 9, chunk), ca.MX.sym("torques", 3, chunk)
-    xs, ss, vs, rs = loop(x, s, refs, taus, ca.repmat(p, 1, chunk), ca.repmat(q, 1, chunk))
-    return compiled(ca.Function(f"loop_{'_'.join(map(str, law_key))}",
-                                [x, s, refs, taus, p, q], [xs, ss, vs, rs],
-                                ["x0", "state0", "references", "torques", "p", "q"],
-                                ["x", "state", "voltage", "record"]))
+    outs = loop(x, s, last, refs, taus, ca.repmat(p, 1, chunk), ca.repmat(q, 1, chunk))
+    return compiled(ca.Function("loop", [x, s, last, refs, taus, p, q], outs,
+                                ["x0", "state0", "last0", "references", "torques", "p", "q"],
+                                ["x", "state", "last", "voltage", "record", "measurement",
+                                 "pose", "margin"]))
 
 
-def _fused_loop(law, context, plant, engine):
+def _fused_loop(law, context, plant, sc, engine):
     """The compiled loop of a law that has a symbolic step on a plant that has one, as a
     function filling the run's arrays; None for the step-by-step Python loop."""
-    if engine == "python":
+    if engine == "python" or context.substeps != 1 or sc.integrator != "rk4":
         return None
     make_law_step = getattr(law, "symbolic", None)
     make_plant_step = getattr(plant, "symbolic_step", None)
@@ -329,34 +333,35 @@ def _fused_loop(law, context, plant, engine):
     sym = make_law_step(context)
     if sym is None:
         return None
-    step, measure, p = make_plant_step(context.dt_s)
-    chunk = _fused_chunk(sym.key, sym.build, step, measure, CHUNK)
+    symp = make_plant_step(context.dt_s, sc.substeps)
+    chunk = _fused_chunk(sym.key, sym.build, symp, CHUNK)
+    measure = _compiled_measure(symp)
 
     # one call per chunk through a buffer: a (rows, cols) matrix of CasADi is column-major,
     # the memory of a C-ordered numpy array (cols, rows)
-    n_s, n_r = len(sym.state0), sum(w for _, w in sym.records)
-    x0, s0 = np.zeros(9), np.zeros(n_s)
-    refs, taus = np.zeros((CHUNK, 9)), np.zeros((CHUNK, 3))
-    consts = np.array(sym.constants, dtype=float)
-    X, S = np.zeros((CHUNK, 9)), np.zeros((CHUNK, n_s))
-    V, R = np.zeros((CHUNK, 3)), np.zeros((CHUNK, n_r))
+    nx, n_s, n_r = chunk.size1_in("x0"), len(sym.state0), sum(w for _, w in sym.records)
+    ins = (np.zeros(nx), np.zeros(n_s), np.zeros(3), np.zeros((CHUNK, 9)),
+           np.zeros((CHUNK, 3)), np.array(symp.constants, dtype=float),
+           np.array(sym.constants, dtype=float))
+    outs = tuple(np.zeros((CHUNK, w)) for w in (nx, n_s, 3, 3, n_r, 9, 3, 3))
     buf, trigger = chunk.buffer()
-    # the buffer holds raw pointers: every array stays alive as long as ``run``
-    arrays = (x0, s0, refs, taus, np.ascontiguousarray(p, dtype=float), consts, X, S, V, R)
-    for i, arr in enumerate(arrays[:6]):
+    for i, arr in enumerate(ins):  # the buffer holds raw pointers: ``run`` keeps the arrays
         buf.set_arg(i, memoryview(arr))
-    for i, arr in enumerate(arrays[6:]):
+    for i, arr in enumerate(outs):
         buf.set_res(i, memoryview(arr))
 
-    def run(x, ref, tau, rec, volt, v_track, v_sync, sat):
-        """Fills the arrays; returns (the first sample whose state is not finite, or None;
+    def run(x, last, ref, tau, rec, volt, v_track, v_sync, sat, state_names):
+        """Fills the arrays; returns (the sample and the reason of a divergence, or None;
         the other records of the periods run, stacked by name)."""
-        assert arrays[4] is not None and buf is not None  # kept alive with the buffer
+        assert buf is not None
+        x0, s0, l0, refs, taus, _, _ = ins
+        X, S, L, V, R, M, P, G = outs
         n = len(ref)
-        x0[:], s0[:] = x, sym.state0
-        xs = np.empty((n + 1, 9))
-        xs[0] = x
+        x0[:], s0[:], l0[:] = x, sym.state0, last
+        xs, meas = np.empty((n + 1, nx)), np.empty((n + 1, 9))
+        pose, margin = np.empty((n + 1, 3)), np.empty((n + 1, 3))
         rows = np.empty((n, n_r))
+        xs[0] = x
         done = 0
         for c0 in range(0, n, CHUNK):
             _interrupt.check()  # a signal swallowed by CasADi's C++ code stops the run here
@@ -365,35 +370,59 @@ def _fused_loop(law, context, plant, engine):
             if r < CHUNK:
                 refs[r:], taus[r:] = 0.0, 0.0
             trigger()
-            xs[c0 + 1:c0 + r + 1] = X[:r]
-            volt[c0:c0 + r] = V[:r]
-            rows[c0:c0 + r] = R[:r]
+            xs[c0 + 1:c0 + r + 1], meas[c0:c0 + r] = X[:r], M[:r]
+            pose[c0:c0 + r], margin[c0:c0 + r] = P[:r], G[:r]
+            volt[c0:c0 + r], rows[c0:c0 + r] = V[:r], R[:r]
             done = c0 + r
-            x0[:], s0[:] = X[r - 1], S[r - 1]
-            if not np.all(np.isfinite(X[:r])):
+            x0[:], s0[:], l0[:] = X[r - 1], S[r - 1], L[r - 1]
+            if not (np.all(np.isfinite(X[:r])) and np.all(G[:r] >= 0)):
+                break  # diverged in this chunk: the checks below find where
+        if done == n:  # the last sample, after the last period
+            mn = measure(x=xs[n], last=l0)
+            meas[n], pose[n], margin[n] = (np.asarray(mn[k]).ravel()
+                                           for k in ("measurement", "pose", "margin"))
+        bad = None
+        for k in range(done + 1):  # the Python loop's checks, in its order
+            if not np.isfinite(xs[k].sum() + meas[k, :3].sum()):
+                i = int(np.argmax(~np.isfinite(xs[k])))
+                bad = (k, f"state {state_names[i]} = {xs[k][i]!r}")
+            elif np.any(margin[k] < 0):
+                bad = (k, f"platform pose {np.round(pose[k], 6).tolist()} left the "
+                          f"workspace (chain {int(np.argmin(margin[k])) + 1})")
+            if bad is not None:
                 break
-        finite = np.all(np.isfinite(xs[:done + 1]), axis=1)
-        k_bad = None if finite.all() else int(np.argmin(finite))
-        keep = done + 1 if k_bad is None else k_bad + 1
-        y = np.asarray(measure(xs[:keep].T)).T  # (theta_m, omega_m, current) per sample
+        keep = done + 1 if bad is None else bad[0] + 1
         rec["theta_m"][:keep], rec["omega_m"][:keep], rec["current"][:keep] = \
-            y[:, 0:3], y[:, 3:6], y[:, 6:9]
+            meas[:keep, 0:3], meas[:keep, 3:6], meas[:keep, 6:9]
+        rec["pose"][:keep] = pose[:keep]
+        periods = keep - 1 if bad is not None else n
         others, col = {}, 0
         for name, width in sym.records:
-            block = rows[:keep - 1, col:col + width] if k_bad is not None else \
-                rows[:, col:col + width]
+            block = rows[:periods, col:col + width]
             col += width
             if name == "v_track_V":
-                v_track[:len(block)] = block
+                v_track[:periods] = block
             elif name == "v_sync_V":
-                v_sync[:len(block)] = block
+                v_sync[:periods] = block
             elif name == "saturated":
-                sat[:len(block)] = block > 0.5
+                sat[:periods] = block > 0.5
             else:
                 others[name] = block[:, 0] if width == 1 else block
-        return k_bad, others
+        return bad, others
 
     return run
+
+
+_MEASURES: dict = {}
+
+
+def _compiled_measure(symp):
+    key = id(symp.measure)
+    if key not in _MEASURES:
+        from ._compile import compiled
+
+        _MEASURES[key] = (compiled(symp.measure), symp.measure)
+    return _MEASURES[key][0]
 
 
 def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
@@ -432,7 +461,7 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
                          trajectory=sc.trajectory, settings=sc.control,
                          plant_factory=lambda: nominal)
     law.reset(context)
-    fused = _fused_loop(law, context, plant, engine) if m_in == 1 and not preview else None
+    fused = _fused_loop(law, context, plant, sc, engine) if not preview else None
 
     rec = {k: np.empty((n + 1, 3)) for k in ("theta_m", "omega_m", "current", "pose")}
     volt, v_track, v_sync = (np.zeros((n, 3)) for _ in range(3))
@@ -470,12 +499,10 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
 
     if fused is not None:  # the whole loop in compiled code, 64 periods per call
         ref = np.hstack([arrays["theta_m"], arrays["dtheta_m"], arrays["ddtheta_m"]])[:n]
-        k_bad, fused_records = fused(x, ref, tau, rec, volt, v_track, v_sync, sat)
-        if k_bad is not None:
-            xk = np.concatenate([rec["theta_m"][k_bad], rec["omega_m"][k_bad],
-                                 rec["current"][k_bad]])
-            bad = int(np.argmax(~np.isfinite(xk)))
-            raise diverged(k_bad, f"state {plant.state_names[bad]} = {xk[bad]!r}")
+        bad, fused_records = fused(x, last if last is not None else np.zeros(3), ref, tau,
+                                   rec, volt, v_track, v_sync, sat, plant.state_names)
+        if bad is not None:
+            raise diverged(*bad)
     for k in range(n + 1 if fused is None else 0):
         th_m, w_m, cur, pose, last = stepper.measure(x, last)
         if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere

@@ -301,6 +301,35 @@ def test_the_compiled_loop_gives_the_python_steps_results(law, settings):
         assert a.guard_hits["q_small"] > 0 and a.guard_hits["w_small"] > 0
 
 
+@pytest.mark.parametrize("law", ["NONSYNC", "SYNC2"])
+@pytest.mark.parametrize("settings", [
+    {"duration_s": 1.0},
+    {"duration_s": 1.0, "mismatch.J": 1.05, "gear_ratio": 7.3},
+    {"duration_s": 0.5, "substeps": 40},
+])
+def test_the_compiled_multibody_loop_gives_the_python_steps_results(law, settings):
+    a = rrr.simulate(3, law, **settings)
+    b = rrr.simulate(3, law, engine="python", **settings)
+    for name in a._ARRAYS:
+        assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    for name in b.internals:
+        assert_array_equal(a.internals[name], b.internals[name], err_msg=name)
+
+
+def test_the_compiled_multibody_loop_stops_where_the_python_steps_do():
+    # a constant 0.05 N m on one shaft drives the chain through a singularity
+    over = {"disturbance.amplitudes_Nm": [0.05, 0, 0], "disturbance.frequencies_Hz": [0, 0, 0],
+            "disturbance.phases_rad": [np.pi / 2] * 3, "duration_s": 3.0}
+    errors = []
+    for engine in ("auto", "python"):
+        with pytest.raises(rrr.SimulationDivergedError) as info:
+            rrr.simulate(get_scenario(3).replace(**over), "NONSYNC", engine=engine)
+        errors.append(info.value)
+    assert str(errors[0]) == str(errors[1])
+    assert errors[0].partial is not None
+    assert_array_equal(errors[0].partial.pose, errors[1].partial.pose)
+
+
 def test_the_compiled_loop_reports_a_divergence_like_the_python_steps():
     over = {"control.smc.K": 1e4, "duration_s": 2.0}
     errors = []
