@@ -382,15 +382,19 @@ def _fused_loop(law, context, plant, sc, engine):
             meas[n], pose[n], margin[n] = (np.asarray(mn[k]).ravel()
                                            for k in ("measurement", "pose", "margin"))
         bad = None
-        for k in range(done + 1):  # the Python loop's checks, in its order
-            if not np.isfinite(xs[k].sum() + meas[k, :3].sum()):
+        # the Python loop's checks, in its order: the first sample whose state is not
+        # finite, or whose pose is outside the workspace
+        finite = np.isfinite(xs[:done + 1].sum(axis=1) + meas[:done + 1, :3].sum(axis=1))
+        outside = np.any(margin[:done + 1] < 0, axis=1)
+        failed = np.flatnonzero(~finite | outside)
+        if failed.size:
+            k = int(failed[0])
+            if not finite[k]:
                 i = int(np.argmax(~np.isfinite(xs[k])))
                 bad = (k, f"state {state_names[i]} = {xs[k][i]!r}")
-            elif np.any(margin[k] < 0):
+            else:
                 bad = (k, f"platform pose {np.round(pose[k], 6).tolist()} left the "
                           f"workspace (chain {int(np.argmin(margin[k])) + 1})")
-            if bad is not None:
-                break
         keep = done + 1 if bad is None else bad[0] + 1
         rec["theta_m"][:keep], rec["omega_m"][:keep], rec["current"][:keep] = \
             meas[:keep, 0:3], meas[:keep, 3:6], meas[:keep, 6:9]
@@ -442,9 +446,8 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     rng = np.random.default_rng(sc.seed)
     tau = sc.disturbance.torques(t[:-1], rng)
 
-    pose_f, vel, acc = sc.trajectory.sample(t_fine)
-    th_r, dth_r, ddth_r = kin.actuator_trajectory(pose_f, vel, acc, params, mode,
-                                                  compiled=True)
+    pose_f, vel, acc, th_r, dth_r, ddth_r = _reference(sc.trajectory, len(t_fine), h,
+                                                       params, mode)
     pose_ref = pose_f[:n * m_in + 1:m_in]
     x = plant.rest_state(sc.initial_pose)
     substeps = sc.substeps
@@ -549,6 +552,28 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     except SimulationDivergedError as exc:
         raise diverged(int(round(exc.time_s / dt)), exc.where) from exc
     return result(n + 1, pose)
+
+
+def _reference(trajectory, n, h, params, mode):
+    """The reference at t = k h, k < n, in task space and at the joints (read-only arrays,
+    kept for the last few trajectories: a study runs the same reference many times)."""
+    try:
+        return _cached_reference(trajectory, n, h, params, mode)
+    except TypeError:  # a user's trajectory that cannot be hashed
+        return _reference_arrays(trajectory, n, h, params, mode)
+
+
+def _reference_arrays(trajectory, n, h, params, mode):
+    t = np.arange(n) * h
+    pose, vel, acc = trajectory.sample(t)
+    out = (pose, vel, acc, *kin.actuator_trajectory(pose, vel, acc, params, mode,
+                                                    compiled=True))
+    for a in out:
+        a.setflags(write=False)  # shared by every run (and every law) that reads it
+    return out
+
+
+_cached_reference = functools.lru_cache(maxsize=8)(_reference_arrays)
 
 
 def _collect(records) -> dict:
