@@ -52,7 +52,7 @@ def reference_nonsync(params, dt=0.01, duration=6.0):
     return np.array(out)
 
 
-def best(fn, repeat=5):
+def best(fn, repeat=15):
     """Best wall time of ``repeat`` calls, s."""
     return min(timeit.repeat(fn, number=1, repeat=repeat))
 

@@ -478,8 +478,10 @@ def _zoh_functions():
 @functools.lru_cache(maxsize=1)
 def _zoh_measure():
     x, last = ca.SX.sym("x", 9), ca.SX.sym("last", 3)
-    return ca.Function("zoh_measure", [x, last], [x, ca.DM.zeros(3), ca.DM.ones(3), last],
-                       ["x", "last"], ["measurement", "pose", "margin", "last_next"])
+    return ca.Function("zoh_measure", [x, last],
+                       [x, ca.DM.zeros(3), ca.DM.ones(3), last, ca.DM.zeros(3)],
+                       ["x", "last"], ["measurement", "pose", "margin", "last_next",
+                                       "theta_raw"])
 
 
 @dataclass(frozen=True, eq=False)
@@ -487,9 +489,11 @@ class SymbolicPlant:
     """A plant's step for the engine's compiled loop.
 
     ``step(x, u, constants) -> x_next``; ``measure(x, last) -> (measurement, pose, margin,
-    last_next)``: measurement = (theta_m, omega_m, current) with the joint angles unwrapped
-    from ``last`` (the previous sample's), the pose (zeros where it is not measured) and the
-    workspace margin (positive inside); ``constants`` the numbers passed in at run time.
+    last_next, theta_raw)``: measurement = (theta_m, omega_m, current) with the joint angles
+    unwrapped from ``last`` (the previous sample's), the pose (zeros where it is not
+    measured), the workspace margin (positive inside) and the joint angles as the plant
+    gives them (folded; zeros where they are not needed); ``constants`` the numbers passed
+    in at run time.
     """
 
     step: ca.Function
@@ -636,8 +640,8 @@ def _multibody_symbolic(geometry, masses, gear_ratio, gravity, mode, dt_s, subst
     measure = ca.Function(
         "multibody_symbolic_measure", [xsx, last],
         [ca.vertcat(gear_ratio * th, yv[o["omega_m1"]:o["omega_m1"] + 3],
-                    yv[o["i1"]:o["i1"] + 3]), pose, kin.model(params).reach(pose), th],
-        ["x", "last"], ["measurement", "pose", "margin", "last_next"])
+                    yv[o["i1"]:o["i1"] + 3]), pose, kin.model(params).reach(pose), th, theta],
+        ["x", "last"], ["measurement", "pose", "margin", "last_next", "theta_raw"])
     return step, measure
 
 

@@ -414,6 +414,14 @@ def _fused_loop(law, context, plant, sc, engine):
                 others[name] = block[:, 0] if width == 1 else block
         return bad, others
 
+    def initial(x):
+        """The first sample's motor shaft angles and the joint angles to unwrap from (the
+        folded angles the plant gives, as the Python loop's first measurement)."""
+        raw = np.asarray(measure(x=x, last=np.zeros(3))["theta_raw"]).ravel()
+        m0 = np.asarray(measure(x=x, last=raw)["measurement"]).ravel()
+        return m0[:3], raw
+
+    run.initial = initial
     return run
 
 
@@ -450,21 +458,22 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
                                                        params, mode)
     pose_ref = pose_f[:n * m_in + 1:m_in]
     x = plant.rest_state(sc.initial_pose)
-    substeps = sc.substeps
-    stepper = plant.stepper(h, substeps, sc.integrator)
-    th_m0, _, _, _, last = stepper.measure(x, None)
-    # put the reference on the measured angles' branch (the same turn)
-    th_r = th_r + 2 * np.pi * np.round((th_m0 / N - th_r[0]) / (2 * np.pi))
-    th_r_out = th_r[:n * m_in + 1:m_in]
-    arrays = {"theta_m": N * th_r, "dtheta_m": N * dth_r, "ddtheta_m": N * ddth_r,
-              "pose": pose_f, "pose_dot": vel, "pose_ddot": acc}
-
     context = LawContext(params=params, plant_name=nominal.name, gear_ratio=N, dt_s=h,
                          control_period_s=dt, substeps=m_in, v_max_V=v_max,
                          trajectory=sc.trajectory, settings=sc.control,
                          plant_factory=lambda: nominal)
     law.reset(context)
     fused = _fused_loop(law, context, plant, sc, engine) if not preview else None
+    if fused is None:
+        stepper = plant.stepper(h, sc.substeps, sc.integrator)
+        th_m0, _, _, _, last = stepper.measure(x, None)
+    else:
+        th_m0, last = fused.initial(x)
+    # put the reference on the measured angles' branch (the same turn)
+    th_r = th_r + 2 * np.pi * np.round((th_m0 / N - th_r[0]) / (2 * np.pi))
+    th_r_out = th_r[:n * m_in + 1:m_in]
+    arrays = {"theta_m": N * th_r, "dtheta_m": N * dth_r, "ddtheta_m": N * ddth_r,
+              "pose": pose_f, "pose_dot": vel, "pose_ddot": acc}
 
     rec = {k: np.empty((n + 1, 3)) for k in ("theta_m", "omega_m", "current", "pose")}
     volt, v_track, v_sync = (np.zeros((n, 3)) for _ in range(3))
@@ -502,8 +511,8 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
 
     if fused is not None:  # the whole loop in compiled code, 64 periods per call
         ref = np.hstack([arrays["theta_m"], arrays["dtheta_m"], arrays["ddtheta_m"]])[:n]
-        bad, fused_records = fused(x, last if last is not None else np.zeros(3), ref, tau,
-                                   rec, volt, v_track, v_sync, sat, plant.state_names)
+        bad, fused_records = fused(x, last, ref, tau, rec, volt, v_track, v_sync, sat,
+                                   plant.state_names)
         if bad is not None:
             raise diverged(*bad)
     for k in range(n + 1 if fused is None else 0):
