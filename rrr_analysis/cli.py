@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import os
 import signal
 import sys
 from pathlib import Path
@@ -188,9 +189,20 @@ def _params(config):
     return RobotParams.from_toml(config) if config else RobotParams.paper()
 
 
+def _headless():
+    """Agg, whatever ``MPLBACKEND`` or a matplotlibrc say: a command writes files and opens
+    no window, also on a machine without a display.  The report's own figures need no
+    backend; this covers pyplot in the libraries below them.  It is set in the environment
+    before matplotlib loads (importing it here would lengthen the start-up, when Ctrl-C is
+    most likely); a process that has loaded matplotlib (a caller's session) keeps its own."""
+    if "matplotlib" not in sys.modules:
+        os.environ["MPLBACKEND"] = "agg"
+
+
 @_run("rrr-workspace")
 def workspace_main(argv=None) -> int:
     """``rrr-workspace``: workspace and singularity maps, and the trajectory check."""
+    _headless()
     import numpy as np
 
     from .jsonio import write_json
@@ -325,6 +337,7 @@ def workspace_main(argv=None) -> int:
 def smc_analysis_main(argv=None) -> int:
     """``rrr-smc-analysis``: the SMC loop with python-control (poles, margins, sampling,
     mismatch, coupling)."""
+    _headless()
     from .analysis.smc import full_analysis, smc_loop
     from .jsonio import write_json
     from .report.analysis_figures import (
@@ -397,6 +410,7 @@ def smc_analysis_main(argv=None) -> int:
 @_run("rrr-lyapunov")
 def lyapunov_main(argv=None) -> int:
     """``rrr-lyapunov``: numerical check of the learning-rate condition of eq. (34)."""
+    _headless()
     from .analysis.lyapunov import lyapunov_check
     from .jsonio import dumps, write_json
     from .report.figures import fig_lyapunov
@@ -447,6 +461,7 @@ def lyapunov_main(argv=None) -> int:
 @_run("rrr-report")
 def report_main(argv=None) -> int:
     """``rrr-report``: simulate, analyse and write the PDF and HTML comparison."""
+    _headless()
     import shlex
 
     from .controllers import CONTROLLERS

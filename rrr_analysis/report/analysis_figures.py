@@ -1,4 +1,4 @@
-"""Figures of the SMC loop analysis (matplotlib, non-interactive).
+"""Figures of the SMC loop analysis (matplotlib figures outside pyplot).
 
 Every figure uses constrained layout, so labels, legends and titles stay inside the canvas
 also when it is saved without ``bbox_inches="tight"``.
@@ -7,11 +7,10 @@ also when it is saved without ``bbox_inches="tight"``.
 from __future__ import annotations
 
 import control
-import matplotlib
+import numpy as np
+from matplotlib.ticker import NullFormatter
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ._figure import new_figure
 
 __all__ = ["plot_pole_map", "plot_loop_bode_nyquist", "plot_dt_sweep", "plot_mismatch",
            "plot_coupling"]
@@ -24,7 +23,8 @@ def _poles(rows):
 def plot_pole_map(summary):
     """Design poles, continuous closed loop and the sampled loop's s-equivalents."""
     loop = summary["loop"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.8), layout="constrained")
+    fig = new_figure((6.4, 4.8))
+    ax = fig.subplots()
     d = np.array(loop["design_poles_per_s"])
     ax.plot(d, np.zeros_like(d), "k+", ms=14, mew=2, label="design (-C, -K)")
     c = _poles(loop["continuous_poles_per_s"])
@@ -48,7 +48,8 @@ def plot_loop_bode_nyquist(loop):
     omega = np.logspace(-2, 5, 800)
     resp = L.frequency_response(omega)
     g = np.squeeze(resp.frdata)
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+    fig = new_figure((11, 4.2))
+    axes = fig.subplots(1, 2)
     ax = axes[0]
     ax.semilogx(omega, 20 * np.log10(np.abs(g)), label="|L(jω)| (dB)")
     ax2 = ax.twinx()
@@ -74,7 +75,8 @@ def plot_loop_bode_nyquist(loop):
 def plot_dt_sweep(summary):
     sw = summary["dt_sweep"]
     dts = np.array(sw["dt_s"])
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+    fig = new_figure((11, 4.2))
+    axes = fig.subplots(1, 2)
     ax = axes[0]
     ax.loglog(dts, np.maximum(sw["design_deviation"], 1e-6))
     ax.axhline(sw["tolerance"], color="r", ls="--", label=f"tolerance {sw['tolerance']:.0%}")
@@ -110,7 +112,8 @@ def plot_mismatch(summary, dt=None):
     """
     mm = {k: v for k, v in summary["mismatch"].items() if k != "direct_drive"}
     dt = dt or summary["loop"]["sampled_dt_s"]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), layout="constrained")
+    fig = new_figure((10, 7.5))
+    axes = fig.subplots(2, 2)
     for ax, (name, data) in zip(axes.ravel(), mm.items(), strict=False):
         f = np.array([p["factor"] for p in data["points"]])
         cont = np.array([sorted(_poles(p["continuous_poles_per_s"]), key=abs)[:2]
@@ -126,7 +129,7 @@ def plot_mismatch(summary, dt=None):
         ax.axhline(0, color="0.5", lw=0.8)
         ax.axvline(1, color="0.7", lw=0.8)
         ax.set_ylim(-15, 5)
-        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ticks = [t for t in (0.2, 0.5, 1, 2, 5) if f[0] <= t <= f[-1]]
         ax.set_xticks(ticks, [f"{t:g}" for t in ticks])
         for kind, color, ls in (("continuous", "tab:blue", "--"), ("sampled", "tab:red", "-.")):
@@ -146,7 +149,8 @@ def plot_mismatch(summary, dt=None):
 
 def plot_coupling(summary):
     c = summary["coupling"]
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), layout="constrained")
+    fig = new_figure((6.4, 4.2))
+    ax = fig.subplots()
     ax.loglog(c["freqs_hz"], c["max_offdiagonal_ratio"])
     ax.set_xlabel("frequency (Hz)")
     ax.set_ylabel("max |G_ij| / |G_ii| over the circle (-)")

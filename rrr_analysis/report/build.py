@@ -239,9 +239,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
     total = len(cases) * len(controllers) + 3
     bar = tqdm(total=total, desc="rrr-report", unit="step", disable=None if progress else True)
 
-    # every figure stays open until the PDF and the HTML are written: no pyplot warning
-    with bar, matplotlib.rc_context({"figure.max_open_warning": 0}), \
-            atomic_output(out, "rrr-report", report_entries(formats)) as tmp:
+    with bar, atomic_output(out, "rrr-report", report_entries(formats)) as tmp:
         (tmp / "figures").mkdir()
         (tmp / "results").mkdir()
         metrics = {"cases": {}, "meta": {}}

@@ -7,11 +7,9 @@ legend gives the time.  A diverged run with no data is listed in the legend only
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ._figure import new_figure
 
 __all__ = ["COLORS", "case_figures", "fig_platform", "fig_lyapunov", "workspace_figures",
            "WIDTH_IN"]
@@ -59,7 +57,8 @@ def _t_end(results):
 def fig_platform(results, title, diverged=None):
     """(a) the platform path against the reference, and its error over time."""
     diverged = dict(diverged or {})
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(WIDTH_IN, 3.6), layout="constrained")
+    fig = new_figure((WIDTH_IN, 3.6))
+    ax, ax2 = fig.subplots(1, 2)
     ref = _longest(results).pose_ref
     ax.plot(ref[:, 0] * 1e3, ref[:, 1] * 1e3, "k--", lw=1.2, label="reference")
     for name, r in results.items():
@@ -95,9 +94,8 @@ def _grid(results, title, columns, diverged=None, rows=3):
     """
     diverged = dict(diverged or {})
     ncol = len(columns)
-    fig, axes = plt.subplots(rows, ncol, figsize=(WIDTH_IN if ncol > 1 else WIDTH_IN * 0.8,
-                                                  5.6 if rows == 3 else 3.0),
-                             sharex=True, layout="constrained", squeeze=False)
+    fig = new_figure((WIDTH_IN if ncol > 1 else WIDTH_IN * 0.8, 5.6 if rows == 3 else 3.0))
+    axes = fig.subplots(rows, ncol, sharex=True, squeeze=False)
     r0 = _longest(results)
     for col, (label, series, ref) in enumerate(columns):
         for name, r in results.items():
@@ -133,7 +131,8 @@ def fig_lyapunov(result, report, title, diverged_s=None):
     internals = result.internals
     # the realized difference that eta(k) can first affect, V2(k+2) - V2(k+1), at t_k
     realized = aligned_dV2(sync_lyapunov(result.tracking_error))
-    fig, axes = plt.subplots(3, 1, figsize=(WIDTH_IN, 6.0), sharex=True, layout="constrained")
+    fig = new_figure((WIDTH_IN, 6.0))
+    axes = fig.subplots(3, 1, sharex=True)
     for k in range(3):
         eta, pred = internals["eta"][:, k], internals["pred_dV2"][:, k]
         real = realized[:, k]
@@ -209,7 +208,8 @@ def workspace_figures(params, poses, resolution=200):
 
     phi = float(np.median(np.asarray(poses)[:, 2]))
     ws = fixed_orientation_map(params, phi, None, resolution)
-    fig, ax = plt.subplots(figsize=(WIDTH_IN * 0.75, WIDTH_IN * 0.7), layout="constrained")
+    fig = new_figure((WIDTH_IN * 0.75, WIDTH_IN * 0.7))
+    ax = fig.subplots()
     plot_workspace(ws, poses, params, ax=ax)
     ax.set_title(f"Workspace at phi = {np.degrees(phi):.3g} deg, working mode "
                  f"{', '.join(f'{m:+d}' for m in ws.mode)}", fontsize=10)

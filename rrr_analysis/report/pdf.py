@@ -14,16 +14,13 @@ import io
 import json
 import textwrap
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import pypdf  # noqa: E402
-from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
-from matplotlib.font_manager import FontProperties  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.textpath import TextToPath  # noqa: E402
-from pypdf.generic import (  # noqa: E402
+import pypdf
+from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
+from matplotlib.lines import Line2D
+from matplotlib.textpath import TextToPath
+from pypdf.generic import (
     ArrayObject,
     DecodedStreamObject,
     DictionaryObject,
@@ -31,7 +28,7 @@ from pypdf.generic import (  # noqa: E402
     NameObject,
 )
 
-from .tables import SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, table_rows, tracking_rows  # noqa: E402
+from .tables import SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, table_rows, tracking_rows
 
 __all__ = ["write_pdf", "A4", "section_titles", "json_text", "commit_text"]
 
@@ -108,7 +105,7 @@ class _Doc:
 
     # -- primitives ------------------------------------------------------------------------
     def new_page(self):
-        self.pages.append(plt.figure(figsize=A4))
+        self.pages.append(Figure(figsize=A4))  # outside pyplot: no backend involved
         self.y = A4[1] - MARGIN[1]
 
     @property
@@ -264,8 +261,8 @@ class _Doc:
                      fontsize=7, color="#888888", transform=fig.dpi_scale_trans)
 
     def close(self):
-        for fig in self.pages:
-            plt.close(fig)
+        """Drop the pages (figures outside pyplot: nothing else holds them)."""
+        self.pages = []
 
 
 def _claims(doc, claims):

@@ -1,12 +1,10 @@
-"""Figures of the workspace maps (matplotlib, non-interactive)."""
+"""Figures of the workspace maps (matplotlib figures outside pyplot, unless ``ax`` is given)."""
 
 from __future__ import annotations
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ._figure import new_figure
 
 __all__ = ["plot_workspace", "plot_dexterity", "plot_orientation_workspace", "save_figure"]
 
@@ -52,7 +50,9 @@ def _finish(ax, ws, title):
 
 def plot_workspace(ws, trajectory=None, params=None, ax=None):
     """The reachable region at fixed orientation with the singularity loci."""
-    fig, ax = (ax.figure, ax) if ax is not None else plt.subplots(figsize=(6.4, 6.0))
+    if ax is None:
+        ax = new_figure((6.4, 6.0), layout=None).subplots()
+    fig = ax.figure
     ax.contourf(ws.x_m * 1e3, ws.y_m * 1e3, ws.reachable.astype(float), levels=[0.5, 1.5],
                 colors=["#dbe9f6"])
     _loci(ax, ws)
@@ -64,7 +64,9 @@ def plot_workspace(ws, trajectory=None, params=None, ax=None):
 
 def plot_dexterity(ws, trajectory=None, params=None, ax=None):
     """Dexterity (inverse condition number of the homogenized J) over the workspace."""
-    fig, ax = (ax.figure, ax) if ax is not None else plt.subplots(figsize=(7.2, 6.0))
+    if ax is None:
+        ax = new_figure((7.2, 6.0), layout=None).subplots()
+    fig = ax.figure
     mesh = ax.imshow(np.ma.masked_invalid(ws.dexterity), origin="lower", cmap="viridis",
                      vmin=0.0, vmax=1.0, extent=_extent(ws.x_m, ws.y_m), interpolation="nearest")
     fig.colorbar(mesh, ax=ax, label="dexterity 1/cond(J)")
@@ -77,7 +79,9 @@ def plot_dexterity(ws, trajectory=None, params=None, ax=None):
 
 def plot_orientation_workspace(ow, trajectory=None, ax=None):
     """Measure of the reachable orientation set at each (x, y)."""
-    fig, ax = (ax.figure, ax) if ax is not None else plt.subplots(figsize=(7.2, 6.0))
+    if ax is None:
+        ax = new_figure((7.2, 6.0), layout=None).subplots()
+    fig = ax.figure
     rng = np.degrees(ow.range_rad)
     mesh = ax.imshow(np.ma.masked_equal(rng, 0.0), origin="lower", cmap="magma", vmin=0.0,
                      vmax=360.0, extent=_extent(ow.x_m, ow.y_m), interpolation="nearest")
@@ -99,5 +103,8 @@ def save_figure(fig, stem, formats=("png", "pdf")):
         path = f"{stem}.{fmt}"
         fig.savefig(path, dpi=150, bbox_inches="tight")
         paths.append(path)
-    plt.close(fig)
+    if fig.canvas.manager is not None:  # a pyplot figure (axes the caller made): release it
+        import matplotlib.pyplot as plt
+
+        plt.close(fig)
     return paths
