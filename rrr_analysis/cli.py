@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import os
 import signal
 import sys
@@ -26,7 +27,8 @@ from .errors import (
     UnreachablePoseError,
 )
 
-__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main"]
+__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main",
+           "parse_cases", "parse_controllers", "parse_formats", "parse_settings"]
 
 
 def _on_signal(signum, frame):
@@ -197,6 +199,74 @@ def _headless():
     most likely); a process that has loaded matplotlib (a caller's session) keeps its own."""
     if "matplotlib" not in sys.modules:
         os.environ["MPLBACKEND"] = "agg"
+
+
+def parse_cases(text) -> list:
+    """``--case``: ``all`` or comma-separated case keys (``1,2``) -> a list of case keys.
+
+    Raises
+    ------
+    ConfigError
+        Naming no or an unknown case.
+    """
+    from .report.build import check_cases
+
+    if text in (None, "all"):
+        return check_cases(None)
+    keys = [k.strip() for k in str(text).split(",") if k.strip()]
+    if not keys:
+        raise ConfigError(f"--case {text!r}: no case given (all, or keys such as 1,2)")
+    return check_cases(keys, what=f"--case {text!r}")
+
+
+def parse_controllers(text) -> list:
+    """``--controllers``: comma-separated controller names -> a list of names.
+
+    Raises
+    ------
+    ConfigError
+        Naming no or an unknown controller.
+    """
+    from .report.build import check_controllers
+
+    names = [n.strip() for n in str(text).split(",") if n.strip()]
+    if not names:
+        raise ConfigError(f"--controllers {text!r}: no controller given")
+    return check_controllers(names, what=f"--controllers {text!r}")
+
+
+def parse_formats(text) -> tuple:
+    """``--format``: comma-separated report formats (``html``, ``pdf``), at least one."""
+    from .report.build import check_formats
+
+    formats = [f.strip() for f in str(text).split(",") if f.strip()]
+    return check_formats(formats, what=f"--format {text!r}")
+
+
+def parse_settings(items) -> dict:
+    """``--set``: ``key=value`` strings to overrides; values are JSON (numbers, lists, true,
+    null), or else plain strings (``plant=multibody``).  The values are checked against
+    :data:`rrr_analysis.settings.SETTINGS` when the cases are resolved.
+
+    Raises
+    ------
+    ConfigError
+        For an item without ``=``, an empty key or an empty value.
+    """
+    out = {}
+    for item in items or ():
+        if "=" not in item:
+            raise ConfigError(f"--set {item!r}: expected key=value (see --list-settings)")
+        key, raw = (s.strip() for s in item.split("=", 1))
+        if not key:
+            raise ConfigError(f"--set {item!r}: empty key")
+        if not raw:
+            raise ConfigError(f"--set {item!r}: no value given for {key}")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw
+    return out
 
 
 @_run("rrr-workspace")
@@ -465,14 +535,7 @@ def report_main(argv=None) -> int:
     import shlex
 
     from .controllers import CONTROLLERS
-    from .report.build import (
-        FORMATS,
-        build_report,
-        parse_cases,
-        parse_controllers,
-        parse_formats,
-        parse_settings,
-    )
+    from .report.build import FORMATS, build_report
     from .report.output import check_output_folder
 
     parser = _parser(

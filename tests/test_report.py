@@ -13,7 +13,7 @@ import numpy as np
 import pypdf
 import pytest
 
-from rrr_analysis.cli import report_main
+from rrr_analysis.cli import parse_settings, report_main
 from rrr_analysis.controllers import CONTROLLERS
 from rrr_analysis.report import build as B
 from rrr_analysis.report import tables as T
@@ -130,7 +130,7 @@ def test_html_is_self_contained_and_complete(full_report):
 def test_overrides_and_escaping_in_a_small_report(tmp_path):
     """A case-1, NONSYNC, HTML-only report with --set overrides and markup in the command."""
     metrics = B.build_report(tmp_path, ["1"], ["NONSYNC"], ("html",), progress=False,
-                             overrides=B.parse_settings(["duration_s=1.0", "control.smc.K=20"]),
+                             overrides=parse_settings(["duration_s=1.0", "control.smc.K=20"]),
                              command="rrr-report --set note=<script>alert(1)</script>")
     text = (tmp_path / "report.html").read_text()
     assert "<script>alert(1)</script>" not in text
@@ -271,6 +271,28 @@ def test_bad_arguments_end_with_one_line_and_status_2(tmp_path, capsys, args):
     err = capsys.readouterr().err.strip()
     assert err.startswith("rrr-report: error:") and len(err.splitlines()) == 1
     assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"cases": "1,2"}, r"cases = '1,2': expected a list"),
+    ({"cases": ["9"]}, r"cases: case '9': unknown"),
+    ({"cases": []}, "no case given"),
+    ({"controllers": ["NONSYNC", "PID"]}, r"unknown controller\(s\) \['PID'\]"),
+    ({"controllers": "SYNC2"}, "expected a list"),
+    ({"formats": "html"}, r"formats = 'html': expected a list"),
+    ({"formats": ("html", "docx")}, r"unknown format\(s\) \['docx'\]"),
+    ({"formats": ()}, "no format given"),
+    ({"overrides": ["dt_s=0.01"]}, "expected a dict"),
+    ({"overrides": {"dtt_s": 1}}, "dtt_s"),
+])
+def test_build_report_checks_its_python_arguments(tmp_path, kwargs, match):
+    """The library takes parsed values (lists, tuples, a dict) and refuses others with a
+    ConfigError that names them, before any work."""
+    from rrr_analysis.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        B.build_report(tmp_path / "r", progress=False, **kwargs)
+    assert not (tmp_path / "r").exists()
 
 
 def test_html_renders_in_headless_chromium(full_report, tmp_path):

@@ -11,9 +11,9 @@ import csv
 import datetime as _dt
 import importlib.metadata
 import io
-import json
 import multiprocessing
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
 import jinja2
@@ -40,8 +40,8 @@ from .output import atomic_output
 from .pdf import commit_text, json_text, section_titles, write_pdf
 from .tables import DASH, SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, sig, table_rows, tracking_rows
 
-__all__ = ["build_report", "parse_cases", "parse_controllers", "parse_formats",
-           "parse_settings", "FORMATS", "METRIC_COLUMNS"]
+__all__ = ["build_report", "check_cases", "check_controllers", "check_formats",
+           "check_overrides", "FORMATS", "METRIC_COLUMNS"]
 
 #: metrics shown in the per-case tables: (key, header, format)
 METRIC_COLUMNS = (
@@ -73,74 +73,99 @@ def report_entries(formats) -> list:
                                                "results"]
 
 
-def parse_cases(text) -> list:
-    """``all`` or a comma-separated list of case keys.
+def _names(values, what, example):
+    """``values`` as a list of distinct strings, in order; a bare string is refused (it
+    would be read letter by letter)."""
+    if isinstance(values, str):
+        raise ConfigError(f"{what} = {values!r}: expected a list such as {example}, not a "
+                          "string")
+    try:
+        return list(dict.fromkeys(str(v) for v in values))
+    except TypeError:
+        raise ConfigError(f"{what} = {values!r}: expected a list such as {example}") from None
+
+
+def check_cases(cases, what="cases") -> list:
+    """The case keys ``cases`` (a list such as ``["1", "2"]``; None for every case), checked.
 
     Raises
     ------
     ConfigError
-        Naming an unknown case.
+        For no case, an unknown case or a string instead of a list; the message starts
+        with ``what``.
     """
-    if text in (None, "all"):
+    if cases is None:
         return list(CASES)
-    keys = [k.strip() for k in str(text).split(",") if k.strip()]
+    keys = _names(cases, what, "['1', '2'] (or None for every case)")
     if not keys:
-        raise ConfigError(f"--case {text!r}: no case given (all, or keys such as 1,2)")
+        raise ConfigError(f"{what}: no case given (choose from {', '.join(CASES)})")
     for k in keys:
         try:
             get_case(k)
-        except ValueError as exc:
-            raise ConfigError(f"--case {text!r}: {exc}") from None
+        except ConfigError as exc:
+            raise ConfigError(f"{what}: {exc}") from None
     return keys
 
 
-def parse_controllers(text) -> list:
-    names = [n.strip() for n in str(text).split(",") if n.strip()]
+def check_controllers(controllers, what="controllers") -> list:
+    """The controller names ``controllers`` (such as ``["NONSYNC", "SYNC2"]``; None for
+    every controller), checked.
+
+    Raises
+    ------
+    ConfigError
+        For no controller, an unknown one or a string instead of a list.
+    """
+    if controllers is None:
+        return list(CONTROLLERS)
+    names = _names(controllers, what, "['NONSYNC', 'SYNC2']")
     bad = [n for n in names if n not in CONTROLLERS]
-    if bad or not names:
-        raise ConfigError(f"--controllers {text!r}: unknown controller(s) {bad} (choose "
-                          f"from {', '.join(CONTROLLERS)})" if bad else
-                          f"--controllers {text!r}: no controller given")
+    if bad:
+        raise ConfigError(f"{what}: unknown controller(s) {bad} (choose from "
+                          f"{', '.join(CONTROLLERS)})")
+    if not names:
+        raise ConfigError(f"{what}: no controller given (choose from {', '.join(CONTROLLERS)})")
     return names
 
 
-def parse_formats(text) -> tuple:
-    """Comma-separated report formats (``html``, ``pdf``), at least one."""
-    formats = tuple(dict.fromkeys(f.strip() for f in str(text).split(",") if f.strip()))
+def check_formats(formats, what="formats") -> tuple:
+    """The report formats ``formats`` (a tuple such as ``("html", "pdf")``), at least one,
+    checked.
+
+    Raises
+    ------
+    ConfigError
+        For no format, an unknown one or a string instead of a tuple.
+    """
+    formats = tuple(_names(formats, what, "('html', 'pdf')"))
     bad = [f for f in formats if f not in FORMATS]
     if bad:
-        raise ConfigError(f"--format {text!r}: unknown format(s) {bad} (choose from "
+        raise ConfigError(f"{what}: unknown format(s) {bad} (choose from "
                           f"{', '.join(FORMATS)})")
     if not formats:
-        raise ConfigError(f"--format {text!r}: no format given (choose from "
-                          f"{', '.join(FORMATS)})")
+        raise ConfigError(f"{what}: no format given (choose from {', '.join(FORMATS)})")
     return formats
 
 
-def parse_settings(items) -> dict:
-    """``key=value`` strings to overrides; values are JSON (numbers, lists, true, null), or
-    else plain strings (``plant=multibody``).  The values are checked against
+def check_overrides(overrides, what="overrides") -> dict:
+    """The setting overrides ``overrides`` (``{"dt_s": 0.005, "control.smc.K": 20}``; None
+    for none) as a dict.  Their values are checked against
     :data:`rrr_analysis.settings.SETTINGS` when the cases are resolved.
 
     Raises
     ------
     ConfigError
-        For an item without ``=``, an empty key or an empty value.
+        For anything but a mapping with non-empty string keys.
     """
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r}: expected key=value (see --list-settings)")
-        key, raw = (s.strip() for s in item.split("=", 1))
-        if not key:
-            raise ConfigError(f"--set {item!r}: empty key")
-        if not raw:
-            raise ConfigError(f"--set {item!r}: no value given for {key}")
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
+    if overrides is None:
+        return {}
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"{what} = {overrides!r}: expected a dict of setting -> value, "
+                          "such as {'dt_s': 0.005}")
+    bad = [k for k in overrides if not isinstance(k, str) or not k.strip()]
+    if bad:
+        raise ConfigError(f"{what}: setting names must be non-empty strings, not {bad}")
+    return dict(overrides)
 
 
 def _validate(cases, controllers, params, overrides):
@@ -212,8 +237,8 @@ def _svg(fig) -> str:
     return re.sub(r"<metadata>.*?</metadata>", "", text, flags=re.S)
 
 
-def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("html", "pdf"),
-                 params=None, overrides=None, progress=True, command=None) -> dict:
+def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, params=None,
+                 overrides=None, progress=True, command=None) -> dict:
     """Simulate, analyse and write the report under ``out``; returns the metrics dict.
 
     Writes ``report.html``, ``report.pdf`` (as selected by ``formats``), ``metrics.json``,
@@ -221,19 +246,42 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
     files are written to a temporary folder first and replace the previous report only
     when everything succeeded; other entries of ``out`` are left alone.
 
+    Parameters
+    ----------
+    out : path-like
+        The output folder.
+    cases : list of str, optional
+        Case keys (``["1", "2"]``); None for every case.
+    controllers : list of str, optional
+        Controller names (``["NONSYNC", "SYNC2"]``); None for every controller.
+    formats : tuple of str
+        Report formats, some of :data:`FORMATS`.
+    params : RobotParams, optional
+        The robot; the paper's by default.
+    overrides : dict, optional
+        Setting overrides for every case, ``{"dt_s": 0.005, "control.smc.K": 20}``.
+    progress : bool
+        Show a progress bar.
+    command : str, optional
+        The command recorded in the report (default: this call).
+
     Raises
     ------
     ConfigError
         For an unknown case, controller, format or setting (before any work is done).
     RunTooLargeError
         When a case's runs would not fit in memory.
+
+    Examples
+    --------
+    >>> metrics = build_report("reports", cases=["1"], controllers=["NONSYNC"],
+    ...                        formats=("html",), overrides={"duration_s": 1.0})  # doctest: +SKIP
     """
     params = params if params is not None else RobotParams.paper()
-    cases = parse_cases(cases) if isinstance(cases, str) else list(cases)
-    controllers = list(controllers)
-    formats = tuple(formats)
-    formats = parse_formats(",".join(formats))
-    overrides = dict(overrides or {})
+    cases = check_cases(cases)
+    controllers = check_controllers(controllers)
+    formats = check_formats(formats)
+    overrides = check_overrides(overrides)
     resolved = _validate(cases, controllers, params, overrides)
     command = command or "rrr_analysis.report.build_report()"
     total = len(cases) * len(controllers) + 3
