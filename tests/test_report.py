@@ -16,8 +16,9 @@ import pytest
 from rrr_analysis.cli import parse_settings, report_main
 from rrr_analysis.controllers import CONTROLLERS
 from rrr_analysis.report import build as B
+from rrr_analysis.report import content as C
 from rrr_analysis.report import tables as T
-from rrr_analysis.report.pdf import json_text
+from rrr_analysis.report.tables import json_text
 from rrr_analysis.scenarios import CASES
 
 
@@ -25,23 +26,21 @@ from rrr_analysis.scenarios import CASES
 def full_report(tmp_path_factory):
     """The README's main job: rrr-report --case all (into a temporary folder).
 
-    Records the axis labels of every figure the report makes, before they are closed, in
+    Records the axis labels of every figure the report makes, as they are saved, in
     ``labels.json`` beside the report.
     """
     out = tmp_path_factory.mktemp("reports")
     (out / "workspace").mkdir()
     (out / "workspace" / "keep.txt").write_text("another tool's output")
     labels = {}
-    close = B._close
+    save = B._save_figures
 
-    def recording_close(sections, smc_figs):
-        named = [(f"case{s['key']}_{n}", f) for s in sections for n, _, f in s["figs"]]
-        named += [(n, f) for n, _, f in smc_figs]
-        labels.update({n: _axis_labels(f) for n, f in named})
-        close(sections, smc_figs)
+    def recording_save(folder, figures, *args, **kwargs):
+        labels.update({stem: _axis_labels(f) for stem, f in figures.items()})
+        return save(folder, figures, *args, **kwargs)
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(B, "_close", recording_close)
+        mp.setattr(B, "_save_figures", recording_save)
         assert report_main(["--case", "all", "--quiet", "--out", str(out)]) == 0
     (tmp_path_factory.getbasetemp() / "labels.json").write_text(json.dumps(labels))
     return out
@@ -375,14 +374,14 @@ def test_diverged_runs_end_in_a_marker_with_their_time():
 
 
 def test_metric_rows_of_a_diverged_run():
-    rows = B.metric_rows({"SYNC2": {"diverged": "simulation diverged at t = 1.234 s: x",
+    rows = C.metric_rows({"SYNC2": {"diverged": "simulation diverged at t = 1.234 s: x",
                                     "time_s": 1.2345},
                           "NONSYNC": {"rms_platform_error_mm": 1.23456,
                                       "rms_tracking_error_rad": [1e-3, 2.5e-3, 0.1],
                                       "time_to_band_s": None}})
     assert rows[0]["cells"][0] == "diverged at t = 1.23 s"
     assert set(rows[0]["cells"][1:]) == {T.DASH}
-    cells = dict(zip([k for k, _, _ in B.METRIC_COLUMNS], rows[1]["cells"], strict=True))
+    cells = dict(zip([k for k, _, _ in C.METRIC_COLUMNS], rows[1]["cells"], strict=True))
     assert cells["rms_platform_error_mm"] == "1.23"
     assert cells["rms_tracking_error_rad"] == "1.00 / 2.50 / 100"
     assert cells["time_to_band_s"] == "never" and cells["max_voltage_V"] == T.DASH

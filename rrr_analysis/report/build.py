@@ -1,7 +1,9 @@
 """The report pipeline: simulate every selected controller on every selected case, run the
 analyses, and write the HTML and PDF comparison with its data.
 
-Everything ``rrr-report`` does is :func:`build_report`.
+Everything ``rrr-report`` does is :func:`build_report`.  The report is built once, as a
+list of :class:`~.sections.Section` objects (:func:`.content.report_sections`), which the
+HTML and the PDF writer both render.
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ import re
 from collections.abc import Mapping
 from pathlib import Path
 
-import jinja2
 import matplotlib
 import numpy as np
 from tqdm import tqdm
@@ -35,29 +36,15 @@ from ..simulation import SimulationDivergedError, check_run_size, simulate
 from ..workspace import check_trajectory
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
+from .content import METRIC_COLUMNS, PDF_INFO, TITLE, front_lines, report_sections
 from .figures import case_figures, workspace_figures
+from .html import write_html
 from .output import atomic_output
-from .pdf import commit_text, json_text, section_titles, write_pdf
-from .tables import DASH, SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, sig, table_rows, tracking_rows
+from .pdf import write_pdf
+from .sections import FigureRef
 
 __all__ = ["build_report", "check_cases", "check_controllers", "check_formats",
            "check_overrides", "FORMATS", "METRIC_COLUMNS"]
-
-#: metrics shown in the per-case tables: (key, header, format)
-METRIC_COLUMNS = (
-    ("rms_platform_error_mm", "RMS platform error (mm)", "{:.3g}"),
-    ("max_platform_error_after_transient_mm", "max platform error after 1 s (mm)",
-     "{:.3g}"),
-    ("final_platform_error_mm", "final error (mm)", "{:.3g}"),
-    ("rms_orientation_error_rad", "RMS orientation error (mrad)", "mrad"),
-    ("rms_tracking_error_rad", "RMS tracking error 1/2/3 (mrad)", "mrad3"),
-    ("max_tracking_error_rad", "max tracking error 1/2/3 (mrad)", "mrad3"),
-    ("rms_sync_error_rad", "RMS sync error (mrad)", "mrad"),
-    ("time_to_band_s", "in 1 mm band from (s)", "time"),
-    ("rms_voltage_V", "RMS voltage (V)", "{:.3g}"),
-    ("max_voltage_V", "max voltage (V)", "{:.3g}"),
-    ("lyapunov_realized", "realized dV2 <= 0 (all / after 1 s)", "lyap"),
-)
 
 PACKAGES = ("rrr_analysis", "casadi", "control", "numpy", "scipy", "matplotlib", "jinja2",
             "tqdm")
@@ -211,23 +198,6 @@ def _versions():
     return out
 
 
-def _fmt(value, how):
-    """A metric as table text: 3 significant digits (:func:`tables.sig`), "–" if missing."""
-    if how == "time":
-        return "never" if value is None else sig(value)
-    if value is None:
-        return DASH
-    if how == "mrad":
-        return sig(value * 1e3)
-    if how == "mrad3":
-        return " / ".join(sig(v * 1e3) for v in value)
-    if how == "lyap":
-        return " / ".join(DASH if v is None or v != v else f"{v:.0%}" for v in value)
-    if how.startswith("{"):  # a format string of the column list: keep the digits uniform
-        return sig(value)
-    return how.format(value)
-
-
 def _svg(fig) -> str:
     buf = io.StringIO()
     with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: small and fast
@@ -293,7 +263,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         metrics = {"cases": {}, "meta": {}}
         case_data = []
         for key in cases:
-            results, diverged, partial = {}, [], {}
+            results, partial = {}, {}
             metrics["cases"][key] = {}
             for name in controllers:
                 bar.set_postfix_str(f"case {key} {name}")
@@ -301,7 +271,6 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                     r = simulate(key, name, params, **overrides)
                 except SimulationDivergedError as exc:
                     metrics["cases"][key][name] = {"diverged": str(exc), "time_s": exc.time_s}
-                    diverged.append(f"{name}: {exc}")
                     if exc.partial is not None:  # plotted up to the divergence
                         partial[name] = exc.partial
                 else:
@@ -327,7 +296,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                 metrics["cases"][key]["SYNC2"]["lyapunov"] = lyap.to_dict()
             runs = {n: results.get(n) or partial.get(n) for n in controllers
                     if n in results or n in partial}
-            case_data.append((key, runs, diverged, lyap))
+            case_data.append((key, runs, lyap))
 
         bar.set_postfix_str("workspace check")
         check = check_trajectory(*paper_trajectory(), params=params)
@@ -348,29 +317,37 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                                timespec="seconds")}
 
         bar.set_postfix_str("figures")
-        sections = []
-        for key, runs, diverged, lyap in case_data:
-            figs = case_figures(key, runs, lyap, diverged_times(metrics["cases"][key])) \
-                if runs else []
-            sections.append({"key": key, "case": get_case(key), "figs": figs,
-                             "diverged": diverged})
-        smc_figs = [("smc_poles", "Closed-loop poles: design, continuous, sampled.",
+        figures, refs = {}, {}  # stem -> Figure; section id -> [FigureRef]
+
+        def add(section_id, named, prefix=""):
+            for name, caption, fig in named:
+                figures[prefix + name] = fig
+                refs.setdefault(section_id, []).append(FigureRef(prefix + name, caption))
+
+        for key, runs, lyap in case_data:
+            if runs:
+                add(f"case-{key}", case_figures(key, runs, lyap,
+                                                diverged_times(metrics["cases"][key])),
+                    prefix=f"case{key}_")
+        add("workspace", workspace_figures(params, paper_trajectory()[1]))
+        add("smc", [("smc_poles", "Closed-loop poles: design, continuous, sampled.",
                      plot_pole_map(smc)),
                     ("smc_bode_nyquist", "The loop broken at the plant input.",
                      plot_loop_bode_nyquist(smc_loop(params.motor))),
                     ("smc_dt_sweep", "Sampling: poles and tracking against dt.",
                      plot_dt_sweep(smc)),
                     ("smc_mismatch", "Model mismatch: slow poles against J, Kt, Ra, Kb.",
-                     plot_mismatch(smc))]
-        smc_figs = workspace_figures(params, paper_trajectory()[1]) + smc_figs
+                     plot_mismatch(smc))])
+        sections = report_sections(metrics, refs)
+        front = front_lines(metrics)
         pdf_job = None
         if "pdf" in formats:
             def pdf_job():
-                write_pdf(tmp / "report.pdf", metrics, sections, smc_figs, METRIC_COLUMNS, _fmt)
-        svgs = _save_figures(tmp / "figures", sections, smc_figs, "html" in formats, pdf_job)
-        _close(sections, smc_figs)
+                write_pdf(tmp / "report.pdf", sections, figures, title=TITLE, front=front,
+                          info=PDF_INFO)
+        svgs = _save_figures(tmp / "figures", figures, "html" in formats, pdf_job)
         if "html" in formats:
-            _write_html(tmp / "report.html", metrics, sections, smc_figs, svgs)
+            write_html(tmp / "report.html", sections, svgs, title=TITLE, front=front)
         write_json(tmp / "metrics.json", metrics, indent=1)
         _write_csv(tmp / "metrics.csv", metrics)
         bar.update(1)
@@ -417,15 +394,15 @@ def _render_child(jobs):
     _render(jobs)
 
 
-def _save_figures(folder, sections, smc_figs, want_svg, pdf_job=None):
-    """Write every figure as PNG and SVG, and run ``pdf_job`` meanwhile.
+def _save_figures(folder, figures, want_svg, pdf_job=None):
+    """Write every figure (``{stem: Figure}``) as PNG and SVG, and run ``pdf_job``
+    meanwhile; returns ``{stem: SVG text}`` when ``want_svg``.
 
     On a POSIX system a forked child renders two thirds of the PNG/SVG files while this
     process writes the PDF and the rest: the machine has two cores, and the figures are
     most of the report's time.  Without fork, everything runs here in turn.
     """
-    named = [(f, folder / f"case{s['key']}_{n}") for s in sections for n, _, f in s["figs"]]
-    named += [(f, folder / n) for n, _, f in smc_figs]
+    named = [(f, folder / stem) for stem, f in figures.items()]
     child_jobs, own_jobs = [j for k, j in enumerate(named) if k % 3], named[::3]
     try:
         ctx = multiprocessing.get_context("fork")
@@ -455,78 +432,10 @@ def _save_figures(folder, sections, smc_figs, want_svg, pdf_job=None):
             for _, stem in named}
 
 
-def _close(sections, smc_figs):
-    import matplotlib.pyplot as plt
-
-    for s in sections:
-        for _, _, f in s["figs"]:
-            plt.close(f)
-    for _, _, f in smc_figs:
-        plt.close(f)
-
-
 def diverged_times(case_metrics) -> dict:
     """{controller: time of the divergence, s} of one case's metrics (for the figures)."""
     return {c: m["time_s"] for c, m in case_metrics.items()
             if "diverged" in m and m.get("time_s") is not None}
-
-
-def metric_rows(case_metrics):
-    """Per controller, the cells of the metrics table (text, in the order of METRIC_COLUMNS)."""
-    rows = []
-    for ctrl, m in case_metrics.items():
-        if "diverged" in m:
-            t = m.get("time_s")
-            first = "diverged" if t is None else f"diverged at t = {sig(t)} s"
-            rows.append({"controller": ctrl, "cells": [first] + [DASH] *
-                         (len(METRIC_COLUMNS) - 1)})
-            continue
-        values = []
-        for key, _, how in METRIC_COLUMNS:
-            if key == "lyapunov_realized":
-                ly = m.get("lyapunov")
-                values.append(_fmt((ly["realized_nonpositive_fraction"],
-                                    ly["realized_nonpositive_fraction_after_transient"]),
-                                   "lyap") if ly else DASH)
-            else:
-                values.append(_fmt(m.get(key), how))
-        rows.append({"controller": ctrl, "cells": values})
-    return rows
-
-
-def _write_html(path, metrics, sections, smc_figs, svgs):
-    env = jinja2.Environment(loader=jinja2.PackageLoader("rrr_analysis.report", "templates"),
-                             autoescape=True)
-    meta = metrics["meta"]
-    titles = section_titles(sections)
-    title_of = dict(titles)
-    cases = [{"key": s["key"], "title": title_of[f"case-{s['key']}"],
-              "description": s["case"].description,
-              "rows": metric_rows(metrics["cases"][s["key"]]), "diverged": s["diverged"],
-              "figures": [{"svg": svgs[f"case{s['key']}_{n}"], "caption": c}
-                          for n, c, _ in s["figs"]]} for s in sections]
-
-    def figures(workspace):
-        return [{"svg": svgs[n], "caption": c} for n, c, _ in smc_figs
-                if n.startswith("workspace") == workspace]
-
-    smc = metrics["smc_analysis"]
-    tracking_headers, tracking = tracking_rows(smc)
-    html = env.get_template("report.html.j2").render(
-        title="rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR",
-        generated=meta["generated"], command=meta["command"],
-        sections=[{"id": i, "title": t} for i, t in titles], titles=title_of,
-        claims=metrics["claims"], cases=cases, metric_headers=[h for _, h, _ in METRIC_COLUMNS],
-        workspace_rows=table_rows(metrics["workspace_check"], WORKSPACE_ROWS),
-        workspace_figures=figures(True),
-        smc_rows=table_rows(smc, SMC_ROWS, skip=SMC_SKIP),
-        tracking_headers=tracking_headers, tracking=tracking,
-        smc_figures=figures(False),
-        git_commit=commit_text(meta),
-        versions={k: v or "not installed" for k, v in meta["versions"].items()},
-        parameters=json_text(meta["parameters"]),
-        settings={k: json_text(v) for k, v in meta["settings"].items()})
-    path.write_text(html, encoding="utf-8")
 
 
 def _write_csv(path, metrics):

@@ -5,13 +5,16 @@ matplotlib draws the pages (text, tables, rules) and leaves a box for each figur
 then places each figure, as vector graphics, into its box and adds the outline
 (bookmarks), which matplotlib cannot write.  Text flows onto as many pages as it needs:
 nothing is dropped at a page bottom.
+
+:func:`write_pdf` renders a list of :class:`~.sections.Section` objects and knows nothing
+of what they say.  The pages are figures outside pyplot, so writing a PDF neither needs
+nor changes a matplotlib backend.
 """
 
 from __future__ import annotations
 
 import functools
 import io
-import json
 import textwrap
 
 import pypdf
@@ -28,25 +31,16 @@ from pypdf.generic import (
     NameObject,
 )
 
-from .tables import SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, table_rows, tracking_rows
+from .sections import figure_stems
 
-__all__ = ["write_pdf", "A4", "section_titles", "json_text", "commit_text"]
+__all__ = ["write_pdf", "A4"]
 
 A4 = (8.27, 11.69)  # in, portrait
 MARGIN = (0.5, 0.55, 0.5, 0.75)  # left, top, right, bottom, in
 TEXT_W = A4[0] - MARGIN[0] - MARGIN[2]
-TITLE = "rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR"
-VERDICT = {True: ("HOLDS", "#1a7f37"), False: ("FAILS", "#c62828"),
-           None: ("not evaluated", "#777777")}
-
-
-def section_titles(sections):
-    """The report's section titles in order, (id, title): one list for the PDF outline, its
-    contents page and the HTML navigation."""
-    return ([("claims", "The paper's claims against this run")]
-            + [(f"case-{s['key']}", f"Case {s['key']}: {s['case'].title}") for s in sections]
-            + [("workspace", "Workspace and singularity check"),
-               ("smc", "SMC loop analysis"), ("reproducibility", "Reproducibility")])
+#: the colours of the verdict and warning styles of a paragraph
+TONES = {"good": "#1a7f37", "bad": "#c62828", "muted": "#777777"}
+INDENT_IN = 0.25
 
 
 @functools.lru_cache(maxsize=8192)
@@ -252,130 +246,114 @@ class _Doc:
             self.y -= 8.5 * 1.4 / 72
         self.y -= 0.2
 
-    def footers(self, total):
+    def footers(self, total, text=""):
         for i, fig in enumerate(self.pages):
             n = self.first + i
             fig.text(A4[0] / 2, 0.4, f"page {n} of {total}", ha="center", va="center",
                      fontsize=8, color="#555555", transform=fig.dpi_scale_trans)
-            fig.text(MARGIN[0], 0.4, "rrr_analysis controller comparison", va="center",
-                     fontsize=7, color="#888888", transform=fig.dpi_scale_trans)
+            if text:
+                fig.text(MARGIN[0], 0.4, text, va="center", fontsize=7, color="#888888",
+                         transform=fig.dpi_scale_trans)
 
     def close(self):
         """Drop the pages (figures outside pyplot: nothing else holds them)."""
         self.pages = []
 
 
-def _claims(doc, claims):
-    for c in claims:
-        verdict, color = VERDICT[c["verdict"]]
-        doc.paragraph(f"[{verdict}] {c['claim']}", size=9.5, color=color, weight="bold",
-                      after=0.02)
-        doc.paragraph(f"Test: {c['test']}", indent=0.25, after=0.0)
-        doc.paragraph(f"Evidence: {c['evidence']}", indent=0.25, after=0.12)
+def _after(p, nxt):
+    """The space after paragraph ``p`` (in): details stay close to their verdict line."""
+    if nxt is not None and nxt.indent > p.indent:
+        return 0.02
+    if p.indent:
+        return 0.0 if nxt is not None and nxt.indent == p.indent else 0.12
+    return 0.06
 
 
-def _rows_table(doc, rows, caption):
-    heads = {k for k, r in enumerate(rows) if r["heading"]}
-    doc.table(["quantity", "value", "unit"],
-              [[r["label"], r["value"], r["unit"]] for r in rows], [0.62, 0.26, 0.12],
-              ["l", "r", "l"], caption=caption, heading_rows=heads)
+def _paragraphs(doc, paragraphs):
+    for k, p in enumerate(paragraphs):
+        nxt = paragraphs[k + 1] if k + 1 < len(paragraphs) else None
+        indent = INDENT_IN * p.indent
+        if p.style in TONES:
+            doc.paragraph(p.text, size=9.5, color=TONES[p.style], weight="bold",
+                          indent=indent, after=_after(p, nxt))
+        elif p.style in ("code", "pre"):
+            doc.paragraph(p.text, mono=True, size=8 if p.style == "code" else 7,
+                          indent=indent, after=_after(p, nxt))
+        else:
+            doc.paragraph(p.text, indent=indent, after=_after(p, nxt))
 
 
-def write_pdf(path, metrics, sections, smc_figs, columns, fmt):
-    """Write the PDF report; returns its number of pages.
+def _section(doc, section, figures, level=1):
+    doc.heading(section.title, level=level)
+    _paragraphs(doc, section.paragraphs)
+    for t in section.tables:
+        doc.table(t.headers, t.rows, t.widths, t.align, caption=t.caption or None,
+                  heading_rows=t.group_rows)
+    for f in section.figures:
+        doc.figure(figures[f.stem], f.caption)
+    for sub in section.subsections:
+        _section(doc, sub, figures, level + 1)
 
-    ``sections`` are the case sections of :func:`~rrr_analysis.report.build.build_report`;
-    ``smc_figs`` the (name, caption, figure) of the analyses (names starting with
-    ``workspace`` belong to the workspace section); ``columns`` the metric columns and
-    ``fmt`` their formatter (unused here: the rows come from ``build.metric_rows``).
+
+def write_pdf(path, sections, figures, *, title, front=(), info=None):
+    """Write ``sections`` as an A4 PDF to ``path``; returns its number of pages.
+
+    The PDF opens with a title page (``title`` and the ``front`` lines) and a contents
+    page; every section starts a page, and its outline entry (bookmark) and contents line
+    come from its title, subsections one level down.
+
+    Parameters
+    ----------
+    path : path-like
+    sections : list of Section
+    figures : mapping of str to matplotlib.figure.Figure
+        Every figure the sections show, by file stem; drawn as vector graphics at the
+        text width.
+    title : str
+        The title page's heading.
+    front : sequence of str
+        Lines of the title page under the heading (a blank line is a gap).
+    info : dict, optional
+        Document metadata (``Title``, ``Author``, ``Subject``, ``Keywords``); ``Title`` is
+        also every page's footer.
+
+    Raises
+    ------
+    ValueError
+        When a section shows a figure that ``figures`` does not hold.
     """
-    from .build import metric_rows
-
-    meta = metrics["meta"]
-    titles = dict(section_titles(sections))
+    missing = [s for s in figure_stems(sections) if s not in figures]
+    if missing:
+        raise ValueError(f"no figure for the stems {missing}")
+    info = dict(info or {"Title": title})
     doc = _Doc()
-    doc.heading(titles["claims"])
-    _claims(doc, metrics["claims"])
     for s in sections:
-        case = s["case"]
-        doc.heading(titles[f"case-{s['key']}"])
-        doc.paragraph(case.description)
-        for d in s["diverged"]:
-            doc.paragraph(d, color="#c62828", weight="bold")
-        rows = metric_rows(metrics["cases"][s["key"]])
-        cells = [[h] + [r["cells"][i] for r in rows] for i, (_, h, _) in enumerate(columns)]
-        share = 0.6 / max(len(rows), 1)
-        doc.table(["metric"] + [r["controller"] for r in rows], cells,
-                  [0.4] + [share] * len(rows), ["l"] + ["r"] * len(rows),
-                  caption=f"Case {s['key']}, the controllers' metrics.")
-        for _, caption, fig in s["figs"]:
-            doc.figure(fig, caption)
-    ws_figs = [f for f in smc_figs if f[0].startswith("workspace")]
-    other = [f for f in smc_figs if not f[0].startswith("workspace")]
-    doc.heading(titles["workspace"])
-    doc.paragraph("The paper's circle checked against the workspace and the singularity loci "
-                  "of the mechanism at its working mode.")
-    _rows_table(doc, table_rows(metrics["workspace_check"], WORKSPACE_ROWS),
-                "The reference trajectory against the workspace.")
-    for _, caption, fig in ws_figs:
-        doc.figure(fig, caption)
-    doc.heading(titles["smc"])
-    smc = metrics["smc_analysis"]
-    _rows_table(doc, table_rows(smc, SMC_ROWS, skip=SMC_SKIP),
-                "One motor's SMC loop: poles, margins, reference step, model mismatch.")
-    headers, trows = tracking_rows(smc)
-    if trows:
-        doc.table(headers, trows, [0.25] * 4, ["r"] * 4,
-                  caption="Tracking of the paper's circle (case 1, NONSYNC) against the "
-                          "sample time.")
-    for _, caption, fig in other:
-        doc.figure(fig, caption)
-    doc.heading(titles["reproducibility"])
-    doc.paragraph(f"Command: {meta['command']}", mono=True, size=8)
-    doc.paragraph(f"Git commit: {commit_text(meta)}", mono=True, size=8)
-    doc.paragraph(f"Generated: {meta['generated']}", mono=True, size=8)
-    doc.table(["package", "version"], [[k, v or "not installed"]
-                                       for k, v in meta["versions"].items()],
-              [0.3, 0.3], ["l", "l"], caption="Package versions.")
-    doc.heading("Robot parameters", level=2)
-    doc.paragraph(json_text(meta["parameters"]), mono=True, size=7)
-    for key, s in meta["settings"].items():
-        doc.heading(f"Case {key} settings", level=2)
-        doc.paragraph(json_text(s), mono=True, size=7)
+        _section(doc, s, figures)
 
     # the front matter: title page and contents, then the numbers of the body's pages
-    front = _Doc()
-    n_claims = {v: sum(c["verdict"] is v for c in metrics["claims"]) for v in VERDICT}
-    front.y -= 1.5
-    front.paragraph(TITLE, size=20, weight="bold", after=0.3)
-    for line in ["Synchronization controllers for a 3-RRR parallel manipulator: the paper's "
-                 "cases re-run and compared.", "",
-                 f"Cases: {', '.join(s['key'] for s in sections)}",
-                 f"Claims: {n_claims[True]} hold, {n_claims[False]} fail, {n_claims[None]} "
-                 "not evaluated", "", f"Generated {meta['generated']}",
-                 f"Command: {meta['command']}",
-                 f"Git commit: {commit_text(meta)}"]:
-        front.paragraph(line, size=11)
-    front.heading("Contents", new_page=True)
-    contents_at = len(front.pages) - 1
+    front_doc = _Doc()
+    front_doc.y -= 1.5
+    front_doc.paragraph(title, size=20, weight="bold", after=0.3)
+    for line in front:
+        front_doc.paragraph(line, size=11)
+    front_doc.heading("Contents", new_page=True)
+    contents_at = len(front_doc.pages) - 1
     entries = [(level, t, p) for level, t, p in doc.outline if level <= 2]
-    n_front = len(front.pages) + _contents_pages(len(entries)) - 1
+    n_front = len(front_doc.pages) + _contents_pages(len(entries)) - 1
     for level, t, p in entries:
-        _contents_line(front, level, t, n_front + p + 1)
-    n_front = len(front.pages)
+        _contents_line(front_doc, level, t, n_front + p + 1)
+    n_front = len(front_doc.pages)
     total = n_front + len(doc.pages)
-    front.footers(total)
+    footer = info.get("Title", "")
+    front_doc.footers(total, footer)
     doc.first = n_front + 1
-    doc.footers(total)
+    doc.footers(total, footer)
 
-    info = {"Title": "rrr_analysis controller comparison", "Author": "rrr_analysis",
-            "Subject": "NONSYNC, SYNC1 and SYNC2 on the paper's cases",
-            "Keywords": "3-RRR, sliding mode control, PID neural network, synchronization"}
     buf = io.BytesIO()
     with PdfPages(buf, metadata=info) as pdf:
-        for fig in front.pages + doc.pages:
+        for fig in front_doc.pages + doc.pages:
             pdf.savefig(fig)
-    front.close()
+    front_doc.close()
     doc.close()
     writer = pypdf.PdfWriter(clone_from=pypdf.PdfReader(buf))
     for k, (page, x, y, scale, fig, size) in enumerate(doc.boxes):
@@ -442,30 +420,3 @@ def _contents_line(doc, level, title, page):
     doc._text(MARGIN[0] + indent, doc.y, title, size, weight="bold" if level == 1 else "normal")
     doc._text(A4[0] - MARGIN[2], doc.y, str(page), size, ha="right")
     doc.y -= lh
-
-
-def commit_text(meta) -> str:
-    """The source commit for the reports: ``meta["git_commit"]``, and, when ``meta`` has
-    ``build`` (``rrr_analysis._provenance.build_info()``), whether the tree was modified."""
-    commit = meta.get("git_commit") or "unknown"
-    if (meta.get("build") or {}).get("dirty"):
-        commit += " (with uncommitted changes)"
-    return commit
-
-
-def json_text(obj) -> str:
-    """JSON with one top-level entry per line (nested values compact): a page of text that
-    reads as JSON and parses as JSON."""
-    if not isinstance(obj, dict) or not obj:
-        return json.dumps(obj, default=_plain)
-    items = [f" {json.dumps(k)}: {json.dumps(v, default=_plain)}" for k, v in obj.items()]
-    return "{\n" + ",\n".join(items) + "\n}"
-
-
-def _plain(o):
-    if hasattr(o, "tolist"):
-        return o.tolist()
-    if isinstance(o, tuple):
-        return list(o)
-    return str(o)
-

@@ -12,11 +12,12 @@ To rename a key or add a quantity, edit :data:`WORKSPACE_ROWS` or :data:`SMC_ROW
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
 __all__ = ["WORKSPACE_ROWS", "SMC_ROWS", "TRACKING_COLUMNS", "DASH", "sig", "format_value",
-           "SMC_SKIP", "table_rows", "tracking_rows", "words"]
+           "SMC_SKIP", "table_rows", "tracking_rows", "words", "json_text", "commit_text"]
 
 #: shown for a value that does not exist (a missing metric, an undefined margin)
 DASH = "\u2013"
@@ -293,4 +294,30 @@ def tracking_rows(smc_summary) -> tuple:
     headers = [f"{h} ({u})" if u else h for _, h, u, _ in TRACKING_COLUMNS]
     rows = [[format_value(r.get(k), how) for k, _, _, how in TRACKING_COLUMNS] for r in runs]
     return headers, rows
+
+
+def commit_text(meta) -> str:
+    """The source commit for the reports: ``meta["git_commit"]``, and, when ``meta`` has
+    ``build`` (``rrr_analysis._provenance.build_info()``), whether the tree was modified."""
+    commit = meta.get("git_commit") or "unknown"
+    if (meta.get("build") or {}).get("dirty"):
+        commit += " (with uncommitted changes)"
+    return commit
+
+
+def json_text(obj) -> str:
+    """JSON with one top-level entry per line (nested values compact): a page of text that
+    reads as JSON and parses as JSON."""
+    if not isinstance(obj, dict) or not obj:
+        return json.dumps(obj, default=_plain)
+    items = [f" {json.dumps(k)}: {json.dumps(v, default=_plain)}" for k, v in obj.items()]
+    return "{\n" + ",\n".join(items) + "\n}"
+
+
+def _plain(o):
+    if hasattr(o, "tolist"):
+        return o.tolist()
+    if isinstance(o, tuple):
+        return list(o)
+    return str(o)
 

@@ -1,0 +1,186 @@
+"""What the report says, as data: its sections (:mod:`.sections`) from the metrics.
+
+:func:`report_sections` turns the metrics of :func:`~.build.build_report` into the list of
+sections that the HTML and the PDF writer both render; nothing here knows either format.
+"""
+
+from __future__ import annotations
+
+from ..scenarios import get_case
+from .sections import Paragraph, Section, Table
+from .tables import (
+    DASH,
+    SMC_ROWS,
+    SMC_SKIP,
+    WORKSPACE_ROWS,
+    commit_text,
+    json_text,
+    sig,
+    table_rows,
+    tracking_rows,
+)
+
+__all__ = ["report_sections", "front_lines", "metric_rows", "METRIC_COLUMNS", "TITLE",
+           "PDF_INFO"]
+
+#: metrics shown in the per-case tables: (key, header, format)
+METRIC_COLUMNS = (
+    ("rms_platform_error_mm", "RMS platform error (mm)", "{:.3g}"),
+    ("max_platform_error_after_transient_mm", "max platform error after 1 s (mm)",
+     "{:.3g}"),
+    ("final_platform_error_mm", "final error (mm)", "{:.3g}"),
+    ("rms_orientation_error_rad", "RMS orientation error (mrad)", "mrad"),
+    ("rms_tracking_error_rad", "RMS tracking error 1/2/3 (mrad)", "mrad3"),
+    ("max_tracking_error_rad", "max tracking error 1/2/3 (mrad)", "mrad3"),
+    ("rms_sync_error_rad", "RMS sync error (mrad)", "mrad"),
+    ("time_to_band_s", "in 1 mm band from (s)", "time"),
+    ("rms_voltage_V", "RMS voltage (V)", "{:.3g}"),
+    ("max_voltage_V", "max voltage (V)", "{:.3g}"),
+    ("lyapunov_realized", "realized dV2 <= 0 (all / after 1 s)", "lyap"),
+)
+
+TITLE = "rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR"
+SUBTITLE = ("Synchronization controllers for a 3-RRR parallel manipulator: the paper's "
+            "cases re-run and compared.")
+PDF_INFO = {"Title": "rrr_analysis controller comparison", "Author": "rrr_analysis",
+            "Subject": "NONSYNC, SYNC1 and SYNC2 on the paper's cases",
+            "Keywords": "3-RRR, sliding mode control, PID neural network, synchronization"}
+#: the words and paragraph styles of the claims' verdicts
+VERDICTS = {True: ("HOLDS", "good"), False: ("FAILS", "bad"), None: ("not evaluated", "muted")}
+
+
+def _fmt(value, how):
+    """A metric as table text: 3 significant digits (:func:`tables.sig`), "–" if missing."""
+    if how == "time":
+        return "never" if value is None else sig(value)
+    if value is None:
+        return DASH
+    if how == "mrad":
+        return sig(value * 1e3)
+    if how == "mrad3":
+        return " / ".join(sig(v * 1e3) for v in value)
+    if how == "lyap":
+        return " / ".join(DASH if v is None or v != v else f"{v:.0%}" for v in value)
+    if how.startswith("{"):  # a format string of the column list: keep the digits uniform
+        return sig(value)
+    return how.format(value)
+
+
+def metric_rows(case_metrics):
+    """Per controller, the cells of the metrics table (text, in the order of METRIC_COLUMNS)."""
+    rows = []
+    for ctrl, m in case_metrics.items():
+        if "diverged" in m:
+            t = m.get("time_s")
+            first = "diverged" if t is None else f"diverged at t = {sig(t)} s"
+            rows.append({"controller": ctrl, "cells": [first] + [DASH] *
+                         (len(METRIC_COLUMNS) - 1)})
+            continue
+        values = []
+        for key, _, how in METRIC_COLUMNS:
+            if key == "lyapunov_realized":
+                ly = m.get("lyapunov")
+                values.append(_fmt((ly["realized_nonpositive_fraction"],
+                                    ly["realized_nonpositive_fraction_after_transient"]),
+                                   "lyap") if ly else DASH)
+            else:
+                values.append(_fmt(m.get(key), how))
+        rows.append({"controller": ctrl, "cells": values})
+    return rows
+
+
+def _quantities(rows, caption):
+    """The rows of :func:`tables.table_rows` as a quantity / value / unit table."""
+    return Table(["quantity", "value", "unit"],
+                 [[r["label"], r["value"], r["unit"]] for r in rows], caption,
+                 group_rows={k for k, r in enumerate(rows) if r["heading"]},
+                 align=("l", "r", "l"), widths=(0.62, 0.26, 0.12))
+
+
+def _claims_section(claims):
+    paragraphs = []
+    for c in claims:
+        word, style = VERDICTS[c["verdict"]]
+        paragraphs += [Paragraph(f"[{word}] {c['claim']}", style),
+                       Paragraph(f"Test: {c['test']}", indent=1),
+                       Paragraph(f"Evidence: {c['evidence']}", indent=1)]
+    return Section("claims", "The paper's claims against this run", paragraphs)
+
+
+def _case_section(key, case_metrics, figures):
+    case = get_case(key)
+    diverged = [Paragraph(f"{name}: {m['diverged']}", "bad")
+                for name, m in case_metrics.items() if "diverged" in m]
+    rows = metric_rows(case_metrics)
+    share = 0.6 / max(len(rows), 1)
+    table = Table(["metric"] + [r["controller"] for r in rows],
+                  [[h] + [r["cells"][i] for r in rows]
+                   for i, (_, h, _) in enumerate(METRIC_COLUMNS)],
+                  f"Case {key}, the controllers' metrics.",
+                  widths=[0.4] + [share] * len(rows))
+    return Section(f"case-{key}", f"Case {key}: {case.title}",
+                   [case.description, *diverged], [table], figures)
+
+
+def _smc_section(smc, figures):
+    tables = [_quantities(table_rows(smc, SMC_ROWS, skip=SMC_SKIP),
+                          "One motor's SMC loop: poles, margins, reference step, model "
+                          "mismatch.")]
+    headers, rows = tracking_rows(smc)
+    if rows:
+        tables.append(Table(headers, rows, "Tracking of the paper's circle (case 1, NONSYNC) "
+                            "against the sample time.", align=["r"] * len(headers)))
+    return Section("smc", "SMC loop analysis", (), tables, figures)
+
+
+def _reproducibility_section(meta):
+    versions = Table(["package", "version"],
+                     [[k, v or "not installed"] for k, v in meta["versions"].items()],
+                     "Package versions.", align=("l", "l"), widths=(0.3, 0.3))
+    subsections = [Section("parameters", "Robot parameters",
+                           [Paragraph(json_text(meta["parameters"]), "pre")])]
+    subsections += [Section(f"settings-{key}", f"Case {key} settings",
+                            [Paragraph(json_text(s), "pre")])
+                    for key, s in meta["settings"].items()]
+    return Section("reproducibility", "Reproducibility",
+                   [Paragraph(f"Command: {meta['command']}", "code"),
+                    Paragraph(f"Git commit: {commit_text(meta)}", "code"),
+                    Paragraph(f"Generated: {meta['generated']}", "code")],
+                   [versions], subsections=subsections)
+
+
+def report_sections(metrics, figures=None) -> list:
+    """The report as :class:`~.sections.Section` objects: the claims, one section per case,
+    the workspace check, the SMC loop analysis and the reproducibility record.
+
+    Parameters
+    ----------
+    metrics : dict
+        The metrics of :func:`build_report` (``cases``, ``claims``, ``workspace_check``,
+        ``smc_analysis``, ``meta``).
+    figures : dict of str to list of FigureRef, optional
+        The figures of each section, by section id (``case-1``, ``workspace``, ``smc``).
+    """
+    figures = figures or {}
+    return ([_claims_section(metrics["claims"])]
+            + [_case_section(key, m, figures.get(f"case-{key}", ()))
+               for key, m in metrics["cases"].items()]
+            + [Section("workspace", "Workspace and singularity check",
+                       ["The paper's circle checked against the workspace and the "
+                        "singularity loci of the mechanism at its working mode."],
+                       [_quantities(table_rows(metrics["workspace_check"], WORKSPACE_ROWS),
+                                    "The reference trajectory against the workspace.")],
+                       figures.get("workspace", ())),
+               _smc_section(metrics["smc_analysis"], figures.get("smc", ())),
+               _reproducibility_section(metrics["meta"])])
+
+
+def front_lines(metrics) -> list:
+    """The lines under the report's title: what it is, its cases and claims, where from."""
+    meta = metrics["meta"]
+    n = {v: sum(c["verdict"] is v for c in metrics["claims"]) for v in VERDICTS}
+    return [SUBTITLE, "",
+            f"Cases: {', '.join(metrics['cases'])}",
+            f"Claims: {n[True]} hold, {n[False]} fail, {n[None]} not evaluated", "",
+            f"Generated {meta['generated']}", f"Command: {meta['command']}",
+            f"Git commit: {commit_text(meta)}"]
