@@ -13,11 +13,12 @@ import numpy as np
 import pypdf
 import pytest
 
-from rrr_analysis.cli import report_main
+from rrr_analysis.cli import parse_settings, report_main
 from rrr_analysis.controllers import CONTROLLERS
 from rrr_analysis.report import build as B
+from rrr_analysis.report import content as C
 from rrr_analysis.report import tables as T
-from rrr_analysis.report.pdf import json_text
+from rrr_analysis.report.tables import json_text
 from rrr_analysis.scenarios import CASES
 
 
@@ -25,23 +26,21 @@ from rrr_analysis.scenarios import CASES
 def full_report(tmp_path_factory):
     """The README's main job: rrr-report --case all (into a temporary folder).
 
-    Records the axis labels of every figure the report makes, before they are closed, in
+    Records the axis labels of every figure the report makes, as they are saved, in
     ``labels.json`` beside the report.
     """
     out = tmp_path_factory.mktemp("reports")
     (out / "workspace").mkdir()
     (out / "workspace" / "keep.txt").write_text("another tool's output")
     labels = {}
-    close = B._close
+    save = B._save_figures
 
-    def recording_close(sections, smc_figs):
-        named = [(f"case{s['key']}_{n}", f) for s in sections for n, _, f in s["figs"]]
-        named += [(n, f) for n, _, f in smc_figs]
-        labels.update({n: _axis_labels(f) for n, f in named})
-        close(sections, smc_figs)
+    def recording_save(folder, figures, *args, **kwargs):
+        labels.update({stem: _axis_labels(f) for stem, f in figures.items()})
+        return save(folder, figures, *args, **kwargs)
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(B, "_close", recording_close)
+        mp.setattr(B, "_save_figures", recording_save)
         assert report_main(["--case", "all", "--quiet", "--out", str(out)]) == 0
     (tmp_path_factory.getbasetemp() / "labels.json").write_text(json.dumps(labels))
     return out
@@ -130,7 +129,7 @@ def test_html_is_self_contained_and_complete(full_report):
 def test_overrides_and_escaping_in_a_small_report(tmp_path):
     """A case-1, NONSYNC, HTML-only report with --set overrides and markup in the command."""
     metrics = B.build_report(tmp_path, ["1"], ["NONSYNC"], ("html",), progress=False,
-                             overrides=B.parse_settings(["duration_s=1.0", "control.smc.K=20"]),
+                             overrides=parse_settings(["duration_s=1.0", "control.smc.K=20"]),
                              command="rrr-report --set note=<script>alert(1)</script>")
     text = (tmp_path / "report.html").read_text()
     assert "<script>alert(1)</script>" not in text
@@ -273,6 +272,28 @@ def test_bad_arguments_end_with_one_line_and_status_2(tmp_path, capsys, args):
     assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())
 
 
+@pytest.mark.parametrize("kwargs, match", [
+    ({"cases": "1,2"}, r"cases = '1,2': expected a list"),
+    ({"cases": ["9"]}, r"cases: case '9': unknown"),
+    ({"cases": []}, "no case given"),
+    ({"controllers": ["NONSYNC", "PID"]}, r"unknown controller\(s\) \['PID'\]"),
+    ({"controllers": "SYNC2"}, "expected a list"),
+    ({"formats": "html"}, r"formats = 'html': expected a list"),
+    ({"formats": ("html", "docx")}, r"unknown format\(s\) \['docx'\]"),
+    ({"formats": ()}, "no format given"),
+    ({"overrides": ["dt_s=0.01"]}, "expected a dict"),
+    ({"overrides": {"dtt_s": 1}}, "dtt_s"),
+])
+def test_build_report_checks_its_python_arguments(tmp_path, kwargs, match):
+    """The library takes parsed values (lists, tuples, a dict) and refuses others with a
+    ConfigError that names them, before any work."""
+    from rrr_analysis.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=match):
+        B.build_report(tmp_path / "r", progress=False, **kwargs)
+    assert not (tmp_path / "r").exists()
+
+
 def test_html_renders_in_headless_chromium(full_report, tmp_path):
     browser = shutil.which("chromium") or shutil.which("chromium-browser")
     if browser is None:
@@ -353,14 +374,14 @@ def test_diverged_runs_end_in_a_marker_with_their_time():
 
 
 def test_metric_rows_of_a_diverged_run():
-    rows = B.metric_rows({"SYNC2": {"diverged": "simulation diverged at t = 1.234 s: x",
+    rows = C.metric_rows({"SYNC2": {"diverged": "simulation diverged at t = 1.234 s: x",
                                     "time_s": 1.2345},
                           "NONSYNC": {"rms_platform_error_mm": 1.23456,
                                       "rms_tracking_error_rad": [1e-3, 2.5e-3, 0.1],
                                       "time_to_band_s": None}})
     assert rows[0]["cells"][0] == "diverged at t = 1.23 s"
     assert set(rows[0]["cells"][1:]) == {T.DASH}
-    cells = dict(zip([k for k, _, _ in B.METRIC_COLUMNS], rows[1]["cells"], strict=True))
+    cells = dict(zip([k for k, _, _ in C.METRIC_COLUMNS], rows[1]["cells"], strict=True))
     assert cells["rms_platform_error_mm"] == "1.23"
     assert cells["rms_tracking_error_rad"] == "1.00 / 2.50 / 100"
     assert cells["time_to_band_s"] == "never" and cells["max_voltage_V"] == T.DASH

@@ -1,7 +1,9 @@
 """The report pipeline: simulate every selected controller on every selected case, run the
 analyses, and write the HTML and PDF comparison with its data.
 
-Everything ``rrr-report`` does is :func:`build_report`.
+Everything ``rrr-report`` does is :func:`build_report`.  The report is built once, as a
+list of :class:`~.sections.Section` objects (:func:`.content.report_sections`), which the
+HTML and the PDF writer both render.
 """
 
 from __future__ import annotations
@@ -11,12 +13,11 @@ import csv
 import datetime as _dt
 import importlib.metadata
 import io
-import json
 import multiprocessing
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
-import jinja2
 import matplotlib
 import numpy as np
 from tqdm import tqdm
@@ -35,29 +36,15 @@ from ..simulation import SimulationDivergedError, check_run_size, simulate
 from ..workspace import check_trajectory
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
+from .content import METRIC_COLUMNS, PDF_INFO, TITLE, front_lines, report_sections
 from .figures import case_figures, workspace_figures
+from .html import write_html
 from .output import atomic_output
-from .pdf import commit_text, json_text, section_titles, write_pdf
-from .tables import DASH, SMC_ROWS, SMC_SKIP, WORKSPACE_ROWS, sig, table_rows, tracking_rows
+from .pdf import write_pdf
+from .sections import FigureRef
 
-__all__ = ["build_report", "parse_cases", "parse_controllers", "parse_formats",
-           "parse_settings", "FORMATS", "METRIC_COLUMNS"]
-
-#: metrics shown in the per-case tables: (key, header, format)
-METRIC_COLUMNS = (
-    ("rms_platform_error_mm", "RMS platform error (mm)", "{:.3g}"),
-    ("max_platform_error_after_transient_mm", "max platform error after 1 s (mm)",
-     "{:.3g}"),
-    ("final_platform_error_mm", "final error (mm)", "{:.3g}"),
-    ("rms_orientation_error_rad", "RMS orientation error (mrad)", "mrad"),
-    ("rms_tracking_error_rad", "RMS tracking error 1/2/3 (mrad)", "mrad3"),
-    ("max_tracking_error_rad", "max tracking error 1/2/3 (mrad)", "mrad3"),
-    ("rms_sync_error_rad", "RMS sync error (mrad)", "mrad"),
-    ("time_to_band_s", "in 1 mm band from (s)", "time"),
-    ("rms_voltage_V", "RMS voltage (V)", "{:.3g}"),
-    ("max_voltage_V", "max voltage (V)", "{:.3g}"),
-    ("lyapunov_realized", "realized dV2 <= 0 (all / after 1 s)", "lyap"),
-)
+__all__ = ["build_report", "check_cases", "check_controllers", "check_formats",
+           "check_overrides", "FORMATS", "METRIC_COLUMNS"]
 
 PACKAGES = ("rrr_analysis", "casadi", "control", "numpy", "scipy", "matplotlib", "jinja2",
             "tqdm")
@@ -73,74 +60,99 @@ def report_entries(formats) -> list:
                                                "results"]
 
 
-def parse_cases(text) -> list:
-    """``all`` or a comma-separated list of case keys.
+def _names(values, what, example):
+    """``values`` as a list of distinct strings, in order; a bare string is refused (it
+    would be read letter by letter)."""
+    if isinstance(values, str):
+        raise ConfigError(f"{what} = {values!r}: expected a list such as {example}, not a "
+                          "string")
+    try:
+        return list(dict.fromkeys(str(v) for v in values))
+    except TypeError:
+        raise ConfigError(f"{what} = {values!r}: expected a list such as {example}") from None
+
+
+def check_cases(cases, what="cases") -> list:
+    """The case keys ``cases`` (a list such as ``["1", "2"]``; None for every case), checked.
 
     Raises
     ------
     ConfigError
-        Naming an unknown case.
+        For no case, an unknown case or a string instead of a list; the message starts
+        with ``what``.
     """
-    if text in (None, "all"):
+    if cases is None:
         return list(CASES)
-    keys = [k.strip() for k in str(text).split(",") if k.strip()]
+    keys = _names(cases, what, "['1', '2'] (or None for every case)")
     if not keys:
-        raise ConfigError(f"--case {text!r}: no case given (all, or keys such as 1,2)")
+        raise ConfigError(f"{what}: no case given (choose from {', '.join(CASES)})")
     for k in keys:
         try:
             get_case(k)
-        except ValueError as exc:
-            raise ConfigError(f"--case {text!r}: {exc}") from None
+        except ConfigError as exc:
+            raise ConfigError(f"{what}: {exc}") from None
     return keys
 
 
-def parse_controllers(text) -> list:
-    names = [n.strip() for n in str(text).split(",") if n.strip()]
+def check_controllers(controllers, what="controllers") -> list:
+    """The controller names ``controllers`` (such as ``["NONSYNC", "SYNC2"]``; None for
+    every controller), checked.
+
+    Raises
+    ------
+    ConfigError
+        For no controller, an unknown one or a string instead of a list.
+    """
+    if controllers is None:
+        return list(CONTROLLERS)
+    names = _names(controllers, what, "['NONSYNC', 'SYNC2']")
     bad = [n for n in names if n not in CONTROLLERS]
-    if bad or not names:
-        raise ConfigError(f"--controllers {text!r}: unknown controller(s) {bad} (choose "
-                          f"from {', '.join(CONTROLLERS)})" if bad else
-                          f"--controllers {text!r}: no controller given")
+    if bad:
+        raise ConfigError(f"{what}: unknown controller(s) {bad} (choose from "
+                          f"{', '.join(CONTROLLERS)})")
+    if not names:
+        raise ConfigError(f"{what}: no controller given (choose from {', '.join(CONTROLLERS)})")
     return names
 
 
-def parse_formats(text) -> tuple:
-    """Comma-separated report formats (``html``, ``pdf``), at least one."""
-    formats = tuple(dict.fromkeys(f.strip() for f in str(text).split(",") if f.strip()))
+def check_formats(formats, what="formats") -> tuple:
+    """The report formats ``formats`` (a tuple such as ``("html", "pdf")``), at least one,
+    checked.
+
+    Raises
+    ------
+    ConfigError
+        For no format, an unknown one or a string instead of a tuple.
+    """
+    formats = tuple(_names(formats, what, "('html', 'pdf')"))
     bad = [f for f in formats if f not in FORMATS]
     if bad:
-        raise ConfigError(f"--format {text!r}: unknown format(s) {bad} (choose from "
+        raise ConfigError(f"{what}: unknown format(s) {bad} (choose from "
                           f"{', '.join(FORMATS)})")
     if not formats:
-        raise ConfigError(f"--format {text!r}: no format given (choose from "
-                          f"{', '.join(FORMATS)})")
+        raise ConfigError(f"{what}: no format given (choose from {', '.join(FORMATS)})")
     return formats
 
 
-def parse_settings(items) -> dict:
-    """``key=value`` strings to overrides; values are JSON (numbers, lists, true, null), or
-    else plain strings (``plant=multibody``).  The values are checked against
+def check_overrides(overrides, what="overrides") -> dict:
+    """The setting overrides ``overrides`` (``{"dt_s": 0.005, "control.smc.K": 20}``; None
+    for none) as a dict.  Their values are checked against
     :data:`rrr_analysis.settings.SETTINGS` when the cases are resolved.
 
     Raises
     ------
     ConfigError
-        For an item without ``=``, an empty key or an empty value.
+        For anything but a mapping with non-empty string keys.
     """
-    out = {}
-    for item in items or ():
-        if "=" not in item:
-            raise ConfigError(f"--set {item!r}: expected key=value (see --list-settings)")
-        key, raw = (s.strip() for s in item.split("=", 1))
-        if not key:
-            raise ConfigError(f"--set {item!r}: empty key")
-        if not raw:
-            raise ConfigError(f"--set {item!r}: no value given for {key}")
-        try:
-            out[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            out[key] = raw
-    return out
+    if overrides is None:
+        return {}
+    if not isinstance(overrides, Mapping):
+        raise ConfigError(f"{what} = {overrides!r}: expected a dict of setting -> value, "
+                          "such as {'dt_s': 0.005}")
+    bad = [k for k in overrides if not isinstance(k, str) or not k.strip()]
+    if bad:
+        raise ConfigError(f"{what}: setting names must be non-empty strings, not {bad}")
+    return dict(overrides)
 
 
 def _validate(cases, controllers, params, overrides):
@@ -186,23 +198,6 @@ def _versions():
     return out
 
 
-def _fmt(value, how):
-    """A metric as table text: 3 significant digits (:func:`tables.sig`), "–" if missing."""
-    if how == "time":
-        return "never" if value is None else sig(value)
-    if value is None:
-        return DASH
-    if how == "mrad":
-        return sig(value * 1e3)
-    if how == "mrad3":
-        return " / ".join(sig(v * 1e3) for v in value)
-    if how == "lyap":
-        return " / ".join(DASH if v is None or v != v else f"{v:.0%}" for v in value)
-    if how.startswith("{"):  # a format string of the column list: keep the digits uniform
-        return sig(value)
-    return how.format(value)
-
-
 def _svg(fig) -> str:
     buf = io.StringIO()
     with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: small and fast
@@ -212,8 +207,8 @@ def _svg(fig) -> str:
     return re.sub(r"<metadata>.*?</metadata>", "", text, flags=re.S)
 
 
-def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("html", "pdf"),
-                 params=None, overrides=None, progress=True, command=None) -> dict:
+def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, params=None,
+                 overrides=None, progress=True, command=None) -> dict:
     """Simulate, analyse and write the report under ``out``; returns the metrics dict.
 
     Writes ``report.html``, ``report.pdf`` (as selected by ``formats``), ``metrics.json``,
@@ -221,33 +216,54 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
     files are written to a temporary folder first and replace the previous report only
     when everything succeeded; other entries of ``out`` are left alone.
 
+    Parameters
+    ----------
+    out : path-like
+        The output folder.
+    cases : list of str, optional
+        Case keys (``["1", "2"]``); None for every case.
+    controllers : list of str, optional
+        Controller names (``["NONSYNC", "SYNC2"]``); None for every controller.
+    formats : tuple of str
+        Report formats, some of :data:`FORMATS`.
+    params : RobotParams, optional
+        The robot; the paper's by default.
+    overrides : dict, optional
+        Setting overrides for every case, ``{"dt_s": 0.005, "control.smc.K": 20}``.
+    progress : bool
+        Show a progress bar.
+    command : str, optional
+        The command recorded in the report (default: this call).
+
     Raises
     ------
     ConfigError
         For an unknown case, controller, format or setting (before any work is done).
     RunTooLargeError
         When a case's runs would not fit in memory.
+
+    Examples
+    --------
+    >>> metrics = build_report("reports", cases=["1"], controllers=["NONSYNC"],
+    ...                        formats=("html",), overrides={"duration_s": 1.0})  # doctest: +SKIP
     """
     params = params if params is not None else RobotParams.paper()
-    cases = parse_cases(cases) if isinstance(cases, str) else list(cases)
-    controllers = list(controllers)
-    formats = tuple(formats)
-    formats = parse_formats(",".join(formats))
-    overrides = dict(overrides or {})
+    cases = check_cases(cases)
+    controllers = check_controllers(controllers)
+    formats = check_formats(formats)
+    overrides = check_overrides(overrides)
     resolved = _validate(cases, controllers, params, overrides)
     command = command or "rrr_analysis.report.build_report()"
     total = len(cases) * len(controllers) + 3
     bar = tqdm(total=total, desc="rrr-report", unit="step", disable=None if progress else True)
 
-    # every figure stays open until the PDF and the HTML are written: no pyplot warning
-    with bar, matplotlib.rc_context({"figure.max_open_warning": 0}), \
-            atomic_output(out, "rrr-report", report_entries(formats)) as tmp:
+    with bar, atomic_output(out, "rrr-report", report_entries(formats)) as tmp:
         (tmp / "figures").mkdir()
         (tmp / "results").mkdir()
         metrics = {"cases": {}, "meta": {}}
         case_data = []
         for key in cases:
-            results, diverged, partial = {}, [], {}
+            results, partial = {}, {}
             metrics["cases"][key] = {}
             for name in controllers:
                 bar.set_postfix_str(f"case {key} {name}")
@@ -255,7 +271,6 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
                     r = simulate(key, name, params, **overrides)
                 except SimulationDivergedError as exc:
                     metrics["cases"][key][name] = {"diverged": str(exc), "time_s": exc.time_s}
-                    diverged.append(f"{name}: {exc}")
                     if exc.partial is not None:  # plotted up to the divergence
                         partial[name] = exc.partial
                 else:
@@ -281,7 +296,7 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
                 metrics["cases"][key]["SYNC2"]["lyapunov"] = lyap.to_dict()
             runs = {n: results.get(n) or partial.get(n) for n in controllers
                     if n in results or n in partial}
-            case_data.append((key, runs, diverged, lyap))
+            case_data.append((key, runs, lyap))
 
         bar.set_postfix_str("workspace check")
         check = check_trajectory(*paper_trajectory(), params=params)
@@ -302,29 +317,37 @@ def build_report(out="reports", cases="all", controllers=CONTROLLERS, formats=("
                                timespec="seconds")}
 
         bar.set_postfix_str("figures")
-        sections = []
-        for key, runs, diverged, lyap in case_data:
-            figs = case_figures(key, runs, lyap, diverged_times(metrics["cases"][key])) \
-                if runs else []
-            sections.append({"key": key, "case": get_case(key), "figs": figs,
-                             "diverged": diverged})
-        smc_figs = [("smc_poles", "Closed-loop poles: design, continuous, sampled.",
+        figures, refs = {}, {}  # stem -> Figure; section id -> [FigureRef]
+
+        def add(section_id, named, prefix=""):
+            for name, caption, fig in named:
+                figures[prefix + name] = fig
+                refs.setdefault(section_id, []).append(FigureRef(prefix + name, caption))
+
+        for key, runs, lyap in case_data:
+            if runs:
+                add(f"case-{key}", case_figures(key, runs, lyap,
+                                                diverged_times(metrics["cases"][key])),
+                    prefix=f"case{key}_")
+        add("workspace", workspace_figures(params, paper_trajectory()[1]))
+        add("smc", [("smc_poles", "Closed-loop poles: design, continuous, sampled.",
                      plot_pole_map(smc)),
                     ("smc_bode_nyquist", "The loop broken at the plant input.",
                      plot_loop_bode_nyquist(smc_loop(params.motor))),
                     ("smc_dt_sweep", "Sampling: poles and tracking against dt.",
                      plot_dt_sweep(smc)),
                     ("smc_mismatch", "Model mismatch: slow poles against J, Kt, Ra, Kb.",
-                     plot_mismatch(smc))]
-        smc_figs = workspace_figures(params, paper_trajectory()[1]) + smc_figs
+                     plot_mismatch(smc))])
+        sections = report_sections(metrics, refs)
+        front = front_lines(metrics)
         pdf_job = None
         if "pdf" in formats:
             def pdf_job():
-                write_pdf(tmp / "report.pdf", metrics, sections, smc_figs, METRIC_COLUMNS, _fmt)
-        svgs = _save_figures(tmp / "figures", sections, smc_figs, "html" in formats, pdf_job)
-        _close(sections, smc_figs)
+                write_pdf(tmp / "report.pdf", sections, figures, title=TITLE, front=front,
+                          info=PDF_INFO)
+        svgs = _save_figures(tmp / "figures", figures, "html" in formats, pdf_job)
         if "html" in formats:
-            _write_html(tmp / "report.html", metrics, sections, smc_figs, svgs)
+            write_html(tmp / "report.html", sections, svgs, title=TITLE, front=front)
         write_json(tmp / "metrics.json", metrics, indent=1)
         _write_csv(tmp / "metrics.csv", metrics)
         bar.update(1)
@@ -371,15 +394,15 @@ def _render_child(jobs):
     _render(jobs)
 
 
-def _save_figures(folder, sections, smc_figs, want_svg, pdf_job=None):
-    """Write every figure as PNG and SVG, and run ``pdf_job`` meanwhile.
+def _save_figures(folder, figures, want_svg, pdf_job=None):
+    """Write every figure (``{stem: Figure}``) as PNG and SVG, and run ``pdf_job``
+    meanwhile; returns ``{stem: SVG text}`` when ``want_svg``.
 
     On a POSIX system a forked child renders two thirds of the PNG/SVG files while this
     process writes the PDF and the rest: the machine has two cores, and the figures are
     most of the report's time.  Without fork, everything runs here in turn.
     """
-    named = [(f, folder / f"case{s['key']}_{n}") for s in sections for n, _, f in s["figs"]]
-    named += [(f, folder / n) for n, _, f in smc_figs]
+    named = [(f, folder / stem) for stem, f in figures.items()]
     child_jobs, own_jobs = [j for k, j in enumerate(named) if k % 3], named[::3]
     try:
         ctx = multiprocessing.get_context("fork")
@@ -409,78 +432,10 @@ def _save_figures(folder, sections, smc_figs, want_svg, pdf_job=None):
             for _, stem in named}
 
 
-def _close(sections, smc_figs):
-    import matplotlib.pyplot as plt
-
-    for s in sections:
-        for _, _, f in s["figs"]:
-            plt.close(f)
-    for _, _, f in smc_figs:
-        plt.close(f)
-
-
 def diverged_times(case_metrics) -> dict:
     """{controller: time of the divergence, s} of one case's metrics (for the figures)."""
     return {c: m["time_s"] for c, m in case_metrics.items()
             if "diverged" in m and m.get("time_s") is not None}
-
-
-def metric_rows(case_metrics):
-    """Per controller, the cells of the metrics table (text, in the order of METRIC_COLUMNS)."""
-    rows = []
-    for ctrl, m in case_metrics.items():
-        if "diverged" in m:
-            t = m.get("time_s")
-            first = "diverged" if t is None else f"diverged at t = {sig(t)} s"
-            rows.append({"controller": ctrl, "cells": [first] + [DASH] *
-                         (len(METRIC_COLUMNS) - 1)})
-            continue
-        values = []
-        for key, _, how in METRIC_COLUMNS:
-            if key == "lyapunov_realized":
-                ly = m.get("lyapunov")
-                values.append(_fmt((ly["realized_nonpositive_fraction"],
-                                    ly["realized_nonpositive_fraction_after_transient"]),
-                                   "lyap") if ly else DASH)
-            else:
-                values.append(_fmt(m.get(key), how))
-        rows.append({"controller": ctrl, "cells": values})
-    return rows
-
-
-def _write_html(path, metrics, sections, smc_figs, svgs):
-    env = jinja2.Environment(loader=jinja2.PackageLoader("rrr_analysis.report", "templates"),
-                             autoescape=True)
-    meta = metrics["meta"]
-    titles = section_titles(sections)
-    title_of = dict(titles)
-    cases = [{"key": s["key"], "title": title_of[f"case-{s['key']}"],
-              "description": s["case"].description,
-              "rows": metric_rows(metrics["cases"][s["key"]]), "diverged": s["diverged"],
-              "figures": [{"svg": svgs[f"case{s['key']}_{n}"], "caption": c}
-                          for n, c, _ in s["figs"]]} for s in sections]
-
-    def figures(workspace):
-        return [{"svg": svgs[n], "caption": c} for n, c, _ in smc_figs
-                if n.startswith("workspace") == workspace]
-
-    smc = metrics["smc_analysis"]
-    tracking_headers, tracking = tracking_rows(smc)
-    html = env.get_template("report.html.j2").render(
-        title="rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR",
-        generated=meta["generated"], command=meta["command"],
-        sections=[{"id": i, "title": t} for i, t in titles], titles=title_of,
-        claims=metrics["claims"], cases=cases, metric_headers=[h for _, h, _ in METRIC_COLUMNS],
-        workspace_rows=table_rows(metrics["workspace_check"], WORKSPACE_ROWS),
-        workspace_figures=figures(True),
-        smc_rows=table_rows(smc, SMC_ROWS, skip=SMC_SKIP),
-        tracking_headers=tracking_headers, tracking=tracking,
-        smc_figures=figures(False),
-        git_commit=commit_text(meta),
-        versions={k: v or "not installed" for k, v in meta["versions"].items()},
-        parameters=json_text(meta["parameters"]),
-        settings={k: json_text(v) for k, v in meta["settings"].items()})
-    path.write_text(html, encoding="utf-8")
 
 
 def _write_csv(path, metrics):
