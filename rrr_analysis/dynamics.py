@@ -792,7 +792,7 @@ def make_plant(name, params=None, *, gear_ratio=None, gravity_m_s2=(0.0, 0.0), m
     if len(gravity) != 2:
         raise ValueError(f"gravity_m_s2 = {gravity_m_s2!r}: expected an in-plane vector (gx, gy)")
     m = tuple(int(v) for v in kin._mode(mode, params))
-    cls = DecoupledPlant if name == "decoupled" else MultibodyPlant
+    cls = {"decoupled": DecoupledPlant, "multibody": MultibodyPlant}[name]  # names at the edge
     return cls(name=name, params=params,
                settings={"gear_ratio": N, "gravity_m_s2": gravity, "mode": m},
                state_names=cls.STATES, input_names=_INPUTS, output_names=cls.OUTPUTS)

@@ -424,8 +424,17 @@ class Scenario:
 
     def reference(self):
         """The sample times t = k dt_s of the run and the reference poses there:
-        ``(t (n + 1,), poses (n + 1, 3))``."""
-        t = np.arange(int(round(self.duration_s / self.dt_s)) + 1) * self.dt_s
+        ``(t (n + 1,), poses (n + 1, 3))``.
+
+        Raises
+        ------
+        RunTooLargeError
+            When the arrays of the run would not fit in memory.
+        """
+        from .simulation import check_run_size
+
+        n = check_run_size(self.dt_s, self.duration_s)  # refused before any allocation
+        t = np.arange(n + 1) * self.dt_s
         return t, self.trajectory.sample(t)[0]
 
     def check_workspace(self, params=None, **options):

@@ -436,10 +436,11 @@ def test_an_unreachable_start_or_trajectory_is_found_before_any_run(tmp_path):
     assert "initial_pose = [5.0, 5.0, 0.0]: chain 1 cannot reach" in one_line(r.stderr)
     cfg = tmp_path / "short.toml"
     cfg.write_text("[geometry]\nlink1 = [0.1, 0.1, 0.1]\nlink2 = [0.1, 0.1, 0.1]\n")
-    for command in ("rrr-report", "rrr-smc-analysis"):
+    for command, words in (("rrr-report", "reference trajectory is not inside this robot's"),
+                           ("rrr-smc-analysis", "reference circle is not inside this robot's")):
         r = run(command, *FAST[command], "--config", cfg, "--out", tmp_path / "o")
         assert r.returncode == 2
-        assert "reference circle is not inside this robot's workspace" in one_line(r.stderr)
+        assert words in one_line(r.stderr)
     assert not (tmp_path / "o").exists()
 
 

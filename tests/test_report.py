@@ -13,6 +13,7 @@ import numpy as np
 import pypdf
 import pytest
 
+import rrr_analysis as rrr
 from rrr_analysis.cli import parse_settings, report_main
 from rrr_analysis.controllers import CONTROLLERS
 from rrr_analysis.report import build as B
@@ -256,7 +257,7 @@ def test_a_failed_run_leaves_the_previous_report_intact(tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(B, "check_trajectory", broken)  # fails after the simulations
+    monkeypatch.setattr(B, "full_analysis", broken)  # fails after the simulations
     assert report_main(args) == 1
     assert _snapshot(tmp_path) == before  # every byte of every entry, and no new entry
 
@@ -611,3 +612,23 @@ def test_a_report_with_a_diverged_run_plots_it_up_to_the_divergence(tmp_path):
     assert ts and all(np.allclose(x, part.t) for x in ts)
     for _, _, f in figs:
         plt.close(f)
+
+
+def test_the_report_runs_and_checks_the_scenarios_trajectory(tmp_path):
+    """--set trajectory.radius_m: the runs, the workspace check and the recorded settings
+    all take the changed reference."""
+    over = parse_settings(["duration_s=1.0", "trajectory.radius_m=0.01"])
+    m = B.build_report(tmp_path, ["1"], ["NONSYNC"], ("html",), progress=False,
+                       overrides=over)
+    assert m["meta"]["settings"]["1"]["trajectory"]["radius_m"] == 0.01
+    run = np.load(tmp_path / "results" / "case1_NONSYNC.npz")
+    radius = np.hypot(run["pose_ref"][:, 0] - 0.5, run["pose_ref"][:, 1] - 0.35)
+    np.testing.assert_allclose(radius, 0.01, atol=1e-12)
+    t, poses = rrr.paper_trajectory(duration_s=1.0)
+    small = rrr.check_trajectory(t, rrr.get_scenario(1).replace(**over).reference()[1])
+    assert m["workspace_check"]["min_distance_m"] == pytest.approx(small.min_distance_m)
+    paper = rrr.check_trajectory(t, poses)
+    assert m["workspace_check"]["min_distance_m"] != pytest.approx(paper.min_distance_m)
+    with pytest.raises(rrr.ConfigError, match="reference trajectory is not inside"):
+        B.build_report(tmp_path / "far", ["1"], ["NONSYNC"], ("html",), progress=False,
+                       overrides=parse_settings(["trajectory.radius_m=0.6"]))

@@ -26,14 +26,13 @@ from .. import _interrupt
 from .._provenance import build_info
 from ..analysis.lyapunov import BASELINES, lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
-from ..controllers import CONTROLLERS, default_settings, make_controller
+from ..controllers import CONTROLLERS, make_law
 from ..errors import ConfigError, SingularPoseError, UnreachablePoseError
 from ..jsonio import write_json
 from ..kinematics import inverse_kinematics
 from ..params import RobotParams
-from ..scenarios import CASES, get_case, paper_trajectory
+from ..scenarios import CASES, _trajectory_to_dict, get_case, get_scenario
 from ..simulation import SimulationDivergedError, check_run_size, simulate
-from ..workspace import check_trajectory
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
 from .content import METRIC_COLUMNS, PDF_INFO, TITLE, front_lines, report_sections
@@ -156,30 +155,34 @@ def check_overrides(overrides, what="overrides") -> dict:
 
 
 def _validate(cases, controllers, params, overrides):
-    """Fail before any work on a bad setting: resolve every case and build each controller."""
+    """Fail before any work on a bad setting: resolve every case's scenario, check that its
+    reference and start are inside this robot's workspace, and build each controller."""
     resolved = {}
-    _, reference = paper_trajectory()
-    try:
-        inverse_kinematics(reference, params)
-    except (UnreachablePoseError, SingularPoseError) as exc:
-        raise ConfigError(f"the paper's reference circle is not inside this robot's "
-                          f"workspace: {exc}") from None
     for key in cases:
-        s = get_case(key).resolved(overrides)  # ConfigError naming the key and the value
+        sc = get_scenario(key).replace(**overrides)  # ConfigError naming the key, the value
+        check_run_size(sc.dt_s, sc.duration_s, sc.smc_substeps)  # before any allocation
         try:
-            inverse_kinematics(np.asarray(s["initial_pose"], float), params)
+            inverse_kinematics(sc.reference()[1], params)
         except (UnreachablePoseError, SingularPoseError) as exc:
-            raise ConfigError(f"case {key}: initial_pose = {s['initial_pose']}: {exc}") \
+            raise ConfigError(f"case {key}: the reference trajectory is not inside this "
+                              f"robot's workspace: {exc}") from None
+        try:
+            inverse_kinematics(np.asarray(sc.initial_pose, float), params)
+        except (UnreachablePoseError, SingularPoseError) as exc:
+            raise ConfigError(f"case {key}: initial_pose = {list(sc.initial_pose)}: {exc}") \
                 from None
-        check_run_size(s["dt_s"], s["duration_s"], s["smc_substeps"])
         for name in controllers:
-            try:
-                make_controller(name, params.motor, float(s["dt_s"]), s["control"])
-            except ValueError as exc:
-                raise ConfigError(f"case {key}, {name}: {exc}") from None
-        # record every controller setting the runs use, not only the overrides
-        resolved[key] = {**s, "control": default_settings(s["control"])}
+            make_law(name, sc.control)  # ConfigError naming the setting
+        # record every setting the runs use (the controllers' in full), and the reference
+        resolved[key] = {**sc.settings(), "trajectory": _trajectory_record(sc.trajectory)}
     return resolved
+
+
+def _trajectory_record(trajectory):
+    try:
+        return _trajectory_to_dict(trajectory)
+    except ConfigError:  # a user's trajectory object without a dict form
+        return repr(trajectory)
 
 
 def _git_commit():
@@ -299,7 +302,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
             case_data.append((key, runs, lyap))
 
         bar.set_postfix_str("workspace check")
-        check = check_trajectory(*paper_trajectory(), params=params)
+        check = get_scenario(cases[0]).replace(**overrides).check_workspace(params=params)
         bar.update(1)
         bar.set_postfix_str("SMC loop analysis")
         smc = full_analysis(params, dt=float(resolved[cases[0]]["dt_s"]))
@@ -329,7 +332,8 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                 add(f"case-{key}", case_figures(key, runs, lyap,
                                                 diverged_times(metrics["cases"][key])),
                     prefix=f"case{key}_")
-        add("workspace", workspace_figures(params, paper_trajectory()[1]))
+        add("workspace", workspace_figures(
+            params, get_scenario(cases[0]).replace(**overrides).reference()[1]))
         add("smc", [("smc_poles", "Closed-loop poles: design, continuous, sampled.",
                      plot_pole_map(smc)),
                     ("smc_bode_nyquist", "The loop broken at the plant input.",
