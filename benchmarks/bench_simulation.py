@@ -73,14 +73,12 @@ def mismatch_draws(n=100, spread=0.01, seed=0):
 
 
 def import_time():
-    """Wall time of ``import rrr_analysis`` in a fresh interpreter, minus a bare start."""
-    def run(code):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-c", code], check=True)
-        return time.perf_counter() - start
-
-    bare = min(run("pass") for _ in range(3))
-    return min(run("import rrr_analysis") for _ in range(3)) - bare
+    """Wall time of ``import rrr_analysis`` measured inside a fresh interpreter (best of 3)."""
+    code = ("import time; t = time.perf_counter(); import rrr_analysis; "
+            "print(time.perf_counter() - t)")
+    return min(float(subprocess.run([sys.executable, "-c", code], check=True,
+                                    capture_output=True, text=True).stdout)
+               for _ in range(3))
 
 
 def main():
@@ -108,7 +106,7 @@ def main():
     print(f"multibody NONSYNC: {rows[('multibody', 'NONSYNC')] * 1e3:.0f} ms (target <= 50 ms)")
     print(f"100 mismatch draws of case 3 (+/- 1 %): {draws:.1f} s, {diverged} diverged "
           "(target <= 10 s)")
-    print(f"import rrr_analysis: {imp:.3f} s (target <= 0.4 s)")
+    print(f"import rrr_analysis: {imp * 1e3:.1f} ms (target <= 0.4 s)")
 
 
 if __name__ == "__main__":

@@ -581,42 +581,11 @@ MOTOR_INPUTS = ("J", "Kt", "Kb", "Ra", "b", "La")
 
 
 @functools.lru_cache(maxsize=16)
-def _multibody_step(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps):
-    """The compiled multibody step with the motor parameters as inputs, built once per
-    geometry, masses, gear ratio and period (a mismatch draw only changes the inputs):
-    ``step(x, u, motor) -> (xf, y, margin)`` and ``measure(x) -> (y, margin)``, y the
-    outputs and margin the workspace margin of the pose."""
-    from ._compile import compiled
-    from .params import RobotParams
-
-    params = RobotParams(geometry=geometry, masses=masses)
-    p = ca.SX.sym("motor", len(MOTOR_INPUTS))
-    motor = type("SymbolicMotor", (), dict(zip(MOTOR_INPUTS, ca.vertsplit(p), strict=True)))
-    xdot, y, _, xs, us = _multibody(params, gear_ratio, gravity, mode, motor=motor)
-    rhs = ca.Function("multibody_rhs_p", [xs, us, p], [ca.cse(xdot)], ["x", "u", "motor"],
-                      ["xdot"])
-    out = ca.Function("multibody_output", [xs], [ca.cse(y)], ["x"], ["y"])
-    x, u, m = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("motor", len(MOTOR_INPUTS))
-    F = ca.integrator("multibody_rk4", "rk", {"x": x, "u": u, "p": m, "ode": rhs(x, u, m)},
-                      0.0, dt_s, {"number_of_finite_elements": substeps, "simplify": True})
-    reach = kin.model(params).reach
-    ix = MultibodyPlant.OUTPUTS.index("x")
-
-    def measured(state):
-        yv = out(state)
-        return yv, reach(yv[ix:ix + 3])
-
-    xf = F(x0=x, u=u, p=m)["xf"]
-    step = ca.Function("multibody_step", [x, u, m], [xf, *measured(xf)],
-                       ["x", "u", "motor"], ["xf", "y", "margin"])
-    meas = ca.Function("multibody_measure", [x], list(measured(x)), ["x"], ["y", "margin"])
-    return compiled(step), compiled(meas)
-
-
-@functools.lru_cache(maxsize=16)
 def _multibody_symbolic(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps):
     """The multibody step and measurement of :class:`SymbolicPlant`, uncompiled (the
-    engine compiles them into its loop): the same expressions as :func:`_multibody_step`."""
+    engine compiles them into its loop, the step-by-step stepper each by itself), built
+    once per geometry, masses, gear ratio and period: the motor parameters are inputs, so
+    a mismatch draw builds and compiles nothing."""
     from .params import RobotParams
 
     params = RobotParams(geometry=geometry, masses=masses)
@@ -646,65 +615,61 @@ def _multibody_symbolic(geometry, masses, gear_ratio, gravity, mode, dt_s, subst
 
 
 class _RK4Stepper(Stepper):
-    """RK4 over one period, fused with the measurement and the workspace margin of the new
-    state into one compiled function with the motor parameters as inputs, called without
-    copies (``buffer``).  ``integrator='cvodes'`` (for checking) steps a tight BDF
-    integrator of the plant's own model instead."""
+    """The plant's symbolic step (RK4 over one period, the motor parameters as inputs) and
+    measurement (joint angles unwrapped, pose, workspace margin), each compiled and called
+    without copies (``buffer``): the functions of the engine's compiled loop, one period
+    at a time.  ``integrator='cvodes'`` (for checking) steps a tight BDF integrator of the
+    plant's own model instead."""
 
     def __init__(self, plant, dt_s, substeps, integrator):
-        self.gear_ratio = plant.gear_ratio
-        p = plant.params
-        step, self._meas = _multibody_step(p.geometry, p.masses, plant.gear_ratio,
-                                           plant.settings["gravity_m_s2"],
-                                           plant.settings["mode"], dt_s, substeps)
-        if integrator == "cvodes":
+        from ._compile import compiled
+
+        symp = plant.symbolic_step(dt_s, substeps)
+        if integrator == "rk4":
+            step = compiled(symp.step)
+        elif integrator == "cvodes":
             F = plant.integrator(dt_s, reltol=1e-11, abstol=1e-13)
-            x, u, m = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("m", len(MOTOR_INPUTS))
-            xf = F(x0=x, u=u)["xf"]
-            y, margin = self._meas(xf)
-            step = ca.Function("multibody_cvodes_step", [x, u, m], [xf, y, margin],
-                               ["x", "u", "motor"], ["xf", "y", "margin"])
-        elif integrator != "rk4":
+            x, u = ca.MX.sym("x", 9), ca.MX.sym("u", 6)
+            c = ca.MX.sym("constants", len(symp.constants))
+            step = ca.Function("multibody_cvodes_step", [x, u, c], [F(x0=x, u=u)["xf"]],
+                               ["x", "u", "constants"], ["x_next"])
+        else:
             raise ValueError(f"integrator = {integrator!r}: choose 'rk4' or 'cvodes'")
-        self._step = step
-        self._x, self._u = np.zeros(9), np.zeros(6)
-        self._motor = np.array([getattr(p.motor, k) for k in MOTOR_INPUTS], dtype=float)
-        self._xf, self._y = np.zeros(9), np.zeros(len(MultibodyPlant.OUTPUTS))
-        self._margin = np.zeros(3)
-        self._buf, self._trigger = step.buffer()
-        for i, a in enumerate((self._x, self._u, self._motor)):
-            self._buf.set_arg(i, memoryview(a))
-        for i, a in enumerate((self._xf, self._y, self._margin)):
-            self._buf.set_res(i, memoryview(a))
-        self._fresh = None  # the state whose measurement the last step computed
-        o = {name: MultibodyPlant.OUTPUTS.index(name) for name in ("theta1", "omega_m1",
-                                                                   "i1", "x")}
-        self._slices = tuple(slice(o[k], o[k] + 3) for k in ("theta1", "omega_m1", "i1", "x"))
+        measure = compiled(symp.measure)
+        self._functions = (step, measure)  # alive as long as their buffers
+        self._x, self._u, self._xf = np.zeros(9), np.zeros(6), np.zeros(9)
+        self._p = np.array(symp.constants, dtype=float)
+        self._step_buf, self._step = step.buffer()
+        for i, a in enumerate((self._x, self._u, self._p)):
+            self._step_buf.set_arg(i, memoryview(a))
+        self._step_buf.set_res(0, memoryview(self._xf))
+        self._mx, self._last = np.zeros(9), np.zeros(3)
+        self._out = {name: np.zeros(9 if name == "measurement" else 3)
+                     for name in measure.name_out()}
+        self._meas_buf, self._measure = measure.buffer()
+        for i, a in enumerate((self._mx, self._last)):
+            self._meas_buf.set_arg(i, memoryview(a))
+        for i, name in enumerate(measure.name_out()):
+            self._meas_buf.set_res(i, memoryview(self._out[name]))
 
     def step(self, x, u):
         self._x[:], self._u[:] = x, u
-        self._trigger()
-        xf = self._xf.copy()
-        self._fresh = (xf, self._y.copy(), self._margin.copy())
-        return xf
-
-    def _measured(self, x):
-        fresh = self._fresh
-        if fresh is not None and fresh[0] is x:
-            return fresh[1], fresh[2]
-        return (np.asarray(v).ravel() for v in self._meas(x))
+        self._step()
+        return self._xf.copy()
 
     def measure(self, x, last_theta):
-        y, margin = self._measured(x)
-        self._last_margin = margin
-        s_th, s_w, s_i, s_x = self._slices
-        th = y[s_th]
-        # the joint angles, not N theta: the IK folds theta into (-pi, pi], and only the
-        # joint angle can be unwrapped by whole turns for any real gear ratio N (a joint turn
-        # is N shaft turns)
-        if last_theta is not None:
-            th = last_theta + np.angle(np.exp(1j * (th - last_theta)))
-        return self.gear_ratio * th, y[s_w], y[s_i], y[s_x], th
+        self._mx[:] = x
+        if last_theta is None:  # the first sample: the joint angles as the plant folds them
+            self._last[:] = 0.0
+            self._measure()
+            self._last[:] = self._out["theta_raw"]
+        else:
+            self._last[:] = last_theta
+        self._measure()
+        o = self._out
+        m = o["measurement"].copy()
+        self._last_margin = o["margin"].copy()
+        return m[0:3], m[3:6], m[6:9], o["pose"].copy(), o["last_next"].copy()
 
     def check(self, pose):
         margin = self._last_margin
