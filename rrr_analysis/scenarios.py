@@ -518,8 +518,16 @@ def get_scenario(key) -> Scenario:
         For an unknown key.
     """
     case = get_case(key)
-    return Scenario.from_dict({"key": case.key, "title": case.title,
-                               "description": case.description, **case.settings})
+    cached = _SCENARIOS.get(case.key)
+    if cached is None or cached[0] is not case:  # built once per registered case
+        scenario = Scenario.from_dict({"key": case.key, "title": case.title,
+                                       "description": case.description, **case.settings})
+        cached = _SCENARIOS[case.key] = (case, scenario)
+    return cached[1]
+
+
+#: case key -> (the Case, its Scenario): a Scenario is frozen, so one object serves all
+_SCENARIOS: dict = {}
 
 
 # -- a small TOML writer (tomllib only reads) ------------------------------------------------
