@@ -17,7 +17,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -402,7 +401,9 @@ class Scenario:
     def to_toml(self) -> str:
         """:meth:`to_dict` as TOML text.  TOML has no null: a setting that is None is left
         out, and reads back as its default (None for every optional setting)."""
-        return _toml(self.to_dict())
+        import tomli_w
+
+        return tomli_w.dumps(_without_none(self.to_dict()))
 
     @classmethod
     def from_toml(cls, text: str) -> Scenario:
@@ -530,36 +531,8 @@ def get_scenario(key) -> Scenario:
 _SCENARIOS: dict = {}
 
 
-# -- a small TOML writer (tomllib only reads) ------------------------------------------------
-
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ConfigError(f"{v!r}: not a finite number")
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)  # a TOML basic string is a JSON string
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise ConfigError(f"{v!r}: no TOML form")
-
-
-def _toml(data: dict, prefix: str = "") -> str:
-    lines, tables = [], []
-    for k, v in data.items():
-        if v is None:
-            continue
-        if isinstance(v, dict):
-            tables.append((k, v))
-        else:
-            lines.append(f"{k} = {_toml_value(v)}")
-    out = "\n".join(lines)
-    for k, v in tables:
-        name = f"{prefix}{k}"
-        body = _toml(v, name + ".")
-        out += f"\n\n[{name}]\n{body}" if body else f"\n\n[{name}]"
-    return out.strip("\n") + ("\n" if not prefix else "")
+def _without_none(data):
+    """``data`` with every None value left out (TOML has no null)."""
+    if isinstance(data, dict):
+        return {k: _without_none(v) for k, v in data.items() if v is not None}
+    return data

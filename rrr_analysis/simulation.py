@@ -1,10 +1,16 @@
-"""The closed-loop engine: a controller at the control period driving a plant.
+"""The closed-loop engine: a control law (:class:`~rrr_analysis.controllers.ControlLaw`)
+driving a plant through a :class:`~rrr_analysis.scenarios.Scenario`.
 
-Per sample k (t_k = k dt): measure the motor angles, speeds and currents; compute the
-saturated voltages; hold them and the load torques over the sample; propagate the plant
-exactly (the decoupled motors' ZOH discretization) or with a compiled fixed-step RK4
-integrator (the multibody plant, ``substeps`` per sample).  Controllers work at the motor
-shaft (theta_m = N theta); errors are reported at the joints.
+Per sample k (t_k = k dt): measure the motor angles, speeds and currents; ask the law for
+the voltages; limit them to the amplifier's +/- v_max; hold them and the load torques over
+the sample; propagate the plant exactly (the decoupled motors' ZOH discretization) or with
+a compiled fixed-step RK4 integrator (the multibody plant, ``substeps`` per sample).  Laws
+work at the motor shaft (theta_m = N theta); errors are reported at the joints.
+
+When the law and the plant both give their step as a CasADi function (the paper's NONSYNC
+and SYNC2; both plants), the whole loop runs as one compiled ``mapaccum`` of
+:data:`CHUNK` periods, with bitwise the results of the step-by-step loop
+(``engine='python'``).
 
 Multirate (setting ``smc_substeps`` = m > 1): the tracking law runs every dt / m with the
 synchronization law's voltage held over dt, as in a continuous-time SMC under a sampled
