@@ -5,7 +5,7 @@ use (PEP 562), so ``import rrr_analysis`` and the command-line entry points star
 and CasADi, python-control and matplotlib load only when something needs them.
 """
 
-import importlib
+import importlib as _importlib
 
 __version__ = "0.1.0"
 
@@ -45,7 +45,7 @@ def __getattr__(name):
     module = _WHERE.get(name)
     if module is None:
         raise AttributeError(f"module 'rrr_analysis' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module, __name__), name)
+    value = getattr(_importlib.import_module(module, __name__), name)
     globals()[name] = value  # later look-ups skip this function
     return value
 

@@ -615,4 +615,11 @@ def report_main(argv=None) -> int:
         print(f"wrote {files} in {Path(args.out).resolve()}/: {held} of the paper's "
               f"{len(verdicts)} claims {'holds' if held == 1 else 'hold'}, "
               f"{verdicts.count(False)} fail, {verdicts.count(None)} not evaluated")
+        from .report.build import diverged_times
+
+        diverged = [f"case {key} {law} at t = {time_s:.3g} s"
+                    for key, case in metrics["cases"].items()
+                    for law, time_s in diverged_times(case).items()]
+        if diverged:  # a result, in the report; said here so that it is not missed
+            print(f"{len(diverged)} run(s) diverged (see the report): {'; '.join(diverged)}")
     return 0

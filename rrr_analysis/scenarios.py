@@ -141,7 +141,7 @@ def get_case(key) -> Case:
     return CASES[k]
 
 
-def apply_overrides(settings: dict, overrides: dict) -> dict:
+def apply_overrides(settings: dict, overrides: dict, also_known=()) -> dict:
     """A copy of ``settings`` with ``overrides`` applied.
 
     Keys are setting names (``dt_s``), or dotted paths into nested settings
@@ -159,7 +159,8 @@ def apply_overrides(settings: dict, overrides: dict) -> dict:
         if not key or any(not p for p in path):
             raise ConfigError(f"setting {key!r}: empty name")
         if path[0] not in out:
-            raise ConfigError(f"unknown setting {key!r} (known: {', '.join(out)})")
+            raise ConfigError(f"unknown setting {key!r} = {value!r} (known: "
+                              f"{', '.join([*out, *also_known])})")
         node = out
         for part in path[:-1]:
             if node.get(part) is None:
@@ -232,16 +233,36 @@ def _trajectory_from_dict(data) -> object:
         raise ConfigError(f"trajectory.kind = {kind!r}: unknown (choose from "
                           f"{', '.join(TRAJECTORY_KINDS)})")
     cls = TRAJECTORY_KINDS[kind]
+    if kind == "sampled" and "csv" in data:  # t,x,y,phi from a file
+        if set(data) != {"csv"}:
+            raise ConfigError("trajectory: a sampled trajectory takes either csv or t_s and "
+                              "poses, not both")
+        return SampledTrajectory.from_csv(data["csv"])
     known = [f.name for f in dataclasses.fields(cls) if not f.name.startswith("_")]
     unknown = sorted(set(data) - set(known))
     if unknown:
-        raise ConfigError(f"unknown setting 'trajectory.{unknown[0]}' for a {kind} trajectory "
-                          f"(known: {', '.join('trajectory.' + k for k in known)})")
+        raise ConfigError(f"unknown setting 'trajectory.{unknown[0]}' = "
+                          f"{data[unknown[0]]!r} for a {kind} trajectory (known: "
+                          f"{', '.join('trajectory.' + k for k in ['kind', *known])})")
+    required = [f.name for f in dataclasses.fields(cls) if not f.name.startswith("_")
+                and f.default is dataclasses.MISSING and f.default_factory is
+                dataclasses.MISSING]
+    missing = [k for k in required if k not in data]
+    if missing:
+        raise ConfigError(f"trajectory: a {kind} trajectory needs "
+                          f"{', '.join('trajectory.' + k for k in missing)}")
+    return _build(cls, {k: tuple(map(tuple, v)) if k == "poses" else
+                        tuple(v) if isinstance(v, list) else v for k, v in data.items()})
+
+
+def _build(cls, fields):
+    """``cls(**fields)`` with its errors named by their full key (``trajectory.radius_m``)."""
     try:
-        return cls(**{k: tuple(map(tuple, v)) if k == "poses" else
-                      tuple(v) if isinstance(v, list) else v for k, v in data.items()})
-    except TypeError as exc:
-        raise ConfigError(f"trajectory ({kind}): {exc}") from None
+        return cls(**fields)
+    except ConfigError as exc:
+        raise ConfigError(f"trajectory.{exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"trajectory ({cls.__name__}): {exc}") from None
 
 
 def _is_trajectory(value) -> bool:
@@ -396,7 +417,18 @@ class Scenario:
 
     @classmethod
     def from_json(cls, text: str) -> Scenario:
-        return cls.from_dict(json.loads(text))
+        """The scenario of :meth:`to_json` text.
+
+        Raises
+        ------
+        ConfigError
+            For JSON that does not parse, or a bad setting.
+        """
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"scenario JSON: {exc}") from None
+        return cls.from_dict(data)
 
     def to_toml(self) -> str:
         """:meth:`to_dict` as TOML text.  TOML has no null: a setting that is None is left
@@ -487,7 +519,7 @@ class Scenario:
             base["disturbance"] = None if custom is not None or isinstance(
                 disturbance, NoDisturbance) else {k: list(getattr(disturbance, k))
                                                   for k in DISTURBANCE_KEYS}
-        settings = apply_overrides(base, plain)
+        settings = apply_overrides(base, plain, also_known=("trajectory",))
         if custom is not None:
             settings["disturbance"] = custom
         data = {"key": self.key, "title": self.title, "description": self.description,
@@ -499,15 +531,23 @@ def _replace_field(obj, key, value):
     name = key.split(".", 1)[1]
     if not dataclasses.is_dataclass(obj):
         raise ConfigError(f"{key}: the trajectory {obj!r} has no settings")
+    if name == "kind":
+        kind = next((k for k, c in TRAJECTORY_KINDS.items() if type(obj) is c), None)
+        if value == kind:
+            return obj
+        if value not in TRAJECTORY_KINDS:
+            raise ConfigError(f"trajectory.kind = {value!r}: unknown (choose from "
+                              f"{', '.join(TRAJECTORY_KINDS)})")
+        raise ConfigError(f"trajectory.kind = {value!r}: another kind of trajectory needs "
+                          "its own fields: give the whole table, e.g. --set "
+                          f"'trajectory={{\"kind\": \"{value}\", ...}}'")
     known = [f.name for f in dataclasses.fields(obj) if not f.name.startswith("_")]
     if name not in known:
-        raise ConfigError(f"unknown setting {key!r} for {type(obj).__name__} (known: "
-                          f"{', '.join('trajectory.' + k for k in known)})")
-    try:
-        return dataclasses.replace(obj, **{name: tuple(value) if isinstance(value, list)
-                                           else value})
-    except TypeError as exc:
-        raise ConfigError(f"{key} = {value!r}: {exc}") from None
+        raise ConfigError(f"unknown setting {key!r} = {value!r} for {type(obj).__name__} "
+                          f"(known: {', '.join('trajectory.' + k for k in known)})")
+    fields = {f: getattr(obj, f) for f in known}
+    fields[name] = tuple(value) if isinstance(value, list) else value
+    return _build(type(obj), fields)
 
 
 def get_scenario(key) -> Scenario:

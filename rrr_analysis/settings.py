@@ -18,7 +18,7 @@ from .errors import ConfigError
 from .trajectories import SinusoidDisturbance
 
 __all__ = ["Setting", "SETTINGS", "validate_settings", "describe_settings", "DISTURBANCE_KEYS",
-           "MISMATCH_KEYS"]
+           "MISMATCH_KEYS", "TRAJECTORY_SETTINGS"]
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,10 @@ class Setting:
             text = "true | false"
         elif self.kind == "group":
             text = "table"
+        elif self.kind == "str":
+            text = "text"
+        elif self.kind == "list":
+            text = "list"
         else:
             lo = "-inf" if self.low is None else f"{self.low:g}"
             hi = "inf" if self.high is None else f"{self.high:g}"
@@ -71,8 +75,8 @@ class Setting:
                    f"{']' if self.high is not None else ')'}"
             if self.kind == "int":
                 text = f"whole number in {text}"
-            if self.kind == "vector3":
-                text = f"3 values in {text}"
+            if self.kind in ("vector2", "vector3"):
+                text = f"{self.kind[-1]} values in {text}"
         return text + (" or null" if self.optional else "")
 
     def check(self, value, key=None):
@@ -307,10 +311,34 @@ def validate_settings(settings: dict) -> dict:
     return out
 
 
+#: the reference trajectory's settings (a scenario's ``trajectory``; validated by the
+#: trajectory classes themselves): one table, whose ``kind`` picks the fields
+TRAJECTORY_SETTINGS = [
+    _s("trajectory.kind", "str", "", "circle", "the reference: the paper's circle, samples "
+       "through a C2 spline, or a rest-to-rest quintic (change it with the whole table)",
+       choices=("circle", "sampled", "quintic")),
+    _s("trajectory.centre_m", "vector2", "m", [0.5, 0.35], "circle: centre (x, y)"),
+    _s("trajectory.radius_m", "float", "m", 0.03, "circle: radius", low=0.0),
+    _s("trajectory.omega_rad_s", "float", "rad/s", 1.0471975511965976,
+       "circle: angular speed (pi/3)"),
+    _s("trajectory.phi_rad", "float", "rad", 0.0, "circle: platform orientation"),
+    _s("trajectory.csv", "str", "", None, "sampled: a CSV file t,x,y,phi (s, m, m, rad)",
+       optional=True),
+    _s("trajectory.t_s", "list", "s", None, "sampled: sample times (instead of csv)",
+       optional=True),
+    _s("trajectory.poses", "list", "m, m, rad", None, "sampled: poses at t_s", optional=True),
+    _s("trajectory.start", "vector3", "m, m, rad", None, "quintic: start pose", optional=True),
+    _s("trajectory.goal", "vector3", "m, m, rad", None, "quintic: goal pose", optional=True),
+    _s("trajectory.duration_s", "float", "s", None, "quintic: time of the motion",
+       low=0.0, low_open=True, optional=True),
+    _s("trajectory.t_start_s", "float", "s", 0.0, "quintic: time the motion starts"),
+]
+
+
 def describe_settings() -> str:
     """Every setting as a plain-text table: key, default, type, unit, allowed, meaning."""
     rows = [("key", "default", "type", "unit", "allowed", "meaning")]
-    for s in SETTINGS.values():
+    for s in [*SETTINGS.values(), *TRAJECTORY_SETTINGS]:
         if s.kind == "group" and s.key not in ("disturbance", "mismatch"):
             continue
         default = "null" if s.default is None else (

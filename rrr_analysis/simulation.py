@@ -34,7 +34,7 @@ from . import _interrupt
 from . import kinematics as kin
 from ._memory import check_memory
 from .controllers import LawContext, Measurement, Reference, make_law
-from .dynamics import RK4_SUBSTEP_S, make_plant
+from .dynamics import RK4_SUBSTEP_S, Plant, make_plant
 from .dynamics import SymbolicPlant as SymbolicPlantLike
 from .errors import ConfigError, SimulationDivergedError
 from .jsonio import jsonable
@@ -139,6 +139,8 @@ class SimulationResult:
                "voltage_track", "voltage_sync", "disturbance", "saturated")
 
     def to_npz(self, path):
+        """Write every array, the internals and the settings to ``path`` (compressed .npz;
+        :meth:`from_npz` reads it back)."""
         data = {name: getattr(self, name) for name in self._ARRAYS}
         data.update({f"internal__{k}": v for k, v in self.internals.items()})
         meta = {"case": self.case, "controller": self.controller, "settings": self.settings,
@@ -147,6 +149,7 @@ class SimulationResult:
 
     @classmethod
     def from_npz(cls, path) -> SimulationResult:
+        """The result that :meth:`to_npz` wrote to ``path``."""
         with np.load(path) as d:
             meta = json.loads(str(d["meta"]))
             arrays = {name: d[name] for name in cls._ARRAYS}
@@ -235,10 +238,10 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
         ``params``) is the nominal robot, with the scenario's plant model; a string is the
         scenario's setting ``plant`` (the model's name).
     engine : {'auto', 'python'}
-        ``auto``: a law with a symbolic step (:meth:`PaperLaw.symbolic`, NONSYNC) on a
-        plant with one (the decoupled plant) runs as one compiled loop; everything else
-        step by step in Python.  ``python``: always step by step.  The two agree to
-        rounding (tested to 1e-12).
+        ``auto``: a law with a symbolic step (:meth:`PaperLaw.symbolic`: NONSYNC and SYNC2)
+        on a plant with one (both plants) runs as one compiled loop; everything else step
+        by step in Python.  ``python``: always step by step.  The two give bitwise the
+        same results (tested).
     **overrides
         Settings of the scenario (:meth:`Scenario.replace`): ``dt_s=1e-3``, or dotted
         paths passed as a dict, ``simulate(2, "SYNC2", **{"control.smc.K": 20.0})``.
@@ -267,9 +270,15 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
         name, law = law, make_law(law, sc.control)
     else:
         name = getattr(law, "name", type(law).__name__)
-        if not (callable(getattr(law, "step", None)) and callable(getattr(law, "reset", None))):
-            raise ConfigError(f"law {law!r}: not a ControlLaw (needs reset(context) and "
-                              "step(k, t, reference, measurement))")
+    if isinstance(law, type):
+        raise ConfigError(f"law {law.__name__!r} is a class: pass an instance, "
+                          f"{law.__name__}()")
+    if not (callable(getattr(law, "step", None)) and callable(getattr(law, "reset", None))):
+        raise ConfigError(f"law {name!r} ({type(law).__name__}): not a ControlLaw (needs "
+                          "reset(context) and step(k, t, reference, measurement))")
+    if plant is not None and not isinstance(plant, Plant):
+        raise ConfigError(f"plant = {plant!r}: expected a Plant (make_plant), a RobotParams "
+                          "or a plant name")
     if plant is None:
         params = params if params is not None else RobotParams.paper()
         nominal = _cached_plant(sc.plant, params, sc.gear_ratio, tuple(params.geometry.mode))
@@ -356,7 +365,7 @@ def _fused_loop(law, context, plant, sc, engine):
     for i, arr in enumerate(outs):
         buf.set_res(i, memoryview(arr))
 
-    def run(x, last, ref, tau, rec, volt, v_track, v_sync, sat, state_names):
+    def run(x, last, ref, tau, rec, volt, v_track, v_sync, sat, state_names, law_name):
         """Fills the arrays; returns (the sample and the reason of a divergence, or None;
         the other records of the periods run, stacked by name)."""
         assert buf is not None
@@ -381,7 +390,8 @@ def _fused_loop(law, context, plant, sc, engine):
             volt[c0:c0 + r], rows[c0:c0 + r] = V[:r], R[:r]
             done = c0 + r
             x0[:], s0[:], l0[:] = X[r - 1], S[r - 1], L[r - 1]
-            if not (np.all(np.isfinite(X[:r])) and np.all(G[:r] >= 0)):
+            if not (np.all(np.isfinite(X[:r])) and np.all(G[:r] >= 0)
+                    and np.all(np.isfinite(V[:r]))):
                 break  # diverged in this chunk: the checks below find where
         if done == n:  # the last sample, after the last period
             mn = measure(x=xs[n], last=l0)
@@ -393,7 +403,12 @@ def _fused_loop(law, context, plant, sc, engine):
         finite = np.isfinite(xs[:done + 1].sum(axis=1) + meas[:done + 1, :3].sum(axis=1))
         outside = np.any(margin[:done + 1] < 0, axis=1)
         failed = np.flatnonzero(~finite | outside)
-        if failed.size:
+        # a non-finite voltage at period k, found after sample k's checks passed
+        volt_bad = np.flatnonzero(~np.isfinite(volt[:done].sum(axis=1)))
+        if volt_bad.size and (not failed.size or volt_bad[0] < failed[0]):
+            k = int(volt_bad[0])
+            bad = (k, f"the law {law_name!r} returned the voltage {volt[k].tolist()} V")
+        elif failed.size:
             k = int(failed[0])
             if not finite[k]:
                 i = int(np.argmax(~np.isfinite(xs[k])))
@@ -449,9 +464,12 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     n = check_run_size(dt, T, m_in)
     t = np.arange(n + 1) * dt
     h = dt / m_in  # period of the law; results are recorded every dt
-    preview = int(getattr(law, "preview", 0) or 0)
-    if preview < 0:
-        raise ConfigError(f"law {name!r}: preview = {preview!r} must be >= 0")
+    preview = getattr(law, "preview", 0)
+    if isinstance(preview, bool) or not isinstance(preview, (int, np.integer)) or preview < 0:
+        raise ConfigError(f"law {name!r}: preview = {preview!r}: expected a whole number of "
+                          "samples >= 0")
+    preview = int(preview)
+    check_run_size(dt, T + preview * h, m_in)  # the preview samples past the end too
     # the trajectory past the end of the run too, so that every preview is full
     t_fine = np.arange(n * m_in + 1 + preview) * h
     params, N = nominal.params, plant.gear_ratio
@@ -518,7 +536,7 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     if fused is not None:  # the whole loop in compiled code, 64 periods per call
         ref = np.hstack([arrays["theta_m"], arrays["dtheta_m"], arrays["ddtheta_m"]])[:n]
         bad, fused_records = fused(x, last, ref, tau, rec, volt, v_track, v_sync, sat,
-                                   plant.state_names)
+                                   plant.state_names, name)
         if bad is not None:
             raise diverged(*bad)
     for k in range(n + 1 if fused is None else 0):
@@ -541,12 +559,15 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
             if j:
                 th_m, w_m, cur, pose, last = stepper.measure(x, last)
             f = k * m_in + j  # index on the law's grid
-            vj, rj = law.step(f, t_fine[f], Reference(arrays, f, preview),
-                              Measurement(th_m, w_m, cur, pose))
-            vj = np.asarray(vj, dtype=float)
-            if vj.shape != (3,):
-                raise ConfigError(f"law {name!r}: step returned a voltage of shape "
-                                  f"{vj.shape}, expected (3,)")
+            try:
+                out = law.step(f, t_fine[f], Reference(arrays, f, preview),
+                               Measurement(th_m, w_m, cur, pose))
+            except Exception as exc:
+                exc.add_note(f"in the law {name!r} at step k = {f}, t = {t_fine[f]:.6g} s")
+                raise
+            vj, rj = _checked_step(name, out)
+            if not np.isfinite(vj.sum()):
+                raise diverged(k, f"the law {name!r} returned the voltage {vj.tolist()} V")
             if j == 0:
                 v_raw, record = vj, rj
             vj = np.minimum(np.maximum(vj, -v_max), v_max)  # the amplifier's limit
@@ -555,13 +576,18 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
             u[:3] = vj
             x = stepper.step(x, u)
         volt[k] = v
-        record = dict(record or {})
-        v_track[k] = record.pop("v_track_V", v)
-        if "v_sync_V" in record:
-            v_sync[k] = record.pop("v_sync_V")
-        sat[k] = record.pop("saturated", np.abs(v_raw) > v_max)
+        try:
+            v_track[k] = record.pop("v_track_V", v)
+            if "v_sync_V" in record:
+                v_sync[k] = record.pop("v_sync_V")
+            sat[k] = record.pop("saturated", np.abs(v_raw) > v_max)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"law {name!r}: a record of v_track_V, v_sync_V or saturated "
+                              f"at step k = {k} is not 3 numbers ({exc})") from None
         records.append(record)
 
+    if fused is None:
+        _check_records(name, records)
     try:
         pose = plant.platform_pose(t, rec["theta_m"] / N, pose_ref, rec["pose"])
     except SimulationDivergedError as exc:
@@ -589,6 +615,49 @@ def _reference_arrays(trajectory, n, h, params, mode):
 
 
 _cached_reference = functools.lru_cache(maxsize=8)(_reference_arrays)
+
+
+def _checked_step(name, out):
+    """``(voltage (3,) float array, record dict)`` from what a law's step returned."""
+    try:
+        v, record = out
+    except (TypeError, ValueError):
+        raise ConfigError(f"law {name!r}: step must return (voltage, record), got "
+                          f"{type(out).__name__} {str(out)[:60]}") from None
+    if np.iscomplexobj(v):
+        raise ConfigError(f"law {name!r}: step returned a complex voltage {v!r}")
+    try:
+        v = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(f"law {name!r}: step returned the voltage {v!r}: expected 3 "
+                          "numbers, V") from None
+    if v.shape != (3,):
+        raise ConfigError(f"law {name!r}: step returned a voltage of shape {v.shape}, "
+                          "expected (3,)")
+    if record is None:
+        return v, {}
+    if not isinstance(record, dict):
+        raise ConfigError(f"law {name!r}: step returned the record {str(record)[:60]}: "
+                          "expected a dict (or None)")
+    return v, dict(record)
+
+
+def _check_records(name, records):
+    """Every step records the same keys with the same shapes (else the stacked internals
+    would not line up with the control periods)."""
+    if not records:
+        return
+    first = {k: np.shape(v) for k, v in records[0].items()}
+    for k, r in enumerate(records):
+        if r.keys() != first.keys():
+            diff = sorted(set(r) ^ set(first))
+            raise ConfigError(f"law {name!r}: the record at step k = {k} has the keys "
+                              f"{sorted(r)}, step 0 {sorted(first)} (differ: {diff}); every "
+                              "step must record the same keys")
+        for key, v in r.items():
+            if np.shape(v) != first[key]:
+                raise ConfigError(f"law {name!r}: record {key!r} has shape {np.shape(v)} at "
+                                  f"step k = {k} and {first[key]} at step 0")
 
 
 def _collect(records) -> dict:

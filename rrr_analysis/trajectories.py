@@ -32,6 +32,17 @@ def _times(t) -> np.ndarray:
     return t
 
 
+def _number(name, value) -> float:
+    """``value`` as a finite float, or a :class:`ConfigError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer,
+                                                           np.floating)):
+        raise ConfigError(f"{name} = {value!r}: expected a number, got "
+                          f"{type(value).__name__}")
+    if not np.isfinite(value):
+        raise ConfigError(f"{name} = {value!r}: must be finite")
+    return float(value)
+
+
 def _pose3(name, value) -> tuple:
     v = np.asarray(value, dtype=float)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
@@ -55,13 +66,13 @@ class CircleTrajectory:
             raise ConfigError(f"centre_m = {self.centre_m!r}: expected 2 finite numbers")
         object.__setattr__(self, "centre_m", (float(c[0]), float(c[1])))
         for name in ("radius_m", "omega_rad_s", "phi_rad"):
-            v = getattr(self, name)
-            if not np.isfinite(v):
-                raise ConfigError(f"{name} = {v!r}: must be finite")
+            object.__setattr__(self, name, _number(name, getattr(self, name)))
         if self.radius_m < 0:
             raise ConfigError(f"radius_m = {self.radius_m!r}: must be >= 0")
 
     def sample(self, t):
+        """Pose, velocity and acceleration at the times ``t`` (s): three (len(t), 3)
+        arrays (m, m, rad and their first and second time derivatives)."""
         t = _times(t)
         w, r = self.omega_rad_s, self.radius_m
         c, s = np.cos(w * t), np.sin(w * t)
@@ -115,6 +126,8 @@ class SampledTrajectory:
         return cls(tuple(t), tuple(map(tuple, poses)))
 
     def sample(self, t):
+        """Pose, velocity and acceleration at the times ``t`` (s): three (len(t), 3)
+        arrays; the end poses are held, at rest, outside the samples' times."""
         t = _times(t)
         t0, p0, spline = self._spline
         tc = np.clip(t, t0[0], t0[-1])
@@ -145,12 +158,14 @@ class QuinticTrajectory:
     def __post_init__(self):
         object.__setattr__(self, "start", _pose3("start", self.start))
         object.__setattr__(self, "goal", _pose3("goal", self.goal))
-        if not (np.isfinite(self.duration_s) and self.duration_s > 0):
+        object.__setattr__(self, "duration_s", _number("duration_s", self.duration_s))
+        object.__setattr__(self, "t_start_s", _number("t_start_s", self.t_start_s))
+        if not self.duration_s > 0:
             raise ConfigError(f"duration_s = {self.duration_s!r}: must be positive")
-        if not np.isfinite(self.t_start_s):
-            raise ConfigError(f"t_start_s = {self.t_start_s!r}: must be finite")
 
     def sample(self, t):
+        """Pose, velocity and acceleration at the times ``t`` (s): three (len(t), 3)
+        arrays; at rest at ``start`` before and at ``goal`` after the motion."""
         t = _times(t)
         T = self.duration_s
         s = np.clip((t - self.t_start_s) / T, 0.0, 1.0)[:, None]

@@ -538,3 +538,15 @@ def test_without_a_compiler_one_warning_and_none_under_quiet(tmp_path, quiet):
         assert p.stderr == "" and p.stdout == ""
     else:  # one line, however many functions fell back
         assert one_line(p.stderr).startswith("rrr-lyapunov: warning: no C compiler")
+
+
+def test_a_report_with_a_diverged_run_says_so(tmp_path):
+    """A diverged run is a result (in the report, exit 0), and the summary line says so."""
+    r = run("rrr-report", "--case", "1", "--controllers", "NONSYNC", "--format", "html",
+            "--set", "mismatch.Kb=0.9", "--set", "duration_s=1.0", "--out", tmp_path / "o")
+    assert r.returncode == 0, r.stderr
+    assert "1 run(s) diverged (see the report): case 1 NONSYNC at t = 0.58 s" in r.stdout
+    r = run("rrr-report", *FAST["rrr-report"], "--set", "trajectory.kind=spiral",
+            "--out", tmp_path / "p")
+    assert r.returncode == 2
+    assert "trajectory.kind = 'spiral': unknown" in one_line(r.stderr)

@@ -356,3 +356,103 @@ def test_the_workspace_check_takes_the_scenarios_trajectory():
     out = get_scenario(1).replace(trajectory=QuinticTrajectory((0.5, 0.35, 0), (2.0, 0.35, 0),
                                                                2.0), duration_s=2.0)
     assert paper.ok and not out.check_workspace().ok
+
+
+# -- what a law can get wrong, and what the engine says --------------------------------------
+
+class _Law:
+    preview = 0
+
+    def __init__(self, out=None, preview=0, record=None):
+        self.out, self.preview, self.record = out, preview, record
+
+    def reset(self, context):
+        pass
+
+    def step(self, k, t, reference, measurement):
+        if self.record is not None:
+            return np.zeros(3), self.record(k)
+        return self.out
+
+
+@pytest.mark.parametrize("law, fragment", [
+    (_Law(out=np.zeros(3)), "must return \\(voltage, record\\)"),
+    (_Law(out=None), "must return \\(voltage, record\\)"),
+    (_Law(out=("abc", {})), "expected 3 numbers"),
+    (_Law(out=(np.zeros(3) + 1j, {})), "complex voltage"),
+    (_Law(out=(np.zeros(3), [1, 2])), "expected a dict"),
+    (_Law(out=(np.zeros(3), {"v_track_V": np.zeros(4)})), "v_track_V, v_sync_V or saturated"),
+    (_Law(out=(np.zeros(3), {}), preview=2.5), "preview = 2.5"),
+    (_Law(out=(np.zeros(3), {}), preview=True), "preview = True"),
+    (_Law(record=lambda k: {"a": np.zeros(3 if k < 5 else 4)}), "record 'a' has shape"),
+    (_Law(record=lambda k: {"a": 1.0} if k >= 10 else {}), "every step must record the "),
+    (_Law, "is a class: pass an instance"),
+])
+def test_a_law_that_breaks_the_protocol_is_named(law, fragment):
+    with pytest.raises(ConfigError, match=fragment):
+        rrr.simulate(1, law, duration_s=0.2)
+
+
+def test_a_huge_preview_is_refused_before_any_allocation():
+    with pytest.raises(rrr.RunTooLargeError):
+        rrr.simulate(1, _Law(out=(np.zeros(3), {}), preview=10**12), duration_s=0.2)
+
+
+def test_a_law_that_raises_says_where_and_a_nan_voltage_is_the_laws():
+    class Raises(_Law):
+        def step(self, k, t, reference, measurement):
+            if k == 7:
+                raise ZeroDivisionError("boom")
+            return np.zeros(3), {}
+
+    with pytest.raises(ZeroDivisionError) as info:
+        rrr.simulate(1, Raises(), duration_s=0.2)
+    assert "in the law 'Raises' at step k = 7, t = 0.07 s" in info.value.__notes__[0]
+    with pytest.raises(rrr.SimulationDivergedError, match="the law '_Law' returned the "
+                                                          "voltage \\[nan"):
+        rrr.simulate(1, _Law(out=(np.full(3, np.nan), {})), duration_s=0.2)
+
+
+def test_a_registered_factory_must_make_a_law_and_a_plant_must_be_a_plant():
+    register_law("TEST-NOT-A-LAW", lambda settings: 42)
+    try:
+        with pytest.raises(ConfigError, match="not a ControlLaw"):
+            rrr.simulate(1, "TEST-NOT-A-LAW", duration_s=0.2)
+    finally:
+        del LAWS["TEST-NOT-A-LAW"]
+    with pytest.raises(ConfigError, match="plant = 3"):
+        rrr.simulate(1, "NONSYNC", 3, duration_s=0.2)
+    with pytest.raises(ValueError, match="without commas"):
+        register_law("A,B", lambda settings: MySMC())
+
+
+def test_trajectory_settings_are_listed_and_their_errors_named(tmp_path):
+    text = rrr.describe_settings()
+    for key in ("trajectory.kind", "trajectory.radius_m", "trajectory.csv",
+                "trajectory.duration_s"):
+        assert key in text
+    from rrr_analysis.settings import TRAJECTORY_SETTINGS
+
+    circle = CircleTrajectory()
+    for s in TRAJECTORY_SETTINGS:  # the documented defaults are the class's
+        field = s.key.split(".")[1]
+        if hasattr(circle, field):
+            assert list(np.atleast_1d(getattr(circle, field))) == \
+                list(np.atleast_1d(s.default)), s.key
+    sc = get_scenario(1)
+    for key, value, fragment in [
+        ("trajectory.radius_m", "x", "trajectory.radius_m = 'x': expected a number"),
+        ("trajectory.omega_rad_s", float("inf"), "trajectory.omega_rad_s = inf"),
+        ("trajectory.kind", "spiral", "trajectory.kind = 'spiral': unknown"),
+        ("trajectory.kind", "quintic", "give the whole table"),
+        ("trajectory", {"kind": "quintic"}, "needs trajectory.start, trajectory.goal"),
+        ("foo", 1, "unknown setting 'foo' = 1 .*trajectory"),
+    ]:
+        with pytest.raises(ConfigError, match=fragment):
+            sc.replace(**{key: value})
+    csv = tmp_path / "t.csv"
+    csv.write_text("t,x,y,phi\n0,0.5,0.35,0\n1,0.51,0.35,0\n2,0.51,0.36,0.02\n")
+    traj = sc.replace(trajectory={"kind": "sampled", "csv": str(csv)}).trajectory
+    assert traj == SampledTrajectory.from_csv(csv)
+    with pytest.raises(ConfigError, match="scenario JSON"):
+        Scenario.from_json("{")

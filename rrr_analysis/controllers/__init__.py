@@ -328,8 +328,9 @@ def register_law(name: str, factory, *, replace: bool = False):
     ValueError
         When ``name`` is taken (pass ``replace=True`` to replace it) or empty.
     """
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"law name {name!r}: must be a non-empty string")
+    if not isinstance(name, str) or not name or any(c in name for c in ", \t\n="):
+        raise ValueError(f"law name {name!r}: must be a non-empty string without commas, "
+                         "spaces or '=' (it is given in lists such as --controllers)")
     if name in LAWS and not replace:
         raise ValueError(f"law {name!r} is registered already (replace=True replaces it)")
     if not callable(factory):

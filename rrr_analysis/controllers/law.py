@@ -41,7 +41,8 @@ __all__ = ["ControlLaw", "LawContext", "Reference", "Measurement"]
 class ControlLaw(Protocol):
     """What the engine needs of a controller (see the module docstring)."""
 
-    #: how many reference samples after the current one ``step`` reads (0: none)
+    #: how many reference samples after the current one ``step`` reads (0: none; a law
+    #: without the attribute reads none)
     preview: int
 
     def reset(self, context: LawContext) -> None:
@@ -128,6 +129,15 @@ class Reference:
             return arrays[name][i]
         raise AttributeError(f"Reference has no {name!r} (known: {', '.join(arrays)}, and "
                              "preview_<name>)")
+
+    def __dir__(self):
+        arrays = object.__getattribute__(self, "_arrays")
+        return [*arrays, *(f"preview_{k}" for k in arrays)]
+
+    def __repr__(self):
+        i = object.__getattribute__(self, "_i")
+        n = object.__getattribute__(self, "_n")
+        return f"Reference(step {i}, preview {n}: {', '.join(dir(self))})"
 
 
 class Measurement:
