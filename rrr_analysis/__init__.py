@@ -14,7 +14,7 @@ _EXPORTS = {
     ".analysis": ("full_analysis", "lyapunov_check", "lyapunov_report"),
     ".controllers": ("CONTROLLERS", "default_settings", "make_controller", "ControlLaw",
                      "LawContext", "Reference", "Measurement", "ControlSettings", "PaperLaw",
-                     "LAWS", "make_law", "register_law"),
+                     "LAWS", "make_law", "register_law", "OpenLoopLaw"),
     ".dynamics": ("DEFAULT_GEAR_RATIO", "PLANTS", "Plant", "DecoupledPlant", "MultibodyPlant",
                   "linearize", "make_plant",
                   "mass_matrix", "motor_matrices", "motor_zoh", "trajectory_operating_point"),
@@ -42,6 +42,10 @@ __all__ = [name for names in _EXPORTS.values() for name in names]
 
 
 def __getattr__(name):
+    if name == "optimal":  # the optimal-control subpackage, loaded on first use
+        value = _importlib.import_module(".optimal", __name__)
+        globals()[name] = value
+        return value
     module = _WHERE.get(name)
     if module is None:
         raise AttributeError(f"module 'rrr_analysis' has no attribute {name!r}")

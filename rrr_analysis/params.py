@@ -15,6 +15,8 @@ A TOML file overrides any subset of the defaults::
     [motor]
     Kt = 0.0302   # N m/A
     ...
+    i_max_A = 6.0            # A, current limit of optimal control (the paper gives none)
+    omega_max_rad_s = 1047.2 # rad/s, shaft speed limit (10,000 rpm)
     [masses]
     link1 = 0.8   # kg
     ...
@@ -167,9 +169,16 @@ class Motor:
     J: float = 1.34e-5  # kg m^2, rotor inertia
     Ra: float = 0.316  # ohm, armature resistance
     La: float = 8e-5  # H, armature inductance
+    #: A, the current limit optimal control respects.  The paper gives none; Table 1 is a
+    #: small ironless DC motor of about 150 W whose stall current at 24 V (76 A) it stands
+    #: for milliseconds only, and whose continuous current is of the order of 5-6 A: 6 A.
+    i_max_A: float = 6.0
+    #: rad/s, the shaft speed limit optimal control respects: 10,000 rpm, the middle of the
+    #: 8,000-12,000 rpm such motors are rated for.
+    omega_max_rad_s: float = 10000 * 2 * math.pi / 60
 
     def __post_init__(self):
-        for name in ("Kt", "Kb", "J", "La"):
+        for name in ("Kt", "Kb", "J", "La", "i_max_A", "omega_max_rad_s"):
             object.__setattr__(self, name, _number(f"motor.{name}", getattr(self, name),
                                                     positive=True))
         for name in ("b", "Ra"):

@@ -33,13 +33,14 @@ import numpy as np
 from ..params import Motor
 from .anfis import ANFIS, ANFISSettings, FuzzyPD, FuzzySettings
 from .law import ControlLaw, LawContext, Measurement, Reference
+from .open_loop import OpenLoopLaw
 from .pidnn import PIDNN, PIDNNSettings
 from .smc import SMC, SMCSettings
 
 __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNNSettings",
            "FuzzySettings", "ANFISSettings", "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
-           "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law"]
+           "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 

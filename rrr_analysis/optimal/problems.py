@@ -1,0 +1,102 @@
+"""The optimal-control problems users ask for, on the toolkit's own plants."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from .ocp import OCPResult, ShootingProblem, resolve_limits
+
+__all__ = ["best_tracking", "ORIENTATION_TOL_RAD"]
+
+
+def _plants(scenario, plant, params):
+    """The scenario and the true plant (the nominal one with the mismatch applied)."""
+    from ..params import RobotParams
+    from ..scenarios import Scenario, get_scenario
+    from ..simulation import _cached_plant, _true_plant
+
+    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
+    if plant is None:
+        params = params if params is not None else RobotParams.paper()
+        plant = _cached_plant(sc.plant, params, sc.gear_ratio, tuple(params.geometry.mode))
+    true = plant if sc.mismatch is None else _true_plant(plant, sc.mismatch)
+    # the problem is posed on the true plant: the scenario without a mismatch on top
+    return sc.replace(mismatch=None), true
+
+
+def _rollout(symp, x0, voltages, tau):
+    """States (n + 1, nx) of the plant's own step from ``x0`` under the voltages."""
+    from .._compile import compiled
+
+    step = compiled(symp.step)
+    xs = [np.asarray(x0, dtype=float)]
+    for v, d in zip(voltages, tau, strict=True):
+        xs.append(np.asarray(step(xs[-1], np.concatenate([v, d]), symp.constants)).ravel())
+    return np.array(xs)
+
+
+#: how far the platform's orientation may leave the reference's in the tracking bound, rad
+ORIENTATION_TOL_RAD = 0.05
+
+
+def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None,
+                  orientation_tol_rad=ORIENTATION_TOL_RAD) -> OCPResult:
+    """The best platform tracking any controller could achieve: the open-loop optimal
+    voltages over the scenario's whole horizon, at its ``dt``, with the disturbance
+    realization known and the model exact (the true plant, mismatch included).
+
+    The objective is the mean square platform error over the samples, mm^2 (its square
+    root is ``metrics()["rms_platform_error_mm"]``, the figure the controllers report).
+    No causal controller on the same plant, sample time and limits can do better.  The
+    solver starts from the NONSYNC run on the same plant.  The orientation is held within
+    ``orientation_tol_rad`` of the reference's (the controllers track it too; left free,
+    the optimum turns the platform by radians to ease the position).
+
+    Parameters
+    ----------
+    scenario : Scenario or str or int
+    plant : Plant, optional
+        The nominal plant (default: the scenario's, on the paper's robot).
+    solver : {'ipopt', 'fatrop'}
+    limits : dict, optional
+        Any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s`` (see :mod:`.ocp`).
+
+    Returns
+    -------
+    OCPResult
+        ``cost``: the mean square platform error, mm^2.
+
+    Raises
+    ------
+    OCPInfeasibleError, OCPSolveError
+        When the solver finds no solution, with its status and the active limits.
+    """
+    from ..errors import SimulationDivergedError
+    from ..simulation import check_run_size, simulate
+
+    sc, true = _plants(scenario, plant, params)
+    lim = resolve_limits(limits, true.params.motor, sc.control.v_max_V)
+    dt = sc.dt_s
+    n = check_run_size(dt, sc.duration_s)
+    t = np.arange(n + 1) * dt
+    tau = sc.disturbance.torques(t[:-1], np.random.default_rng(sc.seed))
+    x0 = true.rest_state(sc.initial_pose)
+    ref = sc.trajectory.sample(t)[0]
+    prob = ShootingProblem(true, dt, n, x0, tau, lim, sc.substeps, pose0=sc.initial_pose)
+    err_mm = (prob.pose[0:2, :] - ca.DM(ref[:, :2].T)) * 1e3
+    prob.opti.minimize(ca.sumsqr(err_mm) / (n + 1))
+    if not (orientation_tol_rad > 0):
+        raise ConfigError(f"orientation_tol_rad = {orientation_tol_rad!r}: must be positive")
+    dphi = prob.pose[2, 1:] - ca.DM(ref[1:, 2]).T  # the start is where the scenario puts it
+    prob.opti.subject_to(prob.opti.bounded(-orientation_tol_rad, dphi, orientation_tol_rad))
+    try:  # a feasible start: the paper's NONSYNC on the same plant, within the limits
+        run = simulate(sc, "NONSYNC", true)
+        voltages, poses = np.clip(run.voltage, -lim["v_max_V"], lim["v_max_V"]), run.pose
+    except SimulationDivergedError:
+        voltages, poses = np.zeros((n, 3)), np.tile(sc.initial_pose, (n + 1, 1))
+    prob.initial_guess(_rollout(prob.symbolic, x0, voltages, tau), voltages, poses)
+    states, V, P, cost, stats, active = prob.solve(solver)
+    return OCPResult(t=t, voltage=V, state=states, pose=P, duration_s=n * dt, cost=cost,
+                     stats=stats, limits=lim, active=active, scenario=sc, plant=true)

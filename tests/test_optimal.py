@@ -1,0 +1,136 @@
+"""Optimal control: the tracking bound, playback, limits, errors, and a peer."""
+
+import numpy as np
+import pytest
+
+import rrr_analysis as rrr
+from rrr_analysis.optimal import (
+    OCPInfeasibleError,
+    OCPSolveError,
+    ShootingProblem,
+    best_tracking,
+    resolve_limits,
+)
+
+
+@pytest.fixture(scope="module")
+def bound2():
+    return best_tracking(rrr.get_scenario(2).replace(duration_s=1.0))
+
+
+def test_the_bound_plays_back_as_predicted_and_beats_every_controller(bound2):
+    run = bound2.playback()
+    assert np.max(np.abs(run.pose - bound2.pose)) < 1e-6  # m
+    assert bound2.stats["status"] == "Solve_Succeeded" and bound2.stats["iterations"] > 0
+    # its cost is the metric the controllers report
+    assert bound2.metrics()["rms_platform_error_mm"] == pytest.approx(np.sqrt(bound2.cost),
+                                                                       rel=1e-9)
+    sc = rrr.get_scenario(2).replace(duration_s=1.0)
+    for law in ("NONSYNC", "SYNC1", "SYNC2"):
+        m = rrr.simulate(sc, law).metrics()
+        assert bound2.metrics()["rms_platform_error_mm"] < m["rms_platform_error_mm"], law
+    # the 30 mm start offset is unavoidable: the bound is at least that sample's share
+    assert bound2.cost >= 30.0 ** 2 / len(bound2.t) * (1 - 1e-9)
+
+
+def test_the_bound_respects_tight_limits_and_says_which_were_active():
+    sc = rrr.get_scenario(1).replace(duration_s=0.5)
+    res = best_tracking(sc, limits={"i_max_A": 0.002, "v_max_V": 0.5})
+    run = res.playback()
+    assert np.max(np.abs(run.voltage)) <= 0.5 + 1e-9
+    assert np.max(np.abs(run.current)) <= 0.002 * (1 + 1e-6)
+    assert res.active["i_max_A"] > 0  # the current limit shapes the solution
+    loose = best_tracking(sc)
+    assert loose.cost < res.cost
+
+
+@pytest.mark.slow
+def test_the_bound_on_the_multibody_plant_plays_back():
+    """Slow: the multibody transcription's derivatives run on CasADi's virtual machine."""
+    sc = rrr.get_scenario(3).replace(duration_s=0.05)
+    res = best_tracking(sc)
+    run = res.playback()
+    assert np.max(np.abs(run.pose - res.pose)) < 1e-6
+    assert res.cost <= rrr.simulate(sc, "NONSYNC").metrics()["rms_platform_error_mm"] ** 2
+
+
+def test_an_infeasible_problem_is_a_named_error():
+    plant = rrr.make_plant("decoupled")
+    n = 10
+    x0 = plant.rest_state([0.5, 0.35, 0.0])
+    lim = resolve_limits({"v_max_V": 1e-3}, plant.params.motor, 24.0)
+    prob = ShootingProblem(plant, 0.01, n, x0, np.zeros((n, 3)), lim, pose=False)
+    target = x0.copy()
+    target[0] += 1.0  # a radian in 0.1 s on a millivolt
+    prob.opti.subject_to(prob.X[:, n] == target)
+    prob.opti.minimize(prob.U[0, 0] ** 2)
+    with pytest.raises(OCPSolveError) as info:
+        prob.solve()
+    assert isinstance(info.value, OCPInfeasibleError)
+    assert "nfeasible" in info.value.status
+    assert info.value.active["v_max_V"] > 0  # the voltage limit is what makes it infeasible
+
+
+def test_limits_and_solvers_are_checked():
+    motor = rrr.RobotParams.paper().motor
+    assert resolve_limits(None, motor, 24.0) == {"v_max_V": 24.0, "i_max_A": 6.0,
+                                                 "omega_max_rad_s": pytest.approx(1047.2,
+                                                                                  abs=0.1)}
+    with pytest.raises(rrr.ConfigError, match="unknown limit 'i_max'"):
+        resolve_limits({"i_max": 1.0}, motor, 24.0)
+    with pytest.raises(rrr.ConfigError, match="limits.v_max_V = -1"):
+        resolve_limits({"v_max_V": -1}, motor, 24.0)
+    with pytest.raises(rrr.ConfigError, match="solver = 'snopt'"):
+        best_tracking(rrr.get_scenario(1).replace(duration_s=0.05), solver="snopt")
+
+
+def test_minimum_energy_rest_to_rest_matches_python_control():
+    """One motor, rest to rest through 1 rad in 50 intervals of 10 ms, minimum sum of
+    Ra i^2 dt: the toolkit's multiple shooting against control.optimal.solve_ocp on the same
+    discrete-time model."""
+    import control
+    import control.optimal as opt
+
+    plant = rrr.make_plant("decoupled")
+    motor = plant.params.motor
+    n, dt = 50, 0.01
+    lim = resolve_limits(None, motor, 24.0)
+    prob = ShootingProblem(plant, dt, n, np.zeros(9), np.zeros((n, 3)), lim, pose=False)
+    target = np.zeros(9)
+    target[0] = 1.0
+    prob.opti.subject_to(prob.X[:, n] == target)
+    scale = 1e6  # the energy is of the order of 1e-7 J: scaled, so that both solvers'
+    # tolerances mean the same (SLSQP's ftol is absolute)
+    prob.opti.minimize(scale * motor.Ra * dt * (prob.X[6, :-1] @ prob.X[6, :-1].T))
+    *_, cost, stats, _ = prob.solve()
+
+    Ad, Bd = rrr.motor_zoh(motor, dt)
+    sys = control.ss(Ad, Bd[:, :1], np.eye(3), 0, dt)
+    Q = np.diag([0.0, 0.0, scale * motor.Ra * dt])
+    peer = opt.solve_ocp(sys, np.arange(n + 1) * dt, [0, 0, 0], opt.quadratic_cost(
+        sys, Q, np.zeros((1, 1))), terminal_constraints=[
+        opt.state_range_constraint(sys, [1.0, 0, 0], [1.0, 0, 0])],
+        minimize_options={"ftol": 1e-12, "maxiter": 2000})
+    assert peer.success
+    peer_cost = float(np.sum(scale * motor.Ra * dt * peer.states[2, :-1] ** 2))
+    assert cost == pytest.approx(peer_cost, rel=1e-4)
+
+
+def test_an_open_loop_law_replays_a_closed_loop_run_exactly():
+    run = rrr.simulate(2, "SYNC2", duration_s=1.0)
+    replay = rrr.simulate(2, rrr.OpenLoopLaw(run.voltage), duration_s=1.0)
+    np.testing.assert_array_equal(replay.theta, run.theta)
+    np.testing.assert_array_equal(replay.voltage, run.voltage)
+    longer = rrr.simulate(2, rrr.OpenLoopLaw(run.voltage[:50]), duration_s=1.0)
+    np.testing.assert_array_equal(longer.voltage[50:], 0.0)  # zero after the sequence
+    for bad in (np.zeros((5, 2)), np.full((5, 3), np.nan), [1, 2, 3]):
+        with pytest.raises(rrr.ConfigError, match="voltages"):
+            rrr.OpenLoopLaw(bad)
+
+
+def test_a_result_summarizes_and_plots(bound2):
+    d = bound2.to_dict()
+    assert d["stats"]["solver"] == "ipopt" and d["limits"]["i_max_A"] == 6.0
+    fig = bound2.plot()
+    assert len(fig.axes) == 3
+    assert rrr.optimal.best_tracking is best_tracking
