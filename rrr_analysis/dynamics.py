@@ -440,12 +440,7 @@ class DecoupledPlant(Plant):
 
         params = self.params
         try:
-            try:
-                pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
-            except ForwardKinematicsError:
-                # the unrolled Newton steps fall short far from the reference (a motion
-                # that lags it by centimetres): Newton to convergence from the same guess
-                pose = kin.forward_kinematics(theta, pose_ref, params)
+            pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
         except ForwardKinematicsError as exc:
             k = exc.index or 0
             raise SimulationDivergedError(

@@ -205,7 +205,9 @@ def test_pdf_reproducibility_text_is_complete(full_report):
     text = "".join("".join(pages).split())
     m = json.loads((full_report / "metrics.json").read_text())
     for s in m["meta"]["settings"].values():
-        assert "".join(json_text(s).split()) in text
+        js = "".join(json_text(s).split())
+        cut = next((i for i in range(len(js), 0, -20) if js[:i] in text), 0)
+        assert js in text, js[max(cut - 60, 0):cut + 60]
     assert "".join(json_text(m["meta"]["parameters"]).split()) in text
     assert m["meta"]["git_commit"] and m["meta"]["git_commit"] in text
     html = unescape((full_report / "report.html").read_text())

@@ -148,9 +148,12 @@ class _Doc:
         self.y -= 0.08
 
     def paragraph(self, text, size=9, mono=False, indent=0.0, color="#222222",
-                  weight="normal", after=0.06):
+                  weight="normal", after=0.06, keep_together=False):
         lh = size * (1.25 if mono else 1.4) / 72
-        for line in _wrap(text, TEXT_W - indent, size, mono, weight):
+        lines = _wrap(text, TEXT_W - indent, size, mono, weight)
+        if keep_together and len(lines) * lh <= A4[1] - MARGIN[1] - MARGIN[3]:
+            self._ensure(len(lines) * lh)  # a block that fits on a page is not split
+        for line in lines:
             self._ensure(lh)
             self._text(MARGIN[0] + indent, self.y, line, size, mono, color=color,
                        weight=weight)
@@ -278,7 +281,7 @@ def _paragraphs(doc, paragraphs):
                           indent=indent, after=_after(p, nxt))
         elif p.style in ("code", "pre"):
             doc.paragraph(p.text, mono=True, size=8 if p.style == "code" else 7,
-                          indent=indent, after=_after(p, nxt))
+                          indent=indent, after=_after(p, nxt), keep_together=True)
         else:
             doc.paragraph(p.text, indent=indent, after=_after(p, nxt))
 
