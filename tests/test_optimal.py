@@ -134,3 +134,8 @@ def test_a_result_summarizes_and_plots(bound2):
     fig = bound2.plot()
     assert len(fig.axes) == 3
     assert rrr.optimal.best_tracking is best_tracking
+
+
+def test_a_solver_that_cannot_start_is_a_named_error():
+    with pytest.raises(OCPSolveError, match="fatrop could not solve this problem"):
+        best_tracking(rrr.get_scenario(1).replace(duration_s=0.05), solver="fatrop")

@@ -5,7 +5,10 @@ The transcription is multiple shooting with the very step functions the simulato
 substeps), voltages held over each interval, so that an optimal voltage sequence played
 back through :func:`rrr_analysis.simulate` (with :class:`~rrr_analysis.OpenLoopLaw`)
 reproduces the predicted trajectory to the solver's tolerance.  Problems are declared with
-CasADi's ``Opti`` and solved with IPOPT (default) or fatrop.
+CasADi's ``Opti`` and solved with IPOPT (default).  fatrop is accepted as a solver name,
+but the transcription declares its constraints by kind, not interval by interval, so
+fatrop's structure detection refuses it (an :class:`OCPSolveError`): ordering them by
+interval is the next step.
 
 Limits (``limits``: any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s``): |V| <= v_max,
 |i| <= i_max, |omega_m| <= omega_max at every sample; the defaults are the scenario's
@@ -238,8 +241,14 @@ class ShootingProblem:
         try:
             sol = self.opti.solve()
             ok, values = True, sol.value
-        except RuntimeError:
+        except RuntimeError as exc:
             ok, values = False, self.opti.debug.value
+            try:
+                self.opti.stats()
+            except RuntimeError:  # the solver did not even start (e.g. fatrop refusing
+                # a problem whose constraints are not ordered by interval)
+                raise OCPSolveError(f"{solver} could not solve this problem: "
+                                    f"{str(exc).splitlines()[-1]}", "not started") from None
         wall = time.perf_counter() - start
         raw = self.opti.stats()
         status = str(raw.get("return_status", raw.get("unified_return_status", "unknown")))
