@@ -315,6 +315,9 @@ class Plant:
     #: whether the plant's state holds the platform pose (measured), or the pose follows
     #: from the joint angles by forward kinematics
     measures_pose = False
+    #: whether an optimal control problem may expand the symbolic step into scalar
+    #: expressions (not the multibody RK4: hundreds of intervals of it would not fit)
+    expandable = False
 
     def with_params(self, params: RobotParams) -> Plant:
         """The same model (class, gear ratio, gravity, working mode) with other parameters
@@ -407,6 +410,9 @@ class DecoupledPlant(Plant):
 
     STATES = _names("theta_m") + _names("omega_m") + _names("i")
     OUTPUTS = _OUTPUTS
+    #: its symbolic step is small enough to expand into scalar expressions (an optimal
+    #: control problem over hundreds of intervals then evaluates several times faster)
+    expandable = True
 
     def rest_state(self, pose) -> np.ndarray:
         """The state at rest (zero rates and currents) with the platform at ``pose``."""

@@ -228,7 +228,7 @@ class ShootingProblem:
         """
         if solver not in SOLVERS:
             raise ConfigError(f"solver = {solver!r}: choose from {', '.join(SOLVERS)}")
-        opts = {"print_time": False}
+        opts = {"print_time": False, "expand": bool(getattr(self.plant, "expandable", False))}
         if solver == "ipopt":
             opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                          "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 2000})
