@@ -265,6 +265,20 @@ def _build(cls, fields):
         raise ConfigError(f"trajectory ({cls.__name__}): {exc}") from None
 
 
+#: what :func:`_disturbance_table` gives for a user's disturbance object
+_NO_TABLE = object()
+
+
+def _disturbance_table(d):
+    """The settings table of a disturbance object: None for no disturbance, the sinusoids'
+    values, or :data:`_NO_TABLE` for a user's object, which has none."""
+    if type(d) is NoDisturbance:
+        return None
+    if type(d) is SinusoidDisturbance:
+        return {k: list(getattr(d, k)) for k in DISTURBANCE_KEYS}
+    return _NO_TABLE
+
+
 def _is_trajectory(value) -> bool:
     return callable(getattr(value, "sample", None))
 
@@ -341,16 +355,13 @@ class Scenario:
 
     def _settings(self, serializable=True) -> dict:
         """The settings in the form of :data:`rrr_analysis.settings.SETTINGS`."""
-        d = self.disturbance
-        if isinstance(d, NoDisturbance):
-            dist = None
-        elif type(d) is SinusoidDisturbance:
-            dist = {k: list(getattr(d, k)) for k in DISTURBANCE_KEYS}
-        elif serializable:
-            raise ConfigError(f"disturbance {d!r}: a {type(d).__name__} has no dict form; "
-                              "pass the object to replace()")
-        else:
-            dist = None  # checked as an object above
+        dist = _disturbance_table(self.disturbance)
+        if dist is _NO_TABLE:
+            if serializable:
+                raise ConfigError(f"disturbance {self.disturbance!r}: a "
+                                  f"{type(self.disturbance).__name__} has no dict form; pass "
+                                  "the object to replace()")
+            dist = None  # an object, kept as it is by replace()
         return {
             "dt_s": self.dt_s, "duration_s": self.duration_s, "plant": self.plant,
             "gear_ratio": self.gear_ratio, "initial_pose": list(self.initial_pose),
@@ -501,24 +512,21 @@ class Scenario:
                 trajectory = _replace_field(trajectory, key, value)
             elif key == "disturbance" and _is_disturbance(value):
                 disturbance = value
-            elif key in ("key", "title", "description"):
-                plain[key] = value
             else:
                 if dataclasses.is_dataclass(value) and not isinstance(value, type):
                     value = value.to_dict() if hasattr(value, "to_dict") else \
                         dataclasses.asdict(value)
                 plain[key] = value
         meta = {k: plain.pop(k) for k in ("key", "title", "description") if k in plain}
-        custom = None if isinstance(disturbance, (NoDisturbance, SinusoidDisturbance)) \
-            or "disturbance" in plain else disturbance  # a table (or None) replaces it
+        table = _disturbance_table(disturbance)
+        # a user's object without settings stays, unless a table (or None) replaces it
+        custom = disturbance if table is _NO_TABLE and "disturbance" not in plain else None
         if custom is not None and any(k.startswith("disturbance.") for k in plain):
             raise ConfigError("disturbance: the scenario's disturbance is an object without "
                               "settings; replace it with an object or a table")
         base = self._settings(serializable=False)
         if disturbance is not self.disturbance:  # replaced by an object
-            base["disturbance"] = None if custom is not None or isinstance(
-                disturbance, NoDisturbance) else {k: list(getattr(disturbance, k))
-                                                  for k in DISTURBANCE_KEYS}
+            base["disturbance"] = None if table is _NO_TABLE else table
         settings = apply_overrides(base, plain, also_known=("trajectory",))
         if custom is not None:
             settings["disturbance"] = custom
