@@ -431,7 +431,7 @@ class DecoupledPlant(Plant):
         return Ad.copy(), Bd.copy()
 
     def _make_stepper(self, dt_s, substeps, integrator):
-        return _ZOHStepper(*self.zoh(dt_s))
+        return _ZOHStepper(self.symbolic_step(dt_s))
 
     def symbolic_step(self, dt_s, substeps=None) -> SymbolicPlant:
         """The step over ``dt_s`` for the engine's compiled loop (the ZOH, with Ad and Bd as
@@ -512,13 +512,12 @@ class _ZOHStepper(Stepper):
     that both loops sum the products in the same order (numpy's matrix product sums in an
     order that depends on the BLAS build and the CPU)."""
 
-    def __init__(self, Ad, Bd):
+    def __init__(self, symp: SymbolicPlant):
         from ._compile import compiled
 
-        self.Ad, self.Bd = Ad, Bd
         self._x, self._u, self._xf = np.zeros(9), np.zeros(6), np.zeros(9)
-        self._p = np.concatenate([Ad.ravel(order="F"), Bd.ravel(order="F")])
-        self._f = compiled(_zoh_functions())  # alive as long as the buffer
+        self._p = np.array(symp.constants, dtype=float)
+        self._f = compiled(symp.step)  # alive as long as the buffer
         self._buf, self._trigger = self._f.buffer()
         for i, a in enumerate((self._x, self._u, self._p)):
             self._buf.set_arg(i, memoryview(a))
@@ -679,10 +678,14 @@ class _RK4Stepper(Stepper):
 
     def check(self, pose):
         margin = self._last_margin
-        if np.any(margin < 0):
-            return (f"platform pose {np.round(pose, 6).tolist()} left the workspace (chain "
-                    f"{int(np.argmin(margin)) + 1})")
-        return None
+        return workspace_divergence(pose, margin) if np.any(margin < 0) else None
+
+
+def workspace_divergence(pose, margin) -> str:
+    """Why a pose with a negative workspace margin (per chain) diverged: the words both
+    of the simulator's loops report."""
+    return (f"platform pose {np.round(pose, 6).tolist()} left the workspace (chain "
+            f"{int(np.argmin(margin)) + 1})")
 
 
 def _decoupled(params: RobotParams, gear_ratio, gravity_m_s2, mode):

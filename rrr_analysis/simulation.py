@@ -34,7 +34,7 @@ from . import _interrupt
 from . import kinematics as kin
 from ._memory import check_memory
 from .controllers import LawContext, Measurement, Reference, make_law
-from .dynamics import RK4_SUBSTEP_S, Plant, make_plant
+from .dynamics import RK4_SUBSTEP_S, Plant, make_plant, workspace_divergence
 from .dynamics import SymbolicPlant as SymbolicPlantLike
 from .errors import ConfigError, SimulationDivergedError
 from .jsonio import jsonable
@@ -410,12 +410,8 @@ def _fused_loop(law, context, plant, sc, engine):
             bad = (k, f"the law {law_name!r} returned the voltage {volt[k].tolist()} V")
         elif failed.size:
             k = int(failed[0])
-            if not finite[k]:
-                i = int(np.argmax(~np.isfinite(xs[k])))
-                bad = (k, f"state {state_names[i]} = {xs[k][i]!r}")
-            else:
-                bad = (k, f"platform pose {np.round(pose[k], 6).tolist()} left the "
-                          f"workspace (chain {int(np.argmin(margin[k])) + 1})")
+            bad = (k, _state_divergence(state_names, xs[k]) if not finite[k] else
+                   workspace_divergence(pose[k], margin[k]))
         keep = done + 1 if bad is None else bad[0] + 1
         rec["theta_m"][:keep], rec["omega_m"][:keep], rec["current"][:keep] = \
             meas[:keep, 0:3], meas[:keep, 3:6], meas[:keep, 6:9]
@@ -542,8 +538,7 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     for k in range(n + 1 if fused is None else 0):
         th_m, w_m, cur, pose, last = stepper.measure(x, last)
         if not np.isfinite(x.sum() + th_m.sum()):  # one reduction: NaN/inf anywhere
-            bad = int(np.argmax(~np.isfinite(x)))
-            raise diverged(k, f"state {plant.state_names[bad]} = {x[bad]!r}")
+            raise diverged(k, _state_divergence(plant.state_names, x))
         rec["theta_m"][k], rec["omega_m"][k], rec["current"][k] = th_m, w_m, cur
         if pose is not None:
             rec["pose"][k] = pose
@@ -615,6 +610,12 @@ def _reference_arrays(trajectory, n, h, params, mode):
 
 
 _cached_reference = functools.lru_cache(maxsize=8)(_reference_arrays)
+
+
+def _state_divergence(names, x) -> str:
+    """Why a state with a non-finite entry diverged: the first such entry, named."""
+    i = int(np.argmax(~np.isfinite(x)))
+    return f"state {names[i]} = {x[i]!r}"
 
 
 def _checked_step(name, out):
