@@ -265,8 +265,45 @@ class ShootingProblem:
         return states, voltages, poses, float(values(self.opti.f)), stats, active
 
     def _active(self, values):
+        from .constraints import floor_activity
+
         out = {}
         for key, (expr, bound) in self._bounds.items():
             a = np.abs(np.asarray(values(expr), dtype=float))
             out[key] = float(np.mean(a >= bound * (1 - 1e-6)))
+        out.update(floor_activity(values, getattr(self, "_floors", {})))
         return out
+
+    # -- constraints on the pose (see .constraints) ------------------------------------
+    def _pose_for(self, what):
+        if isinstance(self.pose, ca.DM):
+            raise ConfigError(f"{what}: this problem has no pose (built with pose=False)")
+        return self.pose
+
+    def add_singularity_margin(self, delta_I=None, delta_II=None, at=None) -> dict:
+        """Keep every node's pose ``delta_II`` from a type II and ``delta_I`` from a type
+        I singularity, on the side of ``at`` (default: the first node's initial guess);
+        see :func:`.constraints.add_singularity_margin`.  ``active`` reports them."""
+        from .constraints import add_singularity_margin
+
+        floors = add_singularity_margin(self.opti, self._pose_for("singularity margin"),
+                                        self.plant.params, self.plant.settings["mode"],
+                                        delta_I, delta_II, at)
+        self._floors = {**getattr(self, "_floors", {}), **floors}
+        return floors
+
+    def keep_in_workspace(self) -> dict:
+        """Every chain reaches at every node (reach margin >= 0); ``active`` reports it as
+        ``'workspace'``.  The decoupled plant's pose variables already have it (their
+        inverse kinematics needs it): only the activity is added for them."""
+        from .constraints import keep_in_workspace, pose_measures
+
+        pose = self._pose_for("workspace")
+        if self.plant.measures_pose:
+            floors = keep_in_workspace(self.opti, pose, self.plant.params,
+                                       self.plant.settings["mode"])
+        else:  # a second copy of the same constraints would make them degenerate
+            floors = {"workspace": (pose_measures(pose, self.plant.params,
+                                                  self.plant.settings["mode"])["margin"], 0.0)}
+        self._floors = {**getattr(self, "_floors", {}), **floors}
+        return floors
