@@ -9,7 +9,7 @@ symbolic Functions (:func:`rrr_analysis.kinematics.model`), mapped over the node
   (``det_A_n``, type II, and ``det_B_n``, type I) stay at least ``delta_II`` and
   ``delta_I`` away from zero, on the side of the pose ``at`` (the start);
 - :func:`keep_in_workspace`: every chain reaches its platform joint (the reach margin of
-  each chain is >= 0, m).
+  each chain is >= 0, m); :func:`workspace_guard` keeps the solver's iterates there too.
 
 Both return their constraints as *floors*: ``{name: (expression, lower bound)}``, which
 :func:`floor_activity` turns into the fraction of each at its bound after a solve (what
@@ -31,8 +31,8 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["add_singularity_margin", "keep_in_workspace", "floor_activity",
-           "pose_measures"]
+__all__ = ["add_singularity_margin", "keep_in_workspace", "workspace_guard",
+           "floor_activity", "pose_measures"]
 
 
 def _mode(params, mode):
@@ -56,6 +56,13 @@ def pose_measures(pose, params, mode=None) -> dict:
     n = pose.shape[1]
     out = km.measures.map(n)(pose=pose, mode=ca.DM(_mode(params, mode)))
     return {k: out[k] for k in ("det_A_n", "det_B_n", "margin")}
+
+
+def _reach(pose, params):
+    """Each chain's reach margin at the poses (3, N), m: the model's cheap ``reach``."""
+    from .. import kinematics as kin
+
+    return kin.model(params).reach.map(pose.shape[1])(pose)
 
 
 def _check_delta(name, value):
@@ -125,7 +132,7 @@ def add_singularity_margin(opti, pose, params, mode=None, delta_I=None, delta_II
     return floors
 
 
-def keep_in_workspace(opti, pose, params, mode=None) -> dict:
+def keep_in_workspace(opti, pose, params, mode=None) -> dict:  # noqa: ARG001 (uniform)
     """Keep the poses ``pose`` (3, N) inside the workspace: every chain's reach margin
     >= 0 at every node (the pose assembles in the working mode).
 
@@ -134,9 +141,24 @@ def keep_in_workspace(opti, pose, params, mode=None) -> dict:
     dict
         The floor added: ``{'workspace': (margin (3, N), 0.0)}``.
     """
-    margin = pose_measures(pose, params, mode)["margin"]
+    margin = _reach(pose, params)
     opti.subject_to(ca.vec(margin) >= 0)
     return {"workspace": (margin, 0.0)}
+
+
+def workspace_guard(pose, params, mode=None):  # noqa: ARG001 (uniform)
+    """An expression to add to a problem's objective: 0 while every pose (3, N) is inside
+    the workspace, NaN (undefined) when one is outside, with zero derivatives.
+
+    Why: the inequality :func:`keep_in_workspace` holds at the solution, not at the
+    solver's iterates, and outside the workspace the inverse kinematics (acos of a
+    clamped argument) has NaN derivatives, on which IPOPT stops
+    (``Invalid_Number_Detected``).  An objective undefined there makes IPOPT's line search
+    cut back any step that would leave the workspace instead.  The initial guess must then
+    be inside.
+    """
+    margin = _reach(pose, params)
+    return ca.sum2(ca.sum1(ca.if_else(margin < 0, np.nan, 0)))
 
 
 def floor_activity(values, floors, tol=1e-6) -> dict:

@@ -295,15 +295,16 @@ class ShootingProblem:
     def keep_in_workspace(self) -> dict:
         """Every chain reaches at every node (reach margin >= 0); ``active`` reports it as
         ``'workspace'``.  The decoupled plant's pose variables already have it (their
-        inverse kinematics needs it): only the activity is added for them."""
-        from .constraints import keep_in_workspace, pose_measures
+        inverse kinematics needs it): only the activity is added for them.  Add
+        :func:`.constraints.workspace_guard` to the objective to keep the solver's
+        iterates inside too."""
+        from .constraints import _reach, keep_in_workspace
 
         pose = self._pose_for("workspace")
         if self.plant.measures_pose:
             floors = keep_in_workspace(self.opti, pose, self.plant.params,
                                        self.plant.settings["mode"])
         else:  # a second copy of the same constraints would make them degenerate
-            floors = {"workspace": (pose_measures(pose, self.plant.params,
-                                                  self.plant.settings["mode"])["margin"], 0.0)}
+            floors = {"workspace": (_reach(pose, self.plant.params), 0.0)}
         self._floors = {**getattr(self, "_floors", {}), **floors}
         return floors

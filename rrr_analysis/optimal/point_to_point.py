@@ -39,6 +39,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ConfigError
+from .constraints import workspace_guard
 from .ocp import OCPInfeasibleError, OCPResult, OCPSolveError, ShootingProblem, resolve_limits
 
 __all__ = ["point_to_point", "OBJECTIVES", "DEFAULT_SINGULARITY_MARGIN", "DEFAULT_INTERVALS",
@@ -157,7 +158,7 @@ class _Move:
         self.plant, self.start, self.goal = plant, start, goal
         self.margins, self.limits, self.n, self.solver = margins, lim, n, solver
         self.mode = np.asarray(plant.settings["mode"], dtype=float)
-        km = kin.model(plant.params)
+        km = self.km = kin.model(plant.params)
         a = _check_end("start", start, km, self.mode, margins)
         b = _check_end("goal", goal, km, self.mode, margins)
         for det, kind in (("det_A_n", "II"), ("det_B_n", "I")):
@@ -182,6 +183,7 @@ class _Move:
                                     at=self.start)
         poses = straight_line(self.start, self.goal, n) if poses is None else poses
         xs, us = _guess(plant, poses, duration_s, self.x0, lim["v_max_V"])
+        inside = self.km.evaluate(self.km.reach, pose=poses)["margin"].min() > 0
         prob.initial_guess(xs, us, poses)
         loss = energy_step(plant, dt).map(n)
         u = ca.vertcat(prob.U, ca.DM.zeros(3, n))
@@ -190,7 +192,10 @@ class _Move:
         # micro-joules, and the solver's tolerances are absolute
         guess = np.hstack([us, np.zeros((n, 3))]).T
         scale = float(ca.sum2(loss(xs[:-1].T, guess))) or 1.0
-        opti.minimize(energy / scale)
+        if inside:  # no iterate leaves the workspace (see workspace_guard)
+            opti.minimize(energy / scale + workspace_guard(prob.pose, plant.params, self.mode))
+        else:
+            opti.minimize(energy / scale)
         states, V, P, cost, stats, active = prob.solve(self.solver, options)
         t = np.arange(n + 1) * dt
         limits = {**lim, **self.margins}
