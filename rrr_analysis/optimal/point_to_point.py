@@ -13,8 +13,9 @@ Objectives
     The copper loss over the move, sum over the motors of the integral of Ra i^2, J
     (integrated between the samples too: :func:`energy_step`), in a fixed
     ``duration_s``.  ``duration_s=None``: :data:`DEFAULT_DURATION_FACTOR` times the
-    minimum time (found first, as for ``'time'``): energy falls without bound as the move
-    is slowed, so a default has to be tied to what the plant can do.
+    minimum time (found first, as for ``'time'``, to :data:`DEFAULT_DURATION_RTOL`):
+    energy falls without bound as the move is slowed, so a default has to be tied to
+    what the plant can do.
 ``'time'``
     The shortest duration, by bisection on the duration of the fixed-duration problem
     (the energy objective, which makes each problem well posed), to a relative
@@ -39,12 +40,12 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ConfigError
-from .constraints import workspace_guard
+from .constraints import _check_delta, workspace_guard
 from .ocp import OCPInfeasibleError, OCPResult, OCPSolveError, ShootingProblem, resolve_limits
 
 __all__ = ["point_to_point", "OBJECTIVES", "DEFAULT_SINGULARITY_MARGIN", "DEFAULT_INTERVALS",
-           "DEFAULT_DURATION_FACTOR", "TIME_RTOL", "DEMO_START", "DEMO_GOAL",
-           "straight_line", "energy_step"]
+           "DEFAULT_DURATION_FACTOR", "DEFAULT_DURATION_RTOL", "TIME_RTOL", "DEMO_START",
+           "DEMO_GOAL", "straight_line", "energy_step"]
 
 #: the objectives of :func:`point_to_point`
 OBJECTIVES = ("energy", "time")
@@ -59,15 +60,19 @@ DEFAULT_INTERVALS = 100
 DEFAULT_DURATION_FACTOR = 2.0
 #: relative tolerance of the minimum time
 TIME_RTOL = 1e-3
+#: relative tolerance of the minimum time behind the default duration of ``'energy'``
+DEFAULT_DURATION_RTOL = 1e-2
 
 #: The demonstration pair (x m, y m, phi rad), working mode (+1, +1, +1), paper's robot.
-#: Found on the fixed-orientation map at phi = 0 (``fixed_orientation_map``, 301 x 301):
-#: among pairs of grid poses with det_A_n >= 0.1, |det_B_n| >= 0.1 and a reach margin
-#: > 20 mm, in the same connected region of {det_A_n >= 0.05} (so that a motion keeping
-#: the margin exists at phi = 0), whose straight line stays in the workspace, the shortest
-#: whose straight line goes deep into det_A_n < 0 (below -0.1).  The line (267 mm) cuts
-#: the thin crescent of det A < 0 beside the upper unreachable hole: det_A_n goes from
-#: 0.21 through 0 to -0.14 and back through 0 to 0.21.
+#: Found on the fixed-orientation map at phi = 0 (``fixed_orientation_map``, 201 x 201):
+#: 6000 random pairs of grid poses (seed 0) with det_A_n >= 0.1, |det_B_n| >= 0.1 and a
+#: reach margin > 20 mm at both ends, in the same connected region of {det_A_n >= 0.05,
+#: |det_B_n| >= 0.05} (so a motion keeping the default margin exists even at phi = 0),
+#: 50 to 350 mm apart, whose straight line keeps a reach margin > 5 mm and goes below
+#: det_A_n = -0.02; of the 16 found, this one for the depth of its crossing (the shortest,
+#: 198 mm, reaches only -0.036).  The line (267 mm) cuts the thin crescent of det A < 0
+#: beside the upper unreachable hole: det_A_n goes from 0.21 through 0 to -0.14 and back
+#: through 0 to 0.21 (det_B_n >= 0.18 all along).
 DEMO_START = (0.684, 0.514, 0.0)
 DEMO_GOAL = (0.801, 0.754, 0.0)
 
@@ -94,11 +99,7 @@ def _margins(value) -> dict:
                **value}
     else:
         out = {"delta_I": value, "delta_II": value}
-    for k, v in out.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) \
-                or not np.isfinite(v) or v < 0:
-            raise ConfigError(f"singularity_margin.{k} = {v!r}: must be a number >= 0")
-    return {k: float(v) for k, v in out.items()}
+    return {k: _check_delta(f"singularity_margin.{k}", v) for k, v in out.items()}
 
 
 def _check_end(name, pose, km, mode, margins):
@@ -398,6 +399,14 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
     OCPSolveError
         When the solver fails otherwise.
 
+    Notes
+    -----
+    Every solve starts from the straight line between the poses (a quintic in time) and
+    the plant's inverse dynamics along it.  While that guess is inside the workspace the
+    objective carries :func:`.constraints.workspace_guard`, so that no iterate leaves it;
+    where the straight line leaves the workspace, the guard is left out and the solver
+    may stop on the inverse kinematics' undefined derivatives (an OCPSolveError).
+
     Examples
     --------
     >>> from rrr_analysis.optimal import point_to_point, DEMO_START, DEMO_GOAL
@@ -436,6 +445,8 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
     t0 = time.perf_counter()
     first = float(duration_s) if objective == "time" and duration_s is not None \
         else move.time_estimate()
+    if objective == "energy":  # a default duration needs no more than a rough minimum
+        rtol = max(rtol, DEFAULT_DURATION_RTOL)
     best, lo, hi, log = _minimum_time(move, first, rtol)
     search = {"minimum_duration_s": hi, "bracket_s": (lo, hi), "rtol": rtol, "trials": log}
     if objective == "time":
