@@ -213,11 +213,16 @@ def test_the_default_duration_is_twice_the_minimum_time():
 
 
 @pytest.mark.slow
-def test_the_multibody_plant_keeps_the_margin():
-    """Slow: the multibody transcription's derivatives run on CasADi's virtual machine."""
+def test_the_multibody_plant_moves_from_rest_to_rest():
+    """Slow (a minute): the multibody transcription's derivatives run on CasADi's virtual
+    machine, and its RK4 substeps grow with the duration, so a short move (14 mm)."""
     plant = rrr.make_plant("multibody")
-    res = point_to_point(DEMO_START, DEMO_GOAL, duration_s=1.0, intervals=20, plant=plant)
+    goal = np.asarray(DEMO_START) + (0.01, 0.01, 0.0)
+    res = point_to_point(DEMO_START, goal, duration_s=0.15, intervals=10, plant=plant)
     run = res.playback()
     assert np.max(np.abs(run.pose - res.pose)) < 1e-6
-    a, _ = numeric_dets(run.pose, run.theta)
-    assert a.min() >= 0.05 - 1e-8
+    np.testing.assert_allclose(run.pose[-1], goal, atol=1e-9)
+    np.testing.assert_allclose(run.current[-1], 0.0, atol=1e-8)
+    assert np.max(np.abs(run.current)) <= res.limits["i_max_A"] * (1 + 1e-6)
+    a, b = numeric_dets(run.pose, run.theta)
+    assert min(a.min(), b.min()) >= 0.05 - 1e-8
