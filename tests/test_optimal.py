@@ -139,3 +139,16 @@ def test_a_result_summarizes_and_plots(bound2):
 def test_a_solver_that_cannot_start_is_a_named_error():
     with pytest.raises(OCPSolveError, match="fatrop could not solve this problem"):
         best_tracking(rrr.get_scenario(1).replace(duration_s=0.05), solver="fatrop")
+
+
+def test_both_warm_starts_reach_the_same_bound():
+    """The joint-space QP start and the NONSYNC start: one optimal path (to the solver's
+    tolerance), whatever the start; the orientation, free within its tolerance and not in
+    the objective, need not be the same."""
+    sc = rrr.get_scenario(2).replace(duration_s=0.6)
+    a = best_tracking(sc, warm_start="joint-space")
+    b = best_tracking(sc, warm_start="NONSYNC")
+    assert a.cost == pytest.approx(b.cost, rel=1e-7)
+    np.testing.assert_allclose(a.pose[:, :2], b.pose[:, :2], atol=1e-7)
+    with pytest.raises(rrr.ConfigError, match="warm_start = 'QP'"):
+        best_tracking(sc, warm_start="QP")

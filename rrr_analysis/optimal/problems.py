@@ -6,9 +6,12 @@ import casadi as ca
 import numpy as np
 
 from ..errors import ConfigError
-from .ocp import OCPResult, ShootingProblem, resolve_limits
+from .ocp import OCPResult, OCPSolveError, ShootingProblem, resolve_limits
 
-__all__ = ["best_tracking", "ORIENTATION_TOL_RAD"]
+__all__ = ["best_tracking", "ORIENTATION_TOL_RAD", "WARM_STARTS", "OPTIMAL"]
+
+#: the name of the tracking bound beside the controllers (in the report's metrics.json)
+OPTIMAL = "OPTIMAL"
 
 
 def _plants(scenario, plant, params):
@@ -41,18 +44,43 @@ def _rollout(symp, x0, voltages, tau):
 ORIENTATION_TOL_RAD = 0.05
 
 
+def _joint_space_voltages(plant, sc, dt, n, x0, tau, limits, ref):
+    """The voltages of the joint-space problem: the decoupled motors' joint angles as close
+    as the limits allow to the reference's inverse kinematics (least squares), a convex QP
+    (linear exact-ZOH dynamics, box limits), solved by IPOPT.  None if it fails (the caller
+    then starts from a controller's run)."""
+    from .. import kinematics as kin
+
+    theta_ref = np.unwrap(kin.inverse_kinematics(ref, plant.params, plant.settings["mode"]),
+                          axis=0)
+    prob = ShootingProblem(plant, dt, n, x0, tau, limits, sc.substeps, pose=False)
+    prob.opti.minimize(ca.sumsqr(prob.X[0:3, :] / plant.gear_ratio - ca.DM(theta_ref.T)))
+    try:
+        return prob.solve("ipopt", {"ipopt.tol": 1e-8})[1]
+    except OCPSolveError:
+        return None
+
+
+#: how :func:`best_tracking` starts its solver
+WARM_STARTS = ("joint-space", "NONSYNC")
+
+
 def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None,
-                  orientation_tol_rad=ORIENTATION_TOL_RAD) -> OCPResult:
+                  orientation_tol_rad=ORIENTATION_TOL_RAD,
+                  warm_start="joint-space") -> OCPResult:
     """The best platform tracking any controller could achieve: the open-loop optimal
     voltages over the scenario's whole horizon, at its ``dt``, with the disturbance
     realization known and the model exact (the true plant, mismatch included).
 
     The objective is the mean square platform error over the samples, mm^2 (its square
     root is ``metrics()["rms_platform_error_mm"]``, the figure the controllers report).
-    No causal controller on the same plant, sample time and limits can do better.  The
-    solver starts from the NONSYNC run on the same plant.  The orientation is held within
-    ``orientation_tol_rad`` of the reference's (the controllers track it too; left free,
-    the optimum turns the platform by radians to ease the position).
+    No causal controller on the same plant, sample time and limits can do better.  On the
+    decoupled plant the solver starts from the joint-space problem (``warm_start=
+    'joint-space'``: the joint angles as close as the limits allow to the reference's
+    inverse kinematics, a convex QP on the linear motors), otherwise (or with
+    ``warm_start='NONSYNC'``) from the NONSYNC run on the same plant.  The orientation
+    is held within ``orientation_tol_rad`` of the reference's (the controllers track it
+    too; left free, the optimum turns the platform by radians to ease the position).
 
     Parameters
     ----------
@@ -62,6 +90,8 @@ def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None
     solver : {'ipopt', 'fatrop'}
     limits : dict, optional
         Any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s`` (see :mod:`.ocp`).
+    warm_start : {'joint-space', 'NONSYNC'}
+        Where the solver starts (the optimum is the same; see above).
 
     Returns
     -------
@@ -91,11 +121,20 @@ def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None
         raise ConfigError(f"orientation_tol_rad = {orientation_tol_rad!r}: must be positive")
     dphi = prob.pose[2, 1:] - ca.DM(ref[1:, 2]).T  # the start is where the scenario puts it
     prob.opti.subject_to(prob.opti.bounded(-orientation_tol_rad, dphi, orientation_tol_rad))
-    try:  # a feasible start: the paper's NONSYNC on the same plant, within the limits
-        run = simulate(sc, "NONSYNC", true)
-        voltages, poses = np.clip(run.voltage, -lim["v_max_V"], lim["v_max_V"]), run.pose
-    except SimulationDivergedError:
-        voltages, poses = np.zeros((n, 3)), np.tile(sc.initial_pose, (n + 1, 1))
+    if warm_start not in WARM_STARTS:
+        raise ConfigError(f"warm_start = {warm_start!r}: choose from {', '.join(WARM_STARTS)}")
+    voltages = poses = None
+    if warm_start == "joint-space" and not true.measures_pose:
+        voltages = _joint_space_voltages(true, sc, dt, n, x0, tau, lim, ref)
+    if voltages is None:  # the paper's NONSYNC on the same plant, within the limits
+        try:
+            run = simulate(sc, "NONSYNC", true)
+            voltages, poses = np.clip(run.voltage, -lim["v_max_V"], lim["v_max_V"]), run.pose
+        except SimulationDivergedError:
+            voltages = np.zeros((n, 3))
+    if poses is None:
+        poses = np.tile(sc.initial_pose, (n + 1, 1))
+        poses[1:] = ref[1:]
     prob.initial_guess(_rollout(prob.symbolic, x0, voltages, tau), voltages, poses)
     states, V, P, cost, stats, active = prob.solve(solver)
     return OCPResult(t=t, voltage=V, state=states, pose=P, duration_s=n * dt, cost=cost,
