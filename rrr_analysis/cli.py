@@ -589,6 +589,10 @@ def report_main(argv=None) -> int:
                         help="print every setting usable with --set (default, type, unit, "
                              "allowed values) and exit")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--no-bound", action="store_true",
+                        help="leave out each case's tracking bound (the OPTIMAL column: the "
+                             "best tracking any controller could achieve, an optimal "
+                             "control problem per case)")
     args = parser.parse_args(argv)
     from . import _compile
 
@@ -607,7 +611,8 @@ def report_main(argv=None) -> int:
     command = "rrr-report " + " ".join(shlex.quote(a) for a in
                                        (sys.argv[1:] if argv is None else argv))
     metrics = build_report(args.out, cases, controllers, formats, params, overrides,
-                           progress=not args.quiet, command=command)
+                           progress=not args.quiet, command=command,
+                           bound=not args.no_bound)
     if not args.quiet:
         verdicts = [c["verdict"] for c in metrics["claims"]]
         files = ", ".join([f"report.{f}" for f in formats] + ["metrics.json", "metrics.csv"])

@@ -201,3 +201,18 @@ def test_the_test_texts_name_the_baseline():
     needs = {claim.key: claim.needs for claim, _ in CLAIMS}
     assert ("1", "NONSYNC") in needs["nonsync_fails_disturbed"]
     assert {("1", "SYNC1"), ("1", "SYNC2")} <= set(needs["sync1_large_errors"])
+
+
+def test_the_tracking_bound_beside_the_controllers_changes_no_verdict():
+    """The report puts each case's OPTIMAL bound beside the controllers: better than any of
+    them by construction, it must not take part in claims about the controllers."""
+    m = _metrics()
+    expected = judge_claims(m)
+    for case in m["cases"].values():
+        best = copy.deepcopy(next(iter(case.values())))
+        for key in ("rms_platform_error_mm", "final_platform_error_mm", "rms_sync_error_rad",
+                    "max_platform_error_after_transient_mm"):
+            best[key] = 1e-6
+        best["time_to_band_s"] = 0.01
+        case["OPTIMAL"] = best
+    assert judge_claims(m) == expected

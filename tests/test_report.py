@@ -65,7 +65,7 @@ def test_report_files(full_report):
     figs = list((full_report / "figures").iterdir())
     assert {f.suffix for f in figs} == {".png", ".svg"}
     runs = sorted(p.name for p in (full_report / "results").iterdir())
-    assert runs == sorted(f"case{c}_{k}.npz" for c in CASES for k in CONTROLLERS)
+    assert runs == sorted(f"case{c}_{k}.npz" for c in CASES for k in (*CONTROLLERS, "OPTIMAL"))
     # other tools' output in the same folder survives, and no temporary folder is left
     assert (full_report / "workspace" / "keep.txt").read_text() == "another tool's output"
     hidden = [p.name for p in full_report.iterdir() if p.name.startswith(".")]
@@ -76,14 +76,18 @@ def test_metrics_json_schema(full_report):
     m = json.loads((full_report / "metrics.json").read_text())
     assert set(m["cases"]) == set(CASES)
     for case in CASES:
-        assert set(m["cases"][case]) == set(CONTROLLERS)
-        for ctrl in CONTROLLERS:
+        assert set(m["cases"][case]) == {*CONTROLLERS, "OPTIMAL"}
+        for ctrl in (*CONTROLLERS, "OPTIMAL"):
             row = m["cases"][case][ctrl]
             for key in ("rms_platform_error_mm", "max_platform_error_mm", "rms_sync_error_rad",
                         "max_voltage_V"):
                 assert isinstance(row[key], float)
             assert len(row["rms_tracking_error_rad"]) == 3
         assert "lyapunov" in m["cases"][case]["SYNC2"]
+        # the bound is below every controller (its solve succeeded on every case)
+        opt = m["cases"][case]["OPTIMAL"]["rms_platform_error_mm"]
+        assert all(m["cases"][case][c]["rms_ratio_to_optimal"] > 1 for c in CONTROLLERS)
+        assert all(m["cases"][case][c]["rms_platform_error_mm"] > opt for c in CONTROLLERS)
     meta = m["meta"]
     assert meta["command"].startswith("rrr-report --case all")
     assert meta["versions"]["casadi"] and meta["versions"]["control"]
@@ -92,7 +96,7 @@ def test_metrics_json_schema(full_report):
     assert len(m["claims"]) >= 7
     # the CSV holds the same numbers
     rows = (full_report / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + len(CASES) * len(CONTROLLERS)
+    assert len(rows) == 1 + len(CASES) * (len(CONTROLLERS) + 1)
     header = rows[0].split(",")
     first = dict(zip(header, rows[1].split(","), strict=True))
     assert float(first["rms_platform_error_mm"]) == pytest.approx(
@@ -634,3 +638,48 @@ def test_the_report_runs_and_checks_the_scenarios_trajectory(tmp_path):
     with pytest.raises(rrr.ConfigError, match="reference trajectory is not inside"):
         B.build_report(tmp_path / "far", ["1"], ["NONSYNC"], ("html",), progress=False,
                        overrides=parse_settings(["trajectory.radius_m=0.6"]))
+
+
+def test_each_case_has_its_tracking_bound_beside_the_controllers(tmp_path, monkeypatch):
+    """metrics.json: "OPTIMAL" beside the controllers with the same metric names, equal to
+    best_tracking on the same scenario, every controller's ratio to it, a row in the CSV and
+    a column in the report; the paper's claims do not see it; a failed bound is recorded."""
+    from rrr_analysis.optimal import OCPSolveError, best_tracking
+    from rrr_analysis.report.claims import judge_claims
+
+    over = {"duration_s": 1.0}
+    m = B.build_report(tmp_path, ["2"], ["NONSYNC", "SYNC1"], ("html",), progress=False,
+                       overrides=over)
+    case = m["cases"]["2"]
+    assert list(case) == ["NONSYNC", "SYNC1", "OPTIMAL"]
+    opt = case["OPTIMAL"]
+    metric_names = set(case["NONSYNC"]) - {"guard_hits", "rms_ratio_to_optimal"}
+    assert metric_names <= set(opt)
+    direct = best_tracking(rrr.get_scenario(2).replace(**over))
+    assert opt["rms_platform_error_mm"] == pytest.approx(
+        direct.metrics()["rms_platform_error_mm"], rel=1e-9)
+    assert opt["bound"]["stats"]["status"] == "Solve_Succeeded"
+    for law in ("NONSYNC", "SYNC1"):
+        ratio = case[law]["rms_platform_error_mm"] / opt["rms_platform_error_mm"]
+        assert case[law]["rms_ratio_to_optimal"] == pytest.approx(ratio, rel=1e-12)
+        assert ratio > 1.0
+    rows = (tmp_path / "metrics.csv").read_text().splitlines()
+    assert [r.split(",")[1] for r in rows[1:]] == ["NONSYNC", "SYNC1", "OPTIMAL"]
+    html = unescape((tmp_path / "report.html").read_text())
+    assert "OPTIMAL (bound)" in html and "RMS platform error / the bound" in html
+    assert (tmp_path / "results" / "case2_OPTIMAL.npz").exists()
+    without = {"cases": {"2": {k: v for k, v in case.items() if k != "OPTIMAL"}}}
+    assert judge_claims(m) == judge_claims(without)
+    # a bound whose solve fails is a recorded row, not a failed report
+    def failing(*args, **kwargs):
+        raise OCPSolveError("ipopt: Maximum_Iterations_Exceeded", "Maximum_Iterations_Exceeded")
+
+    monkeypatch.setattr("rrr_analysis.optimal.best_tracking", failing)
+    m = B.build_report(tmp_path / "f", ["2"], ["NONSYNC"], ("html",), progress=False,
+                       overrides=over)
+    assert m["cases"]["2"]["OPTIMAL"]["status"] == "Maximum_Iterations_Exceeded"
+    assert "rms_ratio_to_optimal" not in m["cases"]["2"]["NONSYNC"]
+    assert "not solved (Maximum_Iterations_Exceeded)" in unescape(
+        (tmp_path / "f" / "report.html").read_text())
+    assert not B.build_report(tmp_path / "n", ["2"], ["NONSYNC"], ("html",), progress=False,
+                              overrides=over, bound=False)["cases"]["2"].get("OPTIMAL")

@@ -30,6 +30,7 @@ from ..controllers import CONTROLLERS, make_law
 from ..errors import ConfigError, SingularPoseError, UnreachablePoseError
 from ..jsonio import write_json
 from ..kinematics import inverse_kinematics
+from ..optimal.problems import OPTIMAL
 from ..params import RobotParams
 from ..scenarios import CASES, _trajectory_to_dict, get_case, get_scenario
 from ..simulation import SimulationDivergedError, check_run_size, simulate
@@ -211,7 +212,7 @@ def _svg(fig) -> str:
 
 
 def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, params=None,
-                 overrides=None, progress=True, command=None) -> dict:
+                 overrides=None, progress=True, command=None, bound=True) -> dict:
     """Simulate, analyse and write the report under ``out``; returns the metrics dict.
 
     Writes ``report.html``, ``report.pdf`` (as selected by ``formats``), ``metrics.json``,
@@ -237,6 +238,11 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         Show a progress bar.
     command : str, optional
         The command recorded in the report (default: this call).
+    bound : bool
+        Also compute each case's tracking bound (:func:`rrr_analysis.optimal.best_tracking`,
+        the key ``"OPTIMAL"`` beside the controllers, with the same metrics, and each
+        controller's ``rms_ratio_to_optimal``).  A bound whose solve fails is recorded as
+        ``{"failed": ..., "status": ...}``.
 
     Raises
     ------
@@ -257,7 +263,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
     overrides = check_overrides(overrides)
     resolved = _validate(cases, controllers, params, overrides)
     command = command or "rrr_analysis.report.build_report()"
-    total = len(cases) * len(controllers) + 3
+    total = len(cases) * (len(controllers) + bool(bound)) + 3
     bar = tqdm(total=total, desc="rrr-report", unit="step", disable=None if progress else True)
 
     with bar, atomic_output(out, "rrr-report", report_entries(formats)) as tmp:
@@ -284,6 +290,14 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                     r.to_npz(tmp / "results" / f"case{key}_{name}.npz")
                 bar.update(1)
                 _interrupt.check()
+            if bound:
+                bar.set_postfix_str(f"case {key} bound")
+                optimum = _bound(key, params, overrides, metrics["cases"][key])
+                if optimum is not None:
+                    results[OPTIMAL] = optimum
+                    optimum.to_npz(tmp / "results" / f"case{key}_{OPTIMAL}.npz")
+                bar.update(1)
+                _interrupt.check()
             lyap = None
             if "SYNC2" in results:
                 # the realized fraction means something only beside baselines: NONSYNC and
@@ -297,7 +311,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                         base[bname] = simulate(key, bctrl, params, **{**overrides, **extra})
                 lyap = lyapunov_report(results["SYNC2"], baselines=base)
                 metrics["cases"][key]["SYNC2"]["lyapunov"] = lyap.to_dict()
-            runs = {n: results.get(n) or partial.get(n) for n in controllers
+            runs = {n: results.get(n) or partial.get(n) for n in (*controllers, OPTIMAL)
                     if n in results or n in partial}
             case_data.append((key, runs, lyap))
 
@@ -356,6 +370,28 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         _write_csv(tmp / "metrics.csv", metrics)
         bar.update(1)
     return metrics
+
+
+def _bound(key, params, overrides, case_metrics):
+    """The case's tracking bound into ``case_metrics[OPTIMAL]`` (its metrics and solver
+    record, or the failure) and each controller's RMS ratio to it; returns the bound's
+    played-back run, or None if it failed."""
+    from ..optimal import OCPSolveError, best_tracking
+
+    try:
+        result = best_tracking(get_scenario(key).replace(**overrides), params=params)
+    except OCPSolveError as exc:
+        case_metrics[OPTIMAL] = {"failed": str(exc), "status": exc.status}
+        return None
+    run = result.playback()
+    m = run.metrics()
+    m["bound"] = result.to_dict()
+    case_metrics[OPTIMAL] = m
+    rms = m["rms_platform_error_mm"]
+    for name, cm in case_metrics.items():
+        if name != OPTIMAL and "diverged" not in cm:
+            cm["rms_ratio_to_optimal"] = cm["rms_platform_error_mm"] / rms if rms > 0 else None
+    return run
 
 
 def _smc_summary(smc):
@@ -455,8 +491,9 @@ def _write_csv(path, metrics):
         w.writerow(header)
         for case, ctrls in metrics["cases"].items():
             for ctrl, m in ctrls.items():
-                if "diverged" in m:
-                    w.writerow([case, ctrl, m["diverged"]] + [""] * (len(header) - 3))
+                if "diverged" in m or "failed" in m:
+                    w.writerow([case, ctrl, m.get("diverged") or f"failed: {m['failed']}"]
+                               + [""] * (len(header) - 3))
                     continue
                 w.writerow([case, ctrl, ""] + [m[k] for k in scalar]
                            + [m[v][k] for v in vector for k in range(3)])

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..optimal.problems import OPTIMAL
+
 __all__ = ["Claim", "CLAIMS", "judge_claims", "BAND_MM", "NO_LEARNING"]
 
 BAND_MM = 1.0
@@ -154,8 +156,10 @@ CLAIMS = (
 
 
 def judge_claims(metrics: dict) -> list[dict]:
-    """Verdicts for every claim from ``metrics['cases']`` (see module docstring)."""
-    M = metrics["cases"]
+    """Verdicts for every claim from ``metrics['cases']`` (see module docstring); the
+    claims are about the controllers: the tracking bound beside them is left out."""
+    M = {case: {c: m for c, m in ctrls.items() if c != OPTIMAL}
+         for case, ctrls in metrics["cases"].items()}
     out = []
     for claim, fn in CLAIMS:
         needed = claim.needs or tuple((c, "SYNC2") for c in M if "SYNC2" in M[c])

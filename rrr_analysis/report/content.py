@@ -6,6 +6,7 @@ sections that the HTML and the PDF writer both render; nothing here knows either
 
 from __future__ import annotations
 
+from ..optimal.problems import OPTIMAL
 from ..scenarios import get_case
 from .sections import Paragraph, Section, Table
 from .tables import (
@@ -37,7 +38,10 @@ METRIC_COLUMNS = (
     ("rms_voltage_V", "RMS voltage (V)", "{:.3g}"),
     ("max_voltage_V", "max voltage (V)", "{:.3g}"),
     ("lyapunov_realized", "realized dV2 <= 0 (all / after 1 s)", "lyap"),
+    ("rms_ratio_to_optimal", "RMS platform error / the bound's", "{:.3g}"),
 )
+#: the tracking bound's column heading
+OPTIMAL_HEADING = "OPTIMAL (bound)"
 
 TITLE = "rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR"
 SUBTITLE = ("Synchronization controllers for a 3-RRR parallel manipulator: the paper's "
@@ -47,6 +51,13 @@ PDF_INFO = {"Title": "rrr_analysis controller comparison", "Author": "rrr_analys
             "Keywords": "3-RRR, sliding mode control, PID neural network, synchronization"}
 #: the words and paragraph styles of the claims' verdicts
 VERDICTS = {True: ("HOLDS", "good"), False: ("FAILS", "bad"), None: ("not evaluated", "muted")}
+
+
+#: what the OPTIMAL column is
+BOUND_TEXT = ("OPTIMAL (bound): the best tracking any controller could achieve on this case "
+              "(rrr_analysis.optimal.best_tracking: the open-loop optimal voltages over the "
+              "whole run at the same sample time and limits, with the disturbance known and "
+              "the model exact); the last row is each controller's RMS error over it.")
 
 
 def _fmt(value, how):
@@ -70,6 +81,11 @@ def metric_rows(case_metrics):
     """Per controller, the cells of the metrics table (text, in the order of METRIC_COLUMNS)."""
     rows = []
     for ctrl, m in case_metrics.items():
+        ctrl = OPTIMAL_HEADING if ctrl == OPTIMAL else ctrl
+        if "failed" in m:  # a tracking bound whose solve failed
+            rows.append({"controller": ctrl, "cells": [f"not solved ({m.get('status')})"]
+                         + [DASH] * (len(METRIC_COLUMNS) - 1)})
+            continue
         if "diverged" in m:
             t = m.get("time_s")
             first = "diverged" if t is None else f"diverged at t = {sig(t)} s"
@@ -111,6 +127,10 @@ def _case_section(key, case_metrics, figures):
     case = get_case(key)
     diverged = [Paragraph(f"{name}: {m['diverged']}", "bad")
                 for name, m in case_metrics.items() if "diverged" in m]
+    if OPTIMAL in case_metrics:
+        diverged.insert(0, BOUND_TEXT if "failed" not in case_metrics[OPTIMAL] else
+                        Paragraph(f"The tracking bound: {case_metrics[OPTIMAL]['failed']}",
+                                  "bad"))
     rows = metric_rows(case_metrics)
     share = 0.6 / max(len(rows), 1)
     table = Table(["metric"] + [r["controller"] for r in rows],

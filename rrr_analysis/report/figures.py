@@ -14,7 +14,8 @@ from ._figure import new_figure
 __all__ = ["COLORS", "case_figures", "fig_platform", "fig_lyapunov", "workspace_figures",
            "WIDTH_IN"]
 
-COLORS = {"NONSYNC": "tab:blue", "SYNC1": "tab:green", "SYNC2": "tab:red"}
+COLORS = {"NONSYNC": "tab:blue", "SYNC1": "tab:green", "SYNC2": "tab:red",
+          "OPTIMAL": "tab:purple"}
 
 #: figure width, in: the text width of an A4 page, so the PDF shows the figures at 1:1
 WIDTH_IN = 7.3
