@@ -28,7 +28,7 @@ from .errors import (
     UnreachablePoseError,
 )
 
-__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main",
+__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main", "ocp_main",
            "parse_cases", "parse_controllers", "parse_formats", "parse_settings"]
 
 
@@ -623,3 +623,13 @@ def report_main(argv=None) -> int:
         if diverged:  # a result, in the report; said here so that it is not missed
             print(f"{len(diverged)} run(s) diverged (see the report): {'; '.join(diverged)}")
     return 0
+
+
+@_run("rrr-ocp")
+def ocp_main(argv=None) -> int:
+    """``rrr-ocp {bound,time-optimal,p2p}``: solve an optimal-control problem, write
+    ``ocp.json`` and its figures (see :mod:`rrr_analysis.cli_ocp`)."""
+    _headless()
+    from .cli_ocp import main
+
+    return main(argv)

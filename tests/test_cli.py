@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 ENTRY = {"rrr-report": "report_main", "rrr-workspace": "workspace_main",
-         "rrr-smc-analysis": "smc_analysis_main", "rrr-lyapunov": "lyapunov_main"}
+         "rrr-smc-analysis": "smc_analysis_main", "rrr-lyapunov": "lyapunov_main",
+         "rrr-ocp": "ocp_main"}
 
 #: quick arguments for each command
 FAST = {
@@ -21,7 +22,10 @@ FAST = {
     "rrr-smc-analysis": ["--no-tracking", "--quiet"],
     "rrr-lyapunov": ["--case", "1"],
     "rrr-report": ["--case", "1", "--controllers", "NONSYNC", "--format", "html", "--quiet"],
+    "rrr-ocp": ["bound", "--set", "duration_s=0.3", "--quiet"],
 }
+#: where a command's options (and their defaults) are listed: rrr-ocp's under each problem
+HELP = {"rrr-ocp": ["bound"]}
 
 
 def _cmd(command, *args):
@@ -278,7 +282,7 @@ def test_bad_arguments_of_the_other_commands(tmp_path, command, args, fragment):
 def test_version_and_help_with_defaults(command):
     r = run(command, "--version")
     assert r.returncode == 0 and r.stdout.strip() == f"{command} 0.1.0"
-    h = run(command, "--help")
+    h = run(command, *HELP.get(command, []), "--help")
     assert h.returncode == 0 and "(default:" in h.stdout
 
 
@@ -319,6 +323,7 @@ def test_every_json_file_is_strict_json(tmp_path):
     ("rrr-workspace", ["--check-trajectory"]),
     ("rrr-smc-analysis", []),
     ("rrr-lyapunov", ["--case", "2"]),
+    ("rrr-ocp", ["bound"]),
 ])
 @pytest.mark.parametrize("delay_s", [0.1, 0.8])
 def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path, tmpenv, command, args,
