@@ -327,7 +327,7 @@ def main(argv=None) -> int:
     out = args.out or f"reports/ocp/{problem}"
     check_output_folder(out)
     figures = [f for f in OCP_FIGURES if f != "error" or problem == "bound"]
-    names = ["ocp.json"] + [f"{f}.{ext}" for f in figures for ext in ("png", "pdf")]
+    names = [n for n in OCP_OUTPUTS if n == "ocp.json" or n.split(".")[0] in figures]
     try:
         with atomic_output(out, prog, names) as tmp:
             with _held_solver_output(prog, args.quiet):
