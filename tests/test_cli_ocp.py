@@ -232,6 +232,31 @@ def test_p2p_without_a_demonstration_pair_asks_for_the_poses(fake_p2p, tmp_path)
     assert "--start: not given" in one_line(r.stderr)
 
 
+def test_time_optimal_passes_the_cases_path_plant_and_options(monkeypatch, bound_direct,
+                                                               tmp_path):
+    calls = []
+
+    def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt"):
+        calls.append(dict(path=path, plant=plant, limits=limits, n_intervals=n_intervals,
+                          solver=solver))
+        return bound_direct
+
+    monkeypatch.setattr(optimal, "time_optimal", time_optimal, raising=False)
+    r = run("rrr-ocp", "time-optimal", "--case", "1", "--intervals", "40", "--plant",
+            "multibody", "--limit", "v_max_V=12", "--out", tmp_path / "o", "--quiet")
+    assert r.returncode == 0, r.stderr
+    (call,) = calls
+    assert call["path"] == rrr.get_scenario(1).trajectory
+    assert isinstance(call["plant"], rrr.MultibodyPlant)
+    assert (call["n_intervals"], call["solver"], call["limits"]["v_max_V"]) == (40, "ipopt", 12)
+    data = _strict(tmp_path / "o" / "ocp.json")
+    assert data["inputs"]["plant"] == "multibody" and data["inputs"]["intervals"] == 40
+    assert not (tmp_path / "o" / "error.png").exists()
+    r = run("rrr-ocp", "time-optimal", "--intervals", "1", "--out", tmp_path / "p")
+    assert r.returncode == 2 and "--intervals 1: must be >= 2" in one_line(r.stderr)
+    assert len(calls) == 1 and not (tmp_path / "p").exists()
+
+
 # -- the library's own time_optimal and point_to_point, once they are there ------------------
 
 needs_time_optimal = pytest.mark.skipif(
