@@ -28,7 +28,7 @@ from .errors import (
     UnreachablePoseError,
 )
 
-__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main",
+__all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main", "ocp_main",
            "parse_cases", "parse_controllers", "parse_formats", "parse_settings"]
 
 
@@ -589,6 +589,10 @@ def report_main(argv=None) -> int:
                         help="print every setting usable with --set (default, type, unit, "
                              "allowed values) and exit")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--no-bound", action="store_true",
+                        help="leave out each case's tracking bound (the OPTIMAL column: the "
+                             "best tracking any controller could achieve, an optimal "
+                             "control problem per case)")
     args = parser.parse_args(argv)
     from . import _compile
 
@@ -607,7 +611,8 @@ def report_main(argv=None) -> int:
     command = "rrr-report " + " ".join(shlex.quote(a) for a in
                                        (sys.argv[1:] if argv is None else argv))
     metrics = build_report(args.out, cases, controllers, formats, params, overrides,
-                           progress=not args.quiet, command=command)
+                           progress=not args.quiet, command=command,
+                           bound=not args.no_bound)
     if not args.quiet:
         verdicts = [c["verdict"] for c in metrics["claims"]]
         files = ", ".join([f"report.{f}" for f in formats] + ["metrics.json", "metrics.csv"])
@@ -623,3 +628,13 @@ def report_main(argv=None) -> int:
         if diverged:  # a result, in the report; said here so that it is not missed
             print(f"{len(diverged)} run(s) diverged (see the report): {'; '.join(diverged)}")
     return 0
+
+
+@_run("rrr-ocp")
+def ocp_main(argv=None) -> int:
+    """``rrr-ocp {bound,time-optimal,p2p}``: solve an optimal-control problem, write
+    ``ocp.json`` and its figures (see :mod:`rrr_analysis.cli_ocp`)."""
+    _headless()
+    from .cli_ocp import main
+
+    return main(argv)
