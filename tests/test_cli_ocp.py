@@ -225,8 +225,10 @@ def test_p2p_bad_input_is_one_line(fake_p2p, tmp_path, args, fragment):
     assert fake_p2p[1] == [] and not (tmp_path / "o").exists()
 
 
-def test_p2p_without_a_demonstration_pair_asks_for_the_poses(fake_p2p, tmp_path):
+def test_p2p_without_a_demonstration_pair_asks_for_the_poses(fake_p2p, tmp_path,
+                                                             monkeypatch):
     del fake_p2p[0].DEMO_START
+    monkeypatch.delattr(optimal, "DEMO_START")  # nor in the package
     r = run("rrr-ocp", "p2p", "--out", tmp_path / "o")
     assert r.returncode == 2
     assert "--start: not given" in one_line(r.stderr)

@@ -12,6 +12,7 @@ from rrr_analysis.optimal import (
     DEMO_START,
     OCPInfeasibleError,
     ShootingProblem,
+    plot_margins,
     plot_path,
     point_to_point,
     resolve_limits,
@@ -194,13 +195,17 @@ def test_a_problem_of_ones_own_takes_the_margins_and_reports_them():
         joint_space.keep_in_workspace()
 
 
-def test_the_path_plots_over_the_workspace_map(energy):
+def test_the_path_plots_over_the_workspace_map_with_its_margins(energy):
     fig = plot_path(energy, resolution=60)
-    ax, ax2 = fig.axes[:2]
-    labels = [line.get_label() for line in ax.get_lines()]
-    assert {"optimal path", "start", "goal", "straight line"} <= set(labels)
-    assert "P2P-ENERGY" in ax.get_title()
-    assert len(ax2.get_lines()) >= 4
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert {"P2P-ENERGY path", "start", "end", "reference"} <= set(labels)
+    fig = plot_margins(energy)
+    labels = [line.get_label() for line in fig.axes[0].get_lines()]
+    assert "det A_n (type II), motion" in labels and "det B_n (type I), straight line" in labels
+    # the motion keeps its margin, which is drawn
+    curve = fig.axes[0].get_lines()[0].get_ydata()
+    assert curve.min() >= MARGINS["delta_II"] - 1e-8
+    assert any(np.allclose(ln.get_ydata(), MARGINS["delta_II"]) for ln in fig.axes[0].get_lines())
 
 
 @pytest.mark.slow
@@ -226,3 +231,9 @@ def test_the_multibody_plant_moves_from_rest_to_rest():
     assert np.max(np.abs(run.current)) <= res.limits["i_max_A"] * (1 + 1e-6)
     a, b = numeric_dets(run.pose, run.theta)
     assert min(a.min(), b.min()) >= 0.05 - 1e-8
+    m = 100  # the copper loss against a playback at a 100th of the sample time
+    fine = rrr.simulate(res.scenario.replace(dt_s=res.t[1] / m),
+                        rrr.OpenLoopLaw(np.repeat(res.voltage, m, axis=0)), plant)
+    Ra = plant.params.motor.Ra
+    loss = np.trapezoid(Ra * np.sum(fine.current**2, axis=1), fine.t)
+    assert res.cost == pytest.approx(loss, rel=1e-2)

@@ -6,7 +6,7 @@
 - :func:`point_to_point`: rest-to-rest motion between two poses, minimum energy or minimum
   time, keeping the singularity margins (:data:`DEMO_START`, :data:`DEMO_GOAL`: a pair
   whose straight line crosses a type II singularity); :func:`plot_path` draws it over the
-  workspace map.
+  workspace map, :func:`plot_margins` its distance to the singularities.
 - :class:`ShootingProblem`: the multiple-shooting transcription on a plant's own step
   function, for problems of your own; :mod:`.constraints` adds the singularity margins
   and the workspace to any ``casadi.Opti``.
@@ -24,10 +24,10 @@ from .ocp import (
     ShootingProblem,
     resolve_limits,
 )
-from .plots import plot_path
+from .plots import plot_margins, plot_path
 from .point_to_point import DEMO_GOAL, DEMO_START, point_to_point
 from .problems import best_tracking
 
-__all__ = ["best_tracking", "point_to_point", "plot_path", "DEMO_START", "DEMO_GOAL",
-           "OCPResult", "OCPSolveError", "OCPInfeasibleError",
+__all__ = ["best_tracking", "point_to_point", "plot_path", "plot_margins", "DEMO_START",
+           "DEMO_GOAL", "OCPResult", "OCPSolveError", "OCPInfeasibleError",
            "ShootingProblem", "resolve_limits", "LIMIT_KEYS", "SOLVERS"]

@@ -1,83 +1,79 @@
-"""Figures of optimal motions (matplotlib figures outside pyplot, as the report's)."""
+"""Figures of point-to-point motions (matplotlib figures outside pyplot, as the report's).
+
+- :func:`plot_path`: the platform's path over the workspace map with the singularity
+  loci (:func:`.figures.path_figure`), the straight line from start to goal dashed.
+- :func:`plot_margins`: the normalized determinants along the motion (and along the
+  straight line) against the singularity margins.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_path"]
+from ..report._figure import new_figure
+from ..report.figures import WIDTH_IN
+from .figures import path_figure
+
+__all__ = ["plot_path", "plot_margins"]
 
 
-def plot_path(result, resolution=200, margin_m=0.1, straight=True):
-    """The platform's path over the workspace map with the singularity loci, start and
-    goal marked; beside it, the normalized determinants along the motion against the
-    margins.
+def plot_path(result, resolution=200, straight=True):
+    """The platform path of ``result`` over the workspace map with the type I and type II
+    loci, start (``o``) and goal (``x``) marked, and the straight line between them dashed
+    (``straight``): :func:`.figures.path_figure`.
 
-    The map (:func:`~rrr_analysis.workspace.fixed_orientation_map`, drawn as the report
-    draws it) is at the start's orientation: where the path turns the platform, it may
-    cross that orientation's type II locus without coming near a singularity, which the
-    right-hand panel shows.
+    The map is at the path's median orientation: where the path turns the platform, it
+    may cross that orientation's type II locus without coming near a singularity
+    (:func:`plot_margins` shows the determinants themselves).
 
-    Parameters
-    ----------
-    result : OCPResult
-        A motion (:func:`.point_to_point`): its poses and plant.
-    resolution : int
-        Grid points per axis of the map.
-    margin_m : float
-        The map's extent beyond the path's bounding box, m.
-    straight : bool
-        Also draw the straight line from start to goal, with its determinants.
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from .point_to_point import straight_line
+
+    pose = np.asarray(result.pose, dtype=float)
+    line = straight_line(pose[0], pose[-1], 200) if straight else None
+    return path_figure(result, reference=line, resolution=resolution)
+
+
+def plot_margins(result, straight=True):
+    """det A_n (type II) and det B_n (type I) along the motion of ``result`` against its
+    margins (dashed), and along the straight line from start to goal (dotted).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
     from .. import kinematics as kin
-    from ..report._figure import new_figure
-    from ..report.workspace_figures import plot_workspace
-    from ..workspace import fixed_orientation_map
     from .point_to_point import straight_line
 
     plant = result.plant
-    params, mode = plant.params, plant.settings["mode"]
-    pose = np.asarray(result.pose)
-    lo, hi = pose[:, :2].min(axis=0) - margin_m, pose[:, :2].max(axis=0) + margin_m
-    ws = fixed_orientation_map(params, float(pose[0, 2]), mode, resolution,
-                               bounds=(lo[0], hi[0], lo[1], hi[1]))
-    fig = new_figure((12.0, 5.4))
-    ax, ax2 = fig.subplots(1, 2, width_ratios=(1.1, 1.0))
-    plot_workspace(ws, params=None, ax=ax)
-    km = kin.model(params)
-    m = np.asarray(mode, dtype=float)
-    line = straight_line(pose[0], pose[-1], len(pose) - 1)
-    if straight:
-        ax.plot(line[:, 0] * 1e3, line[:, 1] * 1e3, color="0.4", ls=":", lw=1.2,
-                label="straight line")
-    ax.plot(pose[:, 0] * 1e3, pose[:, 1] * 1e3, color="k", lw=1.6, label="optimal path")
-    ax.plot(*pose[0, :2] * 1e3, "o", color="tab:green", ms=8, label="start")
-    ax.plot(*pose[-1, :2] * 1e3, "*", color="tab:orange", ms=12, label="goal")
-    ax.legend(loc="lower right", fontsize=7)
-    phi = np.round(np.degrees(pose[:, 2]), 1) + 0.0  # no "-0.0"
-    ax.set_title(f"{result.name}: map at phi = {phi[0]:.1f} deg; the path turns over "
-                 f"[{phi.min():.1f}, {phi.max():.1f}] deg", fontsize=9)
-
-    s = result.t / result.t[-1]
-    for poses, ls, tag in ((pose, "-", "optimal"), (line, ":", "straight")):
-        if poses is line and not straight:
-            continue
-        out = km.evaluate(km.measures, pose=poses, mode=m)
-        ax2.plot(s, out["det_A_n"][:, 0], color="tab:blue", ls=ls,
-                 label=f"det A_n (type II), {tag}")
-        ax2.plot(s, out["det_B_n"][:, 0], color="tab:red", ls=ls,
-                 label=f"det B_n (type I), {tag}")
+    km = kin.model(plant.params)
+    mode = np.asarray(plant.settings["mode"], dtype=float)
+    pose = np.asarray(result.pose, dtype=float)
+    s = np.asarray(result.t) / result.t[-1]
+    fig = new_figure((WIDTH_IN, 3.6))
+    ax = fig.subplots()
+    shown = [(s, pose, "-", "motion")]
+    if straight:  # the line at the motion's times: a quintic in time, as the solver's guess
+        shown.append((s, straight_line(pose[0], pose[-1], len(pose) - 1), ":",
+                      "straight line"))
+    for x, poses, ls, tag in shown:
+        out = km.evaluate(km.measures, pose=poses, mode=mode)
+        ax.plot(x, out["det_A_n"][:, 0], color="tab:blue", ls=ls,
+                label=f"det A_n (type II), {tag}")
+        ax.plot(x, out["det_B_n"][:, 0], color="tab:red", ls=ls,
+                label=f"det B_n (type I), {tag}")
     for key, color in (("delta_II", "tab:blue"), ("delta_I", "tab:red")):
         d = result.limits.get(key)
         if d:
             for sign in (1, -1):
-                ax2.axhline(sign * d, color=color, lw=0.6, ls="--")
-    ax2.axhline(0.0, color="k", lw=0.5)
-    ax2.set_xlabel("t / duration")
-    ax2.set_ylabel("normalized determinant")
-    ax2.set_title("singularity measures along the motion (dashed: the margins)", fontsize=9)
-    ax2.legend(fontsize=7)
+                ax.axhline(sign * d, color=color, lw=0.6, ls="--")
+    ax.axhline(0.0, color="k", lw=0.5)
+    ax.set_xlabel("t / duration")
+    ax.set_ylabel("normalized determinant")
+    ax.set_title(f"{result.name}: singularity measures along the motion (dashed: the "
+                 "margins)", fontsize=9)
+    ax.legend(fontsize=7)
     return fig

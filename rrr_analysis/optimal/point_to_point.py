@@ -222,15 +222,22 @@ class _Move:
         return float(max(t.max(), 1e-3))
 
 
+#: the copper loss of a nonlinear plant: RK4 substeps per substep of its step
+LOSS_REFINEMENT = 4
+
+
 def energy_step(plant, dt_s) -> ca.Function:
     """``copper_loss(x, u) -> E_J``: the integral of Ra |i|^2 over one interval of
     ``dt_s`` from the state ``x`` with the input ``u`` (V, tau_L) held, J.
 
     Exact for a linear plant (the decoupled motors: Van Loan's matrix exponential of the
-    ZOH, a quadratic form in (x, u)); for a nonlinear one, the RK4 of the plant's own step
-    (the same substeps) carried alongside.  The samples alone would not do: the
-    electrical and mechanical time constants (0.25 ms, 1.5 ms) are shorter than most
-    intervals, and the current's transients between samples carry most of the loss.
+    ZOH, a quadratic form in (x, u)); for a nonlinear one, an RK4 of the plant's own model
+    with :data:`LOSS_REFINEMENT` times the step's substeps (the step's 0.5 ms does not
+    resolve the 0.25 ms electrical transients: on a 14 mm move of the multibody plant in
+    0.15 s, its copper loss came out 5 % above a CVODES playback).  The samples alone
+    would not do: the electrical and mechanical time constants (0.25 ms, 1.5 ms) are
+    shorter than most intervals, and the current's transients between samples carry most
+    of the loss.
     """
     ix = plant.state_index("i1")
     Ra = plant.params.motor.Ra
@@ -264,7 +271,8 @@ def energy_step(plant, dt_s) -> ca.Function:
     F = ca.integrator("copper_loss_rk4", "rk",
                       {"x": x, "u": u, "ode": plant.rhs(x, u),
                        "quad": Ra * ca.sumsqr(x[ix:ix + 3])},
-                      0.0, dt_s, {"number_of_finite_elements": plant.default_substeps(dt_s),
+                      0.0, dt_s, {"number_of_finite_elements":
+                                  LOSS_REFINEMENT * plant.default_substeps(dt_s),
                                   "simplify": True})
     return ca.Function("copper_loss", [xm, um], [F(x0=xm, u=um)["qf"]], ["x", "u"], ["E_J"])
 
