@@ -234,7 +234,8 @@ def energy_step(plant, dt_s) -> ca.Function:
     ZOH, a quadratic form in (x, u)); for a nonlinear one, an RK4 of the plant's own model
     with :data:`LOSS_REFINEMENT` times the step's substeps (the step's 0.5 ms does not
     resolve the 0.25 ms electrical transients: on a 14 mm move of the multibody plant in
-    0.15 s, its copper loss came out 5 % above a CVODES playback).  The samples alone
+    0.15 s, its copper loss came out 5 % above a CVODES playback; four times finer, 5e-5
+    from it).  The samples alone
     would not do: the electrical and mechanical time constants (0.25 ms, 1.5 ms) are
     shorter than most intervals, and the current's transients between samples carry most
     of the loss.
