@@ -195,6 +195,8 @@ class _Move:
         scale = float(ca.sum2(loss(xs[:-1].T, guess))) or 1.0
         if inside:  # no iterate leaves the workspace (see workspace_guard)
             opti.minimize(energy / scale + workspace_guard(prob.pose, plant.params, self.mode))
+            # the guard's NaN outside is how IPOPT is told to cut its step: no warning
+            options = {"show_eval_warnings": False, **(options or {})}
         else:
             opti.minimize(energy / scale)
         states, V, P, cost, stats, active = prob.solve(self.solver, options)
