@@ -229,7 +229,7 @@ def _prune(folder: Path, keep: Path):
         total -= size
 
 
-def _native(f: ca.Function) -> ca.Function:
+def _native(f: ca.Function, derivatives=()) -> ca.Function:
     argv = _compiler()
     if argv is None:
         _warn_once(f"no C compiler ({os.environ.get('CC') or 'gcc'}) found: CasADi Functions "
@@ -238,6 +238,8 @@ def _native(f: ca.Function) -> ca.Function:
     name = f.name()
     gen = ca.CodeGenerator(f"{name}.c", {"with_header": False})
     gen.add(f)
+    for d in derivatives:
+        gen.add(d)
     code = gen.dump()
     filename = f"{name}-{_key(code, argv)}.so"
     try:
@@ -266,13 +268,16 @@ def _native(f: ca.Function) -> ca.Function:
         return f
 
 
-def compiled(f: ca.Function) -> ca.Function:
+def compiled(f: ca.Function, *derivatives: ca.Function) -> ca.Function:
     """``f`` compiled to a shared library and loaded back (same name, inputs, outputs).
 
+    ``derivatives`` go into the same library, named as CasADi looks them up there
+    (``jac_<name>``: the Jacobian, with the signature of ``f.jacobian()``), so that the
+    loaded Function differentiates by compiled code of one's own rather than not at all.
     The library comes from the on-disk cache when a process has built it before; ``f``
     itself is returned (and one warning given per process) where no compiler works.
     """
-    key = (f.name(), f.serialize())
+    key = (f.name(), f.serialize(), *(d.serialize() for d in derivatives))
     if key not in _LOADED:
-        _LOADED[key] = _native(f)
+        _LOADED[key] = _native(f, derivatives)
     return _LOADED[key]

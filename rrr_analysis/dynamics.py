@@ -330,6 +330,11 @@ class Plant:
         """Integration substeps per period ``dt_s`` when the setting ``substeps`` is null."""
         return 1
 
+    def shooting_step(self, dt_s, substeps=None) -> ca.Function:
+        """The step an optimal control problem calls at every interval: the
+        :meth:`symbolic_step`'s, differentiated as CasADi does (``step(x, u, constants)``)."""
+        return self.symbolic_step(dt_s, substeps).step
+
     def stepper(self, dt_s, substeps=None, integrator="rk4") -> Stepper:
         """A :class:`Stepper` over periods of ``dt_s`` with the input held (cached)."""
         key = ("stepper", float(dt_s), substeps, integrator)
@@ -563,6 +568,18 @@ class MultibodyPlant(Plant):
         return SymbolicPlant(step, measure, np.array([getattr(p.motor, k)
                                                       for k in MOTOR_INPUTS], dtype=float))
 
+    def shooting_step(self, dt_s, substeps=None) -> ca.Function:
+        """The symbolic step compiled with its Jacobian (:func:`_multibody_step_jacobian`,
+        in the same library, from the on-disk cache): the step an optimal control problem
+        calls at every interval, the simulator's arithmetic with compiled derivatives.  It
+        has no second derivatives (a solver approximates the Hessian)."""
+        from ._compile import compiled
+
+        p, n = self.params, substeps or self.default_substeps(dt_s)
+        key = (p.geometry, p.masses, self.gear_ratio, self.settings["gravity_m_s2"],
+               self.settings["mode"], float(dt_s), n)
+        return compiled(_multibody_symbolic(*key)[0], _multibody_step_jacobian(*key))
+
     def operating_point(self, pose, vel, acc):
         mot = self.params.motor
         theta_dot = kin.actuator_trajectory(pose, vel, acc, params=self.params,
@@ -586,11 +603,9 @@ MOTOR_INPUTS = ("J", "Kt", "Kb", "Ra", "b", "La")
 
 
 @functools.lru_cache(maxsize=16)
-def _multibody_symbolic(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps):
-    """The multibody step and measurement of :class:`SymbolicPlant`, uncompiled (the
-    engine compiles them into its loop, the step-by-step stepper each by itself), built
-    once per geometry, masses, gear ratio and period: the motor parameters are inputs, so
-    a mismatch draw builds and compiles nothing."""
+def _multibody_rhs_p(geometry, masses, gear_ratio, gravity, mode):
+    """The multibody right-hand side with the motor parameters as inputs,
+    ``multibody_rhs_p(x, u, motor) -> xdot``, and the output expressions ``y`` of ``x``."""
     from .params import RobotParams
 
     params = RobotParams(geometry=geometry, masses=masses)
@@ -599,6 +614,66 @@ def _multibody_symbolic(geometry, masses, gear_ratio, gravity, mode, dt_s, subst
     xdot, y, _, xs, us = _multibody(params, gear_ratio, gravity, mode, motor=motor)
     rhs = ca.Function("multibody_rhs_p", [xs, us, p], [ca.cse(xdot)], ["x", "u", "motor"],
                       ["xdot"])
+    return rhs, y, xs
+
+
+@functools.lru_cache(maxsize=16)
+def _multibody_step_jacobian(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps):
+    """The Jacobian of :func:`_multibody_symbolic`'s step, ``jac_multibody_symbolic_step``
+    (CasADi's convention for a Function's Jacobian), by the chain rule through the RK4
+    stages: per stage one compiled-size call of the right-hand side and its Jacobian, and
+    9 x 15 matrix products.  The same derivative as CasADi's own (tested), at about a
+    quarter of the arithmetic and with a loop's memory footprint: an optimal control
+    problem evaluates it at every interval of every iteration.  The derivative with
+    respect to the motor parameters is structurally zero: they are the plant's constants,
+    never decision variables."""
+    rhs = _multibody_rhs_p(geometry, masses, gear_ratio, gravity, mode)[0]
+    xs, us, ps = rhs.sx_in()
+    xdot = rhs(xs, us, ps)
+    rj = ca.Function("multibody_rhs_jac", [xs, us, ps],
+                     [xdot, ca.cse(ca.jacobian(xdot, ca.vertcat(xs, us)))],
+                     ["x", "u", "motor"], ["xdot", "jac"])
+    h = dt_s / substeps  # as the 'rk' integrator divides its interval
+    x, u, c = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("motor", len(MOTOR_INPUTS))
+    A, B = ca.MX.sym("A", 9, 9), ca.MX.sym("B", 9, 6)
+    S = ca.DM(np.hstack([np.eye(9), np.zeros((9, 6))]))  # d(x, u) / d(x, u) at a stage
+    E = ca.DM(np.hstack([np.zeros((6, 9)), np.eye(6)]))
+
+    def stage(xi, dxi):  # k = f(xi, u) and dk / d(x, u)
+        f, jf = rj(xi, u, c)
+        return f, jf[:, :9] @ dxi + jf[:, 9:] @ E
+
+    k1, d1 = stage(x, S)
+    k2, d2 = stage(x + h / 2 * k1, S + h / 2 * d1)
+    k3, d3 = stage(x + h / 2 * k2, S + h / 2 * d2)
+    k4, d4 = stage(x + h * k3, S + h * d3)
+    d = S + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)  # of the substep x + h/6 (k1 + ... + k4)
+    xn = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    sub = ca.Function("multibody_substep_sens", [ca.vertcat(x, ca.vec(A), ca.vec(B)), u, c],
+                      [ca.vertcat(xn, ca.vec(d[:, :9] @ A), ca.vec(d[:, :9] @ B + d[:, 9:]))])
+    nc = len(MOTOR_INPUTS)
+    x0, u0, c0 = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("constants", nc)
+    s0 = ca.vertcat(x0, ca.vec(ca.DM.eye(9)), ca.DM.zeros(54))
+    end = sub.mapaccum(substeps)(s0, ca.repmat(u0, 1, substeps),
+                                 ca.repmat(c0, 1, substeps))[:, -1]
+    return ca.Function(
+        "jac_multibody_symbolic_step",
+        [x0, u0, c0, ca.MX.sym("out_x_next", ca.Sparsity(9, 1))],
+        [ca.reshape(end[9:90], 9, 9), ca.reshape(end[90:144], 9, 6), ca.MX(9, nc)],
+        ["x", "u", "constants", "out_x_next"],
+        ["jac_x_next_x", "jac_x_next_u", "jac_x_next_constants"])
+
+
+@functools.lru_cache(maxsize=16)
+def _multibody_symbolic(geometry, masses, gear_ratio, gravity, mode, dt_s, substeps):
+    """The multibody step and measurement of :class:`SymbolicPlant`, uncompiled (the
+    engine compiles them into its loop, the step-by-step stepper each by itself), built
+    once per geometry, masses, gear ratio and period: the motor parameters are inputs, so
+    a mismatch draw builds and compiles nothing."""
+    from .params import RobotParams
+
+    params = RobotParams(geometry=geometry, masses=masses)
+    rhs, y, xs = _multibody_rhs_p(geometry, masses, gear_ratio, gravity, mode)
     x, u, m = ca.MX.sym("x", 9), ca.MX.sym("u", 6), ca.MX.sym("motor", len(MOTOR_INPUTS))
     F = ca.integrator("multibody_rk4", "rk", {"x": x, "u": u, "p": m, "ode": rhs(x, u, m)},
                       0.0, dt_s, {"number_of_finite_elements": substeps, "simplify": True})
