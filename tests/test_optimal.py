@@ -136,6 +136,45 @@ def test_a_result_summarizes_and_plots(bound2):
     assert rrr.optimal.best_tracking is best_tracking
 
 
+def test_fatrop_finds_the_optimum_ipopt_finds(bound2):
+    res = best_tracking(rrr.get_scenario(2).replace(duration_s=1.0), solver="fatrop")
+    assert res.stats["solver"] == "fatrop" and res.stats["iterations"] > 0
+    assert res.cost == pytest.approx(bound2.cost, rel=1e-8)
+    # the optimum's voltages are not unique (the orientation is free within its band):
+    # the poses are, to the solvers' tolerances, and fatrop's play back as predicted
+    assert np.max(np.abs(res.pose[:, :2] - bound2.pose[:, :2])) < 1e-6  # m
+    assert np.max(np.abs(res.playback().pose - res.pose)) < 1e-6
+
+
 def test_a_solver_that_cannot_start_is_a_named_error():
-    with pytest.raises(OCPSolveError, match="fatrop could not solve this problem"):
-        best_tracking(rrr.get_scenario(1).replace(duration_s=0.05), solver="fatrop")
+    """A constraint that couples two samples breaks the stages fatrop needs."""
+    plant = rrr.make_plant("decoupled")
+    n = 10
+    lim = resolve_limits(None, plant.params.motor, 24.0)
+    prob = ShootingProblem(plant, 0.01, n, plant.rest_state([0.5, 0.35, 0.0]),
+                           np.zeros((n, 3)), lim, pose=False)
+    prob.opti.subject_to(prob.X[0, 2] == prob.X[0, 8])
+    prob.opti.minimize(prob.U[0, 0] ** 2)
+    with pytest.raises(OCPSolveError, match="fatrop could not solve this problem: Fatrop"):
+        prob.solve("fatrop")
+    prob.solve("ipopt")  # which does not mind
+
+
+def test_the_multibody_steps_jacobian_is_casadis():
+    """The hand-chained Jacobian an optimal control problem compiles with the multibody
+    step, against CasADi's own derivative of the same step (both on CasADi's virtual
+    machine: nothing compiled here)."""
+    from rrr_analysis.dynamics import _multibody_step_jacobian, _multibody_symbolic
+
+    plant = rrr.make_plant("multibody")
+    p, s = plant.params, plant.settings
+    key = (p.geometry, p.masses, plant.gear_ratio, s["gravity_m_s2"], s["mode"], 0.01, 20)
+    step, jac = _multibody_symbolic(*key)[0], _multibody_step_jacobian(*key)
+    x = np.array([0.5, 0.35, 0.02, 0.01, -0.02, 0.1, 0.1, -0.2, 0.3])
+    u = np.array([1.0, -2.0, 3.0, 1e-5, -2e-5, 0.0])
+    c = plant.symbolic_step(0.01).constants
+    theirs, ours = step.jacobian()(x, u, c, 0), jac(x, u, c, 0)
+    for a, b in zip(theirs[:2], ours[:2], strict=True):
+        np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0,
+                                   atol=1e-12 * np.max(np.abs(np.asarray(a))))
+    assert ours[2].nnz() == 0  # the motor parameters are constants, never variables

@@ -5,10 +5,11 @@ The transcription is multiple shooting with the very step functions the simulato
 substeps), voltages held over each interval, so that an optimal voltage sequence played
 back through :func:`rrr_analysis.simulate` (with :class:`~rrr_analysis.OpenLoopLaw`)
 reproduces the predicted trajectory to the solver's tolerance.  Problems are declared with
-CasADi's ``Opti`` and solved with IPOPT (default).  fatrop is accepted as a solver name,
-but the transcription declares its constraints by kind, not interval by interval, so
-fatrop's structure detection refuses it (an :class:`OCPSolveError`): ordering them by
-interval is the next step.
+CasADi's ``Opti`` stage by stage (the variables x_k, u_k; the constraint rows interval k's
+gap, then sample k's constraints) and solved with IPOPT (default) or fatrop, whose
+structure detection reads the stages from that order.  A constraint of one's own that
+couples samples has no place in it: fatrop then refuses the problem (an
+:class:`OCPSolveError`), IPOPT does not mind.
 
 Limits (``limits``: any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s``): |V| <= v_max,
 |i| <= i_max, |omega_m| <= omega_max at every sample; the defaults are the scenario's
@@ -159,6 +160,37 @@ class OCPResult:
         return fig
 
 
+def _by_sample(rows):
+    """One Opti constraint of ``rows`` (lower, expression, upper, first sample) with its
+    rows ordered sample by sample (within a sample, in the order of ``rows``): interval
+    k's gap, then sample k's constraints, the order fatrop's structure detection reads the
+    stages from.  One declaration: Opti's cost is per declaration."""
+    exprs, keys, lo, hi = [], [], [], []
+    for j, (lower, e, upper, first) in enumerate(rows):
+        r, c = e.shape
+        exprs.append(ca.vec(e))
+        sample, row = np.meshgrid(first + np.arange(c), np.arange(r))  # column-major order
+        keys.append(np.stack([sample.ravel(order="F"), np.full(r * c, j),
+                              row.ravel(order="F")]))
+        for out, b in ((lo, lower), (hi, upper)):
+            out.append(np.broadcast_to(np.asarray(b, float).reshape(-1, 1), (r, c))
+                       .ravel(order="F"))
+    order = np.lexsort(np.hstack(keys)[::-1])
+    g = ca.vertcat(*exprs)[order.tolist()]
+    lo, hi = np.concatenate(lo)[order], np.concatenate(hi)[order]
+    return ca.Opti.bounded(lo, g, hi), np.hstack(keys)[1, order] == 0
+
+
+def _reason(exc) -> str:
+    """The line of a solver's error that says why (fatrop's structure check says it in a
+    line of its own, before advice on debugging files)."""
+    lines = str(exc).splitlines()
+    for line in lines:
+        if "Fatrop:" in line:
+            return line[line.index("Fatrop:"):].split(" Structure is:")[0]
+    return lines[-1]
+
+
 class ShootingProblem:
     """Multiple shooting over ``n`` intervals of ``dt_s`` on ``plant`` from ``x0``, with the
     load torques ``tau`` (n, 3) known.
@@ -168,10 +200,14 @@ class ShootingProblem:
     (3, n + 1: the plant's, or for the decoupled plant, whose pose is not a state,
     decision variables whose inverse kinematics in the working mode are the joint angles,
     started at ``pose0``; ``pose=False`` leaves them out, for problems in joint space).
+    ``path(X, U, pose)`` (optional) gives constraints of one's own, a list of
+    ``(lower, expression, upper, first)`` whose expression's columns are samples from
+    ``first`` on, declared with those samples' own (so that fatrop finds the stages;
+    constraints added to ``opti`` afterwards count as the last sample's).
     """
 
     def __init__(self, plant, dt_s, n, x0, tau, limits, substeps=None, pose=True,
-                 pose0=None):
+                 pose0=None, path=None):
         from .. import kinematics as kin
 
         symp = plant.symbolic_step(dt_s, substeps)
@@ -179,14 +215,28 @@ class ShootingProblem:
         self.symbolic = symp
         opti = self.opti = ca.Opti()
         nx = symp.step.size1_in("x")
-        X, U = opti.variable(nx, n + 1), opti.variable(3, n)
+        free_pose = not plant.measures_pose and pose
+        # Stage by stage: the variables (x_k, u_k, the pose of sample k), and the rows of the
+        # constraints (each interval's gap, then its sample's constraints), in the order
+        # fatrop's structure detection reads the stages from (IPOPT does not mind).  One
+        # variable and one constraint for Opti, whose cost is per declaration.
+        sizes = [nx + 3 * (k < n) + 3 * free_pose for k in range(n + 1)]
+        first = np.concatenate([[0], np.cumsum(sizes)])
+        Z = opti.variable(int(first[-1]))
+
+        def pick(rows, offset, count):  # (rows, count) of the stages' slices of Z
+            at = first[:count, None] + np.reshape(offset, (-1, 1)) + np.arange(rows)
+            return ca.reshape(Z[at.ravel().tolist()], rows, count)
+
+        X, U = pick(nx, 0, n + 1), pick(3, nx, n)
         self.X, self.U = X, U
-        opti.subject_to(X[:, 0] == ca.DM(x0))
-        step = symp.step.map(n)
-        u = ca.vertcat(U, ca.DM(np.asarray(tau, dtype=float).T))
-        opti.subject_to(X[:, 1:] == step(X[:, :-1], u, ca.repmat(ca.DM(symp.constants), 1, n)))
         m = symp.measure.map(n + 1)(X, ca.DM.zeros(3, n + 1))
         self.measurement = m[0]
+        step = plant.shooting_step(dt_s, substeps).map(n)
+        u = ca.vertcat(U, ca.DM(np.asarray(tau, dtype=float).T))
+        gap = X[:, 1:] - step(X[:, :-1], u, ca.repmat(ca.DM(symp.constants), 1, n))
+        # (lower, expression, upper, first sample): the expression's columns are samples
+        rows = [(0, gap, 0, 0), (x0, X[:, 0], x0, 0)]
         if plant.measures_pose:
             self.pose = m[1]
         elif not pose:  # a problem in joint space: no pose variables
@@ -195,12 +245,12 @@ class ShootingProblem:
             # the pose is not a state: a variable whose inverse kinematics in the plant's
             # working mode gives the joint angles (the loop closure alone would let the
             # solver jump to another assembly of the same angles, which the robot cannot)
-            self.pose = opti.variable(3, n + 1)
+            self.pose = pick(3, np.array(sizes) - 3, n + 1)
             ik = kin.model(plant.params).ik.map(n + 1)
             out = ik(pose=self.pose, mode=ca.DM(plant.settings["mode"]))
             d = X[0:3, :] / plant.gear_ratio - out["theta"]
-            opti.subject_to(ca.atan2(ca.sin(d), ca.cos(d)) == 0)
-            opti.subject_to(ca.vec(out["margin"]) >= 0)  # every chain reaches its joint
+            rows.append((0, ca.atan2(ca.sin(d), ca.cos(d)), 0, 0))
+            rows.append((0, out["margin"], np.inf, 0))  # every chain reaches its joint
             if pose0 is None:
                 raise ConfigError("pose0: the decoupled plant's pose variables need a start "
                                   "(the pose of x0)")
@@ -208,9 +258,11 @@ class ShootingProblem:
         v, i, w = limits["v_max_V"], limits["i_max_A"], limits["omega_max_rad_s"]
         self._bounds = {"v_max_V": (U, v), "i_max_A": (self.measurement[6:9, :], i),
                         "omega_max_rad_s": (self.measurement[3:6, :], w)}
-        opti.subject_to(opti.bounded(-v, U, v))
-        opti.subject_to(opti.bounded(-i, self.measurement[6:9, :], i))
-        opti.subject_to(opti.bounded(-w, self.measurement[3:6, :], w))
+        rows += [(-v, U, v, 0), (-i, self.measurement[6:9, :], i, 0),
+                 (-w, self.measurement[3:6, :], w, 0)]
+        rows += list(path(X, U, self.pose)) if path is not None else []
+        constraint, self._equality = _by_sample(rows)
+        opti.subject_to(constraint)
 
     def initial_guess(self, states, voltages, poses=None):
         """Start the solver from a trajectory (states (n + 1, nx), voltages (n, 3))."""
@@ -234,7 +286,10 @@ class ShootingProblem:
                          "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 2000})
         else:
             opts.update({"structure_detection": "auto", "fatrop.print_level": 0,
-                         "fatrop.tol": 1e-10})
+                         "fatrop.tol": 1e-10,
+                         # which rows are gaps (constraints added since are not)
+                         "equality": self._equality.tolist()
+                         + [False] * (self.opti.ng - self._equality.size)})
         opts.update(options or {})
         self.opti.solver(solver, opts)
         start = time.perf_counter()
@@ -248,7 +303,7 @@ class ShootingProblem:
             except RuntimeError:  # the solver did not even start (e.g. fatrop refusing
                 # a problem whose constraints are not ordered by interval)
                 raise OCPSolveError(f"{solver} could not solve this problem: "
-                                    f"{str(exc).splitlines()[-1]}", "not started") from None
+                                    f"{_reason(exc)}", "not started") from None
         wall = time.perf_counter() - start
         raw = self.opti.stats()
         status = str(raw.get("return_status", raw.get("unified_return_status", "unknown")))

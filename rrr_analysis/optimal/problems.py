@@ -84,13 +84,17 @@ def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None
     tau = sc.disturbance.torques(t[:-1], np.random.default_rng(sc.seed))
     x0 = true.rest_state(sc.initial_pose)
     ref = sc.trajectory.sample(t)[0]
-    prob = ShootingProblem(true, dt, n, x0, tau, lim, sc.substeps, pose0=sc.initial_pose)
-    err_mm = (prob.pose[0:2, :] - ca.DM(ref[:, :2].T)) * 1e3
-    prob.opti.minimize(ca.sumsqr(err_mm) / (n + 1))
     if not (orientation_tol_rad > 0):
         raise ConfigError(f"orientation_tol_rad = {orientation_tol_rad!r}: must be positive")
-    dphi = prob.pose[2, 1:] - ca.DM(ref[1:, 2]).T  # the start is where the scenario puts it
-    prob.opti.subject_to(prob.opti.bounded(-orientation_tol_rad, dphi, orientation_tol_rad))
+
+    def orientation(X, U, pose):  # the start is where the scenario puts it
+        tol = orientation_tol_rad
+        return [(-tol, pose[2, 1:] - ca.DM(ref[1:, 2]).T, tol, 1)]
+
+    prob = ShootingProblem(true, dt, n, x0, tau, lim, sc.substeps, pose0=sc.initial_pose,
+                           path=orientation)
+    err_mm = (prob.pose[0:2, :] - ca.DM(ref[:, :2].T)) * 1e3
+    prob.opti.minimize(ca.sumsqr(err_mm) / (n + 1))
     try:  # a feasible start: the paper's NONSYNC on the same plant, within the limits
         run = simulate(sc, "NONSYNC", true)
         voltages, poses = np.clip(run.voltage, -lim["v_max_V"], lim["v_max_V"]), run.pose
