@@ -1,33 +1,82 @@
-"""Benchmark: the tracking bound (``rrr.optimal.best_tracking``) on case 2, decoupled plant,
-600 intervals, with IPOPT.  Target: within 2 s.  The first call in a process also builds
-and compiles the NONSYNC warm start; the second is the problem alone.
+"""Benchmark: the tracking bound (``rrr.optimal.best_tracking``), 600 intervals each.
+
+- Case 2, decoupled plant, with IPOPT (target: within 2 s) and with fatrop.  The first
+  call in a process also builds and compiles the NONSYNC warm start; the second is the
+  problem alone.
+- Case 3, multibody plant (20 RK4 substeps per interval), with IPOPT and a Gauss-Newton
+  Hessian (target: within 30 s).  The step's compiled Jacobian is built first in an empty
+  cache, to show what a first-time compile costs; fatrop needs the exact Hessian and
+  refuses the problem.
 
     python benchmarks/bench_optimal.py
 """
 
+import os
+import tempfile
 import time
 
 import numpy as np
 
 import rrr_analysis as rrr
+from rrr_analysis.optimal import OCPSolveError
+
+
+def _line(case, label, wall, bound):
+    s = bound.stats
+    print(f"best_tracking case {case} ({label}): {wall:.2f} s; {s['solver']} {s['status']}, "
+          f"{s['iterations']} iterations, {s['wall_s']:.2f} s in the solver")
+
+
+def _against_controllers(case, bound):
+    run = bound.playback()
+    rms = bound.metrics()["rms_platform_error_mm"]
+    print(f"bound RMS platform error {rms:.3f} mm; playback against the prediction: "
+          f"{np.max(np.abs(run.pose - bound.pose)):.1e} m")
+    for law in ("NONSYNC", "SYNC1", "SYNC2"):
+        m = rrr.simulate(case, law).metrics()
+        print(f"  {law}: {m['rms_platform_error_mm']:.3f} mm "
+              f"({m['rms_platform_error_mm'] / rms:.1f}x the bound)")
+
+
+def _timed(case, solver="ipopt"):
+    start = time.perf_counter()
+    bound = rrr.optimal.best_tracking(case, solver=solver)
+    return bound, time.perf_counter() - start
 
 
 def main():
     for label in ("first call in the process", "second call"):
+        bound, wall = _timed("2")
+        _line(2, label, wall, bound)
+    _against_controllers(2, bound)
+    fat, wall = _timed("2", "fatrop")
+    _line(2, "fatrop, first call", wall, fat)
+    fat, wall = _timed("2", "fatrop")
+    _line(2, "fatrop, second call", wall, fat)
+    print(f"  fatrop's cost against IPOPT's: relative difference "
+          f"{abs(fat.cost - bound.cost) / bound.cost:.1e}")
+
+    sc = rrr.get_scenario(3)
+    plant = rrr.make_plant("multibody")
+    saved = os.environ.get("RRR_ANALYSIS_CACHE")
+    with tempfile.TemporaryDirectory() as empty:
+        os.environ["RRR_ANALYSIS_CACHE"] = empty
         start = time.perf_counter()
-        bound = rrr.optimal.best_tracking("2")
-        wall = time.perf_counter() - start
-        s = bound.stats
-        print(f"best_tracking case 2 ({label}): {wall:.2f} s; {s['solver']} {s['status']}, "
-              f"{s['iterations']} iterations, {s['wall_s']:.2f} s in the solver")
-    run = bound.playback()
-    print(f"bound RMS platform error {bound.metrics()['rms_platform_error_mm']:.3f} mm; "
-          f"playback against the prediction: {np.max(np.abs(run.pose - bound.pose)):.1e} m")
-    for law in ("NONSYNC", "SYNC1", "SYNC2"):
-        m = rrr.simulate(2, law).metrics()
-        print(f"  {law}: {m['rms_platform_error_mm']:.3f} mm "
-              f"({m['rms_platform_error_mm'] / bound.metrics()['rms_platform_error_mm']:.1f}x "
-              "the bound)")
+        plant.shooting_step(sc.dt_s, sc.substeps)  # loaded in the process from now on
+        print(f"multibody step with its Jacobian, compiled into an empty cache: "
+              f"{time.perf_counter() - start:.1f} s")
+        if saved is None:
+            del os.environ["RRR_ANALYSIS_CACHE"]
+        else:
+            os.environ["RRR_ANALYSIS_CACHE"] = saved
+    for label in ("first call in the process", "second call"):
+        bound, wall = _timed("3")
+        _line(3, label, wall, bound)
+    _against_controllers(3, bound)
+    try:
+        rrr.optimal.best_tracking("3", solver="fatrop")
+    except OCPSolveError as exc:
+        print(f"  fatrop: {exc}")
 
 
 if __name__ == "__main__":

@@ -318,6 +318,9 @@ class Plant:
     #: whether an optimal control problem may expand the symbolic step into scalar
     #: expressions (not the multibody RK4: hundreds of intervals of it would not fit)
     expandable = False
+    #: whether :meth:`shooting_step` has second derivatives (the multibody one has only
+    #: its compiled Jacobian: a solver approximates the Hessian)
+    shooting_second_derivatives = True
 
     def with_params(self, params: RobotParams) -> Plant:
         """The same model (class, gear ratio, gravity, working mode) with other parameters
@@ -542,6 +545,7 @@ class MultibodyPlant(Plant):
     stepped by compiled fixed-step RK4 (or CVODES, for checking); the pose is measured."""
 
     measures_pose = True
+    shooting_second_derivatives = False
     STATES = ("x", "y", "phi", "xdot", "ydot", "phidot") + _names("i")
     OUTPUTS = _OUTPUTS + ("x", "y", "phi")
 

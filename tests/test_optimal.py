@@ -44,14 +44,31 @@ def test_the_bound_respects_tight_limits_and_says_which_were_active():
     assert loose.cost < res.cost
 
 
-@pytest.mark.slow
 def test_the_bound_on_the_multibody_plant_plays_back():
-    """Slow: the multibody transcription's derivatives run on CasADi's virtual machine."""
-    sc = rrr.get_scenario(3).replace(duration_s=0.05)
+    """The multibody step with its compiled Jacobian (most of this test's time is the
+    first compile of it) and a Gauss-Newton Hessian; fatrop, which needs the exact
+    Hessian, is a named error."""
+    sc = rrr.get_scenario(3).replace(duration_s=0.1)
     res = best_tracking(sc)
     run = res.playback()
-    assert np.max(np.abs(run.pose - res.pose)) < 1e-6
+    assert np.max(np.abs(run.pose - res.pose)) < 1e-6  # m
+    assert res.stats["status"] == "Solve_Succeeded"
     assert res.cost <= rrr.simulate(sc, "NONSYNC").metrics()["rms_platform_error_mm"] ** 2
+    with pytest.raises(OCPSolveError, match="fatrop could not solve this problem: it "
+                                            "needs the Hessian"):
+        best_tracking(sc, solver="fatrop")
+
+
+@pytest.mark.slow
+def test_the_bound_on_case_3_beats_every_controller():
+    """Case 3 whole: 600 intervals of 20 RK4 substeps on the multibody plant."""
+    sc = rrr.get_scenario(3)
+    res = best_tracking(sc)
+    assert np.max(np.abs(res.playback().pose - res.pose)) < 1e-6  # m
+    rms = res.metrics()["rms_platform_error_mm"]
+    assert rms == pytest.approx(np.sqrt(res.cost), rel=1e-9)
+    for law in ("NONSYNC", "SYNC1", "SYNC2"):
+        assert rms < rrr.simulate(sc, law).metrics()["rms_platform_error_mm"], law
 
 
 def test_an_infeasible_problem_is_a_named_error():

@@ -1,15 +1,19 @@
 """Discrete-time optimal control problems on the toolkit's own plants.
 
 The transcription is multiple shooting with the very step functions the simulator uses
-(:meth:`Plant.symbolic_step`: the decoupled motors' exact ZOH, the multibody plant's RK4
-substeps), voltages held over each interval, so that an optimal voltage sequence played
-back through :func:`rrr_analysis.simulate` (with :class:`~rrr_analysis.OpenLoopLaw`)
-reproduces the predicted trajectory to the solver's tolerance.  Problems are declared with
-CasADi's ``Opti`` stage by stage (the variables x_k, u_k; the constraint rows interval k's
-gap, then sample k's constraints) and solved with IPOPT (default) or fatrop, whose
-structure detection reads the stages from that order.  A constraint of one's own that
-couples samples has no place in it: fatrop then refuses the problem (an
-:class:`OCPSolveError`), IPOPT does not mind.
+(:meth:`Plant.shooting_step`: the decoupled motors' exact ZOH, expanded into scalar
+expressions; the multibody plant's RK4 substeps, the simulator's compiled code with a
+compiled Jacobian of its own), voltages held over each interval, so that an optimal voltage
+sequence played back through :func:`rrr_analysis.simulate` (with
+:class:`~rrr_analysis.OpenLoopLaw`) reproduces the predicted trajectory to the solver's
+tolerance.  Problems are declared with CasADi's ``Opti`` stage by stage (the variables
+x_k, u_k; the constraint rows interval k's gap, then sample k's constraints) and solved
+with IPOPT (default) or fatrop, whose structure detection reads the stages from that
+order.  A constraint of one's own that couples samples has no place in it: fatrop then
+refuses the problem (an :class:`OCPSolveError`), IPOPT does not mind.  The multibody step
+has no second derivatives (those of 20 RK4 substeps would cost several times its
+Jacobian): IPOPT then takes the objective's Hessian for the Lagrangian's (Gauss-Newton,
+for a tracking objective), and fatrop, which needs the exact one, refuses the problem.
 
 Limits (``limits``: any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s``): |V| <= v_max,
 |i| <= i_max, |omega_m| <= omega_max at every sample; the defaults are the scenario's
@@ -281,9 +285,17 @@ class ShootingProblem:
         if solver not in SOLVERS:
             raise ConfigError(f"solver = {solver!r}: choose from {', '.join(SOLVERS)}")
         opts = {"print_time": False, "expand": bool(getattr(self.plant, "expandable", False))}
+        exact = getattr(self.plant, "shooting_second_derivatives", True)
         if solver == "ipopt":
             opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                          "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 2000})
+            if not exact and "ipopt.hessian_approximation" not in (options or {}):
+                opts["hess_lag"] = self._objective_hessian()
+        elif not exact:
+            raise OCPSolveError(f"{solver} could not solve this problem: it needs the "
+                                "Hessian of the Lagrangian, and the step of the "
+                                f"{self.plant.name} plant has only its Jacobian",
+                                "not started")
         else:
             opts.update({"structure_detection": "auto", "fatrop.print_level": 0,
                          "fatrop.tol": 1e-10,
@@ -318,6 +330,16 @@ class ShootingProblem:
         voltages = np.asarray(values(self.U)).T.reshape(self.n, 3)
         poses = np.asarray(values(self.pose)).T
         return states, voltages, poses, float(values(self.opti.f)), stats, active
+
+    def _objective_hessian(self):
+        """Gauss-Newton: the Hessian of the Lagrangian approximated by the objective's own
+        (exact for the constraints' linear part; for a tracking objective, a sum of squares
+        of states, the standard approximation), for a step without second derivatives."""
+        opti = self.opti
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", opti.ng)
+        hess = ca.triu(ca.hessian(opti.f, opti.x)[0])
+        return ca.Function("nlp_hess_l", [opti.x, opti.p, lam_f, lam_g], [lam_f * hess],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
     def _active(self, values):
         out = {}
