@@ -195,3 +195,16 @@ def test_the_multibody_steps_jacobian_is_casadis():
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0,
                                    atol=1e-12 * np.max(np.abs(np.asarray(a))))
     assert ours[2].nnz() == 0  # the motor parameters are constants, never variables
+
+
+def test_both_warm_starts_reach_the_same_bound():
+    """The joint-space QP start and the NONSYNC start: one optimal path (to the solver's
+    tolerance), whatever the start; the orientation, free within its tolerance and not in
+    the objective, need not be the same."""
+    sc = rrr.get_scenario(2).replace(duration_s=0.6)
+    a = best_tracking(sc, warm_start="joint-space")
+    b = best_tracking(sc, warm_start="NONSYNC")
+    assert a.cost == pytest.approx(b.cost, rel=1e-7)
+    np.testing.assert_allclose(a.pose[:, :2], b.pose[:, :2], atol=1e-7)
+    with pytest.raises(rrr.ConfigError, match="warm_start = 'QP'"):
+        best_tracking(sc, warm_start="QP")
