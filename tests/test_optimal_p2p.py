@@ -185,7 +185,9 @@ def test_a_problem_of_ones_own_takes_the_margins_and_reports_them():
     toward = _beyond_the_locus()  # pull the last pose into the singular region
     guard = workspace_guard(prob.pose, plant.params)  # no iterate outside the workspace
     prob.opti.minimize(1e3 * ca.sumsqr(prob.pose[:, n] - toward) + guard)
-    *_, P, _, _, active = prob.solve()
+    # IPOPT's monotone barrier wanders here (the floor meets the guard's evaluation
+    # errors): 336 or 2,238 iterations as rounding goes; the adaptive one takes about 45
+    *_, P, _, _, active = prob.solve(options={"ipopt.mu_strategy": "adaptive"})
     a = kin.singularity_measures(P).det_A_normalized
     assert a.min() >= 0.2 - 1e-8 and active["delta_II"] > 0
     assert set(active) >= {"workspace", "delta_II", "i_max_A"}
