@@ -55,7 +55,7 @@ def test_the_bound_on_the_multibody_plant_plays_back():
     assert res.stats["status"] == "Solve_Succeeded"
     assert res.cost <= rrr.simulate(sc, "NONSYNC").metrics()["rms_platform_error_mm"] ** 2
     with pytest.raises(OCPSolveError, match="fatrop could not solve this problem: it "
-                                            "needs the Hessian"):
+                                            "needs the exact Hessian"):
         best_tracking(sc, solver="fatrop")
 
 

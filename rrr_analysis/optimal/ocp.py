@@ -1,19 +1,21 @@
 """Discrete-time optimal control problems on the toolkit's own plants.
 
 The transcription is multiple shooting with the very step functions the simulator uses
-(:meth:`Plant.shooting_step`: the decoupled motors' exact ZOH, expanded into scalar
-expressions; the multibody plant's RK4 substeps, the simulator's compiled code with a
-compiled Jacobian of its own), voltages held over each interval, so that an optimal voltage
-sequence played back through :func:`rrr_analysis.simulate` (with
+(the decoupled motors' exact ZOH, expanded into scalar expressions; the multibody plant's
+RK4 substeps, for the tracking bound the simulator's compiled code with a compiled
+Jacobian of its own, :meth:`Plant.shooting_step`), voltages held over each interval, so
+that an optimal voltage sequence played back through :func:`rrr_analysis.simulate` (with
 :class:`~rrr_analysis.OpenLoopLaw`) reproduces the predicted trajectory to the solver's
 tolerance.  Problems are declared with CasADi's ``Opti`` stage by stage (the variables
 x_k, u_k; the constraint rows interval k's gap, then sample k's constraints) and solved
 with IPOPT (default) or fatrop, whose structure detection reads the stages from that
 order.  A constraint of one's own that couples samples has no place in it: fatrop then
-refuses the problem (an :class:`OCPSolveError`), IPOPT does not mind.  The multibody step
-has no second derivatives (those of 20 RK4 substeps would cost several times its
-Jacobian): IPOPT then takes the objective's Hessian for the Lagrangian's (Gauss-Newton,
-for a tracking objective), and fatrop, which needs the exact one, refuses the problem.
+refuses the problem (an :class:`OCPSolveError`), IPOPT does not mind.  The multibody
+step's compiled Jacobian has no second derivatives beside it (those of 20 RK4 substeps
+would cost several times the Jacobian): with it (``gauss_newton=True``, as the tracking
+bound has it) IPOPT takes the objective's Hessian for the Lagrangian's, and fatrop, which
+needs the exact one, refuses the problem; without it the multibody step is differentiated
+by CasADi on its virtual machine, exactly and slowly.
 
 Limits (``limits``: any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s``): |V| <= v_max,
 |i| <= i_max, |omega_m| <= omega_max at every sample; the defaults are the scenario's
@@ -208,10 +210,15 @@ class ShootingProblem:
     ``(lower, expression, upper, first)`` whose expression's columns are samples from
     ``first`` on, declared with those samples' own (so that fatrop finds the stages;
     constraints added to ``opti`` afterwards count as the last sample's).
+    ``gauss_newton=True``: the plant's :meth:`~Plant.shooting_step` (for the multibody
+    plant, with its compiled Jacobian) and, for IPOPT, the objective's Hessian for the
+    Lagrangian's (for a tracking objective; fatrop needs the exact one); by default the
+    exact Hessian (for the multibody plant, by CasADi's derivatives of its step, on its
+    virtual machine).
     """
 
     def __init__(self, plant, dt_s, n, x0, tau, limits, substeps=None, pose=True,
-                 pose0=None, path=None):
+                 pose0=None, path=None, gauss_newton=False):
         from .. import kinematics as kin
 
         symp = plant.symbolic_step(dt_s, substeps)
@@ -236,7 +243,10 @@ class ShootingProblem:
         self.X, self.U = X, U
         m = symp.measure.map(n + 1)(X, ca.DM.zeros(3, n + 1))
         self.measurement = m[0]
-        step = plant.shooting_step(dt_s, substeps).map(n)
+        self.gauss_newton = bool(gauss_newton)
+        exact = getattr(plant, "shooting_second_derivatives", True)
+        step = (plant.shooting_step(dt_s, substeps) if gauss_newton or exact
+                else symp.step).map(n)
         u = ca.vertcat(U, ca.DM(np.asarray(tau, dtype=float).T))
         gap = X[:, 1:] - step(X[:, :-1], u, ca.repmat(ca.DM(symp.constants), 1, n))
         # (lower, expression, upper, first sample): the expression's columns are samples
@@ -285,17 +295,16 @@ class ShootingProblem:
         if solver not in SOLVERS:
             raise ConfigError(f"solver = {solver!r}: choose from {', '.join(SOLVERS)}")
         opts = {"print_time": False, "expand": bool(getattr(self.plant, "expandable", False))}
-        exact = getattr(self.plant, "shooting_second_derivatives", True)
         if solver == "ipopt":
             opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                          "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 2000})
-            if not exact and "ipopt.hessian_approximation" not in (options or {}):
+            if self.gauss_newton and "ipopt.hessian_approximation" not in (options or {}):
                 opts["hess_lag"] = self._objective_hessian()
-        elif not exact:
-            raise OCPSolveError(f"{solver} could not solve this problem: it needs the "
-                                "Hessian of the Lagrangian, and the step of the "
-                                f"{self.plant.name} plant has only its Jacobian",
-                                "not started")
+        elif self.gauss_newton:
+            raise OCPSolveError(f"{solver} could not solve this problem: it needs the exact "
+                                "Hessian of the Lagrangian, and this problem has the "
+                                f"Gauss-Newton one (the {self.plant.name} plant's step "
+                                "with its compiled Jacobian)", "not started")
         else:
             opts.update({"structure_detection": "auto", "fatrop.print_level": 0,
                          "fatrop.tol": 1e-10,

@@ -121,8 +121,10 @@ def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None
         tol = orientation_tol_rad
         return [(-tol, pose[2, 1:] - ca.DM(ref[1:, 2]).T, tol, 1)]
 
+    # a tracking objective: Gauss-Newton where the step has only its compiled Jacobian
     prob = ShootingProblem(true, dt, n, x0, tau, lim, sc.substeps, pose0=sc.initial_pose,
-                           path=orientation)
+                           path=orientation,
+                           gauss_newton=not getattr(true, "shooting_second_derivatives", True))
     err_mm = (prob.pose[0:2, :] - ca.DM(ref[:, :2].T)) * 1e3
     prob.opti.minimize(ca.sumsqr(err_mm) / (n + 1))
     if warm_start not in WARM_STARTS:
