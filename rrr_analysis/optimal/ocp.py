@@ -26,7 +26,7 @@ import numpy as np
 from ..errors import ConfigError
 
 __all__ = ["OCPSolveError", "OCPInfeasibleError", "OCPResult", "LIMIT_KEYS", "resolve_limits",
-           "ShootingProblem", "SOLVERS"]
+           "ShootingProblem", "SOLVERS", "tie_pose_to_joints"]
 
 #: the limits a problem may set
 LIMIT_KEYS = ("v_max_V", "i_max_A", "omega_max_rad_s")
@@ -159,6 +159,23 @@ class OCPResult:
         return fig
 
 
+def tie_pose_to_joints(opti, plant, pose, theta_m):
+    """Constrain the poses ``pose`` (3, k) to be those whose inverse kinematics in the
+    plant's working mode gives the motor angles ``theta_m`` (3, k, at the motor shafts),
+    modulo whole turns, with every chain reaching its platform joint.
+
+    The loop closure alone would let the solver jump to another assembly of the same
+    angles, which the robot cannot: the working mode pins the branch.
+    """
+    from .. import kinematics as kin
+
+    k = pose.shape[1]
+    out = kin.model(plant.params).ik.map(k)(pose=pose, mode=ca.DM(plant.settings["mode"]))
+    d = theta_m / plant.gear_ratio - out["theta"]
+    opti.subject_to(ca.atan2(ca.sin(d), ca.cos(d)) == 0)
+    opti.subject_to(ca.vec(out["margin"]) >= 0)  # every chain reaches its joint
+
+
 class ShootingProblem:
     """Multiple shooting over ``n`` intervals of ``dt_s`` on ``plant`` from ``x0``, with the
     load torques ``tau`` (n, 3) known.
@@ -172,8 +189,6 @@ class ShootingProblem:
 
     def __init__(self, plant, dt_s, n, x0, tau, limits, substeps=None, pose=True,
                  pose0=None):
-        from .. import kinematics as kin
-
         symp = plant.symbolic_step(dt_s, substeps)
         self.plant, self.dt_s, self.n, self.limits = plant, float(dt_s), int(n), limits
         self.symbolic = symp
@@ -192,18 +207,12 @@ class ShootingProblem:
         elif not pose:  # a problem in joint space: no pose variables
             self.pose = ca.DM.zeros(3, n + 1)
         else:
-            # the pose is not a state: a variable whose inverse kinematics in the plant's
-            # working mode gives the joint angles (the loop closure alone would let the
-            # solver jump to another assembly of the same angles, which the robot cannot)
-            self.pose = opti.variable(3, n + 1)
-            ik = kin.model(plant.params).ik.map(n + 1)
-            out = ik(pose=self.pose, mode=ca.DM(plant.settings["mode"]))
-            d = X[0:3, :] / plant.gear_ratio - out["theta"]
-            opti.subject_to(ca.atan2(ca.sin(d), ca.cos(d)) == 0)
-            opti.subject_to(ca.vec(out["margin"]) >= 0)  # every chain reaches its joint
             if pose0 is None:
                 raise ConfigError("pose0: the decoupled plant's pose variables need a start "
                                   "(the pose of x0)")
+            # the pose is not a state: variables whose IK gives the joint angles
+            self.pose = opti.variable(3, n + 1)
+            tie_pose_to_joints(opti, plant, self.pose, X[0:3, :])
             opti.set_initial(self.pose, np.tile(np.asarray(pose0, float)[:, None], n + 1))
         v, i, w = limits["v_max_V"], limits["i_max_A"], limits["omega_max_rad_s"]
         self._bounds = {"v_max_V": (U, v), "i_max_A": (self.measurement[6:9, :], i),
