@@ -1,0 +1,412 @@
+"""Free-final-time optimal control: the transcription of time-optimal and point-to-point
+problems on the toolkit's plants.
+
+The horizon is ``n`` intervals of one length ``dt = T / n``, ``T`` a decision variable, with
+the inputs held over each interval, so that a solution plays back through
+:func:`rrr_analysis.simulate` at ``dt_s = T / n``.  The simulator's own discrete step
+takes ``dt`` as a number, so the transcription builds its own, with ``dt`` symbolic:
+
+- ``method='shooting'`` (default): multiple shooting on the step the simulator takes, in
+  SX.  For the decoupled plant (linear) the exact zero-order hold, ``expm`` of the
+  augmented motor matrix by scaling and squaring with a Taylor polynomial of degree
+  :data:`TAYLOR_ORDER` (relative error below 1e-15 once the scaled matrix is under 1/2 in
+  norm); the three motors are identical, so one 4 x 4 exponential per interval serves
+  all three.  For the multibody plant, classical RK4 with ``substeps`` substeps per
+  interval, the formula of the simulator's RK4 (played back with the same ``substeps``).
+  The played-back run then agrees with the prediction to rounding (about 1e-12 m).
+- ``method='collocation'``: Radau IIA collocation of ``degree`` (default 3: order 5,
+  L-stable, for the electrical mode La / Ra = 0.25 ms, much faster than any interval) on the
+  continuous right-hand side ``plant.rhs``.  The solution is that of the ODE, not of the
+  simulator's step: it plays back to the collocation's accuracy (measured in the tests).
+
+``drive='voltage'`` (default) has the voltages as inputs and the full plant with its
+electrics; ``drive='current'`` drops the electrics (ideal current amplifiers: the currents
+are the inputs, La = 0 and no voltage limit), the torque-limited problem of path
+parametrization (TOPP) methods, |N Kt i| <= N Kt i_max at each joint.
+
+Every constraint and variable is declared interval by interval, in time order (states of
+node k, inputs of interval k, the interval's dynamics, then node k + 1), with the
+duration and the path progress carried as states (``T_{k+1} = T_k``,
+``s_{k+1} = s_k + w_k``), which is the form fatrop's structure detection asks for.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+
+from ..dynamics import RK4_SUBSTEP_S, DecoupledPlant
+from ..errors import ConfigError
+from .ocp import OCPSolveError, ShootingProblem, tie_pose_to_joints
+
+__all__ = ["FreeTimeProblem", "METHODS", "DRIVES", "TAYLOR_ORDER", "expm_sx"]
+
+#: the transcriptions of :class:`FreeTimeProblem`
+METHODS = ("shooting", "collocation")
+#: the inputs of :class:`FreeTimeProblem`: voltages (with the electrics) or currents
+DRIVES = ("voltage", "current")
+#: degree of the Taylor polynomial of :func:`expm_sx` (error (1/2)^13 / 13! < 2e-14)
+TAYLOR_ORDER = 12
+
+
+def expm_sx(M, squarings, order=TAYLOR_ORDER):
+    """exp(M) of a symbolic square matrix by scaling and squaring: a Taylor polynomial of
+    ``order`` (Horner's scheme) at M / 2^squarings, squared ``squarings`` times.  Accurate
+    to rounding while the norm of M / 2^squarings stays under 1/2."""
+    n = M.shape[0]
+    eye = ca.DM.eye(n)
+    A = M / 2.0**squarings
+    E = eye
+    for k in range(order, 0, -1):
+        E = eye + (A @ E) / k
+    for _ in range(squarings):
+        E = E @ E
+    return E
+
+
+def _check_int(name, value, low):
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ConfigError(f"{name} = {value!r}: expected a whole number >= {low}")
+    return int(value)
+
+
+@functools.lru_cache(maxsize=8)
+def _motor_matrices(plant, drive):
+    """(A, B) of one motor of the decoupled plant (3 x 3, 3 x 1 with the electrics;
+    2 x 2, 2 x 1 without: the current is the input)."""
+    m = plant.params.motor
+    if drive == "voltage":
+        A = np.array([[0.0, 1.0, 0.0], [0.0, -m.b / m.J, m.Kt / m.J],
+                      [0.0, -m.Kb / m.La, -m.Ra / m.La]])
+        return A, np.array([[0.0], [0.0], [1.0 / m.La]])
+    return np.array([[0.0, 1.0], [0.0, -m.b / m.J]]), np.array([[0.0], [m.Kt / m.J]])
+
+
+class FreeTimeProblem:
+    """Free final time over ``n`` equal intervals on ``plant``, from ``x0`` (to ``goal``,
+    if given), within ``limits``, no load torques.
+
+    Parameters
+    ----------
+    plant : Plant
+    n : int
+        Intervals (>= 1).
+    x0 : array_like (nx,)
+        The start state (of the drive's model: the plant's state with ``'voltage'``; its
+        first six entries, without the currents, with ``'current'``).
+    limits : dict
+        From :func:`~rrr_analysis.optimal.resolve_limits`.
+    goal : array_like (nx,), optional
+        The end state; None leaves the end to the caller's constraints.
+    free_start, free_goal : sequence of int
+        State indices left free at the start (their ``x0`` value is the solver's start)
+        and at the end (e.g. a moving start's currents).
+    method : {'shooting', 'collocation'}
+    drive : {'voltage', 'current'}
+    substeps : int, optional
+        RK4 substeps per interval (multibody shooting); default: enough for substeps of at
+        most :data:`~rrr_analysis.dynamics.RK4_SUBSTEP_S` at ``duration_guess_s``.
+    degree : int
+        Radau collocation degree.
+    duration_guess_s : float
+        The start of the duration (and the scaling of the squarings and substeps).
+    path : casadi.Function, optional
+        ``path(s) -> pose`` on s in [0, 1]: adds a path-progress state ``S`` (1, n + 1)
+        from 0 to 1, non-decreasing (``S_{k+1} = S_k + W_k``, ``W_k >= 0``), with the pose
+        at every node on the path (the multibody plant's pose state; the decoupled plant's
+        joint angles the path pose's inverse kinematics in the working mode).
+    pose : bool
+        For the decoupled plant: pose variables tied to the joint angles by the inverse
+        kinematics (started at ``pose0``); False leaves the pose out (joint space).  The
+        multibody plant's pose is its state.
+
+    Attributes
+    ----------
+    opti : casadi.Opti
+    X : MX (nx, n + 1)
+    U : MX (nu, n)
+    T : MX
+        The duration, s (the first node's copy; all are equal).
+    dt : MX
+        ``T / n``.
+    measurement : MX (9, n + 1)
+        Motor angles, speeds and currents (with ``'current'``, the current of the interval
+        a node starts, the last interval's at the end).
+    pose : MX (3, n + 1)
+    S, W : MX or None
+        The path progress and its increments (with a ``path``).
+    """
+
+    def __init__(self, plant, n, x0, limits, *, goal=None, free_start=(), free_goal=(),
+                 method="shooting", drive="voltage", substeps=None, degree=3,
+                 duration_guess_s=1.0, path=None, pose=True, pose0=None):
+        if method not in METHODS:
+            raise ConfigError(f"method = {method!r}: choose from {', '.join(METHODS)}")
+        if drive not in DRIVES:
+            raise ConfigError(f"drive = {drive!r}: choose from {', '.join(DRIVES)}")
+        n = _check_int("n_intervals", n, 1)
+        degree = _check_int("degree", degree, 1)
+        if not (isinstance(duration_guess_s, (int, float)) and duration_guess_s > 0):
+            raise ConfigError(f"duration_guess_s = {duration_guess_s!r}: must be positive")
+        self.plant, self.n, self.limits = plant, n, limits
+        self.method, self.drive, self.degree = method, drive, degree
+        self.linear = isinstance(plant, DecoupledPlant)
+        nx = 9 if drive == "voltage" else 6
+        self.nx, self.nu = nx, 3
+        x0 = np.asarray(x0, dtype=float).ravel()
+        if x0.shape != (nx,) or not np.all(np.isfinite(x0)):
+            raise ConfigError(f"x0: expected {nx} finite numbers, got {x0.shape}")
+        h_guess = duration_guess_s / n
+        if substeps is None:
+            substeps = max(1, int(np.ceil(h_guess / RK4_SUBSTEP_S - 1e-9)))
+        self.substeps = _check_int("substeps", substeps, 1)
+        if self.linear:  # squarings for a scaled norm under 1/2 up to 4 times the guess
+            A, B = _motor_matrices(plant, drive)
+            self._norm = np.linalg.norm(np.block([[A, B], [np.zeros((1, A.shape[1] + 1))]]),
+                                        1)
+            self.squarings = max(0, int(np.ceil(np.log2(max(4 * self._norm * h_guess / 0.5,
+                                                                1.0)))))
+        self.path = path
+        # the decoupled plant's NLP expands into scalar expressions; the multibody plant's
+        # would not fit (hundreds of right-hand sides, their second derivatives): its
+        # intervals call one SX Function, differentiated once
+        self.expand = self.linear
+        self.stage = self._stage_function()
+        self.meas_f = self._measure_function()
+
+        opti = self.opti = ca.Opti()
+        free_start, free_goal = set(free_start), set(free_goal)
+        if goal is not None:
+            goal = np.asarray(goal, dtype=float).ravel()
+            if goal.shape != (nx,) or not np.all(np.isfinite(goal)):
+                raise ConfigError(f"goal: expected {nx} finite numbers, got {goal.shape}")
+        if not plant.measures_pose and pose and path is None and pose0 is None:
+            raise ConfigError("pose0: the decoupled plant's pose variables need a start "
+                              "(the pose of x0)")
+        v, i, w = limits["v_max_V"], limits["i_max_A"], limits["omega_max_rad_s"]
+        ik = None
+        if path is not None and not plant.measures_pose:
+            from .. import kinematics as kin
+
+            ik = kin.model(plant.params).ik
+        xs, us, Ts, Ss, Ws, Zs, meas, poses = [], [], [], [], [], [], [], []
+        x_k, T_k = opti.variable(nx), opti.variable()
+        S_k = opti.variable() if path is not None else None
+        for k in range(n + 1):  # node k, then interval k: the order fatrop reads
+            xs.append(x_k)
+            Ts.append(T_k)
+            if k == 0:
+                fixed = [j for j in range(nx) if j not in free_start]
+                opti.subject_to(x_k[fixed] == ca.DM(x0[fixed]))
+                opti.subject_to(T_k >= 0)
+                if S_k is not None:
+                    opti.subject_to(S_k == 0)
+            if k == n and goal is not None:
+                fixed = [j for j in range(nx) if j not in free_goal]
+                opti.subject_to(x_k[fixed] == ca.DM(goal[fixed]))
+            if S_k is not None:
+                Ss.append(S_k)
+                p_k = path(S_k)
+                poses.append(p_k)
+                if plant.measures_pose:
+                    opti.subject_to(x_k[0:3] == p_k)
+                else:  # the joint angles of the path's pose in the working mode
+                    d = x_k[0:3] / plant.gear_ratio - ik(pose=p_k, mode=ca.DM(
+                        plant.settings["mode"]))["theta"]
+                    opti.subject_to(ca.atan2(ca.sin(d), ca.cos(d)) == 0)
+                if k == n:
+                    opti.subject_to(S_k == 1)
+            u_k = opti.variable(3) if k < n else None
+            # the current of the interval the node starts (with drive='current'; the last
+            # node's is not a variable of its stage: zero, and unconstrained)
+            m_k = self.meas_f(x_k, u_k if u_k is not None else ca.DM.zeros(3))
+            meas.append(m_k if u_k is not None or drive == "voltage"
+                        else ca.vertcat(m_k[0:6], us[-1]))
+            if drive == "voltage":
+                if u_k is not None:
+                    opti.subject_to(opti.bounded(-v, u_k, v))
+                opti.subject_to(opti.bounded(-i, m_k[6:9], i))
+            elif u_k is not None:
+                opti.subject_to(opti.bounded(-i, u_k, i))
+            opti.subject_to(opti.bounded(-w, m_k[3:6], w))
+            if k == n:
+                break
+            us.append(u_k)
+            Z = opti.variable(nx, degree) if method == "collocation" else None
+            W_k = opti.variable() if S_k is not None else None
+            dt = T_k / n
+            if method == "shooting":
+                x_end = self.stage(x_k, u_k, dt)
+            else:
+                defect, x_end = self.stage(x_k, Z, u_k, dt)
+                opti.subject_to(defect == 0)
+                Zs.append(Z)
+            if W_k is not None:
+                Ws.append(W_k)
+                opti.subject_to(W_k >= 0)
+            x_next, T_next = opti.variable(nx), opti.variable()
+            opti.subject_to(x_next == x_end)
+            opti.subject_to(T_next == T_k)
+            if S_k is not None:
+                S_next = opti.variable()
+                opti.subject_to(S_next == S_k + W_k)
+                S_k = S_next
+            x_k, T_k = x_next, T_next
+        self._xs, self._us, self._Ts, self._Ss, self._Ws, self._Z = xs, us, Ts, Ss, Ws, Zs
+        self.X, self.U = ca.horzcat(*xs), ca.horzcat(*us)
+        self.T = Ts[0]
+        self.dt = self.T / n
+        self.S = ca.horzcat(*Ss) if Ss else None
+        self.W = ca.horzcat(*Ws) if Ws else None
+        self.measurement = ca.horzcat(*meas)
+        omega = self.measurement[3:6, :]
+        if drive == "voltage":
+            self._bounds = {"v_max_V": (self.U, v), "i_max_A": (self.measurement[6:9, :], i),
+                            "omega_max_rad_s": (omega, w)}
+        else:
+            self._bounds = {"i_max_A": (self.U, i), "omega_max_rad_s": (omega, w)}
+        opti.set_initial(xs[0], x0)
+        for T_k in Ts:
+            opti.set_initial(T_k, duration_guess_s)
+
+        if plant.measures_pose:
+            self.pose = self.X[0:3, :]
+        elif path is not None:
+            self.pose = ca.horzcat(*poses)
+        elif not pose:
+            self.pose = ca.DM.zeros(3, n + 1)
+        else:  # the pose is not a state: variables whose IK gives the joint angles
+            self.pose = opti.variable(3, n + 1)
+            tie_pose_to_joints(opti, plant, self.pose, self.X[0:3, :])
+            opti.set_initial(self.pose, np.tile(np.asarray(pose0, float)[:, None], n + 1))
+
+    # -- the model ---------------------------------------------------------------------
+
+    def _rhs(self):
+        """The continuous right-hand side ``f(x, u)`` of the drive's model, SX."""
+        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", 3)
+        if self.drive == "voltage":
+            xdot = self.plant.rhs(x, ca.vertcat(u, ca.DM.zeros(3)))
+        else:
+            full = self.plant.rhs(ca.vertcat(x, u), ca.DM.zeros(6))
+            xdot = full[0:6]
+        return ca.Function("free_time_rhs", [x, u], [xdot], ["x", "u"], ["xdot"])
+
+    def _stage_function(self):
+        """One interval: ``step(x, u, dt) -> x_next`` (shooting) or ``(x, Z, u, dt) ->
+        (defects, x_end)`` (collocation), an SX Function."""
+        nx = self.nx
+        x, u, dt = ca.SX.sym("x", nx), ca.SX.sym("u", 3), ca.SX.sym("dt")
+        if self.method == "shooting" and self.linear:
+            A, B = _motor_matrices(self.plant, self.drive)
+            m = A.shape[0]
+            aug = ca.SX.zeros(m + 1, m + 1)
+            aug[:m, :m], aug[:m, m] = ca.DM(A) * dt, ca.DM(B) * dt
+            E = expm_sx(aug, self.squarings)
+            Ad, Bd = E[:m, :m], E[:m, m]
+            # the state is (angles, speeds[, currents]) by kind: motor j at j, j + 3, ...
+            rows = [[j + 3 * r for r in range(m)] for j in range(3)]
+            nxt = ca.SX.zeros(nx)
+            for j in range(3):
+                nxt[rows[j]] = Ad @ x[rows[j]] + Bd * u[j]
+            return ca.Function("free_time_zoh", [x, u, dt], [nxt], ["x", "u", "dt"],
+                               ["x_next"])
+        f = self._rhs()
+        if self.method == "shooting":
+            h = dt / self.substeps
+            xk = x
+            for _ in range(self.substeps):  # classical RK4, as the simulator's
+                k1 = f(xk, u)
+                k2 = f(xk + h / 2 * k1, u)
+                k3 = f(xk + h / 2 * k2, u)
+                k4 = f(xk + h * k3, u)
+                xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            return ca.Function("free_time_rk4", [x, u, dt], [xk], ["x", "u", "dt"],
+                               ["x_next"])
+        d = self.degree
+        tau = np.append(0.0, ca.collocation_points(d, "radau"))
+        C = np.zeros((d + 1, d + 1))  # C[r, j]: derivative of basis r at point j
+        for r in range(d + 1):
+            others = [tau[q] for q in range(d + 1) if q != r]
+            poly = np.poly1d(others, r=True) / np.prod([tau[r] - q for q in others])
+            C[r] = np.polyder(poly)(tau)
+        Z = ca.SX.sym("Z", nx, d)
+        pts = ca.horzcat(x, Z)
+        defects = [pts @ ca.DM(C[:, j]) - dt * f(Z[:, j - 1], u) for j in range(1, d + 1)]
+        return ca.Function("free_time_radau", [x, Z, u, dt],
+                           [ca.vertcat(*defects), Z[:, d - 1]],
+                           ["x", "Z", "u", "dt"], ["defect", "x_end"])
+
+    def _measure_function(self):
+        """``measure(x, u) -> (theta_m, omega_m, i)`` (9), SX."""
+        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", 3)
+        if self.linear:
+            m = x if self.drive == "voltage" else ca.vertcat(x, u)
+        else:
+            full = x if self.drive == "voltage" else ca.vertcat(x, u)
+            y = self.plant.output(full, ca.DM.zeros(6))
+            m = y[3:12]
+        return ca.Function("free_time_measure", [x, u], [m], ["x", "u"], ["measurement"])
+
+    # -- solving -----------------------------------------------------------------------
+
+    def initial_guess(self, states, inputs, duration_s, progress=None, poses=None):
+        """Start the solver from a trajectory: states (n + 1, nx), inputs (n, 3), a
+        duration, and the progress (n + 1,) and poses (n + 1, 3) where the problem has
+        them.  Collocation points start on the straight line between the nodes."""
+        states, inputs = np.asarray(states, float), np.asarray(inputs, float)
+        for k, x in enumerate(self._xs):
+            self.opti.set_initial(x, states[k])
+        for k, u in enumerate(self._us):
+            self.opti.set_initial(u, inputs[k])
+        for T_k in self._Ts:
+            self.opti.set_initial(T_k, duration_s)
+        if self.method == "collocation":
+            tau = np.asarray(ca.collocation_points(self.degree, "radau"))
+            for k, Z in enumerate(self._Z):
+                self.opti.set_initial(Z, (states[k][:, None] * (1 - tau)
+                                          + states[k + 1][:, None] * tau))
+        if self.S is not None and progress is not None:
+            progress = np.asarray(progress, float)
+            for k, s in enumerate(self._Ss):
+                self.opti.set_initial(s, progress[k])
+            for k, w in enumerate(self._Ws):
+                self.opti.set_initial(w, max(progress[k + 1] - progress[k], 0.0))
+        if poses is not None and not self.plant.measures_pose and self.path is None \
+                and not isinstance(self.pose, ca.DM):
+            self.opti.set_initial(self.pose, np.asarray(poses, float).T)
+
+    def solve(self, solver="ipopt", options=None):
+        """Solve: the transcription is SX throughout, so the NLP is expanded.  Returns
+        (states (n + 1, nx), inputs (n, 3), poses (n + 1, 3), duration_s, cost, stats,
+        active), ``active`` per limit the fraction of its constraints at the bound.
+
+        Raises
+        ------
+        OCPInfeasibleError, OCPSolveError
+        """
+        opts = {"expand": self.expand}
+        if solver == "ipopt" and not self.expand:
+            # the exact Hessian of hundreds of multibody right-hand sides costs, by
+            # colouring, some forty sweeps per iteration; L-BFGS takes fewer seconds
+            # for as many iterations or fewer (measured: 3.8 s against 13 s on 60
+            # intervals of the torque-limited circle)
+            opts["ipopt.hessian_approximation"] = "limited-memory"
+        opts.update(options or {})
+        states, inputs, poses, cost, stats, active = ShootingProblem.solve(self, solver, opts)
+        duration = float(self.opti.debug.value(self.T))
+        if self.linear and self.method == "shooting":
+            scaled = self._norm * duration / self.n / 2.0**self.squarings
+            if scaled > 0.5:  # the Taylor polynomial's accuracy is not guaranteed there
+                raise OCPSolveError(f"the duration {duration:.4g} s is over 4 times "
+                                    "duration_guess_s: solve again from a longer guess",
+                                    stats["status"], stats, active)
+        return states, inputs, poses, duration, cost, stats, active
+
+    def value(self, expr):
+        """The value of an expression at the last solution."""
+        return self.opti.debug.value(expr)
+
+    _active = ShootingProblem._active

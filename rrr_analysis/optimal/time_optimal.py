@@ -1,0 +1,307 @@
+"""The minimum time to traverse a geometric path, with the motors' electrics and limits.
+
+A path is a trajectory object taken as geometry only: ``path(s)`` is its pose at time
+``t0 + s (t1 - t0)``, s in [0, 1], over its span ``(t0, t1)`` (a circle: one revolution;
+a quintic: its motion; sampled poses: their times).  :func:`time_optimal` finds the fastest
+traversal the plant can follow within its voltage, current and speed limits, from rest to
+rest or between given speeds along the path, on :class:`~.continuous.FreeTimeProblem`
+(multiple shooting on the simulator's own step by default).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ConfigError
+from .continuous import FreeTimeProblem
+from .ocp import OCPResult, resolve_limits
+
+__all__ = ["time_optimal", "path_function", "path_span", "TimeOptimalResult",
+           "PAPER_REVOLUTION_S"]
+
+#: the paper's circle: one revolution in 6 s (w = pi/3 rad/s)
+PAPER_REVOLUTION_S = 6.0
+#: samples of a path without a closed form, for its spline
+_PATH_SAMPLES = 2001
+
+
+@dataclass
+class TimeOptimalResult(OCPResult):
+    """An :class:`OCPResult` of :func:`time_optimal`, with the path progress ``progress``
+    (n + 1,) in [0, 1] at the samples and the speeds along the path at the ends, m/s.  A
+    run from a moving start cannot be played back (the simulator starts at rest)."""
+
+    progress: np.ndarray = None
+    start_speed_m_s: float = 0.0
+    end_speed_m_s: float = 0.0
+
+    def playback(self):
+        if self.start_speed_m_s != 0.0:
+            raise ConfigError(f"start_speed_m_s = {self.start_speed_m_s!r}: the simulator "
+                              "starts at rest, so a moving start cannot be played back")
+        return super().playback()
+
+
+def path_span(path, span_s=None) -> tuple:
+    """The span (t0, t1), s, of a trajectory taken as a path: ``span_s``, else one
+    revolution of a :class:`~rrr_analysis.trajectories.CircleTrajectory`, the motion of a
+    :class:`~rrr_analysis.trajectories.QuinticTrajectory`, the sample times of a
+    :class:`~rrr_analysis.trajectories.SampledTrajectory`, or ``(0, path.duration_s)``.
+
+    Raises
+    ------
+    ConfigError
+        For an object without ``sample(t)``, or no span to take.
+    """
+    from ..trajectories import CircleTrajectory, QuinticTrajectory, SampledTrajectory
+
+    if not callable(getattr(path, "sample", None)):
+        raise ConfigError(f"path = {path!r}: expected a trajectory object (with sample(t))")
+    if span_s is None:
+        if isinstance(path, CircleTrajectory):
+            if path.omega_rad_s == 0:
+                raise ConfigError("path: a circle with omega_rad_s = 0 does not move")
+            span_s = (0.0, 2 * np.pi / abs(path.omega_rad_s))
+        elif isinstance(path, QuinticTrajectory):
+            span_s = (path.t_start_s, path.t_start_s + path.duration_s)
+        elif isinstance(path, SampledTrajectory):
+            span_s = (path.t_s[0], path.t_s[-1])
+        elif isinstance(getattr(path, "duration_s", None), (int, float)):
+            span_s = (0.0, float(path.duration_s))
+        else:
+            raise ConfigError(f"path = {path!r}: give span_s = (t0, t1), the part of it to "
+                              "take as the path")
+    try:
+        t0, t1 = (float(v) for v in span_s)
+    except (TypeError, ValueError):
+        raise ConfigError(f"span_s = {span_s!r}: expected (t0, t1), s") from None
+    if not (np.isfinite(t0) and np.isfinite(t1) and t1 > t0):
+        raise ConfigError(f"span_s = {span_s!r}: expected finite t0 < t1, s")
+    return t0, t1
+
+
+def path_function(path, span_s=None) -> ca.Function:
+    """``path(s) -> pose`` (m, m, rad), s in [0, 1], as a CasADi Function: closed form
+    (SX) for a circle and a quintic, else a cubic B-spline through
+    :data:`_PATH_SAMPLES` samples of the trajectory over its span."""
+    from ..trajectories import CircleTrajectory, QuinticTrajectory
+
+    t0, t1 = path_span(path, span_s)
+    s = ca.SX.sym("s")
+    t = t0 + s * (t1 - t0)
+    if isinstance(path, CircleTrajectory):
+        w, r = path.omega_rad_s, path.radius_m
+        pose = ca.vertcat(path.centre_m[0] + r * ca.cos(w * t),
+                          path.centre_m[1] + r * ca.sin(w * t), path.phi_rad)
+    elif isinstance(path, QuinticTrajectory) and t0 >= path.t_start_s \
+            and t1 <= path.t_start_s + path.duration_s:
+        tau = (t - path.t_start_s) / path.duration_s
+        d = ca.DM(np.asarray(path.goal) - np.asarray(path.start))
+        pose = ca.DM(path.start) + d * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    else:
+        grid = np.linspace(0.0, 1.0, _PATH_SAMPLES)
+        poses = path.sample(t0 + grid * (t1 - t0))[0]
+        spline = ca.interpolant("path_spline", "bspline", [grid], poses.ravel(order="C"))
+        pose = spline(s)
+    return ca.Function("path", [s], [pose], ["s"], ["pose"])
+
+
+def _speed_profile(a, b):
+    """Coefficients (highest first) of the quintic s(tau) on [0, 1] from 0 to 1 with
+    slopes a, b and zero curvature at the ends."""
+    M = np.array([[0, 0, 0, 0, 0, 1], [0, 0, 0, 0, 1, 0], [0, 0, 0, 2, 0, 0],
+                  [1, 1, 1, 1, 1, 1], [5, 4, 3, 2, 1, 0], [20, 12, 6, 2, 0, 0]], float)
+    return np.linalg.solve(M, [0.0, a, 0.0, 1.0, b, 0.0])
+
+
+def _guess(plant, path_f, n, duration_s, sd0, sd1, drive="voltage"):
+    """States, inputs, progress and poses of a traversal of the path in ``duration_s``
+    along a smooth progress profile, by the inverse dynamics (La di/dt neglected)."""
+    from .. import kinematics as kin
+
+    tau = np.linspace(0.0, 1.0, n + 1)
+    c = _speed_profile(sd0 * duration_s, sd1 * duration_s)
+    s = np.polyval(c, tau)
+    sd = np.polyval(np.polyder(c), tau) / duration_s
+    sdd = np.polyval(np.polyder(c, 2), tau) / duration_s**2
+    sym = ca.SX.sym("s")
+    p = path_f(sym)
+    dp = ca.jacobian(p, sym)
+    f = ca.Function("path_rates", [sym], [p, dp, ca.jacobian(dp, sym)])
+    P, dP, ddP = (np.asarray(v).reshape(3, -1).T for v in f.map(n + 1)(s))
+    vel = dP * sd[:, None]
+    acc = ddP * sd[:, None] ** 2 + dP * sdd[:, None]
+    mot, N = plant.params.motor, plant.gear_ratio
+    if plant.measures_pose:
+        pts = [plant.operating_point(P[k], vel[k], acc[k]) for k in range(n + 1)]
+        x = np.array([q[0] for q in pts])
+        V = np.array([q[1][:3] for q in pts])
+        i = x[:, 6:9]
+        states = x if drive == "voltage" else x[:, :6]
+    else:
+        th, thd, thdd = kin.actuator_trajectory(P, vel, acc, params=plant.params,
+                                                mode=plant.settings["mode"])
+        w = N * thd
+        i = (mot.J * N * thdd + mot.b * w) / mot.Kt
+        V = mot.Ra * i + mot.Kb * w
+        states = np.hstack([N * th, w, i]) if drive == "voltage" else np.hstack([N * th, w])
+    inputs = (V if drive == "voltage" else i)[:-1]
+    return states, inputs, s, P
+
+
+def _guess_duration(plant, path_f, n, lim, drive):
+    """The shortest duration at which the rest-to-rest guess of :func:`_guess` keeps
+    within the limits: its currents scale as a / T^2 + b / T (inertia and Coriolis terms,
+    friction), speeds as 1 / T, voltages as Ra i + Kb w."""
+    mot = plant.params.motor
+    x1 = _guess(plant, path_f, n, 1.0, 0.0, 0.0)[0]
+    x2 = _guess(plant, path_f, n, 2.0, 0.0, 0.0)[0]
+    w1 = x1[:, 3:6]
+    i1, i2 = x1[:, 6:9], x2[:, 6:9]
+    # i1 = a + b, i2 = a / 4 + b / 2, per sample and motor
+    a = np.linalg.solve(np.array([[1.0, 1.0], [0.25, 0.5]]),
+                        np.stack([i1.ravel(), i2.ravel()]))
+    T = np.geomspace(1e-4, 1e3, 1401)[:, None]
+    i_T = a[0] / T**2 + a[1] / T
+    w_T = w1.ravel() / T
+    worst = np.max(np.abs(i_T), axis=1) / lim["i_max_A"]
+    worst = np.maximum(worst, np.max(np.abs(w_T), axis=1) / lim["omega_max_rad_s"])
+    if drive == "voltage":
+        V_T = mot.Ra * i_T + mot.Kb * w_T
+        worst = np.maximum(worst, np.max(np.abs(V_T), axis=1) / lim["v_max_V"])
+    over = np.flatnonzero(worst > 1)
+    k = over[-1] + 1 if over.size else 0
+    return float(T[min(k, len(T) - 1), 0])
+
+
+def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt", *,
+                 start_speed_m_s=0.0, end_speed_m_s=0.0, span_s=None, method="shooting",
+                 substeps=None, options=None) -> TimeOptimalResult:
+    """The minimum time to traverse a geometric path, with the motors' electrical dynamics
+    and their voltage, current and speed limits (free final time).
+
+    The path is the trajectory's pose at ``t0 + s (t1 - t0)``, s in [0, 1] (see
+    :func:`path_span`): the paper's circle as a path is one revolution.  The pose at every
+    sample lies on the path, at a progress s that never goes back.  The motion starts and
+    ends at rest (zero velocity and current) unless a speed along the path is given; a
+    moving end's currents are free.
+
+    Parameters
+    ----------
+    path : trajectory object
+        Anything with ``sample(t)``: :class:`~rrr_analysis.trajectories.CircleTrajectory`,
+        :class:`~rrr_analysis.trajectories.QuinticTrajectory`,
+        :class:`~rrr_analysis.trajectories.SampledTrajectory`, ...
+    plant : Plant, optional
+        Default: the decoupled plant on the paper's robot (the scenarios' default model).
+    limits : dict, optional
+        Any of ``v_max_V`` (default: the scenarios' 24 V), ``i_max_A``,
+        ``omega_max_rad_s`` (the motor's), see :func:`~.ocp.resolve_limits`.
+    n_intervals : int
+        Equal intervals of the traversal; the voltages are held over each.
+    solver : {'ipopt', 'fatrop'}
+    start_speed_m_s, end_speed_m_s : float
+        The platform's speed along the path (its translational speed) at the ends, m/s.
+    span_s : (float, float), optional
+        The part of the trajectory taken as the path, s.
+    method : {'shooting', 'collocation'}
+        See :mod:`.continuous`.  Shooting (default) steps exactly as the simulator does, so
+        the playback reproduces the prediction to rounding; collocation solves the ODE to
+        its accuracy.
+    substeps : int, optional
+        The multibody plant's RK4 substeps per interval (default: enough for
+        :data:`~rrr_analysis.dynamics.RK4_SUBSTEP_S` at the first guess); the playback runs
+        with the same.
+    options : dict, optional
+        Options for the NLP solver (``casadi.Opti.solver``).
+
+    Returns
+    -------
+    TimeOptimalResult
+        ``duration_s`` (= ``cost``): the minimum time, s; ``voltage`` held over each of
+        the ``n_intervals`` intervals of ``duration_s / n_intervals``.
+
+    Raises
+    ------
+    ConfigError
+        For a path that is not a trajectory, a bad ``n_intervals``, speed or limit.
+    UnreachablePoseError
+        When the path leaves the workspace.
+    OCPInfeasibleError, OCPSolveError
+        When no traversal within the limits exists (e.g. a start speed the limits cannot
+        brake) or the solver fails, with its status and the limits at their bound.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> res = rrr.optimal.time_optimal(rrr.CircleTrajectory(), n_intervals=50)  # doctest: +SKIP
+    >>> 6.0 / res.duration_s  # how much faster than the paper's revolution  # doctest: +SKIP
+    """
+    from .. import kinematics as kin
+    from ..dynamics import make_plant
+    from ..scenarios import ControlSettings, Scenario
+    from ..trajectories import SampledTrajectory
+
+    t0, t1 = path_span(path, span_s)
+    if isinstance(n_intervals, bool) or not isinstance(n_intervals, (int, np.integer)) \
+            or n_intervals < 1:
+        raise ConfigError(f"n_intervals = {n_intervals!r}: expected a whole number >= 1")
+    n = int(n_intervals)
+    speeds = {}
+    for name, value in (("start_speed_m_s", start_speed_m_s), ("end_speed_m_s",
+                                                                end_speed_m_s)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                or not np.isfinite(value) or value < 0:
+            raise ConfigError(f"{name} = {value!r}: expected a number >= 0, m/s")
+        speeds[name] = float(value)
+    plant = plant if plant is not None else make_plant("decoupled")
+    lim = resolve_limits(limits, plant.params.motor, ControlSettings().v_max_V)
+    path_f = path_function(path, (t0, t1))
+
+    # the path must be inside the workspace (raises UnreachablePoseError if not)
+    grid = np.linspace(0.0, 1.0, 401)
+    kin.inverse_kinematics(np.asarray(path_f.map(len(grid))(grid)).T, plant.params,
+                           plant.settings["mode"])
+    s = ca.SX.sym("s")
+    tangent = ca.Function("tangent", [s], [ca.jacobian(path_f(s), s)])
+    sd = []
+    for name, at in (("start_speed_m_s", 0.0), ("end_speed_m_s", 1.0)):
+        dp = np.asarray(tangent(at)).ravel()
+        v = speeds[name]
+        if v > 0 and np.hypot(dp[0], dp[1]) < 1e-12:
+            raise ConfigError(f"{name} = {v!r}: the path does not translate at its "
+                              f"{'start' if at == 0 else 'end'}")
+        sd.append(v / np.hypot(dp[0], dp[1]) if v > 0 else 0.0)
+
+    T_guess = _guess_duration(plant, path_f, n, lim, "voltage")
+    states, inputs, progress, poses = _guess(plant, path_f, n, T_guess, sd[0], sd[1])
+    x0, goal = states[0].copy(), states[-1].copy()
+    currents = [6, 7, 8]
+    if sd[0] == 0:
+        x0[currents] = 0.0
+    if sd[1] == 0:
+        goal[currents] = 0.0
+    prob = FreeTimeProblem(plant, n, x0, lim, goal=goal,
+                           free_start=currents if sd[0] > 0 else (),
+                           free_goal=currents if sd[1] > 0 else (), method=method,
+                           substeps=substeps, duration_guess_s=T_guess, path=path_f)
+    # a goal on the path's last pose: its joint angles modulo whole turns are the path's;
+    # the goal's angles are left to the path constraint (which wraps) on the decoupled plant
+    prob.initial_guess(states, inputs, T_guess, progress, poses)
+    prob.opti.minimize(prob.T / T_guess)  # scaled: of order one for the solver's tolerance
+    X, V, P, T, _, stats, active = prob.solve(solver, options)
+    S = np.asarray(prob.value(prob.S)).ravel()
+    t = np.linspace(0.0, T, n + 1)
+    sc = Scenario(dt_s=T / n, duration_s=T,
+                  trajectory=SampledTrajectory(tuple(t), tuple(map(tuple, P))),
+                  initial_pose=tuple(P[0]), plant=plant.name, gear_ratio=plant.gear_ratio,
+                  substeps=prob.substeps if plant.measures_pose else None,
+                  key="time-optimal").replace(**{"control.v_max_V": lim["v_max_V"]})
+    return TimeOptimalResult(t=t, voltage=V, state=X, pose=P, duration_s=T, cost=T,
+                             stats=stats, limits=lim, active=active, scenario=sc, plant=plant,
+                             name="TIME-OPTIMAL", progress=S,
+                             start_speed_m_s=speeds["start_speed_m_s"],
+                             end_speed_m_s=speeds["end_speed_m_s"])
