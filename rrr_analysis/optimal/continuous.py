@@ -192,8 +192,16 @@ class FreeTimeProblem:
 
             ik = kin.model(plant.params).ik
         xs, us, Ts, Ss, Ws, Zs, meas, poses = [], [], [], [], [], [], [], []
-        x_k, T_k = opti.variable(nx), opti.variable()
-        S_k = opti.variable() if path is not None else None
+        ns = nx + 1 + (path is not None)  # a node's states: x, T[, S]
+        nc = 3 + (nx * degree if method == "collocation" else 0) + (path is not None)
+        nodes, intervals = [], []
+
+        def node():
+            z = opti.variable(ns)
+            nodes.append(z)
+            return z[:nx], z[nx], (z[nx + 1] if path is not None else None)
+
+        x_k, T_k, S_k = node()
         for k in range(n + 1):  # node k, then interval k: the order fatrop reads
             xs.append(x_k)
             Ts.append(T_k)
@@ -218,7 +226,12 @@ class FreeTimeProblem:
                     opti.subject_to(ca.atan2(ca.sin(d), ca.cos(d)) == 0)
                 if k == n:
                     opti.subject_to(S_k == 1)
-            u_k = opti.variable(3) if k < n else None
+            if k < n:  # an interval's controls: u[, Z][, W]
+                c = opti.variable(nc)
+                intervals.append(c)
+                u_k = c[:3]
+            else:
+                u_k = None
             # the current of the interval the node starts (with drive='current'; the last
             # node's is not a variable of its stage: zero, and unconstrained)
             m_k = self.meas_f(x_k, u_k if u_k is not None else ca.DM.zeros(3))
@@ -234,8 +247,9 @@ class FreeTimeProblem:
             if k == n:
                 break
             us.append(u_k)
-            Z = opti.variable(nx, degree) if method == "collocation" else None
-            W_k = opti.variable() if S_k is not None else None
+            Z = ca.reshape(c[3:3 + nx * degree], nx, degree) if method == "collocation" \
+                else None
+            W_k = c[nc - 1] if S_k is not None else None
             dt = T_k / n
             if method == "shooting":
                 x_end = self.stage(x_k, u_k, dt)
@@ -246,15 +260,10 @@ class FreeTimeProblem:
             if W_k is not None:
                 Ws.append(W_k)
                 opti.subject_to(W_k >= 0)
-            x_next, T_next = opti.variable(nx), opti.variable()
-            opti.subject_to(x_next == x_end)
-            opti.subject_to(T_next == T_k)
-            if S_k is not None:
-                S_next = opti.variable()
-                opti.subject_to(S_next == S_k + W_k)
-                S_k = S_next
-            x_k, T_k = x_next, T_next
-        self._xs, self._us, self._Ts, self._Ss, self._Ws, self._Z = xs, us, Ts, Ss, Ws, Zs
+            z_next = ca.vertcat(x_end, T_k, *([S_k + W_k] if S_k is not None else []))
+            x_k, T_k, S_k = node()
+            opti.subject_to(nodes[-1] == z_next)  # the gap: one constraint per interval
+        self._nodes, self._intervals, self._Z = nodes, intervals, Zs
         self.X, self.U = ca.horzcat(*xs), ca.horzcat(*us)
         self.T = Ts[0]
         self.dt = self.T / n
@@ -267,9 +276,7 @@ class FreeTimeProblem:
                             "omega_max_rad_s": (omega, w)}
         else:
             self._bounds = {"i_max_A": (self.U, i), "omega_max_rad_s": (omega, w)}
-        opti.set_initial(xs[0], x0)
-        for T_k in Ts:
-            opti.set_initial(T_k, duration_guess_s)
+        self.initial_guess(np.tile(x0, (n + 1, 1)), np.zeros((n, 3)), duration_guess_s)
 
         if plant.measures_pose:
             self.pose = self.X[0:3, :]
@@ -357,23 +364,22 @@ class FreeTimeProblem:
         duration, and the progress (n + 1,) and poses (n + 1, 3) where the problem has
         them.  Collocation points start on the straight line between the nodes."""
         states, inputs = np.asarray(states, float), np.asarray(inputs, float)
-        for k, x in enumerate(self._xs):
-            self.opti.set_initial(x, states[k])
-        for k, u in enumerate(self._us):
-            self.opti.set_initial(u, inputs[k])
-        for T_k in self._Ts:
-            self.opti.set_initial(T_k, duration_s)
-        if self.method == "collocation":
-            tau = np.asarray(ca.collocation_points(self.degree, "radau"))
-            for k, Z in enumerate(self._Z):
-                self.opti.set_initial(Z, (states[k][:, None] * (1 - tau)
-                                          + states[k + 1][:, None] * tau))
-        if self.S is not None and progress is not None:
-            progress = np.asarray(progress, float)
-            for k, s in enumerate(self._Ss):
-                self.opti.set_initial(s, progress[k])
-            for k, w in enumerate(self._Ws):
-                self.opti.set_initial(w, max(progress[k + 1] - progress[k], 0.0))
+        has_path = self.path is not None
+        if has_path:
+            progress = np.linspace(0.0, 1.0, self.n + 1) if progress is None \
+                else np.asarray(progress, float)
+        for k, z in enumerate(self._nodes):
+            self.opti.set_initial(z, np.r_[states[k], duration_s,
+                                           [progress[k]] if has_path else []])
+        tau = np.asarray(ca.collocation_points(self.degree, "radau"))
+        for k, c in enumerate(self._intervals):
+            parts = [inputs[k]]
+            if self.method == "collocation":  # on the straight line between the nodes
+                parts.append((states[k][:, None] * (1 - tau)
+                              + states[k + 1][:, None] * tau).ravel(order="F"))
+            if has_path:
+                parts.append([max(progress[k + 1] - progress[k], 0.0)])
+            self.opti.set_initial(c, np.concatenate(parts))
         if poses is not None and not self.plant.measures_pose and self.path is None \
                 and not isinstance(self.pose, ca.DM):
             self.opti.set_initial(self.pose, np.asarray(poses, float).T)
