@@ -47,7 +47,8 @@ def test_the_time_optimal_circle_plays_back_as_predicted_within_the_limits(circl
 
 
 def test_a_tighter_current_limit_takes_longer(circle):
-    slow = time_optimal(rrr.CircleTrajectory(), n_intervals=50, limits={"i_max_A": 3.0})
+    slow = time_optimal(rrr.CircleTrajectory(), n_intervals=N_CIRCLE,
+                        limits={"i_max_A": 3.0})
     assert slow.duration_s > circle.duration_s * 1.2  # about sqrt(2) with half the current
     assert np.max(np.abs(slow.playback().current)) <= 3.0 * (1 + 1e-6)
 
