@@ -24,10 +24,22 @@ electrics; ``drive='current'`` drops the electrics (ideal current amplifiers: th
 are the inputs, La = 0 and no voltage limit), the torque-limited problem of path
 parametrization (TOPP) methods, |N Kt i| <= N Kt i_max at each joint.
 
-Every constraint and variable is declared interval by interval, in time order (states of
-node k, inputs of interval k, the interval's dynamics, then node k + 1), with the
-duration and the path progress carried as states (``T_{k+1} = T_k``,
-``s_{k+1} = s_k + w_k``), which is the form fatrop's structure detection asks for.
+Every constraint and variable is declared interval by interval, in time order: node k's
+states (x, the duration T[, the path progress s]) as one variable, its constraints, then
+interval k's controls (u[, the collocation states][, the progress increment w]) as one
+variable, the interval's constraints, and one gap constraint ``z_{k+1} = F(z_k, c_k)``
+(``T_{k+1} = T_k``, ``s_{k+1} = s_k + w_k``): the form fatrop's structure detection asks
+for.  It still refuses it ("constraint found depending on a state of the previous
+interval"), which surfaces as an :class:`~.ocp.OCPSolveError`; IPOPT is the solver.
+
+Solving: the decoupled plant's NLP is expanded into scalar expressions (exact Hessian).
+The multibody plant's is not (its expansion with second derivatives does not fit in
+memory at 200 intervals): each interval calls one SX Function, and IPOPT runs with an
+L-BFGS Hessian (the exact one costs, by colouring, some forty sweeps through every
+interval per iteration).  Measured (one core): the torque-limited half circle on 60
+intervals, 3.8 s with L-BFGS against 13 s exact; the multibody circle with electrics on
+50 intervals, 22 s exact.  The multibody problems are therefore minutes, not seconds, at
+200 intervals.
 """
 
 from __future__ import annotations

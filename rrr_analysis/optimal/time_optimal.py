@@ -201,7 +201,10 @@ def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt",
         Any of ``v_max_V`` (default: the scenarios' 24 V), ``i_max_A``,
         ``omega_max_rad_s`` (the motor's), see :func:`~.ocp.resolve_limits`.
     n_intervals : int
-        Equal intervals of the traversal; the voltages are held over each.
+        Equal intervals of the traversal; the voltages are held over each.  Intervals much
+        longer than the electrical time constant La / Ra (0.25 ms) converge poorly: on
+        the decoupled circle (23 ms), 100 and 200 intervals take 20-45 IPOPT iterations,
+        50 took 209 and at ``i_max_A = 3`` did not converge.
     solver : {'ipopt', 'fatrop'}
     start_speed_m_s, end_speed_m_s : float
         The platform's speed along the path (its translational speed) at the ends, m/s.
@@ -209,8 +212,12 @@ def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt",
         The part of the trajectory taken as the path, s.
     method : {'shooting', 'collocation'}
         See :mod:`.continuous`.  Shooting (default) steps exactly as the simulator does, so
-        the playback reproduces the prediction to rounding; collocation solves the ODE to
-        its accuracy.
+        the playback reproduces the prediction to the solver's tolerance (measured on the
+        decoupled circle: 9e-9 m on 100 intervals, 6e-10 m on 200); collocation solves
+        the ODE to its accuracy (1.5e-8 m there; 8e-6 m for the multibody circle on 50
+        intervals).  On the multibody plant shooting needs RK4 substeps of 0.5 ms, about
+        20 right-hand sides per interval: use collocation there (minutes at 200
+        intervals, see :mod:`.continuous`).
     substeps : int, optional
         The multibody plant's RK4 substeps per interval (default: enough for
         :data:`~rrr_analysis.dynamics.RK4_SUBSTEP_S` at the first guess); the playback runs
