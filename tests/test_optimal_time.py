@@ -120,7 +120,8 @@ def test_the_torque_limited_circle_agrees_with_toppra():
                            method="collocation", duration_guess_s=T_guess, path=path_f)
     prob.initial_guess(X, U, T_guess, S)
     prob.opti.minimize(prob.T / T_guess)
-    T_ocp = prob.solve()[3]
+    # L-BFGS: 4 s against 13 s with the exact Hessian, here (not on the electrics)
+    T_ocp = prob.solve(options={"ipopt.hessian_approximation": "limited-memory"})[3]
 
     # the currents that give an acceleration: the model is affine in them
     x = ca.SX.sym("x", 9)

@@ -32,14 +32,15 @@ variable, the interval's constraints, and one gap constraint ``z_{k+1} = F(z_k, 
 for.  It still refuses it ("constraint found depending on a state of the previous
 interval"), which surfaces as an :class:`~.ocp.OCPSolveError`; IPOPT is the solver.
 
-Solving: the decoupled plant's NLP is expanded into scalar expressions (exact Hessian).
-The multibody plant's is not (its expansion with second derivatives does not fit in
-memory at 200 intervals): each interval calls one SX Function, and IPOPT runs with an
-L-BFGS Hessian (the exact one costs, by colouring, some forty sweeps through every
-interval per iteration).  Measured (one core): the torque-limited half circle on 60
-intervals, 3.8 s with L-BFGS against 13 s exact; the multibody circle with electrics on
-50 intervals, 22 s exact.  The multibody problems are therefore minutes, not seconds, at
-200 intervals.
+Solving: the decoupled plant's NLP is expanded into scalar expressions.  The multibody
+plant's is not (expanded with its second derivatives it does not fit in memory at 200
+intervals): each interval calls one SX Function.  Its exact Hessian costs, by colouring,
+some forty sweeps through every interval per iteration.  Measured (one core): the
+multibody circle with electrics, collocation on 50 intervals, 22 s (111 iterations); the
+torque-limited half circle on 60 intervals, 13 s.  IPOPT's L-BFGS Hessian
+(``options={"ipopt.hessian_approximation": "limited-memory"}``) takes that one to 3.8 s,
+but on the circle with electrics it wandered to a false "infeasible" on 50 intervals and
+did not finish within 15 minutes on 200: the exact Hessian stays the default.
 """
 
 from __future__ import annotations
@@ -406,12 +407,6 @@ class FreeTimeProblem:
         OCPInfeasibleError, OCPSolveError
         """
         opts = {"expand": self.expand}
-        if solver == "ipopt" and not self.expand:
-            # the exact Hessian of hundreds of multibody right-hand sides costs, by
-            # colouring, some forty sweeps per iteration; L-BFGS takes fewer seconds
-            # for as many iterations or fewer (measured: 3.8 s against 13 s on 60
-            # intervals of the torque-limited circle)
-            opts["ipopt.hessian_approximation"] = "limited-memory"
         opts.update(options or {})
         states, inputs, poses, cost, stats, active = ShootingProblem.solve(self, solver, opts)
         duration = float(self.opti.debug.value(self.T))
