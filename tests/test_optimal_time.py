@@ -187,13 +187,19 @@ def test_a_moving_start_is_not_played_back():
 
 @pytest.mark.slow
 def test_the_multibody_circle_plays_back():
-    """Slow: the multibody transcription is differentiated on CasADi's virtual machine."""
-    res = time_optimal(rrr.CircleTrajectory(), rrr.make_plant("multibody"), n_intervals=50,
+    """Slow (about 75 s): the multibody transcription is differentiated on CasADi's
+    virtual machine.  Collocation solves the ODE, not the simulator's RK4: the pose agrees
+    (measured 9e-8 m), the currents at the samples less well (the 0.25 ms electrical mode
+    within 2 ms intervals: 6.54 A played back against the 6 A limit)."""
+    res = time_optimal(rrr.CircleTrajectory(), rrr.make_plant("multibody"), n_intervals=200,
                        method="collocation")
     run = res.playback()
-    assert np.max(np.abs(run.pose - res.pose)) < 1e-4
+    assert np.max(np.abs(run.pose - res.pose)) < 1e-6
     assert np.max(np.abs(run.voltage)) <= 24.0 * (1 + 1e-9)
-    assert res.duration_s < 6.0
+    assert np.max(np.abs(res.state[:, 6:9])) <= 6.0 * (1 + 1e-6)
+    assert np.max(np.abs(run.current)) <= 6.0 * 1.15
+    assert res.active["v_max_V"] > 0
+    assert 0.3 < res.duration_s < 0.6  # measured 0.424 s: 14 times the paper's pace
 
 
 @pytest.mark.parametrize("name, dt, x_start", [

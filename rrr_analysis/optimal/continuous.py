@@ -35,12 +35,14 @@ interval"), which surfaces as an :class:`~.ocp.OCPSolveError`; IPOPT is the solv
 Solving: the decoupled plant's NLP is expanded into scalar expressions.  The multibody
 plant's is not (expanded with its second derivatives it does not fit in memory at 200
 intervals): each interval calls one SX Function.  Its exact Hessian costs, by colouring,
-some forty sweeps through every interval per iteration.  Measured (one core): the
-multibody circle with electrics, collocation on 50 intervals, 22 s (111 iterations); the
-torque-limited half circle on 60 intervals, 13 s.  IPOPT's L-BFGS Hessian
+some forty sweeps through every interval per iteration.  Measured (a shared two-core
+machine): the multibody circle with electrics, collocation on 200 intervals, 75 s (43
+iterations, 0.424 s per revolution); on 50 intervals (8.8 ms, 35 times La / Ra) IPOPT
+ended in "infeasible" after 512 iterations.  The torque-limited half circle on 60
+intervals: 13 s.  IPOPT's L-BFGS Hessian
 (``options={"ipopt.hessian_approximation": "limited-memory"}``) takes that one to 3.8 s,
-but on the circle with electrics it wandered to a false "infeasible" on 50 intervals and
-did not finish within 15 minutes on 200: the exact Hessian stays the default.
+but on the circle with electrics it ended in a false "infeasible" on 50 intervals and did
+not finish within 15 minutes on 200: the exact Hessian stays the default.
 """
 
 from __future__ import annotations

@@ -214,10 +214,12 @@ def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt",
         See :mod:`.continuous`.  Shooting (default) steps exactly as the simulator does, so
         the playback reproduces the prediction to the solver's tolerance (measured on the
         decoupled circle: 9e-9 m on 100 intervals, 6e-10 m on 200); collocation solves
-        the ODE to its accuracy (1.5e-8 m there; 8e-6 m for the multibody circle on 50
+        the ODE to its accuracy (1.5e-8 m there; 9e-8 m for the multibody circle on 200
+        intervals, whose played-back currents at the samples, though, reach 6.54 A
+        against the 6 A limit: the 0.25 ms electrical mode is not resolved by 2 ms
         intervals).  On the multibody plant shooting needs RK4 substeps of 0.5 ms, about
-        20 right-hand sides per interval: use collocation there (minutes at 200
-        intervals, see :mod:`.continuous`).
+        20 right-hand sides per interval: collocation is the practical choice there (75 s
+        on 200 intervals, see :mod:`.continuous`).
     substeps : int, optional
         The multibody plant's RK4 substeps per interval (default: enough for
         :data:`~rrr_analysis.dynamics.RK4_SUBSTEP_S` at the first guess); the playback runs
