@@ -61,6 +61,14 @@ def test_collocation_agrees_with_shooting(circle):
     assert np.max(np.abs(coll.playback().pose - coll.pose)) < 1e-5
 
 
+def test_fatrop_agrees_with_ipopt(circle):
+    """The stages declared in order, fatrop's structure detection accepts the problem."""
+    res = time_optimal(rrr.CircleTrajectory(), n_intervals=N_CIRCLE, solver="fatrop")
+    assert res.stats["solver"] == "fatrop"
+    assert res.duration_s == pytest.approx(circle.duration_s, rel=1e-4)  # measured 1.5e-5
+    assert np.max(np.abs(res.playback().pose - res.pose)) < 1e-6
+
+
 def test_bang_bang_rest_to_rest_matches_the_switching_equation():
     """One motor, La -> 0 (1e-7 H: an electrical time constant of 0.3 us), |V| <= 24 V,
     rest to rest through 1 rad.  With La = 0 the motor is first order,

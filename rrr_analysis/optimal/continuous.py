@@ -24,13 +24,14 @@ electrics; ``drive='current'`` drops the electrics (ideal current amplifiers: th
 are the inputs, La = 0 and no voltage limit), the torque-limited problem of path
 parametrization (TOPP) methods, |N Kt i| <= N Kt i_max at each joint.
 
-Every constraint and variable is declared interval by interval, in time order: node k's
-states (x, the duration T[, the path progress s]) as one variable, its constraints, then
-interval k's controls (u[, the collocation states][, the progress increment w]) as one
-variable, the interval's constraints, and one gap constraint ``z_{k+1} = F(z_k, c_k)``
-(``T_{k+1} = T_k``, ``s_{k+1} = s_k + w_k``): the form fatrop's structure detection asks
-for.  It still refuses it ("constraint found depending on a state of the previous
-interval"), which surfaces as an :class:`~.ocp.OCPSolveError`; IPOPT is the solver.
+Variables and constraints are declared in the order fatrop's structure detection reads:
+node k's states (x, the duration T[, the path progress s]) as one variable, interval k's
+controls (u[, the collocation states][, the progress increment w]) as one, then node
+k + 1's; each interval's gap-closing constraint ``z_{k+1} = F(z_k, c_k)`` (with
+``T_{k+1} = T_k``, ``s_{k+1} = s_k + w_k``) first, then the constraints of the node it
+leaves, and the last node's at the end (no more equality constraints there than it has
+states: a goal replaces the path's end).  fatrop then solves the decoupled circle (at
+``fatrop.tol`` 1e-6; it stops short of 1e-8).
 
 Solving: the decoupled plant's NLP is expanded into scalar expressions.  The multibody
 plant's is not (expanded with its second derivatives it does not fit in memory at 200
@@ -216,8 +217,9 @@ class FreeTimeProblem:
             nodes.append(z)
             return z[:nx], z[nx], (z[nx + 1] if path is not None else None)
 
-        x_k, T_k, S_k = node()
-        for k in range(n + 1):  # node k, then interval k: the order fatrop reads
+        def constrain_node(k, x_k, T_k, S_k, u_k):
+            """Node k's constraints (with interval k's inputs, k < n): the ends, the path,
+            the limits."""
             xs.append(x_k)
             Ts.append(T_k)
             if k == 0:
@@ -233,7 +235,10 @@ class FreeTimeProblem:
                 Ss.append(S_k)
                 p_k = path(S_k)
                 poses.append(p_k)
-                if plant.measures_pose:
+                if k == n and goal is not None and not free_goal & {0, 1, 2}:
+                    pass  # the goal's pose or angles are the path's end already (and
+                    # fatrop counts the equality constraints of a stage)
+                elif plant.measures_pose:
                     opti.subject_to(x_k[0:3] == p_k)
                 else:  # the joint angles of the path's pose in the working mode
                     d = x_k[0:3] / plant.gear_ratio - ik(pose=p_k, mode=ca.DM(
@@ -241,12 +246,6 @@ class FreeTimeProblem:
                     opti.subject_to(ca.atan2(ca.sin(d), ca.cos(d)) == 0)
                 if k == n:
                     opti.subject_to(S_k == 1)
-            if k < n:  # an interval's controls: u[, Z][, W]
-                c = opti.variable(nc)
-                intervals.append(c)
-                u_k = c[:3]
-            else:
-                u_k = None
             # the current of the interval the node starts (with drive='current'; the last
             # node's is not a variable of its stage: zero, and unconstrained)
             m_k = self.meas_f(x_k, u_k if u_k is not None else ca.DM.zeros(3))
@@ -259,9 +258,14 @@ class FreeTimeProblem:
             elif u_k is not None:
                 opti.subject_to(opti.bounded(-i, u_k, i))
             opti.subject_to(opti.bounded(-w, m_k[3:6], w))
-            if k == n:
-                break
-            us.append(u_k)
+
+        # fatrop reads the stages from the order: each interval's gap-closing constraint
+        # first, then the constraints of the node it leaves, the last node's at the end
+        x_k, T_k, S_k = node()
+        for k in range(n):
+            c = opti.variable(nc)  # the interval's controls: u[, Z][, W]
+            intervals.append(c)
+            u_k = c[:3]
             Z = ca.reshape(c[3:3 + nx * degree], nx, degree) if method == "collocation" \
                 else None
             W_k = c[nc - 1] if S_k is not None else None
@@ -270,14 +274,19 @@ class FreeTimeProblem:
                 x_end = self.stage(x_k, u_k, dt)
             else:
                 defect, x_end = self.stage(x_k, Z, u_k, dt)
-                opti.subject_to(defect == 0)
                 Zs.append(Z)
+            z_next = ca.vertcat(x_end, T_k, *([S_k + W_k] if S_k is not None else []))
+            x_n, T_n, S_n = node()
+            opti.subject_to(nodes[-1] == z_next)  # the gap: one constraint per interval
+            if method == "collocation":
+                opti.subject_to(defect == 0)
             if W_k is not None:
                 Ws.append(W_k)
                 opti.subject_to(W_k >= 0)
-            z_next = ca.vertcat(x_end, T_k, *([S_k + W_k] if S_k is not None else []))
-            x_k, T_k, S_k = node()
-            opti.subject_to(nodes[-1] == z_next)  # the gap: one constraint per interval
+            constrain_node(k, x_k, T_k, S_k, u_k)
+            us.append(u_k)
+            x_k, T_k, S_k = x_n, T_n, S_n
+        constrain_node(n, x_k, T_k, S_k, None)
         self._nodes, self._intervals, self._Z = nodes, intervals, Zs
         self.X, self.U = ca.horzcat(*xs), ca.horzcat(*us)
         self.T = Ts[0]
@@ -409,6 +418,9 @@ class FreeTimeProblem:
         OCPInfeasibleError, OCPSolveError
         """
         opts = {"expand": self.expand}
+        if solver == "fatrop":  # it stops short of 1e-8 here ("1" after 34 iterations on
+            # the decoupled circle) and converges at 1e-6
+            opts["fatrop.tol"] = 1e-6
         opts.update(options or {})
         states, inputs, poses, cost, stats, active = ShootingProblem.solve(self, solver, opts)
         duration = float(self.opti.debug.value(self.T))
