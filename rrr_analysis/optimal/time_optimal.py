@@ -297,8 +297,8 @@ def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt",
                            free_start=currents if sd[0] > 0 else (),
                            free_goal=currents if sd[1] > 0 else (), method=method,
                            substeps=substeps, duration_guess_s=T_guess, path=path_f)
-    # a goal on the path's last pose: its joint angles modulo whole turns are the path's;
-    # the goal's angles are left to the path constraint (which wraps) on the decoupled plant
+    # the goal is the path's end: its pose, or its joint angles on the turn the guess
+    # (unwrapped along the path) ends on
     prob.initial_guess(states, inputs, T_guess, progress, poses)
     prob.opti.minimize(prob.T / T_guess)  # scaled: of order one for the solver's tolerance
     X, V, P, T, _, stats, active = prob.solve(solver, options)
