@@ -195,7 +195,7 @@ def test_a_moving_start_is_not_played_back():
 
 @pytest.mark.slow
 def test_the_multibody_circle_plays_back():
-    """Slow (about 75 s): the multibody transcription is differentiated on CasADi's
+    """Slow (about a minute): the multibody transcription is differentiated on CasADi's
     virtual machine.  Collocation solves the ODE, not the simulator's RK4: the pose agrees
     (measured 9e-8 m), the currents at the samples less well (the 0.25 ms electrical mode
     within 2 ms intervals: 6.54 A played back against the 6 A limit)."""

@@ -30,16 +30,19 @@ controls (u[, the collocation states][, the progress increment w]) as one, then 
 k + 1's; each interval's gap-closing constraint ``z_{k+1} = F(z_k, c_k)`` (with
 ``T_{k+1} = T_k``, ``s_{k+1} = s_k + w_k``) first, then the constraints of the node it
 leaves, and the last node's at the end (no more equality constraints there than it has
-states: a goal replaces the path's end).  fatrop then solves the decoupled circle (at
-``fatrop.tol`` 1e-6; it stops short of 1e-8).
+states: a goal replaces the path's end).  fatrop then takes the problems, at
+``fatrop.tol`` 1e-6 (it stops short of 1e-8); measured on the decoupled circle, it solves
+100 intervals (22 iterations, 1.0 s, as fast as IPOPT) but not 200 (status 1 after 42
+iterations with shooting, 921 with collocation), where IPOPT is the solver.
 
 Solving: the decoupled plant's NLP is expanded into scalar expressions.  The multibody
 plant's is not (expanded with its second derivatives it does not fit in memory at 200
 intervals): each interval calls one SX Function.  Its exact Hessian costs, by colouring,
 some forty sweeps through every interval per iteration.  Measured (a shared two-core
-machine): the multibody circle with electrics, collocation on 200 intervals, 75 s (43
-iterations, 0.424 s per revolution); on 50 intervals (8.8 ms, 35 times La / Ra) IPOPT
-ended in "infeasible" after 512 iterations.  The torque-limited half circle on 60
+machine): the multibody circle with electrics, collocation on 200 intervals, 26 s to
+75 s as the machine is loaded (43-52 iterations, 0.424 s per revolution); on 50
+intervals (8.8 ms, 35 times La / Ra) IPOPT ended in "infeasible" after 512 iterations.
+The torque-limited half circle on 60
 intervals: 13 s.  IPOPT's L-BFGS Hessian
 (``options={"ipopt.hessian_approximation": "limited-memory"}``) takes that one to 3.8 s,
 but on the circle with electrics it ended in a false "infeasible" on 50 intervals and did
