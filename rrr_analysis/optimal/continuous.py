@@ -42,8 +42,7 @@ some forty sweeps through every interval per iteration.  Measured (a shared two-
 machine): the multibody circle with electrics, collocation on 200 intervals, 26 s to
 75 s as the machine is loaded (43-52 iterations, 0.424 s per revolution); on 50
 intervals (8.8 ms, 35 times La / Ra) IPOPT ended in "infeasible" after 512 iterations.
-The torque-limited half circle on 60
-intervals: 13 s.  IPOPT's L-BFGS Hessian
+The torque-limited half circle on 60 intervals: 13 s.  IPOPT's L-BFGS Hessian
 (``options={"ipopt.hessian_approximation": "limited-memory"}``) takes that one to 3.8 s,
 but on the circle with electrics it ended in a false "infeasible" on 50 intervals and did
 not finish within 15 minutes on 200: the exact Hessian stays the default.
