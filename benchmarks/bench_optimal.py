@@ -1,16 +1,23 @@
 """Benchmark: the tracking bound (``rrr.optimal.best_tracking``), 600 intervals each.
 
 - Case 2, decoupled plant, with IPOPT (target: within 2 s) and with fatrop.  The first
-  call in a process also builds and compiles the NONSYNC warm start; the second is the
+  call in a process also builds and compiles its functions; the second is the
   problem alone.
 - Case 3, multibody plant (20 RK4 substeps per interval), with IPOPT and a Gauss-Newton
   Hessian (target: within 30 s).  The step's compiled Jacobian is built first in an empty
   cache, to show what a first-time compile costs; fatrop needs the exact Hessian and
   refuses the problem.
 
-    python benchmarks/bench_optimal.py
+Then the time-optimal circle (``rrr.optimal.time_optimal``, one revolution rest to rest,
+200 intervals) on the decoupled plant (shooting and collocation) and on the multibody plant
+with its electrics (collocation), with IPOPT and fatrop: the minimum time, the speed-up
+over the paper's 6 s per revolution, the wall times and the playback's agreement.  Target
+for the multibody circle: within 10 s.
+
+    python benchmarks/bench_optimal.py [--skip-multibody]
 """
 
+import argparse
 import os
 import tempfile
 import time
@@ -44,7 +51,42 @@ def _timed(case, solver="ipopt"):
     return bound, time.perf_counter() - start
 
 
+def time_optimal_section(multibody=True, n=200):
+    from rrr_analysis.optimal import OCPSolveError, time_optimal
+    from rrr_analysis.optimal.time_optimal import PAPER_REVOLUTION_S
+
+    runs = [("decoupled", "shooting"), ("decoupled", "collocation")]
+    if multibody:
+        runs.append(("multibody", "collocation"))
+    for name, method in runs:
+        plant = rrr.make_plant(name)
+        for solver in ("ipopt", "fatrop"):
+            start = time.perf_counter()
+            try:
+                res = time_optimal(rrr.CircleTrajectory(), plant, n_intervals=n,
+                                   solver=solver, method=method)
+            except OCPSolveError as exc:
+                print(f"time_optimal circle, {name}, {method}, {solver}: "
+                      f"{str(exc).splitlines()[0][:120]} "
+                      f"({time.perf_counter() - start:.2f} s)")
+                continue
+            wall = time.perf_counter() - start
+            run = res.playback()
+            s = res.stats
+            active = ", ".join(k for k, v in res.active.items() if v > 0) or "none"
+            print(f"time_optimal circle, {name}, {method}, {solver}: "
+                  f"{res.duration_s * 1e3:.3f} ms per revolution, "
+                  f"{PAPER_REVOLUTION_S / res.duration_s:.0f}x the paper's 6 s; "
+                  f"{wall:.2f} s ({s['status']}, {s['iterations']} iterations, "
+                  f"{s['wall_s']:.2f} s in the solver); active: {active}; playback "
+                  f"against the prediction {np.max(np.abs(run.pose - res.pose)):.1e} m")
+
+
 def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--skip-multibody", action="store_true",
+                        help="leave out the multibody problems (minutes)")
+    args = parser.parse_args()
     for label in ("first call in the process", "second call"):
         bound, wall = _timed("2")
         _line(2, label, wall, bound)
@@ -56,6 +98,12 @@ def main():
     print(f"  fatrop's cost against IPOPT's: relative difference "
           f"{abs(fat.cost - bound.cost) / bound.cost:.1e}")
 
+    if not args.skip_multibody:
+        multibody_bound()
+    time_optimal_section(multibody=not args.skip_multibody)
+
+
+def multibody_bound():
     sc = rrr.get_scenario(3)
     plant = rrr.make_plant("multibody")
     saved = os.environ.get("RRR_ANALYSIS_CACHE")

@@ -33,7 +33,7 @@ import numpy as np
 from ..errors import ConfigError
 
 __all__ = ["OCPSolveError", "OCPInfeasibleError", "OCPResult", "LIMIT_KEYS", "resolve_limits",
-           "ShootingProblem", "SOLVERS"]
+           "ShootingProblem", "SOLVERS", "pose_tie", "tie_pose_to_joints"]
 
 #: the limits a problem may set
 LIMIT_KEYS = ("v_max_V", "i_max_A", "omega_max_rad_s")
@@ -197,6 +197,31 @@ def _reason(exc) -> str:
     return lines[-1]
 
 
+def pose_tie(plant, pose, theta_m):
+    """The expressions that tie the poses ``pose`` (3, k) to the motor angles ``theta_m``
+    (3, k, at the motor shafts): the difference between the angles and the inverse
+    kinematics of the poses in the plant's working mode, modulo whole turns (zero when
+    tied), and the chains' reach margins (non-negative when every chain reaches its joint).
+
+    The loop closure alone would let a solver jump to another assembly of the same angles,
+    which the robot cannot: the working mode pins the branch.
+    """
+    from .. import kinematics as kin
+
+    out = kin.model(plant.params).ik.map(pose.shape[1])(pose=pose,
+                                                       mode=ca.DM(plant.settings["mode"]))
+    d = theta_m / plant.gear_ratio - out["theta"]
+    return ca.atan2(ca.sin(d), ca.cos(d)), out["margin"]
+
+
+def tie_pose_to_joints(opti, plant, pose, theta_m):
+    """Constrain the poses ``pose`` (3, k) to those whose inverse kinematics in the plant's
+    working mode gives the motor angles ``theta_m`` (see :func:`pose_tie`)."""
+    d, margin = pose_tie(plant, pose, theta_m)
+    opti.subject_to(d == 0)
+    opti.subject_to(ca.vec(margin) >= 0)  # every chain reaches its joint
+
+
 class ShootingProblem:
     """Multiple shooting over ``n`` intervals of ``dt_s`` on ``plant`` from ``x0``, with the
     load torques ``tau`` (n, 3) known.
@@ -219,8 +244,6 @@ class ShootingProblem:
 
     def __init__(self, plant, dt_s, n, x0, tau, limits, substeps=None, pose=True,
                  pose0=None, path=None, gauss_newton=False):
-        from .. import kinematics as kin
-
         symp = plant.symbolic_step(dt_s, substeps)
         self.plant, self.dt_s, self.n, self.limits = plant, float(dt_s), int(n), limits
         self.symbolic = symp
@@ -256,15 +279,12 @@ class ShootingProblem:
         elif not pose:  # a problem in joint space: no pose variables
             self.pose = ca.DM.zeros(3, n + 1)
         else:
-            # the pose is not a state: a variable whose inverse kinematics in the plant's
-            # working mode gives the joint angles (the loop closure alone would let the
-            # solver jump to another assembly of the same angles, which the robot cannot)
+            # the pose is not a state: variables whose inverse kinematics in the plant's
+            # working mode gives the joint angles (see pose_tie)
             self.pose = pick(3, np.array(sizes) - 3, n + 1)
-            ik = kin.model(plant.params).ik.map(n + 1)
-            out = ik(pose=self.pose, mode=ca.DM(plant.settings["mode"]))
-            d = X[0:3, :] / plant.gear_ratio - out["theta"]
-            rows.append((0, ca.atan2(ca.sin(d), ca.cos(d)), 0, 0))
-            rows.append((0, out["margin"], np.inf, 0))  # every chain reaches its joint
+            d, margin = pose_tie(plant, self.pose, X[0:3, :])
+            rows.append((0, d, 0, 0))
+            rows.append((0, margin, np.inf, 0))  # every chain reaches its joint
             if pose0 is None:
                 raise ConfigError("pose0: the decoupled plant's pose variables need a start "
                                   "(the pose of x0)")
@@ -298,19 +318,19 @@ class ShootingProblem:
         if solver == "ipopt":
             opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                          "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 2000})
-            if self.gauss_newton and "ipopt.hessian_approximation" not in (options or {}):
+            if getattr(self, "gauss_newton", False) and "ipopt.hessian_approximation" not in (options or {}):
                 opts["hess_lag"] = self._objective_hessian()
-        elif self.gauss_newton:
+        elif getattr(self, "gauss_newton", False):
             raise OCPSolveError(f"{solver} could not solve this problem: it needs the exact "
                                 "Hessian of the Lagrangian, and this problem has the "
                                 f"Gauss-Newton one (the {self.plant.name} plant's step "
                                 "with its compiled Jacobian)", "not started")
         else:
             opts.update({"structure_detection": "auto", "fatrop.print_level": 0,
-                         "fatrop.tol": 1e-10,
-                         # which rows are gaps (constraints added since are not)
-                         "equality": self._equality.tolist()
-                         + [False] * (self.opti.ng - self._equality.size)})
+                         "fatrop.tol": 1e-10})
+            gaps = getattr(self, "_equality", None)
+            if gaps is not None:  # which rows are gaps (constraints added since are not)
+                opts["equality"] = gaps.tolist() + [False] * (self.opti.ng - gaps.size)
         opts.update(options or {})
         self.opti.solver(solver, opts)
         start = time.perf_counter()
