@@ -315,12 +315,13 @@ class ShootingProblem:
         if solver not in SOLVERS:
             raise ConfigError(f"solver = {solver!r}: choose from {', '.join(SOLVERS)}")
         opts = {"print_time": False, "expand": bool(getattr(self.plant, "expandable", False))}
+        gauss_newton = getattr(self, "gauss_newton", False)  # (a FreeTimeProblem has none)
         if solver == "ipopt":
             opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                          "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 2000})
-            if getattr(self, "gauss_newton", False) and "ipopt.hessian_approximation" not in (options or {}):
+            if gauss_newton and "ipopt.hessian_approximation" not in (options or {}):
                 opts["hess_lag"] = self._objective_hessian()
-        elif getattr(self, "gauss_newton", False):
+        elif gauss_newton:
             raise OCPSolveError(f"{solver} could not solve this problem: it needs the exact "
                                 "Hessian of the Lagrangian, and this problem has the "
                                 f"Gauss-Newton one (the {self.plant.name} plant's step "
