@@ -208,3 +208,29 @@ def test_both_warm_starts_reach_the_same_bound():
     np.testing.assert_allclose(a.pose[:, :2], b.pose[:, :2], atol=1e-7)
     with pytest.raises(rrr.ConfigError, match="warm_start = 'QP'"):
         best_tracking(sc, warm_start="QP")
+
+
+def test_a_signal_during_a_solve_stops_it_at_the_next_iteration(monkeypatch):
+    """A Ctrl-C recorded by a command's signal handler (or one that lands in the solver's
+    iteration callback) ends IPOPT at its next iteration as KeyboardInterrupt, not as a
+    failed solve, and not after the solve has run to its end."""
+    import signal
+
+    from rrr_analysis import _interrupt
+
+    sc = rrr.get_scenario(1).replace(duration_s=0.2)
+    seen = []
+    check = _interrupt.check
+
+    def counting():
+        seen.append(1)
+        check()
+
+    monkeypatch.setattr(_interrupt, "check", counting)
+    best_tracking(sc)  # no signal: the callback runs at every iteration
+    assert len(seen) >= 2
+    monkeypatch.setattr(_interrupt, "_requested", signal.SIGINT)
+    seen.clear()
+    with pytest.raises(KeyboardInterrupt):
+        best_tracking(sc)
+    assert len(seen) == 1  # stopped at its first iteration

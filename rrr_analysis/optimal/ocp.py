@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from .. import _interrupt
 from ..errors import ConfigError
 
 __all__ = ["OCPSolveError", "OCPInfeasibleError", "OCPResult", "LIMIT_KEYS", "resolve_limits",
@@ -334,11 +335,24 @@ class ShootingProblem:
                 opts["equality"] = gaps.tolist() + [False] * (self.opti.ng - gaps.size)
         opts.update(options or {})
         self.opti.solver(solver, opts)
+        stopped = []
+
+        def on_iteration(_):  # Ctrl-C or SIGTERM ends a long solve now, not at its end
+            try:
+                _interrupt.check()
+            except KeyboardInterrupt as exc:
+                stopped.append(exc)
+                raise
+
+        if solver == "ipopt":
+            self.opti.callback(on_iteration)
         start = time.perf_counter()
         try:
             sol = self.opti.solve()
             ok, values = True, sol.value
         except RuntimeError as exc:
+            if stopped:  # the solver stopped because of the signal
+                raise stopped[0] from None
             ok, values = False, self.opti.debug.value
             try:
                 self.opti.stats()
