@@ -82,6 +82,30 @@ def time_optimal_section(multibody=True, n=200):
                   f"against the prediction {np.max(np.abs(run.pose - res.pose)):.1e} m")
 
 
+def point_to_point_section():
+    """The demonstration pair: the straight line crosses a type II singularity; the
+    minimum-energy move in 0.1 s and the minimum-time move keep the margin."""
+    from rrr_analysis.optimal import DEMO_GOAL, DEMO_START, point_to_point
+    from rrr_analysis.optimal.point_to_point import straight_line
+
+    line = rrr.singularity_measures(straight_line(DEMO_START, DEMO_GOAL, 400))
+    print(f"point_to_point {DEMO_START} -> {DEMO_GOAL}: the straight line's normalized "
+          f"det A from {np.min(line.det_A_normalized):.4f} to "
+          f"{np.max(line.det_A_normalized):.4f}")
+    for label, kwargs in (("energy, 0.1 s", {"duration_s": 0.1}),
+                          ("time", {"objective": "time"})):
+        start = time.perf_counter()
+        res = point_to_point(DEMO_START, DEMO_GOAL, **kwargs)
+        wall = time.perf_counter() - start
+        run = res.playback()
+        played = rrr.singularity_measures(run.pose)
+        print(f"  {label}: {res.duration_s * 1e3:.3f} ms, {res.stats['energy_J']:.4g} J; "
+              f"{wall:.2f} s ({res.stats['status']}); played back, min |det A_n| "
+              f"{np.min(np.abs(played.det_A_normalized)):.4f}, min |det B_n| "
+              f"{np.min(np.abs(played.det_B_normalized)):.4f}, against the prediction "
+              f"{np.max(np.abs(run.pose - res.pose)):.1e} m")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-multibody", action="store_true",
@@ -101,6 +125,7 @@ def main():
     if not args.skip_multibody:
         multibody_bound()
     time_optimal_section(multibody=not args.skip_multibody)
+    point_to_point_section()
 
 
 def multibody_bound():

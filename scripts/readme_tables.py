@@ -212,11 +212,67 @@ def workspace() -> str:
             f"{c.min_distance_type_II_m * 1e3:.0f} mm.")
 
 
+def bound() -> str:
+    """Each case's tracking bound against the controllers (the report's OPTIMAL column)."""
+    import rrr_analysis as rrr
+
+    rows = ["| case | plant | bound: RMS platform error (mm) | IPOPT iterations | NONSYNC | "
+            "SYNC1 | SYNC2 |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for case in ("1", "2", "3", "4"):
+        b = rrr.optimal.best_tracking(case)
+        rms = b.metrics()["rms_platform_error_mm"]
+        ratios = [rrr.simulate(case, law).metrics()["rms_platform_error_mm"] / rms
+                  for law in ("NONSYNC", "SYNC1", "SYNC2")]
+        rows.append(f"| {case} | {rrr.get_scenario(case).plant} | {rms:.3f} | "
+                    f"{b.stats['iterations']} | "
+                    + " | ".join(f"{r:.2f} x" for r in ratios) + " |")
+    return "\n".join(rows)
+
+
+def motion() -> str:
+    """The time-optimal circle and the demonstration pair's point-to-point moves."""
+    import numpy as np
+
+    import rrr_analysis as rrr
+    from rrr_analysis.optimal.point_to_point import straight_line
+    from rrr_analysis.optimal.time_optimal import PAPER_REVOLUTION_S
+
+    rows = ["| problem | plant | time | energy (J) | at its bound |",
+            "| --- | --- | --- | --- | --- |"]
+
+    def active(res):
+        return ", ".join(k for k, v in res.active.items() if v > 0) or "none"
+
+    for name, method in (("decoupled", "shooting"), ("multibody", "collocation")):
+        res = rrr.optimal.time_optimal(rrr.CircleTrajectory(), rrr.make_plant(name),
+                                       method=method)
+        rows.append(f"| one revolution of the circle, rest to rest ({method}) | {name} | "
+                    f"{res.duration_s * 1e3:.2f} ms ({PAPER_REVOLUTION_S / res.duration_s:.1f}"
+                    f" x faster than the paper's 6 s) | - | {active(res)} |")
+    start, goal = rrr.optimal.DEMO_START, rrr.optimal.DEMO_GOAL
+    line = rrr.singularity_measures(straight_line(start, goal, 400)).det_A_normalized
+    floor = []
+    for label, kwargs in (("minimum energy in 0.1 s", {"duration_s": 0.1}),
+                          ("minimum time", {"objective": "time"})):
+        res = rrr.optimal.point_to_point(start, goal, **kwargs)
+        played = rrr.singularity_measures(res.playback().pose).det_A_normalized
+        floor.append(np.min(np.abs(played)))
+        rows.append(f"| the demonstration pair, {label} | decoupled | "
+                    f"{res.duration_s * 1e3:.2f} ms | {res.stats['energy_J']:.3g} | "
+                    f"{active(res)} |")
+    rows.append("")
+    rows.append(f"The straight line between the demonstration pair crosses the type II locus "
+                f"(its normalized det A runs from {line.min():.3f} to {line.max():.3f}); "
+                f"both optimal moves keep |det A_n| >= {min(floor):.3f} when played back "
+                f"(the margin is 0.05).")
+    return "\n".join(rows)
+
+
 BLOCKS = {"claims": claims, "cases": cases, "multirate": multirate, "nonsync_dt": nonsync_dt,
           "smc_analysis": smc_analysis, "coupling": coupling, "lyapunov": lyapunov,
-          "workspace": workspace}
+          "workspace": workspace, "bound": bound, "motion": motion}
 #: blocks too slow for the default test run (checked with ``pytest -m slow``)
-SLOW = ("multirate",)
+SLOW = ("multirate", "bound", "motion")
 
 _BLOCK = re.compile(r"<!-- generated: (\w+) -->\n(.*?)<!-- end: \1 -->", re.S)
 
