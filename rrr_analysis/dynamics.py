@@ -584,6 +584,23 @@ class MultibodyPlant(Plant):
                self.settings["mode"], float(dt_s), n)
         return compiled(_multibody_symbolic(*key)[0], _multibody_step_jacobian(*key))
 
+    def collocation_rhs(self) -> ca.Function:
+        """``rhs(x, v) -> xdot`` without load torques (v the voltages), compiled with its
+        Jacobian and the Hessian of ``lam . xdot`` (:func:`_multibody_rhs_derivatives`, in
+        one library from the on-disk cache, shared by all motor parameters): the
+        right-hand side an optimal control problem calls at every collocation point, with
+        compiled first and second derivatives."""
+        from ._compile import compiled
+
+        p = self.params
+        key = (p.geometry, p.masses, self.gear_ratio, self.settings["gravity_m_s2"],
+               self.settings["mode"])
+        f = compiled(*_multibody_rhs_derivatives(*key))
+        x, v = ca.MX.sym("x", 9), ca.MX.sym("v", 3)
+        c = ca.DM([getattr(p.motor, k) for k in MOTOR_INPUTS])
+        return ca.Function("multibody_collocation_rhs", [x, v], [f(x, v, c)], ["x", "v"],
+                           ["xdot"])
+
     def operating_point(self, pose, vel, acc):
         mot = self.params.motor
         theta_dot = kin.actuator_trajectory(pose, vel, acc, params=self.params,
@@ -666,6 +683,58 @@ def _multibody_step_jacobian(geometry, masses, gear_ratio, gravity, mode, dt_s, 
         [ca.reshape(end[9:90], 9, 9), ca.reshape(end[90:144], 9, 6), ca.MX(9, nc)],
         ["x", "u", "constants", "out_x_next"],
         ["jac_x_next_x", "jac_x_next_u", "jac_x_next_constants"])
+
+
+@functools.lru_cache(maxsize=16)
+def _multibody_rhs_derivatives(geometry, masses, gear_ratio, gravity, mode):
+    """The multibody right-hand side without load torques, ``multibody_rhs_v(x, v, motor)
+    -> xdot``, and its derivatives by CasADi's names for them, to be compiled into one
+    library with it: the Jacobian ``jac_multibody_rhs_v``, the gradient of ``lam . xdot``
+    ``adj1_multibody_rhs_v`` (reverse mode, ``lam`` its input ``adj_xdot``) and that
+    gradient's Jacobian ``jac_adj1_multibody_rhs_v``: the Hessian of ``lam . xdot`` and the
+    transposed Jacobian.  A collocation problem calls the right-hand side at every
+    collocation point; so differentiated, its constraint Jacobian and the Hessian of its
+    Lagrangian are compiled code (the Hessian by CasADi's own reverse-then-Jacobian
+    costs half again as much arithmetic as this symbolic one).  The derivatives with
+    respect to the motor parameters are structurally zero: they are the plant's constants,
+    never decision variables.  Returns the four Functions, uncompiled."""
+    rhs = _multibody_rhs_p(geometry, masses, gear_ratio, gravity, mode)[0]
+    nc = len(MOTOR_INPUTS)
+    x, v, c = ca.SX.sym("x", 9), ca.SX.sym("v", 3), ca.SX.sym("motor", nc)
+    lam = ca.SX.sym("adj_xdot", 9)
+    xdot = rhs(x, ca.vertcat(v, ca.SX.zeros(3)), c)
+    f = ca.Function("multibody_rhs_v", [x, v, c], [xdot], ["x", "v", "motor"], ["xdot"])
+    xv = ca.vertcat(x, v)
+    J = ca.jacobian(xdot, xv)
+    L = ca.dot(lam, xdot)
+    H = ca.hessian(L, xv)[0]
+    grad = ca.gradient(L, xv)
+
+    def zero(rows, cols=1):
+        return ca.SX(rows, cols)
+
+    # CasADi's signatures: a Jacobian takes the inputs and the (unused, empty) outputs and
+    # gives d output / d input per output and input; reverse mode takes the inputs, the
+    # outputs and their adjoint seeds and gives the inputs' adjoints
+    ins, sizes = ["x", "v", "motor"], [9, 3, nc]
+    jac = ca.Function(
+        "jac_multibody_rhs_v", [x, v, c, zero(9)],
+        ca.cse([J[:, :9], J[:, 9:], zero(9, nc)]), [*ins, "out_xdot"],
+        [f"jac_xdot_{i}" for i in ins])
+    adj = ca.Function(
+        "adj1_multibody_rhs_v", [x, v, c, zero(9), lam],
+        ca.cse([grad[:9], grad[9:], zero(nc)]), [*ins, "out_xdot", "adj_xdot"],
+        [f"adj_{i}" for i in ins])
+    blocks = []
+    for rows, m in ((slice(0, 9), 9), (slice(9, 12), 3)):
+        blocks += [H[rows, :9], H[rows, 9:], zero(m, nc), zero(m, 9), J[:, rows].T]
+    blocks += [zero(nc, n) for n in (*sizes, 9, 9)]
+    adj_in = [*ins, "out_xdot", "adj_xdot"]
+    hess = ca.Function(
+        "jac_adj1_multibody_rhs_v", [x, v, c, zero(9), lam, *(zero(n) for n in sizes)],
+        ca.cse(blocks), [*adj_in, *(f"out_adj_{i}" for i in ins)],
+        [f"jac_adj_{o}_{i}" for o in ins for i in adj_in])
+    return f, jac, adj, hess
 
 
 @functools.lru_cache(maxsize=16)

@@ -318,13 +318,21 @@ class FreeTimeProblem:
     # -- the model ---------------------------------------------------------------------
 
     def _rhs(self):
-        """The continuous right-hand side ``f(x, u)`` of the drive's model, SX."""
-        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", 3)
-        if self.drive == "voltage":
-            xdot = self.plant.rhs(x, ca.vertcat(u, ca.DM.zeros(3)))
+        """The continuous right-hand side ``f(x, u)`` of the drive's model: SX, or MX on
+        the multibody plant's compiled right-hand side (compiled derivatives too) for
+        collocation."""
+        compiled = self.method == "collocation" and not self.linear
+        sym = ca.MX if compiled else ca.SX
+        x, u = sym.sym("x", self.nx), sym.sym("u", 3)
+        if compiled:
+            rhs = self.plant.collocation_rhs()
         else:
-            full = self.plant.rhs(ca.vertcat(x, u), ca.DM.zeros(6))
-            xdot = full[0:6]
+            def rhs(x, v):
+                return self.plant.rhs(x, ca.vertcat(v, ca.DM.zeros(3)))
+        if self.drive == "voltage":
+            xdot = rhs(x, u)
+        else:  # the currents are inputs: the state's first six rates
+            xdot = rhs(ca.vertcat(x, u), ca.DM.zeros(3))[0:6]
         return ca.Function("free_time_rhs", [x, u], [xdot], ["x", "u"], ["xdot"])
 
     def _stage_function(self):
@@ -365,7 +373,9 @@ class FreeTimeProblem:
             others = [tau[q] for q in range(d + 1) if q != r]
             poly = np.poly1d(others, r=True) / np.prod([tau[r] - q for q in others])
             C[r] = np.polyder(poly)(tau)
-        Z = ca.SX.sym("Z", nx, d)
+        if not self.linear:  # on the compiled right-hand side
+            x, u, dt = ca.MX.sym("x", nx), ca.MX.sym("u", 3), ca.MX.sym("dt")
+        Z = type(x).sym("Z", nx, d)
         pts = ca.horzcat(x, Z)
         defects = [pts @ ca.DM(C[:, j]) - dt * f(Z[:, j - 1], u) for j in range(1, d + 1)]
         return ca.Function("free_time_radau", [x, Z, u, dt],
@@ -373,7 +383,8 @@ class FreeTimeProblem:
                            ["x", "Z", "u", "dt"], ["defect", "x_end"])
 
     def _measure_function(self):
-        """``measure(x, u) -> (theta_m, omega_m, i)`` (9), SX."""
+        """``measure(x, u) -> (theta_m, omega_m, i)`` (9), SX; the multibody plant's
+        compiled with its first and second derivatives."""
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", 3)
         if self.linear:
             m = x if self.drive == "voltage" else ca.vertcat(x, u)
@@ -381,7 +392,13 @@ class FreeTimeProblem:
             full = x if self.drive == "voltage" else ca.vertcat(x, u)
             y = self.plant.output(full, ca.DM.zeros(6))
             m = y[3:12]
-        return ca.Function("free_time_measure", [x, u], [m], ["x", "u"], ["measurement"])
+        f = ca.Function("free_time_measure", [x, u], [m], ["x", "u"], ["measurement"])
+        if self.linear:
+            return f
+        from .._compile import compiled
+
+        adj = f.reverse(1)
+        return compiled(f, f.jacobian(), adj, adj.jacobian())
 
     # -- solving -----------------------------------------------------------------------
 
