@@ -37,15 +37,24 @@ iterations with shooting, 921 with collocation), where IPOPT is the solver.
 
 Solving: the decoupled plant's NLP is expanded into scalar expressions.  The multibody
 plant's is not (expanded with its second derivatives it does not fit in memory at 200
-intervals): each interval calls one SX Function.  Its exact Hessian costs, by colouring,
-some forty sweeps through every interval per iteration.  Measured (a shared two-core
-machine): the multibody circle with electrics, collocation on 200 intervals, 26 s to
-75 s as the machine is loaded (43-52 iterations, 0.424 s per revolution); on 50
-intervals (8.8 ms, 35 times La / Ra) IPOPT ended in "infeasible" after 512 iterations.
-The torque-limited half circle on 60 intervals: 13 s.  IPOPT's L-BFGS Hessian
-(``options={"ipopt.hessian_approximation": "limited-memory"}``) takes that one to 3.8 s,
-but on the circle with electrics it ended in a false "infeasible" on 50 intervals and did
-not finish within 15 minutes on 200: the exact Hessian stays the default.
+intervals).  With shooting each interval calls one SX Function, differentiated on CasADi's
+virtual machine.  With collocation every collocation point calls the plant's right-hand
+side compiled with its Jacobian and the Hessian of ``lam . xdot``
+(:meth:`~rrr_analysis.dynamics.MultibodyPlant.collocation_rhs`), and every node the
+measurement compiled likewise: the NLP's derivatives are compiled code joined by CasADi's
+sparse products.  Measured (a shared two-core machine): the multibody circle with
+electrics, collocation on 200 intervals, 6.0 s from the on-disk cache (52 iterations,
+0.424 s per revolution; each Jacobian 19 ms, each Hessian 22 ms, IPOPT's own linear
+algebra 1.6 s in all), against 26 s to 75 s on the virtual machine; the first time in a
+cache, compiling the right-hand side's library takes 33 s more (one library for every
+motor, per geometry, masses, gear ratio, gravity and working mode).  On 50 intervals
+(8.8 ms, 35 times La / Ra) IPOPT does not converge (on the virtual machine "infeasible"
+after 512 iterations; compiled, the rounding differs: 2000 iterations without an end).
+The torque-limited half circle on 60 intervals: 0.9 s (13 s on the virtual machine).
+IPOPT's L-BFGS Hessian (``options={"ipopt.hessian_approximation": "limited-memory"}``)
+takes that one 2.6 s, and on the circle with electrics (on the virtual machine) it ended
+in a false "infeasible" on 50 intervals and did not finish within 15 minutes on 200: the
+exact Hessian stays the default.
 """
 
 from __future__ import annotations
@@ -82,6 +91,14 @@ def expm_sx(M, squarings, order=TAYLOR_ORDER):
     for _ in range(squarings):
         E = E @ E
     return E
+
+
+def _call(f, *args):
+    """``f(*args)``, with an MX Function's body in place rather than called: the NLP's
+    derivatives then have no wrappers to go through (an SX Function is called)."""
+    if not (f.is_a("MXFunction") and any(isinstance(a, ca.MX) for a in args)):
+        return f.call(list(args))
+    return f.call([ca.MX(a) for a in args], True, False)
 
 
 def _check_int(name, value, low):
@@ -275,7 +292,7 @@ class FreeTimeProblem:
             if method == "shooting":
                 x_end = self.stage(x_k, u_k, dt)
             else:
-                defect, x_end = self.stage(x_k, Z, u_k, dt)
+                defect, x_end = _call(self.stage, x_k, Z, u_k, dt)
                 Zs.append(Z)
             z_next = ca.vertcat(x_end, T_k, *([S_k + W_k] if S_k is not None else []))
             x_n, T_n, S_n = node()
@@ -325,7 +342,8 @@ class FreeTimeProblem:
         sym = ca.MX if compiled else ca.SX
         x, u = sym.sym("x", self.nx), sym.sym("u", 3)
         if compiled:
-            rhs = self.plant.collocation_rhs()
+            def rhs(x, v):
+                return _call(self.plant.collocation_rhs(), x, v)[0]
         else:
             def rhs(x, v):
                 return self.plant.rhs(x, ca.vertcat(v, ca.DM.zeros(3)))
@@ -377,7 +395,7 @@ class FreeTimeProblem:
             x, u, dt = ca.MX.sym("x", nx), ca.MX.sym("u", 3), ca.MX.sym("dt")
         Z = type(x).sym("Z", nx, d)
         pts = ca.horzcat(x, Z)
-        defects = [pts @ ca.DM(C[:, j]) - dt * f(Z[:, j - 1], u) for j in range(1, d + 1)]
+        defects = [pts @ ca.DM(C[:, j]) - dt * _call(f, Z[:, j - 1], u)[0] for j in range(1, d + 1)]
         return ca.Function("free_time_radau", [x, Z, u, dt],
                            [ca.vertcat(*defects), Z[:, d - 1]],
                            ["x", "Z", "u", "dt"], ["defect", "x_end"])
