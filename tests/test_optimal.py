@@ -1,5 +1,6 @@
 """Optimal control: the tracking bound, playback, limits, errors, and a peer."""
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -195,6 +196,35 @@ def test_the_multibody_steps_jacobian_is_casadis():
         np.testing.assert_allclose(np.asarray(b), np.asarray(a), rtol=0,
                                    atol=1e-12 * np.max(np.abs(np.asarray(a))))
     assert ours[2].nnz() == 0  # the motor parameters are constants, never variables
+
+
+def test_the_multibody_rhs_derivatives_are_casadis():
+    """The Jacobian, gradient and Hessian a collocation problem compiles with the multibody
+    right-hand side, against CasADi's own derivatives of it (on CasADi's virtual machine:
+    nothing compiled here); those with respect to the motor parameters are empty."""
+    from rrr_analysis.dynamics import _multibody_rhs_derivatives
+
+    plant = rrr.make_plant("multibody")
+    p, s = plant.params, plant.settings
+    f, *ours = _multibody_rhs_derivatives(p.geometry, p.masses, plant.gear_ratio,
+                                          s["gravity_m_s2"], s["mode"])
+    adj = f.reverse(1)
+    theirs = [f.jacobian(), adj, adj.jacobian()]
+    x = np.array([0.5, 0.35, 0.02, 0.01, -0.02, 0.1, 0.1, -0.2, 0.3])
+    args = [x, np.array([1.0, -2.0, 3.0]), plant.symbolic_step(0.01).constants, 0,
+            np.linspace(-1.0, 1.0, 9), 0, 0, 0]
+    for mine, ref in zip(ours, theirs, strict=True):
+        assert mine.name() == ref.name()
+        assert mine.name_in() == ref.name_in() and mine.name_out() == ref.name_out()
+        a = ref(*args[:ref.n_in()])
+        b = mine(*args[:mine.n_in()])
+        for name, ra, rb in zip(ref.name_out(), a, b, strict=True):
+            if "motor" in name:
+                assert rb.nnz() == 0  # constants, never variables
+                continue
+            ra, rb = np.asarray(ca.DM(ra)), np.asarray(ca.DM(rb))
+            np.testing.assert_allclose(rb, ra, rtol=0,
+                                       atol=1e-12 * max(np.max(np.abs(ra)), 1.0))
 
 
 def test_both_warm_starts_reach_the_same_bound():

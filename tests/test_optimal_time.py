@@ -128,8 +128,8 @@ def test_the_torque_limited_circle_agrees_with_toppra():
                            method="collocation", duration_guess_s=T_guess, path=path_f)
     prob.initial_guess(X, U, T_guess, S)
     prob.opti.minimize(prob.T / T_guess)
-    # L-BFGS: 4 s against 13 s with the exact Hessian, here (not on the electrics)
-    T_ocp = prob.solve(options={"ipopt.hessian_approximation": "limited-memory"})[3]
+    # the exact Hessian, compiled: 0.9 s (L-BFGS: 2.6 s)
+    T_ocp = prob.solve()[3]
 
     # the currents that give an acceleration: the model is affine in them
     x = ca.SX.sym("x", 9)
@@ -195,10 +195,11 @@ def test_a_moving_start_is_not_played_back():
 
 @pytest.mark.slow
 def test_the_multibody_circle_plays_back():
-    """Slow (about a minute): the multibody transcription is differentiated on CasADi's
-    virtual machine.  Collocation solves the ODE, not the simulator's RK4: the pose agrees
-    (measured 9e-8 m), the currents at the samples less well (the 0.25 ms electrical mode
-    within 2 ms intervals: 6.54 A played back against the 6 A limit)."""
+    """Slow: about 40 s in the tests' empty cache, 33 s of it compiling the right-hand side
+    with its derivatives (8 s from a filled one).  Collocation solves the ODE, not the
+    simulator's RK4: the pose agrees (measured 9e-8 m), the currents at the samples less
+    well (the 0.25 ms electrical mode within 2 ms intervals: 6.54 A played back against the
+    6 A limit)."""
     res = time_optimal(rrr.CircleTrajectory(), rrr.make_plant("multibody"), n_intervals=200,
                        method="collocation")
     run = res.playback()
