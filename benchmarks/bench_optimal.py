@@ -12,12 +12,14 @@ Then the time-optimal circle (``rrr.optimal.time_optimal``, one revolution rest 
 200 intervals) on the decoupled plant (shooting and collocation) and on the multibody plant
 with its electrics (collocation), with IPOPT and fatrop: the minimum time, the speed-up
 over the paper's 6 s per revolution, the wall times and the playback's agreement.  Target
-for the multibody circle: within 10 s.
+for the multibody circle: within 10 s, its compiled right-hand side (built first in an
+empty cache, to show what a first-time compile costs) from then on loaded.
 
     python benchmarks/bench_optimal.py [--skip-multibody]
 """
 
 import argparse
+import contextlib
 import os
 import tempfile
 import time
@@ -51,6 +53,21 @@ def _timed(case, solver="ipopt"):
     return bound, time.perf_counter() - start
 
 
+@contextlib.contextmanager
+def _empty_cache():
+    """An empty compile cache while the block runs (a first-time compile), the user's after."""
+    saved = os.environ.get("RRR_ANALYSIS_CACHE")
+    with tempfile.TemporaryDirectory() as empty:
+        os.environ["RRR_ANALYSIS_CACHE"] = empty
+        try:
+            yield
+        finally:
+            if saved is None:
+                del os.environ["RRR_ANALYSIS_CACHE"]
+            else:
+                os.environ["RRR_ANALYSIS_CACHE"] = saved
+
+
 def time_optimal_section(multibody=True, n=200):
     from rrr_analysis.optimal import OCPSolveError, time_optimal
     from rrr_analysis.optimal.time_optimal import PAPER_REVOLUTION_S
@@ -58,6 +75,11 @@ def time_optimal_section(multibody=True, n=200):
     runs = [("decoupled", "shooting"), ("decoupled", "collocation")]
     if multibody:
         runs.append(("multibody", "collocation"))
+        with _empty_cache():
+            start = time.perf_counter()
+            rrr.make_plant("multibody").collocation_rhs()  # loaded in the process from now on
+            print(f"multibody right-hand side with its Jacobian and Hessian, compiled into an "
+                  f"empty cache: {time.perf_counter() - start:.1f} s")
     for name, method in runs:
         plant = rrr.make_plant(name)
         for solver in ("ipopt", "fatrop"):
@@ -106,17 +128,11 @@ def main():
 def multibody_bound():
     sc = rrr.get_scenario(3)
     plant = rrr.make_plant("multibody")
-    saved = os.environ.get("RRR_ANALYSIS_CACHE")
-    with tempfile.TemporaryDirectory() as empty:
-        os.environ["RRR_ANALYSIS_CACHE"] = empty
+    with _empty_cache():
         start = time.perf_counter()
         plant.shooting_step(sc.dt_s, sc.substeps)  # loaded in the process from now on
         print(f"multibody step with its Jacobian, compiled into an empty cache: "
               f"{time.perf_counter() - start:.1f} s")
-        if saved is None:
-            del os.environ["RRR_ANALYSIS_CACHE"]
-        else:
-            os.environ["RRR_ANALYSIS_CACHE"] = saved
     for label in ("first call in the process", "second call"):
         bound, wall = _timed("3")
         _line(3, label, wall, bound)
