@@ -218,7 +218,7 @@ def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt",
         intervals, whose played-back currents at the samples, though, reach 6.54 A
         against the 6 A limit: the 0.25 ms electrical mode is not resolved by 2 ms
         intervals).  On the multibody plant shooting needs RK4 substeps of 0.5 ms, about
-        20 right-hand sides per interval: collocation is the practical choice there (6 s
+        20 right-hand sides per interval: collocation is the practical choice there (6-8 s
         on 200 intervals with its compiled derivatives, see :mod:`.continuous`).
     substeps : int, optional
         The multibody plant's RK4 substeps per interval (default: enough for
