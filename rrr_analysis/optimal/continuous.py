@@ -37,15 +37,26 @@ iterations with shooting, 921 with collocation), where IPOPT is the solver.
 
 Solving: the decoupled plant's NLP is expanded into scalar expressions.  The multibody
 plant's is not (expanded with its second derivatives it does not fit in memory at 200
-intervals): each interval calls one SX Function.  Its exact Hessian costs, by colouring,
-some forty sweeps through every interval per iteration.  Measured (a shared two-core
-machine): the multibody circle with electrics, collocation on 200 intervals, 26 s to
-75 s as the machine is loaded (43-52 iterations, 0.424 s per revolution); on 50
-intervals (8.8 ms, 35 times La / Ra) IPOPT ended in "infeasible" after 512 iterations.
-The torque-limited half circle on 60 intervals: 13 s.  IPOPT's L-BFGS Hessian
-(``options={"ipopt.hessian_approximation": "limited-memory"}``) takes that one to 3.8 s,
-but on the circle with electrics it ended in a false "infeasible" on 50 intervals and did
-not finish within 15 minutes on 200: the exact Hessian stays the default.
+intervals).  With shooting each interval calls one SX Function, differentiated on CasADi's
+virtual machine.  With collocation every collocation point calls the plant's right-hand
+side compiled with its Jacobian and the Hessian of ``lam . xdot``
+(:meth:`~rrr_analysis.dynamics.MultibodyPlant.collocation_rhs`), and every node the
+measurement compiled likewise: the NLP's derivatives are compiled code joined by CasADi's
+sparse products.  Measured (a shared two-core machine): the multibody circle with
+electrics, collocation on 200 intervals, 6.0-7.7 s from the on-disk cache (52 iterations,
+0.424 s per revolution; each Jacobian 19 ms, each Hessian 22 ms, IPOPT's own linear
+algebra 1.6 s in all), against 26 s to 75 s on the virtual machine; the first time in a
+cache, compiling the right-hand side's library takes 33-44 s more (one library for every
+motor, per geometry, masses, gear ratio, gravity and working mode; gcc's register
+allocation on the 50,000-operation Hessian: built with -O0 it takes 3 s, and the circle
+8.2 s).  On 50 intervals
+(8.8 ms, 35 times La / Ra) IPOPT does not converge (on the virtual machine "infeasible"
+after 512 iterations; compiled, the rounding differs: 2000 iterations without an end).
+The torque-limited half circle on 60 intervals: 0.9 s (13 s on the virtual machine).
+IPOPT's L-BFGS Hessian (``options={"ipopt.hessian_approximation": "limited-memory"}``)
+takes that one 2.6 s, and on the circle with electrics (on the virtual machine) it ended
+in a false "infeasible" on 50 intervals and did not finish within 15 minutes on 200: the
+exact Hessian stays the default.
 """
 
 from __future__ import annotations
@@ -82,6 +93,14 @@ def expm_sx(M, squarings, order=TAYLOR_ORDER):
     for _ in range(squarings):
         E = E @ E
     return E
+
+
+def _call(f, *args):
+    """``f(*args)``, with an MX Function's body in place rather than called: the NLP's
+    derivatives then have no wrappers to go through (an SX Function is called)."""
+    if not (f.is_a("MXFunction") and any(isinstance(a, ca.MX) for a in args)):
+        return f.call(list(args))
+    return f.call([ca.MX(a) for a in args], True, False)
 
 
 def _check_int(name, value, low):
@@ -275,7 +294,7 @@ class FreeTimeProblem:
             if method == "shooting":
                 x_end = self.stage(x_k, u_k, dt)
             else:
-                defect, x_end = self.stage(x_k, Z, u_k, dt)
+                defect, x_end = _call(self.stage, x_k, Z, u_k, dt)
                 Zs.append(Z)
             z_next = ca.vertcat(x_end, T_k, *([S_k + W_k] if S_k is not None else []))
             x_n, T_n, S_n = node()
@@ -318,13 +337,22 @@ class FreeTimeProblem:
     # -- the model ---------------------------------------------------------------------
 
     def _rhs(self):
-        """The continuous right-hand side ``f(x, u)`` of the drive's model, SX."""
-        x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", 3)
-        if self.drive == "voltage":
-            xdot = self.plant.rhs(x, ca.vertcat(u, ca.DM.zeros(3)))
+        """The continuous right-hand side ``f(x, u)`` of the drive's model: SX, or MX on
+        the multibody plant's compiled right-hand side (compiled derivatives too) for
+        collocation."""
+        compiled = self.method == "collocation" and not self.linear
+        sym = ca.MX if compiled else ca.SX
+        x, u = sym.sym("x", self.nx), sym.sym("u", 3)
+        if compiled:
+            def rhs(x, v):
+                return _call(self.plant.collocation_rhs(), x, v)[0]
         else:
-            full = self.plant.rhs(ca.vertcat(x, u), ca.DM.zeros(6))
-            xdot = full[0:6]
+            def rhs(x, v):
+                return self.plant.rhs(x, ca.vertcat(v, ca.DM.zeros(3)))
+        if self.drive == "voltage":
+            xdot = rhs(x, u)
+        else:  # the currents are inputs: the state's first six rates
+            xdot = rhs(ca.vertcat(x, u), ca.DM.zeros(3))[0:6]
         return ca.Function("free_time_rhs", [x, u], [xdot], ["x", "u"], ["xdot"])
 
     def _stage_function(self):
@@ -365,15 +393,18 @@ class FreeTimeProblem:
             others = [tau[q] for q in range(d + 1) if q != r]
             poly = np.poly1d(others, r=True) / np.prod([tau[r] - q for q in others])
             C[r] = np.polyder(poly)(tau)
-        Z = ca.SX.sym("Z", nx, d)
+        if not self.linear:  # on the compiled right-hand side
+            x, u, dt = ca.MX.sym("x", nx), ca.MX.sym("u", 3), ca.MX.sym("dt")
+        Z = type(x).sym("Z", nx, d)
         pts = ca.horzcat(x, Z)
-        defects = [pts @ ca.DM(C[:, j]) - dt * f(Z[:, j - 1], u) for j in range(1, d + 1)]
+        defects = [pts @ ca.DM(C[:, j]) - dt * _call(f, Z[:, j - 1], u)[0] for j in range(1, d + 1)]
         return ca.Function("free_time_radau", [x, Z, u, dt],
                            [ca.vertcat(*defects), Z[:, d - 1]],
                            ["x", "Z", "u", "dt"], ["defect", "x_end"])
 
     def _measure_function(self):
-        """``measure(x, u) -> (theta_m, omega_m, i)`` (9), SX."""
+        """``measure(x, u) -> (theta_m, omega_m, i)`` (9), SX; the multibody plant's
+        compiled with its first and second derivatives."""
         x, u = ca.SX.sym("x", self.nx), ca.SX.sym("u", 3)
         if self.linear:
             m = x if self.drive == "voltage" else ca.vertcat(x, u)
@@ -381,7 +412,13 @@ class FreeTimeProblem:
             full = x if self.drive == "voltage" else ca.vertcat(x, u)
             y = self.plant.output(full, ca.DM.zeros(6))
             m = y[3:12]
-        return ca.Function("free_time_measure", [x, u], [m], ["x", "u"], ["measurement"])
+        f = ca.Function("free_time_measure", [x, u], [m], ["x", "u"], ["measurement"])
+        if self.linear:
+            return f
+        from .._compile import compiled
+
+        adj = f.reverse(1)
+        return compiled(f, f.jacobian(), adj, adj.jacobian())
 
     # -- solving -----------------------------------------------------------------------
 
