@@ -39,8 +39,10 @@ __all__ = ["compiled", "cache_folder", "quiet"]
 
 #: bump when the layout or the build changes: old libraries are then never loaded
 CACHE_VERSION = "v1"
-#: what the compiler is given besides the source and the output
-CFLAGS = ("-shared", "-fPIC", "-O1", "-pipe")
+#: what the compiler is given besides the source, the output and the optimization level
+CFLAGS = ("-shared", "-fPIC", "-pipe")
+#: the optimization level of :func:`compiled` unless told
+OPT_LEVEL = 1
 #: the cache's size beyond which the least recently used libraries are removed, bytes
 #: (a multibody plant is about 50 kB; every mismatch factor or robot is a plant of its own)
 MAX_CACHE_BYTES = 256 * 2**20
@@ -113,10 +115,14 @@ def _compiler():
     return argv if argv and shutil.which(argv[0]) is not None else None
 
 
-def _key(code: str, argv) -> str:
+def _flags(opt_level) -> tuple:
+    return (*CFLAGS, f"-O{int(opt_level)}")
+
+
+def _key(code: str, argv, opt_level=OPT_LEVEL) -> str:
     h = hashlib.sha256()
     for part in (CACHE_VERSION, ca.__version__, sys.platform, platform.machine(),
-                 shlex.join([*argv, *CFLAGS]), code):
+                 shlex.join([*argv, *_flags(opt_level)]), code):
         h.update(part.encode())
         h.update(b"\0")
     return h.hexdigest()
@@ -179,7 +185,7 @@ def _run(cmd, scratch):
                             + (f": {lines[0]}" if lines else ""))
 
 
-def _build(name, code, argv, folder: Path, filename) -> Path:
+def _build(name, code, argv, folder: Path, filename, opt_level=OPT_LEVEL) -> Path:
     """Compile ``code`` to ``folder/filename``, never leaving anything else behind.
 
     Raises
@@ -193,7 +199,7 @@ def _build(name, code, argv, folder: Path, filename) -> Path:
     with tempfile.TemporaryDirectory(prefix=".build-", dir=folder) as build:
         (Path(build) / f"{name}.c").write_text(code, encoding="utf-8")
         # relative names: the same library, byte for byte, whichever folder it is built in
-        _run([*argv, *CFLAGS, f"{name}.c", "-o", f"{name}.so"], build)
+        _run([*argv, *_flags(opt_level), f"{name}.c", "-o", f"{name}.so"], build)
         _seal(Path(build) / f"{name}.so")
         os.replace(Path(build) / f"{name}.so", folder / filename)  # the old or the new, never half
     return folder / filename
@@ -229,7 +235,7 @@ def _prune(folder: Path, keep: Path):
         total -= size
 
 
-def _native(f: ca.Function, derivatives=()) -> ca.Function:
+def _native(f: ca.Function, derivatives=(), opt_level=OPT_LEVEL) -> ca.Function:
     argv = _compiler()
     if argv is None:
         _warn_once(f"no C compiler ({os.environ.get('CC') or 'gcc'}) found: CasADi Functions "
@@ -241,7 +247,7 @@ def _native(f: ca.Function, derivatives=()) -> ca.Function:
     for d in derivatives:
         gen.add(d)
     code = gen.dump()
-    filename = f"{name}-{_key(code, argv)}.so"
+    filename = f"{name}-{_key(code, argv, opt_level)}.so"
     try:
         folder = cache_folder()
     except RuntimeError:  # no home folder
@@ -254,10 +260,10 @@ def _native(f: ca.Function, derivatives=()) -> ca.Function:
         try:
             if folder is None:
                 raise OSError("no cache folder")
-            lib = _build(name, code, argv, folder, filename)
+            lib = _build(name, code, argv, folder, filename, opt_level)
             _prune(folder, lib)
         except OSError:  # read-only or unusable cache: this process's own folder
-            lib = _build(name, code, argv, _workdir(), filename)
+            lib = _build(name, code, argv, _workdir(), filename, opt_level)
         out = _load(name, lib)
         if out is None:
             raise _CompileError(f"the compiled library {lib} does not load")
@@ -268,7 +274,7 @@ def _native(f: ca.Function, derivatives=()) -> ca.Function:
         return f
 
 
-def compiled(f: ca.Function, *derivatives: ca.Function) -> ca.Function:
+def compiled(f: ca.Function, *derivatives: ca.Function, opt_level=OPT_LEVEL) -> ca.Function:
     """``f`` compiled to a shared library and loaded back (same name, inputs, outputs).
 
     ``derivatives`` go into the same library, named as CasADi looks them up there
@@ -276,8 +282,10 @@ def compiled(f: ca.Function, *derivatives: ca.Function) -> ca.Function:
     loaded Function differentiates by compiled code of one's own rather than not at all.
     The library comes from the on-disk cache when a process has built it before; ``f``
     itself is returned (and one warning given per process) where no compiler works.
+    ``opt_level`` is the compiler's ``-O`` level (0 for a large function whose build at
+    -O1 would cost more than its faster code saves).
     """
-    key = (f.name(), f.serialize(), *(d.serialize() for d in derivatives))
+    key = (f.name(), f.serialize(), *(d.serialize() for d in derivatives), opt_level)
     if key not in _LOADED:
-        _LOADED[key] = _native(f, derivatives)
+        _LOADED[key] = _native(f, derivatives, opt_level)
     return _LOADED[key]

@@ -595,7 +595,9 @@ class MultibodyPlant(Plant):
         p = self.params
         key = (p.geometry, p.masses, self.gear_ratio, self.settings["gravity_m_s2"],
                self.settings["mode"])
-        f = compiled(*_multibody_rhs_derivatives(*key))
+        # -O0: at -O1 the compiler spends 33-44 s on the Hessian's 51,000 operations for a
+        # circle 20 % faster (measured: -O0 builds in about 3 s)
+        f = compiled(*_multibody_rhs_derivatives(*key), opt_level=0)
         x, v = ca.MX.sym("x", 9), ca.MX.sym("v", 3)
         c = ca.DM([getattr(p.motor, k) for k in MOTOR_INPUTS])
         return ca.Function("multibody_collocation_rhs", [x, v], [f(x, v, c)], ["x", "v"],

@@ -286,3 +286,26 @@ def test_compiled_matches_the_virtual_machine_in_process():
     assert _compile.compiled(f) is g
     assert g.name_in() == ["x"] and g.name_out() == ["y"]
     assert_allclose(np.asarray(g([0.3, -2.0])), np.asarray(f([0.3, -2.0])), rtol=1e-14)
+
+
+def test_the_optimization_level_is_the_compilers_and_part_of_the_key(tmp_path, monkeypatch):
+    """``compiled(f, opt_level=0)`` builds with -O0, a library of its own beside the -O1 one
+    (neither is loaded for the other), both computing f."""
+    import casadi as ca
+
+    log = tmp_path / "args"
+    cc = tmp_path / "cc_args"
+    cc.write_text(f'#!/bin/sh\necho "$@" >> "{log}"\nexec gcc "$@"\n')
+    cc.chmod(0o755)
+    monkeypatch.setenv("RRR_ANALYSIS_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CC", str(cc))
+    x = ca.SX.sym("x", 2)
+    f = ca.Function("opt_level_toy", [x], [ca.cos(x) * x[0]], ["x"], ["y"])
+    outs = [_compile.compiled(f, opt_level=level) for level in (0, 1)]
+    lines = log.read_text().splitlines()
+    assert len(lines) == 2 and "-O0" in lines[0].split() and "-O1" in lines[1].split()
+    assert len(list(_compile.cache_folder().glob("opt_level_toy-*.so"))) == 2
+    for g in outs:
+        assert g.class_name() == "External"
+        assert_allclose(np.asarray(g([0.3, -1.2])).ravel(),
+                        np.asarray(f([0.3, -1.2])).ravel(), rtol=1e-15)

@@ -195,8 +195,8 @@ def test_a_moving_start_is_not_played_back():
 
 @pytest.mark.slow
 def test_the_multibody_circle_plays_back():
-    """Slow: about 40 s in the tests' empty cache, 33 s of it compiling the right-hand side
-    with its derivatives (8 s from a filled one).  Collocation solves the ODE, not the
+    """Slow: about 8 s, and 3 s more in the tests' empty cache to compile the right-hand
+    side with its derivatives.  Collocation solves the ODE, not the
     simulator's RK4: the pose agrees (measured 9e-8 m), the currents at the samples less
     well (the 0.25 ms electrical mode within 2 ms intervals: 6.54 A played back against the
     6 A limit)."""

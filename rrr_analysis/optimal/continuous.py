@@ -42,14 +42,13 @@ virtual machine.  With collocation every collocation point calls the plant's rig
 side compiled with its Jacobian and the Hessian of ``lam . xdot``
 (:meth:`~rrr_analysis.dynamics.MultibodyPlant.collocation_rhs`), and every node the
 measurement compiled likewise: the NLP's derivatives are compiled code joined by CasADi's
-sparse products.  Measured (a shared two-core machine): the multibody circle with
-electrics, collocation on 200 intervals, 6.0-7.7 s from the on-disk cache (52 iterations,
-0.424 s per revolution; each Jacobian 19 ms, each Hessian 22 ms, IPOPT's own linear
-algebra 1.6 s in all), against 26 s to 75 s on the virtual machine; the first time in a
-cache, compiling the right-hand side's library takes 33-44 s more (one library for every
-motor, per geometry, masses, gear ratio, gravity and working mode; gcc's register
-allocation on the 50,000-operation Hessian: built with -O0 it takes 3 s, and the circle
-8.2 s).  On 50 intervals
+sparse products.  Measured (a two-core machine): the multibody circle with electrics,
+collocation on 200 intervals, 7.1-8.2 s from the on-disk cache (52 iterations, 0.424 s per
+revolution), against 26 s to 75 s on the virtual machine; the first time in a cache,
+compiling the right-hand side's library takes about 3.4 s more (one library for every
+motor, per geometry, masses, gear ratio, gravity and working mode; built with -O0: at -O1
+gcc's register allocation on the 50,000-operation Hessian takes 33-44 s, for a circle of
+6.0-7.7 s).  On 50 intervals
 (8.8 ms, 35 times La / Ra) IPOPT does not converge (on the virtual machine "infeasible"
 after 512 iterations; compiled, the rounding differs: 2000 iterations without an end).
 The torque-limited half circle on 60 intervals: 0.9 s (13 s on the virtual machine).
