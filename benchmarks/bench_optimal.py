@@ -47,9 +47,9 @@ def _against_controllers(case, bound):
               f"({m['rms_platform_error_mm'] / rms:.1f}x the bound)")
 
 
-def _timed(case, solver="ipopt"):
+def _timed(case, solver="ipopt", warm_start="NONSYNC"):
     start = time.perf_counter()
-    bound = rrr.optimal.best_tracking(case, solver=solver)
+    bound = rrr.optimal.best_tracking(case, solver=solver, warm_start=warm_start)
     return bound, time.perf_counter() - start
 
 
@@ -83,6 +83,10 @@ def time_optimal_section(multibody=True, n=200):
     for name, method in runs:
         plant = rrr.make_plant(name)
         for solver in ("ipopt", "fatrop"):
+            if name == "multibody" and solver == "fatrop":
+                print(f"time_optimal circle, {name}, {method}, fatrop: not run (it had no "
+                      "result after 9 and 15 minutes in two attempts)")
+                continue
             start = time.perf_counter()
             try:
                 res = time_optimal(rrr.CircleTrajectory(), plant, n_intervals=n,
@@ -101,7 +105,8 @@ def time_optimal_section(multibody=True, n=200):
                   f"{PAPER_REVOLUTION_S / res.duration_s:.0f}x the paper's 6 s; "
                   f"{wall:.2f} s ({s['status']}, {s['iterations']} iterations, "
                   f"{s['wall_s']:.2f} s in the solver); active: {active}; playback "
-                  f"against the prediction {np.max(np.abs(run.pose - res.pose)):.1e} m")
+                  f"against the prediction {np.max(np.abs(run.pose - res.pose)):.1e} m, "
+                  f"its largest current {np.max(np.abs(run.current)):.3f} A")
 
 
 def point_to_point_section():
@@ -137,6 +142,8 @@ def main():
         bound, wall = _timed("2")
         _line(2, label, wall, bound)
     _against_controllers(2, bound)
+    other, wall = _timed("2", warm_start="joint-space")
+    _line(2, "warm-started from the joint-space QP", wall, other)
     fat, wall = _timed("2", "fatrop")
     _line(2, "fatrop, first call", wall, fat)
     fat, wall = _timed("2", "fatrop")

@@ -264,3 +264,22 @@ def test_a_signal_during_a_solve_stops_it_at_the_next_iteration(monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         best_tracking(sc)
     assert len(seen) == 1  # stopped at its first iteration
+
+
+def test_the_bound_starts_from_the_joint_space_qp_when_nonsync_diverges(monkeypatch):
+    """An SMC gain K of 2000 destabilizes the sampled loop (NONSYNC diverges at 0.09 s):
+    the bound still starts from a trajectory that tracks (the joint-space QP), and finds
+    the same optimum as when told to start there."""
+    import rrr_analysis.optimal.problems as P
+
+    sc = rrr.get_scenario(1).replace(duration_s=0.5, **{"control.smc.K": 2000.0})
+    with pytest.raises(rrr.SimulationDivergedError):
+        rrr.simulate(sc, "NONSYNC")
+    calls = []
+    qp = P._joint_space_voltages
+    monkeypatch.setattr(P, "_joint_space_voltages", lambda *a: calls.append(1) or qp(*a))
+    default = best_tracking(sc)
+    assert calls == [1]
+    told = best_tracking(sc, warm_start="joint-space")
+    assert default.cost == pytest.approx(told.cost, rel=1e-9)
+    assert default.playback().metrics()["rms_platform_error_mm"] < 30.0

@@ -67,18 +67,20 @@ WARM_STARTS = ("joint-space", "NONSYNC")
 
 def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None,
                   orientation_tol_rad=ORIENTATION_TOL_RAD,
-                  warm_start="joint-space") -> OCPResult:
+                  warm_start="NONSYNC") -> OCPResult:
     """The best platform tracking any controller could achieve: the open-loop optimal
     voltages over the scenario's whole horizon, at its ``dt``, with the disturbance
     realization known and the model exact (the true plant, mismatch included).
 
     The objective is the mean square platform error over the samples, mm^2 (its square
     root is ``metrics()["rms_platform_error_mm"]``, the figure the controllers report).
-    No causal controller on the same plant, sample time and limits can do better.  On the
-    decoupled plant the solver starts from the joint-space problem (``warm_start=
-    'joint-space'``: the joint angles as close as the limits allow to the reference's
-    inverse kinematics, a convex QP on the linear motors), otherwise (or with
-    ``warm_start='NONSYNC'``) from the NONSYNC run on the same plant.  The orientation
+    No causal controller on the same plant, sample time and limits can do better.  The
+    solver starts from the NONSYNC run on the same plant (``warm_start='NONSYNC'``), or on
+    the decoupled plant from the joint-space problem (``warm_start='joint-space'``: the
+    joint angles as close as the limits allow to the reference's inverse kinematics, a
+    convex QP on the linear motors), which is also the start when NONSYNC diverges.  Both
+    reach the same optimum in the same 7 iterations on the paper's cases; the QP costs
+    about 0.45 s more (``benchmarks/bench_optimal.py``), hence the default.  The orientation
     is held within ``orientation_tol_rad`` of the reference's (the controllers track it
     too; left free, the optimum turns the platform by radians to ease the position).
 
@@ -137,7 +139,10 @@ def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None
             run = simulate(sc, "NONSYNC", true)
             voltages, poses = np.clip(run.voltage, -lim["v_max_V"], lim["v_max_V"]), run.pose
         except SimulationDivergedError:
-            voltages = np.zeros((n, 3))
+            if not true.measures_pose:
+                voltages = _joint_space_voltages(true, sc, dt, n, x0, tau, lim, ref)
+            if voltages is None:
+                voltages = np.zeros((n, 3))
     if poses is None:
         poses = np.tile(sc.initial_pose, (n + 1, 1))
         poses[1:] = ref[1:]
