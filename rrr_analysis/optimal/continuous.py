@@ -175,6 +175,11 @@ class FreeTimeProblem:
         The path progress and its increments (with a ``path``).
     """
 
+    #: what :meth:`ShootingProblem.solve`, which this class solves through, reads: the
+    #: exact Hessian, and no rows for fatrop's ``equality`` option (its detection finds them)
+    gauss_newton = False
+    _equality = None
+
     def __init__(self, plant, n, x0, limits, *, goal=None, free_start=(), free_goal=(),
                  method="shooting", drive="voltage", substeps=None, degree=3,
                  duration_guess_s=1.0, path=None, pose=True, pose0=None):

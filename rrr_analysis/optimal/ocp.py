@@ -316,7 +316,7 @@ class ShootingProblem:
         if solver not in SOLVERS:
             raise ConfigError(f"solver = {solver!r}: choose from {', '.join(SOLVERS)}")
         opts = {"print_time": False, "expand": bool(getattr(self.plant, "expandable", False))}
-        gauss_newton = getattr(self, "gauss_newton", False)  # (a FreeTimeProblem has none)
+        gauss_newton = self.gauss_newton
         if solver == "ipopt":
             opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                          "ipopt.constr_viol_tol": 1e-10, "ipopt.max_iter": 2000})
@@ -330,7 +330,7 @@ class ShootingProblem:
         else:
             opts.update({"structure_detection": "auto", "fatrop.print_level": 0,
                          "fatrop.tol": 1e-10})
-            gaps = getattr(self, "_equality", None)
+            gaps = self._equality
             if gaps is not None:  # which rows are gaps (constraints added since are not)
                 opts["equality"] = gaps.tolist() + [False] * (self.opti.ng - gaps.size)
         opts.update(options or {})
