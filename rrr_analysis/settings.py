@@ -14,6 +14,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from .controllers.optimal_settings import NLP_SOLVERS, QP_SOLVERS
 from .errors import ConfigError
 from .trajectories import SinusoidDisturbance
 
@@ -196,6 +197,19 @@ _CONTROL_META = {
     "anfis.gain_V": ("V", 0.0, False, None, None),
     "anfis.lr_consequent": ("", 0.0, False, None, None),
     "anfis.lr_premise": ("", 0.0, False, None, None),
+    "lqr.q_angle": ("1/rad^2", 0.0, True, None, None),
+    "lqr.q_rate": ("s^2/rad^2", 0.0, False, None, None),
+    "lqr.q_current": ("1/A^2", 0.0, False, None, None),
+    "lqr.q_integral": ("1/(rad^2 s^2)", 0.0, False, None, None),
+    "lqr.r_voltage": ("1/V^2", 0.0, True, None, None),
+    "lqr.sync_weight": ("1/rad^2", 0.0, False, None, None),
+    "mpc.horizon": ("", 1, False, None, None),
+    "mpc.solver": ("", None, False, None, QP_SOLVERS),
+    "mpc.terminal": ("", None, False, None, ("riccati", "none")),
+    "mpc.max_iter": ("", 1, False, None, None),
+    "nmpc.horizon": ("", 1, False, None, None),
+    "nmpc.solver": ("", None, False, None, NLP_SOLVERS),
+    "nmpc.max_iter": ("", 1, False, None, None),
 }
 
 
@@ -227,6 +241,22 @@ _CONTROL_DOCS = {
     'anfis.gain_V': 'volts per unit of ANFIS output',
     'anfis.lr_consequent': 'learning rate of the consequent parameters',
     'anfis.lr_premise': 'learning rate of the premise parameters',
+    'lqr.q_angle': 'LQR/MPC weight on the joint angle error squared',
+    'lqr.q_rate': 'LQR/MPC weight on the joint rate error squared',
+    'lqr.q_current': 'LQR/MPC weight on the motor current error squared',
+    'lqr.q_integral': 'LQR/MPC weight on the integrated joint error squared',
+    'lqr.r_voltage': 'LQR/MPC weight on the voltage about its feedforward squared',
+    'lqr.sync_weight': 'SYNC-LQR/SYNC-MPC weight on each (e_i - e_j)^2 at the joints',
+    'lqr.anti_windup': 'stop integrating while the voltage saturates that way',
+    'mpc.horizon': 'linear MPC prediction horizon, control periods',
+    'mpc.solver': "linear MPC's QP solver (CasADi conic)",
+    'mpc.terminal': "terminal cost: the LQR's Riccati solution, or none",
+    'mpc.current_limit': "constrain the predicted currents to the motor's i_max_A",
+    'mpc.max_iter': "iteration limit of the MPC's QP solver",
+    'nmpc.horizon': 'nonlinear MPC prediction horizon, control periods',
+    'nmpc.solver': "nonlinear MPC's NLP solver",
+    'nmpc.rti': 'real-time iteration: one SQP iteration per sample',
+    'nmpc.max_iter': 'NMPC iteration limit when rti is false',
 }
 
 

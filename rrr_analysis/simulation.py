@@ -481,7 +481,7 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
     context = LawContext(params=params, plant_name=nominal.name, gear_ratio=N, dt_s=h,
                          control_period_s=dt, substeps=m_in, v_max_V=v_max,
                          trajectory=sc.trajectory, settings=sc.control,
-                         plant_factory=lambda: nominal)
+                         plant_factory=lambda: nominal, n_steps=n * m_in)
     law.reset(context)
     fused = _fused_loop(law, context, plant, sc, engine) if not preview else None
     if fused is None:

@@ -34,18 +34,21 @@ from ..params import Motor
 from .anfis import ANFIS, ANFISSettings, FuzzyPD, FuzzySettings
 from .law import ControlLaw, LawContext, Measurement, Reference
 from .open_loop import OpenLoopLaw
+from .optimal_settings import LQRSettings, MPCSettings, NMPCSettings
 from .pidnn import PIDNN, PIDNNSettings
 from .smc import SMC, SMCSettings
 
 __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNNSettings",
-           "FuzzySettings", "ANFISSettings", "default_settings", "SETTINGS_CLASSES",
+           "FuzzySettings", "ANFISSettings", "LQRSettings", "MPCSettings", "NMPCSettings",
+           "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
            "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
 SETTINGS_CLASSES = {"smc": SMCSettings, "pidnn": PIDNNSettings, "fuzzy": FuzzySettings,
-             "anfis": ANFISSettings}
+                    "anfis": ANFISSettings, "lqr": LQRSettings, "mpc": MPCSettings,
+                    "nmpc": NMPCSettings}
 
 
 def default_settings(overrides: dict | None = None) -> dict:
@@ -174,6 +177,9 @@ class ControlSettings:
     pidnn: PIDNNSettings = field(default_factory=PIDNNSettings)
     fuzzy: FuzzySettings = field(default_factory=FuzzySettings)
     anfis: ANFISSettings = field(default_factory=ANFISSettings)
+    lqr: LQRSettings = field(default_factory=LQRSettings)
+    mpc: MPCSettings = field(default_factory=MPCSettings)
+    nmpc: NMPCSettings = field(default_factory=NMPCSettings)
 
     def to_dict(self) -> dict:
         """Every setting as a nested dict (the form of :func:`default_settings`)."""

@@ -80,6 +80,9 @@ class LawContext:
         The scenario's controller settings.
     plant_factory : callable
         Builds the nominal plant (used by :attr:`plant`).
+    n_steps : int or None
+        How many times ``step`` is called in the run (None outside the engine): a law that
+        plans over the whole run (a time-varying LQR) reads it.
     """
 
     params: Any
@@ -92,6 +95,7 @@ class LawContext:
     trajectory: Any
     settings: Any
     plant_factory: Any = field(repr=False, default=None)
+    n_steps: int | None = None
 
     @functools.cached_property
     def plant(self):

@@ -1,0 +1,146 @@
+"""Settings of the optimal-feedback laws: the LQR/MPC cost weights, the linear MPC and the
+nonlinear MPC.
+
+The weights are on the errors at the joints (joint angle, rate and integral; motor current;
+voltage), so they mean the same on the decoupled plant (N = 1) and the geared multibody
+plant (N = 130).  ``LQR`` and ``MPC`` read them per actuator; ``SYNC-LQR`` and ``SYNC-MPC``
+add ``sync_weight`` times each pairwise synchronization error (e_i - e_j)^2 to the stage
+cost, the cross-coupled form of the paper's synchronization idea.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["LQRSettings", "MPCSettings", "NMPCSettings", "QP_SOLVERS", "NLP_SOLVERS"]
+
+#: QP solvers of CasADi's conic interface the linear MPC may use
+QP_SOLVERS = ("osqp", "qrqp", "hpipm", "daqp", "qpoases")
+#: NLP solvers the nonlinear MPC may use
+NLP_SOLVERS = ("ipopt", "fatrop", "sqpmethod")
+
+
+def _positive(cls, **values):
+    bad = {k: v for k, v in values.items() if not (v > 0)}
+    if bad:
+        raise ValueError(f"{cls} {', '.join(f'{k} = {v!r}' for k, v in bad.items())}: "
+                         "must be positive")
+
+
+def _non_negative(cls, **values):
+    bad = {k: v for k, v in values.items() if not (v >= 0)}
+    if bad:
+        raise ValueError(f"{cls} {', '.join(f'{k} = {v!r}' for k, v in bad.items())}: "
+                         "must be >= 0")
+
+
+@dataclass(frozen=True)
+class LQRSettings:
+    """The quadratic cost of the LQR, SYNC-LQR, MPC and SYNC-MPC laws (per control period).
+
+    Attributes
+    ----------
+    q_angle : float
+        Weight on the joint angle error squared, 1/rad^2.
+    q_rate : float
+        Weight on the joint rate error squared, 1/(rad/s)^2.
+    q_current : float
+        Weight on the motor current error squared, 1/A^2.
+    q_integral : float
+        Weight on the integral of the joint angle error squared, 1/(rad s)^2 (integral
+        action: 0 leaves a disturbance's steady error).
+    r_voltage : float
+        Weight on the voltage (about its feedforward) squared, 1/V^2.
+    sync_weight : float
+        Weight on each pairwise synchronization error (e_i - e_j)^2 at the joints, 1/rad^2
+        (SYNC-LQR and SYNC-MPC only; at 0 they are LQR and MPC).
+    anti_windup : bool
+        Stop integrating an actuator's error while its voltage is saturated in the
+        direction the integral pushes.
+    """
+
+    q_angle: float = 1e6
+    q_rate: float = 1.0
+    q_current: float = 0.0
+    q_integral: float = 1e6
+    r_voltage: float = 1e-2
+    sync_weight: float = 1e7
+    anti_windup: bool = True
+
+    def __post_init__(self):
+        _non_negative("LQR", q_rate=self.q_rate, q_current=self.q_current,
+                      q_integral=self.q_integral, sync_weight=self.sync_weight)
+        _positive("LQR", q_angle=self.q_angle, r_voltage=self.r_voltage)
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """The linear MPC (MPC, SYNC-MPC) on the ZOH motor model.
+
+    Attributes
+    ----------
+    horizon : int
+        Prediction horizon, control periods.
+    solver : str
+        QP solver of CasADi's conic interface (one of :data:`QP_SOLVERS`).
+    terminal : {'riccati', 'none'}
+        Terminal cost: the LQR's Riccati solution (the MPC equals the LQR where no
+        constraint is active), or none.
+    current_limit : bool
+        Constrain the predicted motor currents to +/- the motor's ``i_max_A``.
+    max_iter : int
+        Iteration limit of the QP solver.
+    """
+
+    horizon: int = 20
+    solver: str = "osqp"
+    terminal: str = "riccati"
+    current_limit: bool = True
+    max_iter: int = 200
+
+    def __post_init__(self):
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
+                or self.horizon < 1:
+            raise ValueError(f"MPC horizon = {self.horizon!r}: must be a whole number >= 1")
+        if self.solver not in QP_SOLVERS:
+            raise ValueError(f"MPC solver = {self.solver!r}: choose from "
+                             f"{', '.join(QP_SOLVERS)}")
+        if self.terminal not in ("riccati", "none"):
+            raise ValueError(f"MPC terminal = {self.terminal!r}: choose 'riccati' or 'none'")
+        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
+                or self.max_iter < 1:
+            raise ValueError(f"MPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
+
+
+@dataclass(frozen=True)
+class NMPCSettings:
+    """The nonlinear MPC (NMPC) on the multibody plant.
+
+    Attributes
+    ----------
+    horizon : int
+        Prediction horizon, control periods.
+    solver : str
+        NLP solver (one of :data:`NLP_SOLVERS`).
+    rti : bool
+        Real-time iteration: one SQP iteration per sample, warm-started from the shifted
+        previous plan (False: solve to convergence every sample).
+    max_iter : int
+        Iteration limit when ``rti`` is false.
+    """
+
+    horizon: int = 10
+    solver: str = "sqpmethod"
+    rti: bool = True
+    max_iter: int = 20
+
+    def __post_init__(self):
+        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
+                or self.horizon < 1:
+            raise ValueError(f"NMPC horizon = {self.horizon!r}: must be a whole number >= 1")
+        if self.solver not in NLP_SOLVERS:
+            raise ValueError(f"NMPC solver = {self.solver!r}: choose from "
+                             f"{', '.join(NLP_SOLVERS)}")
+        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
+                or self.max_iter < 1:
+            raise ValueError(f"NMPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
