@@ -238,7 +238,7 @@ def parse_cases(text) -> list:
 
 
 def parse_controllers(text) -> list:
-    """``--controllers``: comma-separated controller names -> a list of names.
+    """``--controllers``: comma-separated controller names (or ``all``) -> a list of names.
 
     Raises
     ------
@@ -575,7 +575,9 @@ def report_main(argv=None) -> int:
         "alone.")
     parser.add_argument("--case", default="all", help="all, or case keys such as 1,2")
     parser.add_argument("--controllers", default=",".join(CONTROLLERS),
-                        help="comma-separated controllers")
+                        help="comma-separated registered laws, or all: the paper's laws, "
+                             "their tuned versions, LQR, SYNC-LQR, MPC, SYNC-MPC and (on the "
+                             "multibody case) NMPC")
     parser.add_argument("--out", default="reports", help="output folder")
     parser.add_argument("--format", default=",".join(FORMATS),
                         help="comma-separated formats: " + ", ".join(FORMATS))

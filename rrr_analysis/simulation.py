@@ -92,6 +92,15 @@ class SimulationResult:
     def platform_error_m(self) -> np.ndarray:
         return np.linalg.norm(self.pose[:, :2] - self.pose_ref[:, :2], axis=1)
 
+    def energy_J(self) -> float:
+        """The electrical energy the amplifiers deliver to the three motors, J: the integral
+        of sum_j V_j i_j over the run, with each held voltage times the trapezoid of the
+        current over its period (regeneration counts negative)."""
+        n = len(self.voltage)
+        dt = np.diff(self.t[:n + 1])
+        i_mean = 0.5 * (self.current[:n] + self.current[1:n + 1])
+        return float(np.sum(self.voltage * i_mean * dt[:, None]))
+
     def metrics(self, transient_s: float = TRANSIENT_S) -> dict:
         """Figures of merit (see README "Metrics").
 
@@ -132,6 +141,7 @@ class SimulationResult:
             "band_mm": BAND_MM,
             "rms_voltage_V": float(rms(self.voltage)),
             "max_voltage_V": float(np.max(np.abs(self.voltage))),
+            "energy_J": self.energy_J(),
             "saturated_fraction": float(np.mean(self.saturated)),
         }
 

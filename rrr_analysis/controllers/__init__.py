@@ -327,6 +327,13 @@ class SymbolicLaw:
 LAWS: dict = {name: functools.partial(PaperLaw, name) for name in CONTROLLERS}
 
 
+def _register_tuned():
+    from .tuned import TUNED, TUNED_SUFFIX, tuned_factory
+
+    for name in TUNED:
+        LAWS[name + TUNED_SUFFIX] = tuned_factory(name)
+
+
 def register_law(name: str, factory, *, replace: bool = False):
     """Register ``factory(settings: ControlSettings) -> ControlLaw`` under ``name``.
 

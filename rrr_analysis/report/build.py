@@ -26,7 +26,7 @@ from .. import _interrupt
 from .._provenance import build_info
 from ..analysis.lyapunov import BASELINES, lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
-from ..controllers import CONTROLLERS, make_law
+from ..controllers import CONTROLLERS, LAWS, make_law
 from ..errors import ConfigError, SingularPoseError, UnreachablePoseError
 from ..jsonio import write_json
 from ..kinematics import inverse_kinematics
@@ -44,7 +44,8 @@ from .pdf import write_pdf
 from .sections import FigureRef
 
 __all__ = ["build_report", "check_cases", "check_controllers", "check_formats",
-           "check_overrides", "FORMATS", "METRIC_COLUMNS"]
+           "check_overrides", "FORMATS", "METRIC_COLUMNS", "ALL_CONTROLLERS",
+           "case_controllers"]
 
 PACKAGES = ("rrr_analysis", "casadi", "control", "numpy", "scipy", "matplotlib", "jinja2",
             "tqdm")
@@ -94,25 +95,54 @@ def check_cases(cases, what="cases") -> list:
     return keys
 
 
+#: the comparison of ``controllers="all"``: the paper's laws, their tuned versions and the
+#: optimal-feedback laws (those registered); the laws of :data:`MULTIBODY_ONLY` run there on
+#: the multibody cases only
+ALL_CONTROLLERS = (*CONTROLLERS, "NONSYNC-TUNED", "SYNC1-TUNED", "SYNC2-TUNED", "LQR",
+                   "SYNC-LQR", "MPC", "SYNC-MPC", "NMPC")
+#: laws of the "all" comparison that are meant for the multibody plant (the nonlinear MPC)
+MULTIBODY_ONLY = ("NMPC",)
+#: what ``controllers`` may say instead of names
+ALL = "all"
+
+
+def _all_controllers() -> list:
+    return [n for n in ALL_CONTROLLERS if n in LAWS]
+
+
 def check_controllers(controllers, what="controllers") -> list:
-    """The controller names ``controllers`` (such as ``["NONSYNC", "SYNC2"]``; None for
-    every controller), checked.
+    """The controller names ``controllers`` (such as ``["NONSYNC", "SYNC2"]``; None for the
+    paper's three; ``"all"`` or ``["all"]`` for :data:`ALL_CONTROLLERS`), checked against
+    the registered laws.
 
     Raises
     ------
     ConfigError
-        For no controller, an unknown one or a string instead of a list.
+        For no controller, an unknown one or a string other than ``"all"`` instead of a
+        list.
     """
     if controllers is None:
         return list(CONTROLLERS)
-    names = _names(controllers, what, "['NONSYNC', 'SYNC2']")
-    bad = [n for n in names if n not in CONTROLLERS]
+    if controllers == ALL or (not isinstance(controllers, str) and list(controllers) == [ALL]):
+        return _all_controllers()
+    names = _names(controllers, what, "['NONSYNC', 'SYNC2'] or 'all'")
+    known = ", ".join(LAWS)
+    bad = [n for n in names if n not in LAWS]
     if bad:
-        raise ConfigError(f"{what}: unknown controller(s) {bad} (choose from "
-                          f"{', '.join(CONTROLLERS)})")
+        raise ConfigError(f"{what}: unknown controller(s) {bad} (choose from {known}, or "
+                          "all)")
     if not names:
-        raise ConfigError(f"{what}: no controller given (choose from {', '.join(CONTROLLERS)})")
+        raise ConfigError(f"{what}: no controller given (choose from {known}, or all)")
     return names
+
+
+def case_controllers(controllers, plant: str) -> list:
+    """The controllers of ``controllers`` that run on a case with the plant model ``plant``:
+    all of them, except that the full comparison (exactly :data:`ALL_CONTROLLERS`) runs
+    the laws of :data:`MULTIBODY_ONLY` on the multibody plant alone."""
+    if list(controllers) != _all_controllers() or plant == "multibody":
+        return list(controllers)
+    return [n for n in controllers if n not in MULTIBODY_ONLY]
 
 
 def check_formats(formats, what="formats") -> tuple:
@@ -172,7 +202,7 @@ def _validate(cases, controllers, params, overrides):
         except (UnreachablePoseError, SingularPoseError) as exc:
             raise ConfigError(f"case {key}: initial_pose = {list(sc.initial_pose)}: {exc}") \
                 from None
-        for name in controllers:
+        for name in case_controllers(controllers, sc.plant):
             make_law(name, sc.control)  # ConfigError naming the setting
         # record every setting the runs use (the controllers' in full), and the reference
         resolved[key] = {**sc.settings(), "trajectory": _trajectory_record(sc.trajectory)}
@@ -226,8 +256,9 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         The output folder.
     cases : list of str, optional
         Case keys (``["1", "2"]``); None for every case.
-    controllers : list of str, optional
-        Controller names (``["NONSYNC", "SYNC2"]``); None for every controller.
+    controllers : list of str or 'all', optional
+        Registered law names (``["NONSYNC", "SYNC2"]``); None for the paper's three;
+        ``"all"`` for the full comparison, :data:`ALL_CONTROLLERS`.
     formats : tuple of str
         Report formats, some of :data:`FORMATS`.
     params : RobotParams, optional
@@ -263,7 +294,8 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
     overrides = check_overrides(overrides)
     resolved = _validate(cases, controllers, params, overrides)
     command = command or "rrr_analysis.report.build_report()"
-    total = len(cases) * (len(controllers) + bool(bound)) + 3
+    per_case = {key: case_controllers(controllers, resolved[key]["plant"]) for key in cases}
+    total = sum(len(v) + bool(bound) for v in per_case.values()) + 3
     bar = tqdm(total=total, desc="rrr-report", unit="step", disable=None if progress else True)
 
     with bar, atomic_output(out, "rrr-report", report_entries(formats)) as tmp:
@@ -274,7 +306,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         for key in cases:
             results, partial = {}, {}
             metrics["cases"][key] = {}
-            for name in controllers:
+            for name in per_case[key]:
                 bar.set_postfix_str(f"case {key} {name}")
                 try:
                     r = simulate(key, name, params, **overrides)
@@ -311,7 +343,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                         base[bname] = simulate(key, bctrl, params, **{**overrides, **extra})
                 lyap = lyapunov_report(results["SYNC2"], baselines=base)
                 metrics["cases"][key]["SYNC2"]["lyapunov"] = lyap.to_dict()
-            runs = {n: results.get(n) or partial.get(n) for n in (*controllers, OPTIMAL)
+            runs = {n: results.get(n) or partial.get(n) for n in (*per_case[key], OPTIMAL)
                     if n in results or n in partial}
             case_data.append((key, runs, lyap))
 
@@ -482,7 +514,8 @@ def _write_csv(path, metrics):
     scalar = ["rms_platform_error_mm", "max_platform_error_mm",
               "max_platform_error_after_transient_mm", "final_platform_error_mm",
               "rms_orientation_error_rad", "rms_sync_error_rad", "time_to_band_s",
-              "rms_voltage_V", "max_voltage_V", "saturated_fraction"]
+              "rms_voltage_V", "max_voltage_V", "saturated_fraction", "energy_J",
+              "rms_ratio_to_optimal"]
     vector = ["rms_tracking_error_rad", "max_tracking_error_rad"]
     header = ["case", "controller", "diverged"] + scalar + [f"{v}_{k}" for v in vector
                                                             for k in (1, 2, 3)]
@@ -495,5 +528,5 @@ def _write_csv(path, metrics):
                     w.writerow([case, ctrl, m.get("diverged") or f"failed: {m['failed']}"]
                                + [""] * (len(header) - 3))
                     continue
-                w.writerow([case, ctrl, ""] + [m[k] for k in scalar]
+                w.writerow([case, ctrl, ""] + [m.get(k, "") for k in scalar]
                            + [m[v][k] for v in vector for k in range(3)])

@@ -21,7 +21,8 @@ from .tables import (
     tracking_rows,
 )
 
-__all__ = ["report_sections", "front_lines", "metric_rows", "METRIC_COLUMNS", "TITLE",
+__all__ = ["report_sections", "front_lines", "metric_rows", "coupling_findings",
+           "METRIC_COLUMNS", "COMPARISON_COLUMNS", "COUPLING_PAIRS", "TITLE",
            "PDF_INFO"]
 
 #: metrics shown in the per-case tables: (key, header, format)
@@ -37,6 +38,7 @@ METRIC_COLUMNS = (
     ("time_to_band_s", "in 1 mm band from (s)", "time"),
     ("rms_voltage_V", "RMS voltage (V)", "{:.3g}"),
     ("max_voltage_V", "max voltage (V)", "{:.3g}"),
+    ("energy_J", "electrical energy (J)", "{:.3g}"),
     ("lyapunov_realized", "realized dV2 <= 0 (all / after 1 s)", "lyap"),
     ("rms_ratio_to_optimal", "RMS platform error / the bound's", "{:.3g}"),
 )
@@ -123,6 +125,13 @@ def _claims_section(claims):
     return Section("claims", "The paper's claims against this run", paragraphs)
 
 
+#: the metrics of the wide comparison table (controllers as rows), by key in METRIC_COLUMNS
+COMPARISON_COLUMNS = ("rms_platform_error_mm", "rms_sync_error_rad", "max_voltage_V",
+                      "energy_J", "rms_ratio_to_optimal", "time_to_band_s")
+#: beyond this many columns (controllers and the bound) a case's table turns: one row each
+WIDE = 5
+
+
 def _case_section(key, case_metrics, figures):
     case = get_case(key)
     diverged = [Paragraph(f"{name}: {m['diverged']}", "bad")
@@ -132,14 +141,85 @@ def _case_section(key, case_metrics, figures):
                         Paragraph(f"The tracking bound: {case_metrics[OPTIMAL]['failed']}",
                                   "bad"))
     rows = metric_rows(case_metrics)
-    share = 0.6 / max(len(rows), 1)
-    table = Table(["metric"] + [r["controller"] for r in rows],
-                  [[h] + [r["cells"][i] for r in rows]
-                   for i, (_, h, _) in enumerate(METRIC_COLUMNS)],
-                  f"Case {key}, the controllers' metrics.",
-                  widths=[0.4] + [share] * len(rows))
+    if len(rows) <= WIDE:
+        share = 0.6 / max(len(rows), 1)
+        table = Table(["metric"] + [r["controller"] for r in rows],
+                      [[h] + [r["cells"][i] for r in rows]
+                       for i, (_, h, _) in enumerate(METRIC_COLUMNS)],
+                      f"Case {key}, the controllers' metrics.",
+                      widths=[0.4] + [share] * len(rows))
+    else:  # many controllers: one row each, the metrics that compare them
+        cols = [i for i, (k, _, _) in enumerate(METRIC_COLUMNS) if k in COMPARISON_COLUMNS]
+        table = Table(["controller"] + [METRIC_COLUMNS[i][1] for i in cols],
+                      [[r["controller"]] + [r["cells"][i] if i < len(r["cells"]) else DASH
+                                            for i in cols] for r in rows],
+                      f"Case {key}, the controllers' metrics (every metric of each run is in "
+                      "metrics.json and metrics.csv).",
+                      widths=[0.22] + [0.78 / len(cols)] * len(cols))
     return Section(f"case-{key}", f"Case {key}: {case.title}",
                    [case.description, *diverged], [table], figures)
+
+
+#: (coupled law, its uncoupled twin): the pairs that isolate the synchronization coupling
+COUPLING_PAIRS = (("SYNC-LQR", "LQR"), ("SYNC-MPC", "MPC"), ("SYNC2", "NONSYNC"))
+
+
+def _case_conditions(key, settings=None) -> str:
+    s = settings or get_case(key).settings
+    words = [f"{s['plant']} plant",
+             "disturbed" if s.get("disturbance") else "no disturbance"]
+    if s.get("mismatch"):
+        words.append("model mismatch")
+    return ", ".join(words)
+
+
+def coupling_findings(metrics) -> list:
+    """Per case and coupled/uncoupled pair of :data:`COUPLING_PAIRS` present: the change of
+    the RMS platform error and of the RMS synchronization error that the coupling makes,
+    as dicts (case, conditions, coupled, uncoupled, platform_ratio, sync_ratio)."""
+    out = []
+    for key, case in metrics["cases"].items():
+        for coupled, plain in COUPLING_PAIRS:
+            a, b = case.get(coupled), case.get(plain)
+            if not a or not b or any(k in m for m in (a, b) for k in ("diverged", "failed")):
+                continue
+            settings = metrics.get("meta", {}).get("settings", {}).get(key)
+            out.append({"case": key, "conditions": _case_conditions(key, settings),
+                        "coupled": coupled,
+                        "uncoupled": plain,
+                        "platform_ratio": a["rms_platform_error_mm"] / b["rms_platform_error_mm"],
+                        "sync_ratio": a["rms_sync_error_rad"] / b["rms_sync_error_rad"]})
+    return out
+
+
+def _coupling_section(metrics):
+    """Whether coupling the actuators' errors helps, read off this run's numbers."""
+    found = coupling_findings(metrics)
+    if not any(f["coupled"] != "SYNC2" for f in found):
+        return None
+    rows = [[f"{f['case']} ({f['conditions']})", f"{f['coupled']} / {f['uncoupled']}",
+             f"{f['platform_ratio']:.3g}", f"{f['sync_ratio']:.3g}"] for f in found]
+    table = Table(["case", "coupled / uncoupled", "RMS platform error ratio",
+                   "RMS sync error ratio"], rows,
+                  "The coupled law over its uncoupled twin (below 1: the coupling helps).",
+                  widths=(0.36, 0.24, 0.2, 0.2))
+    principled = [f for f in found if f["coupled"] != "SYNC2"]
+    helps = sorted({f"{f['case']}" for f in principled if f["platform_ratio"] < 0.99})
+    hurts = sorted({f"{f['case']}" for f in principled if f["platform_ratio"] > 1.01})
+    sync_down = all(f["sync_ratio"] < 1 for f in principled)
+    text = [("The optimal-feedback laws isolate the paper's question: SYNC-LQR and SYNC-MPC "
+             "are LQR and MPC with a cost on the pairwise synchronization errors added, "
+             "everything else equal.  "
+             + ("The coupling lowers the synchronization error in every case. " if sync_down
+                else "The coupling does not lower the synchronization error in every case. ")
+             + (f"It lowers the platform error by more than 1 % in case(s) "
+                f"{', '.join(helps)}" if helps else
+                "It lowers the platform error by more than 1 % in no case")
+             + (f", and raises it by more than 1 % in case(s) {', '.join(hurts)}."
+                if hurts else "; it raises it by more than 1 % in no case.")
+             + "  SYNC2 against NONSYNC is the paper's own coupling (eq. (34) as printed), "
+             "shown for comparison.")]
+    return Section("coupling", "Does synchronization coupling help?", text, [table])
 
 
 def _smc_section(smc, figures):
@@ -185,6 +265,7 @@ def report_sections(metrics, figures=None) -> list:
     return ([_claims_section(metrics["claims"])]
             + [_case_section(key, m, figures.get(f"case-{key}", ()))
                for key, m in metrics["cases"].items()]
+            + [sec for sec in [_coupling_section(metrics)] if sec is not None]
             + [Section("workspace", "Workspace and singularity check",
                        ["The paper's circle checked against the workspace and the "
                         "singularity loci of the mechanism at its working mode."],

@@ -11,11 +11,13 @@ import numpy as np
 
 from ._figure import new_figure
 
-__all__ = ["COLORS", "case_figures", "fig_platform", "fig_lyapunov", "workspace_figures",
-           "WIDTH_IN"]
+__all__ = ["COLORS", "case_figures", "fig_comparison", "fig_platform", "fig_lyapunov",
+           "workspace_figures", "WIDTH_IN"]
 
 COLORS = {"NONSYNC": "tab:blue", "SYNC1": "tab:green", "SYNC2": "tab:red",
-          "OPTIMAL": "tab:purple"}
+          "OPTIMAL": "tab:purple", "NONSYNC-TUNED": "tab:cyan", "SYNC1-TUNED": "tab:olive",
+          "SYNC2-TUNED": "tab:pink", "LQR": "tab:orange", "SYNC-LQR": "tab:brown",
+          "MPC": "tab:gray", "SYNC-MPC": "black", "NMPC": "gold"}
 
 #: figure width, in: the text width of an A4 page, so the PDF shows the figures at 1:1
 WIDTH_IN = 7.3
@@ -156,6 +158,36 @@ def fig_lyapunov(result, report, title, diverged_s=None):
     return fig
 
 
+#: with more runs than this, a case's figures start with the bar chart of the comparison
+COMPARISON_MIN = 5
+
+
+def fig_comparison(results, title, diverged=None):
+    """Bars of each run's RMS platform error and RMS synchronization error (log scale), the
+    tracking bound's (``OPTIMAL``) as a dashed line; diverged runs are left out and named."""
+    diverged = diverged or {}
+    names = [n for n in results if n != "OPTIMAL" and n not in diverged]
+    m = {n: results[n].metrics() for n in names}
+    fig = new_figure((WIDTH_IN, 3.2))
+    axes = fig.subplots(1, 2)
+    for ax, (key, scale, label) in zip(axes, (
+            ("rms_platform_error_mm", 1.0, "RMS platform error (mm)"),
+            ("rms_sync_error_rad", 1e3, "RMS sync error (mrad)")), strict=True):
+        values = [m[n][key] * scale for n in names]
+        ax.bar(range(len(names)), values, color=[COLORS.get(n, "0.5") for n in names])
+        ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=7)
+        ax.set_yscale("log")
+        ax.set_ylabel(label)
+        if "OPTIMAL" in results:
+            ax.axhline(results["OPTIMAL"].metrics()[key] * scale, color=COLORS["OPTIMAL"],
+                       ls="--", lw=1, label="OPTIMAL (bound)")
+            ax.legend(fontsize=7)
+    missing = [n for n in results if n in diverged]
+    fig.suptitle(f"{title}: the controllers compared"
+                 + (f" (diverged: {', '.join(missing)})" if missing else ""))
+    return fig
+
+
 def case_figures(case, results, lyapunov=None, diverged=None):
     """All figures of one case: a list of (name, caption, figure).
 
@@ -188,6 +220,10 @@ def case_figures(case, results, lyapunov=None, diverged=None):
                [(r"$e_{k} - e_{m}$ (mrad)", lambda r: r.sync_error * 1e3, None),
                 (r"$V_{k}$ (V)", lambda r: r.voltage, None)], diverged)),
     ]
+    if len(results) > COMPARISON_MIN:
+        figs.insert(0, ("comparison", "Every controller's RMS platform and synchronization "
+                        "errors (the bound's as the dashed line).",
+                        fig_comparison(results, title, diverged)))
     first = _longest(results)
     if np.any(first.disturbance != 0):
         figs.insert(0, ("disturbance", "Load torques at the motor shafts (Fig. 7).",
