@@ -33,6 +33,7 @@ import numpy as np
 from ..params import Motor
 from .anfis import ANFIS, ANFISSettings, FuzzyPD, FuzzySettings
 from .law import ControlLaw, LawContext, Measurement, Reference
+from .lqr import LQRLaw
 from .open_loop import OpenLoopLaw
 from .optimal_settings import LQRSettings, MPCSettings, NMPCSettings
 from .pidnn import PIDNN, PIDNNSettings
@@ -42,7 +43,8 @@ __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNN
            "FuzzySettings", "ANFISSettings", "LQRSettings", "MPCSettings", "NMPCSettings",
            "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
-           "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw"]
+           "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw",
+           "LQRLaw"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
@@ -325,6 +327,8 @@ class SymbolicLaw:
 
 #: registered law factories: name -> factory(ControlSettings) -> ControlLaw
 LAWS: dict = {name: functools.partial(PaperLaw, name) for name in CONTROLLERS}
+LAWS["LQR"] = functools.partial(LQRLaw, sync=False)
+LAWS["SYNC-LQR"] = functools.partial(LQRLaw, sync=True)
 
 
 def register_law(name: str, factory, *, replace: bool = False):
