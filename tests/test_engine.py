@@ -456,3 +456,29 @@ def test_trajectory_settings_are_listed_and_their_errors_named(tmp_path):
     assert traj == SampledTrajectory.from_csv(csv)
     with pytest.raises(ConfigError, match="scenario JSON"):
         Scenario.from_json("{")
+
+
+def test_energy_is_the_integral_of_voltage_times_current():
+    """``energy_J`` against the exact integral of V i for constant voltages on the
+    decoupled motors: the motor ODE with the energy as a fourth state, solved to 1e-12
+    (an independent reference: the electrical balance, not the metric's trapezoid)."""
+    from scipy.integrate import solve_ivp
+
+    from rrr_analysis.controllers import OpenLoopLaw
+    from rrr_analysis.dynamics import motor_matrices
+
+    V = np.array([1.0, -2.0, 0.5])
+    dt, T = 2e-5, 0.05  # the trapezoid resolves the 0.25 ms electrical time constant
+    n = int(round(T / dt))
+    # geared, so the motors' turns move the joints only a little
+    r = rrr.simulate("1", OpenLoopLaw(np.tile(V, (n, 1))), dt_s=dt, duration_s=T,
+                     gear_ratio=130.0)
+    A, B = motor_matrices(rrr.RobotParams.paper().motor)
+    exact = 0.0
+    for v in V:
+        def f(_, s, v=v):
+            return np.r_[A @ s[:3] + B[:, 0] * v, v * s[2]]
+        exact += solve_ivp(f, (0, T), np.zeros(4), method="Radau", rtol=1e-12,
+                           atol=1e-14).y[3, -1]
+    assert exact > 0
+    assert r.metrics()["energy_J"] == pytest.approx(exact, rel=5e-4)

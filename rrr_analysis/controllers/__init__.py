@@ -38,13 +38,14 @@ from .open_loop import OpenLoopLaw
 from .optimal_settings import LQRSettings, MPCSettings, NMPCSettings
 from .pidnn import PIDNN, PIDNNSettings
 from .smc import SMC, SMCSettings
+from .tvlqr import ScheduledLQRLaw
 
 __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNNSettings",
            "FuzzySettings", "ANFISSettings", "LQRSettings", "MPCSettings", "NMPCSettings",
            "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
            "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw",
-           "LQRLaw"]
+           "LQRLaw", "ScheduledLQRLaw"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
@@ -328,7 +329,7 @@ class SymbolicLaw:
 #: registered law factories: name -> factory(ControlSettings) -> ControlLaw
 LAWS: dict = {name: functools.partial(PaperLaw, name) for name in CONTROLLERS}
 LAWS["LQR"] = functools.partial(LQRLaw, sync=False)
-LAWS["SYNC-LQR"] = functools.partial(LQRLaw, sync=True)
+LAWS["SYNC-LQR"] = ScheduledLQRLaw  # time-varying along the trajectory on the multibody plant
 
 
 def _register_tuned():
