@@ -29,7 +29,7 @@ from .errors import (
 )
 
 __all__ = ["workspace_main", "smc_analysis_main", "lyapunov_main", "report_main", "ocp_main",
-           "parse_cases", "parse_controllers", "parse_formats", "parse_settings"]
+           "tune_main", "parse_cases", "parse_controllers", "parse_formats", "parse_settings"]
 
 
 def _on_signal(signum, frame):
@@ -636,5 +636,15 @@ def ocp_main(argv=None) -> int:
     ``ocp.json`` and its figures (see :mod:`rrr_analysis.cli_ocp`)."""
     _headless()
     from .cli_ocp import main
+
+    return main(argv)
+
+
+@_run("rrr-tune")
+def tune_main(argv=None) -> int:
+    """``rrr-tune LAW``: tune a law's settings for a cost of its closed-loop metrics, write
+    ``tuning.json`` and ``tuned.toml`` (see :mod:`rrr_analysis.cli_tune`)."""
+    _headless()
+    from .cli_tune import main
 
     return main(argv)

@@ -9,6 +9,9 @@
   time, keeping the singularity margins (:data:`DEMO_START`, :data:`DEMO_GOAL`: a pair
   whose straight line crosses a type II singularity); :func:`plot_path` draws it over the
   workspace map, :func:`plot_margins` its distance to the singularities.
+- :func:`tune`: a control law's settings tuned for a cost of its closed-loop metrics over
+  scenarios (a :class:`TuningResult`), by IPOPT through the differentiable closed loop
+  where there is one, else derivative-free; verified by :func:`~rrr_analysis.simulate`.
 - :class:`ShootingProblem`: the multiple-shooting transcription on a plant's own step
   function, for problems of your own; :class:`FreeTimeProblem` the same with a free final
   time (shooting or collocation), from a start to a goal state or along a path;
@@ -33,8 +36,9 @@ from .plots import plot_margins, plot_path
 from .point_to_point import DEMO_GOAL, DEMO_START, point_to_point
 from .problems import best_tracking
 from .time_optimal import TimeOptimalResult, time_optimal
+from .tuning import TuningResult, tune
 
 __all__ = ["best_tracking", "time_optimal", "TimeOptimalResult", "point_to_point",
            "plot_path", "plot_margins", "DEMO_START", "DEMO_GOAL", "FreeTimeProblem",
            "OCPResult", "OCPSolveError", "OCPInfeasibleError", "ShootingProblem",
-           "resolve_limits", "LIMIT_KEYS", "SOLVERS"]
+           "resolve_limits", "LIMIT_KEYS", "SOLVERS", "tune", "TuningResult"]

@@ -307,8 +307,10 @@ class _Evaluator:
         self.law, self.scenarios, self.cost, self.params = law, scenarios, cost, params
         self.evaluations = 0
 
-    def run(self, settings):
-        """``(mean cost, per-scenario metrics)``; a divergence is a high cost."""
+    def run(self, settings, strict=True):
+        """``(mean cost, per-scenario metrics)``; a divergence is a high cost, and so is
+        a combination of settings that the settings' cross rules refuse (eps_min >=
+        eps_max, ...) unless ``strict``."""
         from ..simulation import simulate
 
         costs, metrics = [], []
@@ -316,6 +318,13 @@ class _Evaluator:
             _interrupt.check()
             try:
                 r = simulate(sc, self.law, params=self.params, **settings)
+            except ConfigError as exc:
+                if strict:
+                    raise
+                c = 2 * DIVERGED_COST
+                metrics.append({"scenario": sc.key, "cost": c, "refused": str(exc)})
+                costs.append(c)
+                continue
             except SimulationDivergedError as exc:
                 c = DIVERGED_COST * (2.0 - min(exc.time_s / sc.duration_s, 1.0))
                 metrics.append({"scenario": sc.key, "cost": c, "diverged_at_s": exc.time_s,
@@ -569,22 +578,23 @@ def _gradient_search(law, scenarios, scale, u0, weights, params, max_iter, tol, 
         raise cb.interrupt
     _interrupt.check()  # a signal the solver's C++ code swallowed
     stats = solver.stats()
-    its = int(stats.get("iter_count", len(history)))
     return (np.asarray(sol["x"]).ravel(), str(stats["return_status"]),
-            bool(stats["success"]), its, its + 1)
+            bool(stats["success"]), int(stats.get("iter_count", len(history))),
+            int(stats.get("n_call_nlp_f", len(history))))
 
 
-def _scipy_search(method, evaluator, scale, u0, max_evaluations, tol, history):
+def _scipy_search(method, evaluator, scale, u0, cost0, max_evaluations, tol, history):
     from scipy.optimize import minimize
 
-    cache = {}
+    cache = {tuple(np.round(u0, 15)): cost0}  # the start, simulated already
+    history.append({"cost": cost0, "settings": scale.settings(scale.values(u0))})
 
     def f(u):
         u = np.clip(u, 0.0, 1.0)
         key = tuple(np.round(u, 15))
         if key not in cache:
             settings = scale.settings(scale.values(u))
-            cost, _ = evaluator.run(settings)
+            cost, _ = evaluator.run(settings, strict=False)
             cache[key] = cost
             history.append({"cost": cost, "settings": settings})
         return cache[key]
@@ -595,7 +605,7 @@ def _scipy_search(method, evaluator, scale, u0, max_evaluations, tol, history):
     res = minimize(f, u0, method=method, bounds=[(0.0, 1.0)] * len(u0), options=options)
     best = min(history, key=lambda h: h["cost"])  # scipy's x is the best, or as good
     return (scale.unit([best["settings"][k] for k in scale.keys]), str(res.message),
-            bool(res.success), int(getattr(res, "nit", 0) or 0), evaluator.evaluations)
+            bool(res.success), int(getattr(res, "nit", 0) or 0), len(history))
 
 
 def tune(law, scenarios, parameters, cost=None, method="auto", *,
@@ -704,6 +714,7 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
         metrics_initial += m
     cost_initial = float(np.mean(initial_costs))
     start_settings = scale.settings(v0)
+    cost_start, metrics_start = evaluator.run(start_settings)  # a refused start: bad input
 
     history: list = []
     if chosen == "gradient":
@@ -711,18 +722,16 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
             law, scs, scale, u0, weights, params, max_iter, tol, history)
     else:
         u_best, status, success, iterations, evaluations = _scipy_search(
-            chosen, evaluator, scale, u0, max_evaluations, tol, history)
+            chosen, evaluator, scale, u0, cost_start, max_evaluations, tol, history)
 
     best = scale.settings(scale.values(u_best))
-    cost_best, metrics = evaluator.run(best)
-    if cost_best > cost_initial or (not np.isfinite(cost_best)):
+    cost_best, metrics = evaluator.run(best, strict=False)
+    if cost_start < cost_best:
         # the optimum simulated worse than the start (a rollout that simulate finds
-        # divergent, a search that found nothing better): keep the start
-        cost_start, metrics_start = evaluator.run(start_settings)
-        if cost_start < cost_best:
-            notes.append(f"the search's optimum {best} costs {cost_best:.6g} in simulate, "
-                         f"more than its start: the start is kept")
-            best, cost_best, metrics = start_settings, cost_start, metrics_start
+        # divergent, a search cut short): keep the start
+        notes.append(f"the search's optimum {best} costs {cost_best:.6g} in simulate, more "
+                     f"than its start ({cost_start:.6g}): the start is kept")
+        best, cost_best, metrics = start_settings, cost_start, metrics_start
     u_final = scale.unit([best[k] for k in keys])
     at_bound = [k for k, u in zip(keys, u_final, strict=True)
                 if u < _AT_BOUND or u > 1 - _AT_BOUND]
