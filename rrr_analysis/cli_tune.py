@@ -148,6 +148,7 @@ def main(argv=None) -> int:
     from . import _compile
 
     _compile.quiet(args.quiet)  # no "no C compiler" warning under --quiet
+    from .cli_ocp import _held_solver_output
     from .jsonio import write_json
     from .optimal.tuning import _check_law, _check_parameters, tune
     from .report.build import _validate
@@ -177,10 +178,11 @@ def main(argv=None) -> int:
     command = "rrr-tune " + " ".join(shlex.quote(a) for a in
                                      (sys.argv[1:] if argv is None else argv))
     with atomic_output(args.out, prog, TUNE_OUTPUTS) as tmp:
-        res = tune(law, scenarios, bounds, method=args.method,
-                   sync_weight=args.sync_weight, voltage_weight=args.voltage_weight,
-                   max_iter=args.max_iter, max_evaluations=args.max_evaluations,
-                   params=params)
+        with _held_solver_output(prog, args.quiet):  # CasADi's own lines, as rrr-ocp
+            res = tune(law, scenarios, bounds, method=args.method,
+                       sync_weight=args.sync_weight, voltage_weight=args.voltage_weight,
+                       max_iter=args.max_iter, max_evaluations=args.max_evaluations,
+                       params=params)
         record = {**res.to_dict(), "inputs": {
             "command": command, "law": law, "cases": keys, "parameters": bounds,
             "method": args.method, "overrides": overrides, "config": args.config,

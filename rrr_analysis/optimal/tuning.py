@@ -31,8 +31,11 @@ cost equals the simulated one to rounding, tested).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -553,6 +556,31 @@ def _iteration_callback(nx, record):
     return Iterations()
 
 
+@contextlib.contextmanager
+def _noting_ctrl_c():
+    """Note a Ctrl-C that IPOPT's C++ code swallows (CasADi turns it into a failed solve):
+    under Python's own SIGINT handler, wrap it to record the signal while the block runs.
+    (The command-line tools record signals themselves, :mod:`rrr_analysis._interrupt`.)"""
+    seen = []
+    try:
+        is_default = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    except ValueError:
+        is_default = False
+    if not is_default or threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+
+    def handler(signum, frame):
+        seen.append(signum)
+        signal.default_int_handler(signum, frame)
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def _gradient_search(law, scenarios, scale, u0, weights, params, max_iter, tol, history):
     import casadi as ca
 
@@ -573,10 +601,13 @@ def _gradient_search(law, scenarios, scale, u0, weights, params, max_iter, tol, 
             "ipopt": {"print_level": 0, "sb": "yes", "max_iter": int(max_iter), "tol": tol,
                       "hessian_approximation": "limited-memory"}}
     solver = ca.nlpsol("tuning", "ipopt", {"x": u, "f": f}, opts)
-    sol = solver(x0=u0, lbx=0.0, ubx=1.0)
+    with _noting_ctrl_c() as seen:
+        sol = solver(x0=u0, lbx=0.0, ubx=1.0)
     if cb.interrupt is not None:
         raise cb.interrupt
-    _interrupt.check()  # a signal the solver's C++ code swallowed
+    _interrupt.check()  # a signal the solver's C++ code swallowed (the command line's)
+    if seen:  # Ctrl-C in a Python session, swallowed by the solver's C++ code
+        raise KeyboardInterrupt()
     stats = solver.stats()
     return (np.asarray(sol["x"]).ravel(), str(stats["return_status"]),
             bool(stats["success"]), int(stats.get("iter_count", len(history))),
