@@ -186,7 +186,7 @@ def main(argv=None) -> int:
         record = {**res.to_dict(), "inputs": {
             "command": command, "law": law, "cases": keys, "parameters": bounds,
             "method": args.method, "overrides": overrides, "config": args.config,
-            "settings": resolved, "parameters_robot": params.to_dict()}}
+            "settings": resolved, "robot_parameters": params.to_dict()}}
         write_json(tmp / "tuning.json", record)
         res.to_toml(tmp / "tuned.toml")
     if not args.quiet:
