@@ -308,7 +308,6 @@ class _Evaluator:
 
     def __init__(self, law, scenarios, cost, params):
         self.law, self.scenarios, self.cost, self.params = law, scenarios, cost, params
-        self.evaluations = 0
 
     def run(self, settings, strict=True):
         """``(mean cost, per-scenario metrics)``; a divergence is a high cost, and so is
@@ -341,7 +340,6 @@ class _Evaluator:
                                   f"{sc.key!r} at {settings}: expected a finite number")
             metrics.append({"scenario": sc.key, "cost": c, **m})
             costs.append(c)
-        self.evaluations += 1
         return float(np.mean(costs)), metrics
 
 
