@@ -253,6 +253,8 @@ _CONTROL_DOCS = {
     'mpc.terminal': "terminal cost: the LQR's Riccati solution, or none",
     'mpc.current_limit': "constrain the predicted currents to the motor's i_max_A",
     'mpc.max_iter': "iteration limit of the MPC's QP solver",
+    'mpc.condensed': 'linear MPC QP in the inputs alone (dense), else states and inputs',
+    'mpc.model_defect': "predict the reference's defect from the preview",
     'nmpc.horizon': 'nonlinear MPC prediction horizon, control periods',
     'nmpc.solver': "nonlinear MPC's NLP solver",
     'nmpc.rti': 'real-time iteration: one SQP iteration per sample',

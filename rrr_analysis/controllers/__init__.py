@@ -34,6 +34,7 @@ from ..params import Motor
 from .anfis import ANFIS, ANFISSettings, FuzzyPD, FuzzySettings
 from .law import ControlLaw, LawContext, Measurement, Reference
 from .lqr import LQRLaw
+from .mpc import MPCLaw
 from .open_loop import OpenLoopLaw
 from .optimal_settings import LQRSettings, MPCSettings, NMPCSettings
 from .pidnn import PIDNN, PIDNNSettings
@@ -44,7 +45,7 @@ __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNN
            "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
            "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw",
-           "LQRLaw"]
+           "LQRLaw", "MPCLaw"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
@@ -329,6 +330,8 @@ class SymbolicLaw:
 LAWS: dict = {name: functools.partial(PaperLaw, name) for name in CONTROLLERS}
 LAWS["LQR"] = functools.partial(LQRLaw, sync=False)
 LAWS["SYNC-LQR"] = functools.partial(LQRLaw, sync=True)
+LAWS["MPC"] = functools.partial(MPCLaw, sync=False)
+LAWS["SYNC-MPC"] = functools.partial(MPCLaw, sync=True)
 
 
 def register_law(name: str, factory, *, replace: bool = False):

@@ -90,13 +90,22 @@ class MPCSettings:
         Constrain the predicted motor currents to +/- the motor's ``i_max_A``.
     max_iter : int
         Iteration limit of the QP solver.
+    condensed : bool
+        Build the QP in the inputs alone (3 x horizon variables, dense) rather than in
+        states and inputs with the dynamics as equality rows (sparse).
+    model_defect : bool
+        Predict the reference's defect d = x_r[k+1] - Ad x_r[k] - Bd V_ff[k] from the
+        preview (the MPC then predicts the reference's actual motion); False assumes the
+        reference is one the model follows exactly (the LQR's assumption).
     """
 
     horizon: int = 20
-    solver: str = "osqp"
+    solver: str = "daqp"
     terminal: str = "riccati"
     current_limit: bool = True
     max_iter: int = 200
+    condensed: bool = True
+    model_defect: bool = True
 
     def __post_init__(self):
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
@@ -107,6 +116,9 @@ class MPCSettings:
                              f"{', '.join(QP_SOLVERS)}")
         if self.terminal not in ("riccati", "none"):
             raise ValueError(f"MPC terminal = {self.terminal!r}: choose 'riccati' or 'none'")
+        for name in ("current_limit", "condensed", "model_defect"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"MPC {name} = {getattr(self, name)!r}: must be true or false")
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
                 or self.max_iter < 1:
             raise ValueError(f"MPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
