@@ -34,9 +34,18 @@ def test_mpc_without_active_constraints_is_the_lqr(sync):
     mpc = rrr.simulate("1", MPCLaw(s, sync=sync), duration_s=1.0)
     assert np.abs(mpc.voltage).max() < 2.0 and not mpc.internals["fallback"].any()
     assert_allclose(mpc.voltage, lqr.voltage, rtol=0, atol=1e-8)
-    # the defect term is live: with it the MPC anticipates the circle's acceleration
-    with_defect = rrr.simulate("1", MPCLaw(settings(), sync=sync), duration_s=1.0)
-    assert np.abs(with_defect.voltage - lqr.voltage).max() > 1e-6
+
+
+def test_the_defect_term_predicts_the_references_motion():
+    """Case 1, the plant is the model: with the reference's defect in the prediction the
+    MPC follows the circle once the offset is gone; without it (the LQR's assumption) the
+    integral lags behind the circle's acceleration."""
+    off = rrr.simulate("1", MPCLaw(settings(model_defect=False)), duration_s=2.0)
+    on = rrr.simulate("1", MPCLaw(settings()), duration_s=2.0)
+    late = off.t >= 1.0
+    assert np.abs(on.tracking_error[late]).max() < 0.6 * np.abs(off.tracking_error[late]).max()
+    assert on.metrics()["final_platform_error_mm"] < 0.01 * off.metrics()[
+        "final_platform_error_mm"]
 
 
 @pytest.mark.parametrize("sync", [False, True])

@@ -62,9 +62,9 @@ class LQRSettings:
     q_angle: float = 1e6
     q_rate: float = 1.0
     q_current: float = 0.0
-    q_integral: float = 1e6
+    q_integral: float = 1e8
     r_voltage: float = 1e-2
-    sync_weight: float = 1e7
+    sync_weight: float = 1e6
     anti_windup: bool = True
 
     def __post_init__(self):
