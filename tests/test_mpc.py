@@ -99,6 +99,43 @@ def test_current_limit_holds_on_the_exact_model():
     assert np.abs(free.current).max() > 5e-3
 
 
+def test_the_plan_respects_both_limits_against_a_fast_changing_reference():
+    """Law level, a reference whose feedforward voltage and current change fast (constant
+    jerk), limits that bind: the solver's plan, rolled out on the model with the defects,
+    stays within |V| <= v_max and |i| <= i_max at every predicted step, and touches them."""
+    m, H, n = PAPER.motor, 10, 12
+    params = dataclasses.replace(PAPER, motor=dataclasses.replace(m, i_max_A=8e-3))
+    t = np.arange(n + H + 1) * DT
+    jerk = np.array([60.0, -40.0, 20.0])  # rad/s^3: i_r changes by 0.27 mA per step
+    arrays = {"theta_m": np.outer(t**3, jerk) / 6, "dtheta_m": np.outer(t**2, jerk) / 2,
+              "ddtheta_m": np.outer(t, jerk)}
+    s = settings(horizon=H)
+    v_max = 1.5
+    ctx = LawContext(params=params, plant_name="decoupled", gear_ratio=1.0, dt_s=DT,
+                     control_period_s=DT, substeps=1, v_max_V=v_max, trajectory=None,
+                     settings=s)
+    law = MPCLaw(s, sync=True)
+    law.reset(ctx)
+    Ad, Bd = motor_zoh(m, DT)
+    x = np.zeros((3, 3)) + np.array([0.5, 0.0, 0.0])  # 0.5 rad behind: the limits bind
+    touched_v = touched_i = False
+    for k in range(n):
+        v, rec = law.step(k, t[k], Reference(arrays, k, H), Measurement(*x.T))
+        assert not rec["fallback"]
+        p = law.prediction
+        xe = p["x0"].reshape(3, 4)[:, :3]
+        for j in range(H):
+            u = p["voltages"][j] - p["v_ff"][j]
+            xe = xe @ Ad.T + np.outer(u, Bd[:, 0]) - p["defects"][j].reshape(3, 4)[:, :3]
+            current = xe[:, 2] + p["x_r"][j + 1, :, 2]
+            assert np.all(np.abs(current) <= params.motor.i_max_A + 1e-9)
+            touched_i |= bool(np.any(np.abs(current) > params.motor.i_max_A - 1e-6))
+        assert np.all(np.abs(p["voltages"]) <= v_max + 1e-9)
+        touched_v |= bool(np.any(np.abs(p["voltages"]) > v_max - 1e-6))
+        x = x @ Ad.T + np.outer(v, Bd[:, 0])
+    assert touched_v and touched_i
+
+
 def test_solve_records_are_present_and_finite():
     r = rrr.simulate("2", "SYNC-MPC", duration_s=0.5)
     rec = r.internals

@@ -149,6 +149,10 @@ class _Sparse:
 class MPCLaw(LQRLaw):
     """``MPC`` (``sync=False``) or ``SYNC-MPC`` (``sync=True``), see the module docstring.
 
+    :attr:`prediction` holds the last successful solve's data: the error state ``x0``
+    (12,), the ``defects`` (H, 12), the reference ``x_r`` (H + 1, 3, 3) and ``v_ff``
+    (H + 1, 3), and the planned ``voltages`` (H, 3) as the solver returned them.
+
     Records per step: ``v_track_V`` (the applied voltage: the plan does not split into a
     tracking and a synchronization part, so ``v_sync_V`` is zero), ``saturated`` (the
     voltage at its limit), ``v_ff_V``, ``integral``, ``solve_time_s`` (the QP solver's call,
@@ -190,6 +194,7 @@ class MPCLaw(LQRLaw):
         self._lam_x, self._lam_a = np.zeros(self.qp.nw), np.zeros(a.shape[0])
         self._plan = None  # the last plan's voltages (H, 3), absolute
         self._age = 0  # steps since that plan was solved
+        self.prediction = None
         self.fallbacks = 0
 
     def _solve(self, g, lbx, ubx, lba, uba):
@@ -226,6 +231,8 @@ class MPCLaw(LQRLaw):
         ok = ok and bool(np.all(np.isfinite(w)))
         if ok:
             plan = v_ff[:-1] + self.qp.inputs(w)
+            self.prediction = {"x0": xe, "defects": D, "x_r": x_r, "v_ff": v_ff,
+                               "voltages": plan}
             self._warm(w)
             self._age = 0
         elif self._plan is not None and self._age + 1 < H:  # the previous plan's next voltage
