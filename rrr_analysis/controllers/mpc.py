@@ -24,6 +24,12 @@ bounds, warm-started from the previous plan shifted by one step.  A failed solve
 the previous plan's next voltage (the LQR's voltage when there is no plan yet, or the last
 one is used up after H failed steps), counted in the record ``fallback`` and in
 :attr:`MPCLaw.fallbacks`.
+
+Timing (``benchmarks/bench_mpc.py``, see :class:`~.optimal_settings.MPCSettings`): at
+horizon 20 a step takes about 0.4 ms, of which the daqp solve is 0.1 ms and the rest the
+CasADi call and the numpy updates.  Run real-time loops with one BLAS thread
+(``OPENBLAS_NUM_THREADS=1``): idle BLAS threads spinning beside the loop put the 99th
+percentile at several ms on a small machine.
 """
 
 from __future__ import annotations
@@ -156,9 +162,10 @@ class MPCLaw(LQRLaw):
     Records per step: ``v_track_V`` (the applied voltage: the plan does not split into a
     tracking and a synchronization part, so ``v_sync_V`` is zero), ``saturated`` (the
     voltage at its limit), ``v_ff_V``, ``integral``, ``solve_time_s`` (the QP solver's call,
-    wall clock), ``step_time_s`` (the whole step), ``solver_status`` (the plugin's status
-    text), ``iterations`` (-1 where the plugin reports none), and ``fallback`` (the solve failed
-    and the previous plan's next voltage was applied).
+    wall clock), ``solve_cpu_s`` (its thread's CPU time: on a loaded machine the wall
+    clock's tail is the scheduler's), ``step_time_s`` (the whole step), ``solver_status``
+    (the plugin's status text), ``iterations`` (-1 where the plugin reports none), and
+    ``fallback`` (the solve failed and the previous plan's next voltage was applied).
     """
 
     def __init__(self, settings=None, sync: bool = False):
@@ -225,9 +232,9 @@ class MPCLaw(LQRLaw):
         i_r = x_r[1:, :, 2]
         args = self.qp.problem(xe, D, -vmax - v_ff[:-1], vmax - v_ff[:-1],
                                -self.i_max - i_r, self.i_max - i_r)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         w, ok, status, iters = self._solve(*args)
-        solve_time = time.perf_counter() - t0
+        solve_time, solve_cpu = time.perf_counter() - t0, time.thread_time() - c0
         ok = ok and bool(np.all(np.isfinite(w)))
         if ok:
             plan = v_ff[:-1] + self.qp.inputs(w)
@@ -251,7 +258,8 @@ class MPCLaw(LQRLaw):
         self.integrate(xe[::NX], v, saturated)
         record = {"v_track_V": v, "v_sync_V": np.zeros(3), "saturated": saturated,
                   "v_ff_V": v_ff[0], "integral": self.z.copy(),
-                  "solve_time_s": solve_time, "solver_status": status,
+                  "solve_time_s": solve_time, "solve_cpu_s": solve_cpu,
+                  "solver_status": status,
                   "iterations": iters, "fallback": not ok,
                   "step_time_s": time.perf_counter() - start}
         return v, record

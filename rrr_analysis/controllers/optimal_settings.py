@@ -57,6 +57,26 @@ class LQRSettings:
     anti_windup : bool
         Stop integrating an actuator's error while its voltage is saturated in the
         direction the integral pushes.
+
+    Notes
+    -----
+    The defaults (measured with ``benchmarks/bench_mpc.py``; per 10 ms period).
+    q_angle / r_voltage = 1e8 is the cheap-control end: the gain no longer grows with
+    q_angle (12 V/rad at the motor on both plants), the angle and rate modes settle in one
+    or two samples (closed-loop poles ~0, ~0 and -0.13..-0.15), and the 30 mm initial
+    offset is down to 2.5 mm after one sample on the decoupled plant (the rest is the
+    integral's overshoot, decaying with its 0.1 s) and to 0.6 mm after 6 samples (24 V
+    saturated for 5) on the multibody one: RMS platform errors 1.03x (cases 1, 2), 1.02x
+    (3) and 1.05x (4) the tracking bound, whose RMS is the first sample's offset.
+    q_integral sets the integral mode's time constant, about sqrt(q_angle / q_integral) s:
+    1e8 gives 0.1 s (the earlier 1e6, 1 s, left a 0.1 mm tail for seconds after the offset;
+    1e9 raises the RMS error by the overshoot of a faster integral). q_rate and q_current
+    stay small (a rate weight of 1e3 slows the approach and raises the RMS error by 40 %).
+    sync_weight 1e6: with the per-actuator loops this fast the pairwise cost has little
+    left to do (RMS sync error 5.77 against 5.84 mrad, NONSYNC's 70), and as it weighs the
+    angles only it slows the integral of the differential modes: 1e7 leaves a 0.1 mm tail
+    after the offset, 1e6 one of 0.01 mm.  With softer loops (q_angle 1e4,
+    q_integral 1e2) sync_weight 1e7 halves the sync error under case 2's disturbance.
     """
 
     q_angle: float = 1e6
@@ -97,6 +117,18 @@ class MPCSettings:
         Predict the reference's defect d = x_r[k+1] - Ad x_r[k] - Bd V_ff[k] from the
         preview (the MPC then predicts the reference's actual motion); False assumes the
         reference is one the model follows exactly (the LQR's assumption).
+
+    Notes
+    -----
+    The defaults (``benchmarks/bench_mpc.py``: SYNC-MPC, horizon 20, 600 steps of cases 2
+    and 3, one BLAS thread, solver call wall clock): condensed daqp, median 0.26 ms, 99th
+    percentile 0.50 ms, worst 0.6 ms, no failed solve.  qpOASES is as fast at the median
+    (0.22-0.23 ms, p99 0.46-0.48 ms) but has 2.7-2.8 ms outliers and prints its banner on
+    every reset; qrqp 0.48-0.49 ms; OSQP 0.70-0.73 ms and 5 failed solves (iteration
+    limit) in case 3.  Sparse (300 variables, the dynamics as equality rows): hpipm
+    0.73-0.93 ms with a 30 ms tail and 2-50 failed solves, OSQP 1-2.4 ms and failing in
+    case 3, daqp fails every solve.  daqp, qpOASES and qrqp are exact active-set solvers:
+    with no active constraint they give the LQR's voltage to 1e-13.
     """
 
     horizon: int = 20
