@@ -27,8 +27,9 @@ that the same weights mean the same on the decoupled (N = 1) and the geared (N =
 plant: stage cost q_angle e^2 + q_rate e'^2 + q_current i~^2 + q_integral z^2
 + r_voltage (V - V_ff)^2 per actuator, and for ``SYNC-LQR`` plus ``sync_weight`` times
 the sum over the pairs of (e_i - e_j)^2.  :func:`cost_matrices` builds (Q, R);
-:meth:`LQRLaw.gain` turns (A, B, Q, R) into the gain, so a scheduled (time-varying) LQR
-can reuse both.
+:meth:`LQRLaw.gain` turns (A, B, Q, R) into the gain and :meth:`LQRLaw.feedback_gain`
+picks the gain of a step, so a scheduled (time-varying) LQR overrides :meth:`LQRLaw.model`,
+:meth:`LQRLaw.gain` or :meth:`LQRLaw.feedback_gain` and keeps the rest.
 """
 
 from __future__ import annotations
@@ -202,10 +203,14 @@ class LQRLaw:
             dz = np.where(saturated & (np.sign(pushes) == np.sign(v)), 0.0, dz)
         self.z = self.z + dz
 
+    def feedback_gain(self, k: int):
+        """The gain applied at step ``k``: :attr:`K` (a scheduled LQR returns its own)."""
+        return self.K
+
     def step(self, k, t, reference, measurement):
         xe, v_ff = self.error_state(reference, measurement)
         v_track = v_ff - self.K_track @ xe
-        v = v_ff - self.K @ xe
+        v = v_ff - self.feedback_gain(k) @ xe
         saturated = np.abs(v) > self.v_max
         self.integrate(xe[::NX], v, saturated)
         record = {"v_track_V": v_track, "v_sync_V": v - v_track, "saturated": saturated,
