@@ -34,6 +34,7 @@ from ..params import Motor
 from .anfis import ANFIS, ANFISSettings, FuzzyPD, FuzzySettings
 from .law import ControlLaw, LawContext, Measurement, Reference
 from .lqr import LQRLaw
+from .mpc import MPCLaw
 from .open_loop import OpenLoopLaw
 from .optimal_settings import LQRSettings, MPCSettings, NMPCSettings
 from .pidnn import PIDNN, PIDNNSettings
@@ -45,7 +46,7 @@ __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNN
            "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
            "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw",
-           "LQRLaw", "ScheduledLQRLaw"]
+           "LQRLaw", "ScheduledLQRLaw", "MPCLaw"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
@@ -330,6 +331,8 @@ class SymbolicLaw:
 LAWS: dict = {name: functools.partial(PaperLaw, name) for name in CONTROLLERS}
 LAWS["LQR"] = functools.partial(LQRLaw, sync=False)
 LAWS["SYNC-LQR"] = ScheduledLQRLaw  # time-varying along the trajectory on the multibody plant
+LAWS["MPC"] = functools.partial(MPCLaw, sync=False)
+LAWS["SYNC-MPC"] = functools.partial(MPCLaw, sync=True)
 
 
 def _register_tuned():
@@ -376,3 +379,6 @@ def make_law(name: str, settings=None):
         except ValueError as exc:
             raise ConfigError(f"control: {exc}") from None
     return LAWS[name](settings)
+
+
+_register_tuned()
