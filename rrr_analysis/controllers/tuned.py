@@ -16,7 +16,46 @@ __all__ = ["TUNED", "TUNED_SUFFIX", "tuned_settings", "tuned_factory"]
 TUNED_SUFFIX = "-TUNED"
 
 # <!-- generated: tuned (scripts/tune_laws.py --write) -->
-TUNED: dict = {}
+TUNED: dict = {'NONSYNC': {'best_settings': {'control.smc.K': 722.2692720567923,
+                               'control.smc.C': 111.76200055725467},
+             'parameters': {'control.smc.K': [0.1, 1000.0],
+                            'control.smc.C': [0.1, 1000.0]},
+             'scenarios': ['2', '4'],
+             'method': 'gradient',
+             'cost_initial': 20.444657685094533,
+             'cost_best': 1.8455825004759723,
+             'wall_time_s': 1.0514522980010952,
+             'evaluations': 28,
+             'status': 'Solve_Succeeded',
+             'cost_weights': {'sync_weight': 0.1, 'voltage_weight': 1.0}},
+ 'SYNC1': {'best_settings': {'control.fuzzy.bandwidth': 10.099421690919785,
+                             'control.fuzzy.e_scale': 0.034923718734788674,
+                             'control.anfis.gain_V': 0.18076800684422506},
+           'parameters': {'control.fuzzy.bandwidth': [0.1, 30.0],
+                          'control.fuzzy.e_scale': [0.002, 0.5],
+                          'control.anfis.gain_V': [0.0, 2.0]},
+           'scenarios': ['2', '4'],
+           'method': 'Powell',
+           'cost_initial': 4.000701590160573,
+           'cost_best': 2.7093888967058994,
+           'wall_time_s': 35.961284372999216,
+           'evaluations': 200,
+           'status': 'Maximum number of function evaluations has been exceeded.',
+           'cost_weights': {'sync_weight': 0.1, 'voltage_weight': 1.0}},
+ 'SYNC2': {'best_settings': {'control.smc.K': 964.47793846548,
+                             'control.smc.C': 61.03543631884135,
+                             'control.pidnn.output_gain_V': 0.0011035318306416462},
+           'parameters': {'control.smc.K': [0.1, 1000.0],
+                          'control.smc.C': [0.1, 1000.0],
+                          'control.pidnn.output_gain_V': [0.0, 1.0]},
+           'scenarios': ['2', '4'],
+           'method': 'Powell',
+           'cost_initial': 23.21857005983405,
+           'cost_best': 1.9946411800709847,
+           'wall_time_s': 2.7856008859998838,
+           'evaluations': 166,
+           'status': 'Optimization terminated successfully.',
+           'cost_weights': {'sync_weight': 0.1, 'voltage_weight': 1.0}}}
 # <!-- end: tuned -->
 
 

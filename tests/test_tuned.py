@@ -1,0 +1,49 @@
+"""The -TUNED laws: the recorded optima of scripts/tune_laws.py, re-simulated."""
+
+import numpy as np
+import pytest
+
+import rrr_analysis as rrr
+from rrr_analysis.controllers import ControlSettings
+from rrr_analysis.controllers.tuned import TUNED, tuned_settings
+from rrr_analysis.optimal.tuning import default_cost
+
+
+@pytest.mark.parametrize("law", sorted(TUNED))
+def test_the_recorded_optimum_is_what_simulate_gives(law):
+    """Each record's costs are the mean default cost of simulate runs over its scenarios,
+    at the paper's settings and at the tuned ones, and the tuned one is lower: the record
+    is neither stale nor hand-edited."""
+    rec = TUNED[law]
+    w = rec["cost_weights"]
+
+    def cost(settings):
+        return np.mean([default_cost(rrr.simulate(c, law, **settings).metrics(), **w)
+                        for c in rec["scenarios"]])
+
+    assert cost(rec["best_settings"]) == pytest.approx(rec["cost_best"], rel=1e-9)
+    assert cost({}) == pytest.approx(rec["cost_initial"], rel=1e-9)
+    assert rec["cost_best"] < rec["cost_initial"]
+    for key, value in rec["best_settings"].items():
+        low, high = rec["parameters"][key]
+        assert low <= value <= high
+
+
+def test_a_tuned_law_is_its_law_with_the_tuned_keys_over_the_scenario():
+    """NONSYNC-TUNED runs NONSYNC with the tuned K and C; the scenario's other settings
+    (here the measured di/dt) stay; the voltages equal NONSYNC's run at those settings."""
+    law = rrr.make_law("NONSYNC-TUNED", {"smc": {"didt": "measured", "K": 1.0}})
+    smc = law.settings.smc
+    best = TUNED["NONSYNC"]["best_settings"]
+    assert (smc.K, smc.C, smc.didt) == (best["control.smc.K"], best["control.smc.C"],
+                                        "measured")
+    a = rrr.simulate("2", "NONSYNC-TUNED", duration_s=0.5)
+    b = rrr.simulate("2", "NONSYNC", duration_s=0.5, **best)
+    np.testing.assert_array_equal(a.voltage, b.voltage)
+
+
+def test_tuned_settings_sets_only_the_named_keys():
+    base = ControlSettings.from_dict({"pidnn": {"eps_max": 0.2}})
+    out = tuned_settings(base, {"control.smc.K": 3.0, "control.pidnn.output_gain_V": 0.5})
+    assert out.smc.K == 3.0 and out.pidnn.output_gain_V == 0.5
+    assert out.pidnn.eps_max == 0.2 and out.smc.C == base.smc.C
