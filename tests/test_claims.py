@@ -203,9 +203,11 @@ def test_the_test_texts_name_the_baseline():
     assert {("1", "SYNC1"), ("1", "SYNC2")} <= set(needs["sync1_large_errors"])
 
 
-def test_the_tracking_bound_beside_the_controllers_changes_no_verdict():
-    """The report puts each case's OPTIMAL bound beside the controllers: better than any of
-    them by construction, it must not take part in claims about the controllers."""
+@pytest.mark.parametrize("extra", [("OPTIMAL",), ("NONSYNC-TUNED", "LQR", "SYNC-MPC")])
+def test_the_laws_beside_the_paper_controllers_change_no_verdict(extra):
+    """The report puts each case's OPTIMAL bound (better than any controller by
+    construction) and, with --controllers all, the tuned and optimal-feedback laws beside
+    the paper's three: the claims are about those three and must not change."""
     m = _metrics()
     expected = judge_claims(m)
     for case in m["cases"].values():
@@ -214,5 +216,6 @@ def test_the_tracking_bound_beside_the_controllers_changes_no_verdict():
                     "max_platform_error_after_transient_mm"):
             best[key] = 1e-6
         best["time_to_band_s"] = 0.01
-        case["OPTIMAL"] = best
+        for name in extra:
+            case[name] = best
     assert judge_claims(m) == expected

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..optimal.problems import OPTIMAL
+from ..controllers import CONTROLLERS
 
 __all__ = ["Claim", "CLAIMS", "judge_claims", "BAND_MM", "NO_LEARNING"]
 
@@ -157,8 +157,10 @@ CLAIMS = (
 
 def judge_claims(metrics: dict) -> list[dict]:
     """Verdicts for every claim from ``metrics['cases']`` (see module docstring); the
-    claims are about the controllers: the tracking bound beside them is left out."""
-    M = {case: {c: m for c, m in ctrls.items() if c != OPTIMAL}
+    claims are about the paper's three controllers: the tracking bound and any other law
+    beside them (the tuned and optimal-feedback laws of ``--controllers all``) are left
+    out, so a claim means the same whatever else the report compares."""
+    M = {case: {c: m for c, m in ctrls.items() if c in CONTROLLERS}
          for case, ctrls in metrics["cases"].items()}
     out = []
     for claim, fn in CLAIMS:

@@ -160,6 +160,8 @@ def _case_section(key, case_metrics, figures):
                    [case.description, *diverged], [table], figures)
 
 
+#: NONSYNC-TUNED within this factor of the bound in every case: "the gains, not the coupling"
+TUNED_CLOSE = 1.1
 #: (coupled law, its uncoupled twin): the pairs that isolate the synchronization coupling
 COUPLING_PAIRS = (("SYNC-LQR", "LQR"), ("SYNC-MPC", "MPC"), ("SYNC2", "NONSYNC"))
 
@@ -204,21 +206,35 @@ def _coupling_section(metrics):
                   "The coupled law over its uncoupled twin (below 1: the coupling helps).",
                   widths=(0.36, 0.24, 0.2, 0.2))
     principled = [f for f in found if f["coupled"] != "SYNC2"]
-    helps = sorted({f"{f['case']}" for f in principled if f["platform_ratio"] < 0.99})
-    hurts = sorted({f"{f['case']}" for f in principled if f["platform_ratio"] > 1.01})
-    sync_down = all(f["sync_ratio"] < 1 for f in principled)
-    text = [("The optimal-feedback laws isolate the paper's question: SYNC-LQR and SYNC-MPC "
-             "are LQR and MPC with a cost on the pairwise synchronization errors added, "
-             "everything else equal.  "
-             + ("The coupling lowers the synchronization error in every case. " if sync_down
-                else "The coupling does not lower the synchronization error in every case. ")
-             + (f"It lowers the platform error by more than 1 % in case(s) "
-                f"{', '.join(helps)}" if helps else
-                "It lowers the platform error by more than 1 % in no case")
-             + (f", and raises it by more than 1 % in case(s) {', '.join(hurts)}."
-                if hurts else "; it raises it by more than 1 % in no case.")
-             + "  SYNC2 against NONSYNC is the paper's own coupling (eq. (34) as printed), "
-             "shown for comparison.")]
+
+    def span(key):
+        lo, hi = (100 * g([f[key] for f in principled]) for g in (min, max))
+        return f"{lo:.3g} %" if f"{lo:.3g}" == f"{hi:.3g}" else f"{lo:.3g} to {hi:.3g} %"
+
+    def where(pred):
+        hits = [f for f in principled if pred(f)]
+        return ", ".join(sorted({f"case {f['case']} ({f['conditions']})" for f in hits})) \
+            or "no case"
+
+    text = ["The optimal-feedback laws isolate the paper's question: SYNC-LQR and SYNC-MPC "
+            "are LQR and MPC with a cost on the pairwise synchronization errors added, "
+            "everything else equal.  With the coupling, the RMS synchronization error is "
+            f"{span('sync_ratio')} of the uncoupled law's, and the RMS platform error "
+            f"{span('platform_ratio')}.  The platform error falls by more than 1 % in "
+            f"{where(lambda f: f['platform_ratio'] < 0.99)}; it rises by more than 1 % in "
+            f"{where(lambda f: f['platform_ratio'] > 1.01)}.  SYNC2 against NONSYNC is the "
+            "paper's own coupling (eq. (34) as printed), shown for comparison."]
+    tuned = [(key, case["NONSYNC-TUNED"].get("rms_ratio_to_optimal"))
+             for key, case in metrics["cases"].items()
+             if "rms_ratio_to_optimal" in case.get("NONSYNC-TUNED", {})]
+    if tuned:
+        close = all(r is not None and r < TUNED_CLOSE for _, r in tuned)
+        text.append("Without any coupling, the paper's own SMC with tuned gains "
+                    "(NONSYNC-TUNED) has "
+                    + ", ".join(f"{r:.3f}x (case {k})" for k, r in tuned)
+                    + " the tracking bound's RMS platform error"
+                    + (": what separates the paper's laws from the bound is their gains, not "
+                       "a missing coupling." if close else "."))
     return Section("coupling", "Does synchronization coupling help?", text, [table])
 
 
