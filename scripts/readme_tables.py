@@ -268,11 +268,53 @@ def motion() -> str:
     return "\n".join(rows)
 
 
+def feedback() -> str:
+    """Every law of ``--controllers all`` on every case against the tracking bound (slow:
+    the four bounds)."""
+    import rrr_analysis as rrr
+    from rrr_analysis.report.build import ALL_CONTROLLERS, case_controllers
+
+    cases = ("1", "2", "3", "4")
+    cells, bounds = {}, {}
+    for case in cases:
+        bounds[case] = rrr.optimal.best_tracking(case).playback().metrics()
+        for law in case_controllers(ALL_CONTROLLERS, rrr.get_scenario(case).plant):
+            m = rrr.simulate(case, law).metrics()
+            ratio = m["rms_platform_error_mm"] / bounds[case]["rms_platform_error_mm"]
+            cells[law, case] = (f"{m['rms_platform_error_mm']:.3f} ({ratio:.2f}x) / "
+                                f"{m['rms_sync_error_rad'] * 1e3:.2f}")
+    rows = ["| law | " + " | ".join(f"case {c}" for c in cases) + " |",
+            "| --- | " + " | ".join("---" for _ in cases) + " |"]
+    for law in ALL_CONTROLLERS:
+        rows.append(f"| {law} | " + " | ".join(cells.get((law, c), "-") for c in cases) + " |")
+    rows.append("| OPTIMAL (bound) | " + " | ".join(
+        f"{bounds[c]['rms_platform_error_mm']:.3f} / {bounds[c]['rms_sync_error_rad'] * 1e3:.2f}"
+        for c in cases) + " |")
+    return "\n".join(rows)
+
+
+def tuned() -> str:
+    """The recorded optima of the -TUNED laws (scripts/tune_laws.py)."""
+    from rrr_analysis.controllers.tuned import TUNED
+
+    rows = ["| law | tuned settings (bounds) | search | cost: paper -> tuned | time |",
+            "| --- | --- | --- | --- | --- |"]
+    for law, rec in TUNED.items():
+        settings = ", ".join(f"`{k.removeprefix('control.')}` = {v:.4g} "
+                             f"({rec['parameters'][k][0]:g} to {rec['parameters'][k][1]:g})"
+                             for k, v in rec["best_settings"].items())
+        rows.append(f"| {law} | {settings} | {rec['method']}, {rec['evaluations']} "
+                    f"evaluations | {rec['cost_initial']:.3g} -> {rec['cost_best']:.3g} | "
+                    f"{rec['wall_time_s']:.1f} s |")
+    return "\n".join(rows)
+
+
 BLOCKS = {"claims": claims, "cases": cases, "multirate": multirate, "nonsync_dt": nonsync_dt,
           "smc_analysis": smc_analysis, "coupling": coupling, "lyapunov": lyapunov,
-          "workspace": workspace, "bound": bound, "motion": motion}
+          "workspace": workspace, "bound": bound, "motion": motion, "feedback": feedback,
+          "tuned": tuned}
 #: blocks too slow for the default test run (checked with ``pytest -m slow``)
-SLOW = ("multirate", "bound", "motion")
+SLOW = ("multirate", "bound", "motion", "feedback")
 
 _BLOCK = re.compile(r"<!-- generated: (\w+) -->\n(.*?)<!-- end: \1 -->", re.S)
 
