@@ -14,7 +14,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from .controllers.optimal_settings import NLP_SOLVERS, QP_SOLVERS
+from .controllers.optimal_settings import NLP_SOLVERS, QP_SOLVERS, NMPCSettings
 from .errors import ConfigError
 from .trajectories import SinusoidDisturbance
 
@@ -210,6 +210,8 @@ _CONTROL_META = {
     "nmpc.horizon": ("", 1, False, None, None),
     "nmpc.solver": ("", None, False, None, NLP_SOLVERS),
     "nmpc.max_iter": ("", 1, False, None, None),
+    "nmpc.qp_solver": ("", None, False, None, NMPCSettings.QP_SOLVERS),
+    "nmpc.model_substeps": ("", 1, False, None, None),
 }
 
 
@@ -257,6 +259,9 @@ _CONTROL_DOCS = {
     'nmpc.solver': "nonlinear MPC's NLP solver",
     'nmpc.rti': 'real-time iteration: one SQP iteration per sample',
     'nmpc.max_iter': 'NMPC iteration limit when rti is false',
+    'nmpc.qp_solver': "QP solver of the NMPC's SQP iterations (CasADi conic)",
+    'nmpc.model_substeps': 'RK4 substeps per period of the multibody prediction model '
+                           "(null: the simulator's)",
 }
 
 

@@ -114,25 +114,42 @@ class MPCSettings:
 
 @dataclass(frozen=True)
 class NMPCSettings:
-    """The nonlinear MPC (NMPC) on the multibody plant.
+    """The nonlinear MPC (NMPC) on the law's nominal plant (see
+    :mod:`rrr_analysis.controllers.nmpc`).
 
     Attributes
     ----------
     horizon : int
-        Prediction horizon, control periods.
+        Prediction horizon, control periods.  5 (50 ms at the paper's 10 ms): on case 3
+        10 tracks no better (the same RMS platform error to 6 digits over 1 s) at twice
+        the time per step (8 ms median, over the real-time budget).
     solver : str
-        NLP solver (one of :data:`NLP_SOLVERS`).
+        NLP solver (one of :data:`NLP_SOLVERS`); the NMPC implements ``'sqpmethod'`` (a
+        Gauss-Newton SQP of its own on a condensed QP) and refuses the others.
     rti : bool
         Real-time iteration: one SQP iteration per sample, warm-started from the shifted
         previous plan (False: solve to convergence every sample).
     max_iter : int
         Iteration limit when ``rti`` is false.
+    qp_solver : str
+        The QP solver of each SQP iteration (CasADi's conic interface; one of
+        :attr:`QP_SOLVERS`: dense solvers of the condensed QP and sparse ones).
+    model_substeps : int or None
+        RK4 substeps per period of the multibody prediction model (None: the simulator's
+        own, 20 at 10 ms; fewer is faster and less accurate, and below 14 at 10 ms the
+        electrical mode makes RK4 unstable).  The decoupled plant's ZOH is exact and
+        ignores it.
     """
 
-    horizon: int = 10
+    #: the QP solvers of ``qp_solver`` (a class attribute, not a setting)
+    QP_SOLVERS = ("daqp", "qpoases", "qrqp", "osqp")
+
+    horizon: int = 5
     solver: str = "sqpmethod"
     rti: bool = True
     max_iter: int = 20
+    qp_solver: str = "daqp"
+    model_substeps: int | None = None
 
     def __post_init__(self):
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
@@ -144,3 +161,11 @@ class NMPCSettings:
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
                 or self.max_iter < 1:
             raise ValueError(f"NMPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
+        if self.qp_solver not in self.QP_SOLVERS:
+            raise ValueError(f"NMPC qp_solver = {self.qp_solver!r}: choose from "
+                             f"{', '.join(self.QP_SOLVERS)}")
+        if self.model_substeps is not None and (
+                isinstance(self.model_substeps, bool)
+                or not isinstance(self.model_substeps, int) or self.model_substeps < 1):
+            raise ValueError(f"NMPC model_substeps = {self.model_substeps!r}: must be null "
+                             "or a whole number >= 1")

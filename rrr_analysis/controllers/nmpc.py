@@ -1,0 +1,303 @@
+"""NMPC: nonlinear model predictive control on the law's nominal plant, with real-time
+iteration.
+
+The prediction model is the nominal plant's own step (``context.plant``): on the multibody
+plant the compiled RK4 of :meth:`~rrr_analysis.dynamics.MultibodyPlant.shooting_step`
+(the simulator's arithmetic with a compiled Jacobian; ``nmpc.model_substeps`` RK4 substeps
+per period, by default the simulator's own), on the decoupled plant its exact ZOH.  Over
+``horizon`` periods of multiple shooting (states X_0..X_N, voltages U_0..U_{N-1}, the
+voltages held over each period) it minimizes the LQR weights of ``control.lqr`` on the
+errors at the joints::
+
+    sum_{k=1..N} q_angle |theta_r,k - theta(X_k)|^2 + q_rate |theta_r,k' - theta'(X_k)|^2
+                 + q_current |i_r,k - i_k|^2
+  + sum_{k=0..N-1} r_voltage |U_k - V_ff,k|^2
+
+subject to |U_k| <= ``context.v_max_V`` and |i_k| <= the motor's ``i_max_A`` (k = 1..N).
+On the multibody plant theta(X) is the exact inverse kinematics of the predicted pose in
+the plant's working mode (its error wrapped to (-pi, pi]) and theta'(X) = J(pose) pose_dot
+with J = d theta / d pose; on the decoupled plant theta = theta_m / N.  The references
+theta_r, theta_r' come from the step's ``reference.preview_*`` (``preview`` = horizon); the
+feedforward voltage V_ff and current i_r are the inverse dynamics of the reference, as in
+:meth:`~rrr_analysis.dynamics.Plant.operating_point` (computed in CasADi on the preview).
+``integral action`` is not part of this law (``q_integral`` is not read): the load torques
+are not known to the prediction, which takes them as zero.
+
+The solver is a Gauss-Newton SQP: at the current plan every interval's step and its
+Jacobian (one mapped call of the compiled step), the residuals and their Jacobians, then a
+QP in the voltage increments (the state increments condensed out; the current limits
+become linear rows) solved by CasADi's conic interface (``nmpc.qp_solver``).  With
+``nmpc.rti`` (real-time iteration) it takes one such iteration per sample, from the
+previous plan shifted by one period, the first state replaced by the measured one; without
+it, iterations until the voltage step is below ``STEP_TOL_V`` or ``nmpc.max_iter``.  A QP
+that fails (or gives non-finite numbers) leaves the previous plan, shifted: the voltage
+applied is that plan's next input, and the step is counted in the record ``fallback``.
+
+The state from the measurement: on the multibody plant the measured pose, the pose rate
+from omega_m = N J(pose) pose_dot (solved for pose_dot), the measured currents; on the
+decoupled plant (theta_m, omega_m, current) as measured.
+
+Records per step: ``solve_time_s`` (wall time of the whole step: state, linearization,
+QP), ``solver_status`` (0 solved, 1 full solve stopped at ``max_iter``, 2 QP failed, 3 not
+finite; see :data:`STATUS`), ``qp_iterations``, ``sqp_iterations``, ``fallback`` (1 when
+the previous plan was used) and ``predicted_cost`` (the QP's model of the objective).
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from .. import kinematics as kin
+from ..errors import ConfigError
+
+__all__ = ["NMPCLaw", "STATUS", "STEP_TOL_V"]
+
+#: ``solver_status`` codes of the record
+STATUS = {0: "solved", 1: "max_iter", 2: "qp_failed", 3: "not_finite"}
+#: a full solve (``rti`` false) stops when no voltage changes by more than this, V
+STEP_TOL_V = 1e-6
+
+_QP_OPTIONS = {
+    "daqp": {},
+    "qpoases": {"printLevel": "none", "sparse": False},
+    "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
+    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-9, "eps_rel": 1e-9,
+                      "max_iter": 20000}, "warm_start_primal": True},
+}
+
+
+def _reference_rows(reference, n):
+    """The preview (n + 1 rows) as one (n + 1, 18) array: theta_m, dtheta_m, pose, pose_dot,
+    pose_ddot, ddtheta_m."""
+    return np.hstack([reference.preview_theta_m, reference.preview_dtheta_m,
+                      reference.preview_pose, reference.preview_pose_dot,
+                      reference.preview_pose_ddot, reference.preview_ddtheta_m])[:n + 1]
+
+
+def _node_functions(plant, weights):
+    """``node(x, ref) -> (r, dr/dx, v_ff, x_ff)``: the weighted residual of one sample's
+    state (joint angle, joint rate, current; 9), its Jacobian, and the inverse dynamics of
+    the reference there (feedforward voltage, state); ``measured(theta_m, omega_m, current,
+    pose) -> x``: the state from a measurement.  SX, for compiling."""
+    mot, N = plant.params.motor, plant.gear_ratio
+    x, ref = ca.SX.sym("x", 9), ca.SX.sym("ref", 18)
+    th_m_r, dth_m_r = ref[0:3], ref[3:6]
+    pose_r, vel_r, acc_r, ddth_m_r = ref[6:9], ref[9:12], ref[12:15], ref[15:18]
+    qa, qr, qi = (np.sqrt(w) for w in weights[:3])
+    meas = [ca.SX.sym(n, 3) for n in ("theta_m", "omega_m", "current", "pose")]
+    if plant.measures_pose:
+        ik = kin.model(plant.params).ik
+        mode = ca.DM(plant.settings["mode"])
+        pose, pose_dot, i = x[0:3], x[3:6], x[6:9]
+        theta = ik(pose=pose, mode=mode)["theta"]
+        d = th_m_r / N - theta
+        e_angle = ca.atan2(ca.sin(d), ca.cos(d))
+        e_rate = dth_m_r / N - ca.jtimes(theta, pose, pose_dot)
+        # inverse dynamics on the model itself: rhs(pose, vel, i)[3:6] is affine in i
+        xi = ca.vertcat(pose_r, vel_r, ca.SX.zeros(3))
+        f0 = plant.rhs(xi, ca.SX.zeros(6))[3:6]
+        isym = ca.SX.sym("i", 3)
+        G = ca.jacobian(plant.rhs(ca.vertcat(pose_r, vel_r, isym), ca.SX.zeros(6))[3:6],
+                        isym)
+        G = ca.substitute(G, isym, ca.SX.zeros(3))
+        i_ff = ca.solve(G, acc_r - f0)
+        x_ff = ca.vertcat(pose_r, vel_r, i_ff)
+        th_mp, w_mp, cur, pose_mp = meas
+        Jth = ca.jacobian(ik(pose=pose_mp, mode=mode)["theta"], pose_mp)
+        x_meas = ca.vertcat(pose_mp, ca.solve(Jth, w_mp / N), cur)
+    else:
+        th_m, w, i = x[0:3], x[3:6], x[6:9]
+        e_angle = (th_m_r - th_m) / N
+        e_rate = (dth_m_r - w) / N
+        i_ff = (mot.J * ddth_m_r + mot.b * dth_m_r) / mot.Kt
+        x_ff = ca.vertcat(th_m_r, dth_m_r, i_ff)
+        th_mp, w_mp, cur, _ = meas
+        x_meas = ca.vertcat(th_mp, w_mp, cur)
+    v_ff = mot.Ra * i_ff + mot.Kb * dth_m_r
+    r = ca.vertcat(qa * e_angle, qr * e_rate, qi * (i_ff - i))
+    node = ca.Function("nmpc_node", [x, ref], ca.cse([r, ca.jacobian(r, x), v_ff, x_ff]),
+                       ["x", "ref"], ["r", "dr_dx", "v_ff", "x_ff"])
+    measured = ca.Function("nmpc_measured_state", meas, [ca.cse(x_meas)],
+                           ["theta_m", "omega_m", "current", "pose"], ["x"])
+    return node, measured
+
+
+class NMPCLaw:
+    """Nonlinear MPC with real-time iteration (see the module docstring).
+
+    Parameters
+    ----------
+    settings : ControlSettings, optional
+        Reads ``nmpc`` (horizon, rti, max_iter, qp_solver, model_substeps) and the weights
+        of ``lqr``.
+    """
+
+    def __init__(self, settings=None):
+        from . import ControlSettings
+
+        self.settings = settings if settings is not None else ControlSettings()
+        self.name = "NMPC"
+        s = self.settings.nmpc
+        if s.solver != "sqpmethod":
+            raise ConfigError(f"nmpc.solver = {s.solver!r}: this NMPC solves with its own "
+                              "Gauss-Newton SQP ('sqpmethod'); "
+                              "ipopt and fatrop are not implemented")
+        self.preview = s.horizon
+        self._built = None
+
+    def __repr__(self):
+        s = self.settings.nmpc
+        return f"NMPCLaw(horizon={s.horizon}, rti={s.rti}, qp_solver={s.qp_solver!r})"
+
+    # -- building ------------------------------------------------------------------------
+    def reset(self, context):
+        from .._compile import compiled
+
+        s, w = self.settings.nmpc, self.settings.lqr
+        plant = context.plant
+        n, dt = s.horizon, context.dt_s
+        key = (id(plant), n, dt, s.model_substeps, s.qp_solver, w.q_angle, w.q_rate,
+               w.q_current)
+        if self._built is None or self._built[0] != key:
+            if plant.measures_pose:
+                step = plant.shooting_step(dt, s.model_substeps)
+                substeps = s.model_substeps or plant.default_substeps(dt)
+            else:
+                step = plant.shooting_step(dt)
+                substeps = 1
+            constants = np.array(plant.symbolic_step(dt, s.model_substeps).constants,
+                                 dtype=float)
+            node, measured = _node_functions(plant, (w.q_angle, w.q_rate, w.q_current))
+            node, measured = compiled(node), compiled(measured)
+            X, U = ca.MX.sym("X", 9, n + 1), ca.MX.sym("U", 3, n)
+            tau, refs = ca.MX.sym("tau", 3), ca.MX.sym("refs", 18, n + 1)
+            c = ca.repmat(ca.DM(constants), 1, n)
+            u = ca.vertcat(U, ca.repmat(tau, 1, n))
+            xn = step.map(n)(X[:, :n], u, c)
+            jac = step.jacobian().map(n)(X[:, :n], u, c, ca.MX(9, n))
+            nd = node.map(n + 1)(X, refs)
+            lin = ca.Function(
+                "nmpc_linearize", [X, U, tau, refs],
+                [xn - X[:, 1:], jac[0], jac[1][:, [j for k in range(n)
+                                                    for j in range(6 * k, 6 * k + 3)]],
+                 nd[0], nd[1], nd[2], nd[3]],
+                ["X", "U", "tau", "refs"], ["defect", "A", "B", "r", "C", "v_ff", "x_ff"])
+            x0 = ca.MX.sym("x0", 9)
+            rollout = ca.Function("nmpc_rollout", [x0, U, tau],
+                                  [step.mapaccum(n)(x0, u, c)], ["x0", "U", "tau"], ["X"])
+            qp = ca.conic("nmpc_qp", s.qp_solver,
+                          {"h": ca.Sparsity.dense(3 * n, 3 * n),
+                           "a": ca.Sparsity.dense(3 * n, 3 * n)},
+                          {"error_on_fail": False, "print_time": False,
+                           **_QP_OPTIONS[s.qp_solver]})
+            self._built = (key, lin, rollout, qp, measured, node, step, constants, substeps)
+        (_, self._lin, self._rollout, self._qp, self._measured, self._node, self._step,
+         self._constants, self.model_substeps) = self._built
+        self._n, self._dt = n, dt
+        self._rti, self._max_iter = s.rti, s.max_iter
+        self._r = w.r_voltage
+        self._v_max = context.v_max_V
+        self._i_max = context.params.motor.i_max_A
+        self._plan = None  # (X (9, n + 1), U (3, n))
+        self._tau = np.zeros(3)
+
+    # -- the model, for checking ---------------------------------------------------------
+    def state(self, measurement) -> np.ndarray:
+        """The prediction's state (9,) from a :class:`Measurement`."""
+        pose = measurement.pose if measurement.pose is not None else np.zeros(3)
+        return np.asarray(self._measured(measurement.theta_m, measurement.omega_m,
+                                         measurement.current, pose)).ravel()
+
+    def predict(self, x0, voltages) -> np.ndarray:
+        """The prediction model's states (n + 1, 9) from ``x0`` under ``voltages`` (n, 3)
+        (n = the horizon), load torques zero."""
+        X = np.asarray(self._rollout(x0, np.asarray(voltages, float).T, self._tau))
+        return np.vstack([np.asarray(x0, float), X.T])
+
+    # -- one step --------------------------------------------------------------------------
+    def _solve_qp(self, H, g, A, lba, uba, lbx, ubx):
+        """The QP's solution, whether it succeeded, and its iterations."""
+        sol = self._qp(h=H, g=g, a=A, lba=lba, uba=uba, lbx=lbx, ubx=ubx)
+        st = self._qp.stats()
+        return (np.asarray(sol["x"]).ravel(), float(sol["cost"]), bool(st.get("success")),
+                int(st.get("iter_count", -1)))
+
+    def _iteration(self, X, U, refs):
+        """One Gauss-Newton SQP iteration at the plan (X, U), X[:, 0] the measured state:
+        the new plan, the predicted cost, success, QP iterations, and the feedforward."""
+        n = self._n
+        out = self._lin(X, U, self._tau, refs)
+        d, A, B, r, C, v_ff = (np.asarray(out[i]) for i in range(6))
+        A = A.reshape(9, n, 9).transpose(1, 0, 2)   # (n, 9, 9)
+        B = B.reshape(9, n, 3).transpose(1, 0, 2)   # (n, 9, 3)
+        C = C.reshape(9, n + 1, 9).transpose(1, 0, 2)
+        # condensing: dx_k = s_k + G_k dU for k = 1..n (dx_0 = 0: X_0 is the measurement)
+        G = np.zeros((n, 9, 3 * n))
+        s = np.zeros((n, 9))
+        for k in range(n):
+            if k:
+                G[k] = A[k] @ G[k - 1]
+                s[k] = A[k] @ s[k - 1]
+            G[k][:, 3 * k:3 * k + 3] = B[k]
+            s[k] += d[:, k]
+        M = C[1:] @ G                                 # (n, 9, 3n)
+        b = r[:, 1:].T + np.einsum("kij,kj->ki", C[1:], s)
+        Mf = M.reshape(9 * n, 3 * n)
+        Uf = U.T.ravel()
+        dv = Uf - v_ff[:, :n].T.ravel()
+        H = 2 * (Mf.T @ Mf + self._r * np.eye(3 * n))
+        g = 2 * (Mf.T @ b.ravel() + self._r * dv)
+        Ai = G[:, 6:9, :].reshape(3 * n, 3 * n)
+        i_now = (X[6:9, 1:].T + s[:, 6:9]).ravel()
+        lim = self._i_max
+        dU, qp_cost, ok, iters = self._solve_qp(H, g, Ai, -lim - i_now, lim - i_now,
+                                                -self._v_max - Uf, self._v_max - Uf)
+        cost = qp_cost + float(b.ravel() @ b.ravel() + self._r * dv @ dv)
+        if not (ok and np.all(np.isfinite(dU))):
+            return None, cost, ok, iters, v_ff
+        Xn = X.copy()
+        Xn[:, 1:] += (s + G @ dU).T
+        return (Xn, U + dU.reshape(n, 3).T), cost, ok, iters, v_ff
+
+    def step(self, k, t, reference, measurement):
+        start = time.perf_counter()
+        n = self._n
+        x = self.state(measurement)
+        refs = _reference_rows(reference, n).T
+        if self._plan is None:  # the first plan: the feedforward voltages, rolled out
+            v_ff = np.asarray(self._node.map(n + 1)(np.zeros((9, n + 1)), refs)[2])
+            U = np.clip(v_ff[:, :n], -self._v_max, self._v_max)
+            X = self.predict(x, U.T).T
+        else:  # the previous plan shifted by one period
+            X0, U0 = self._plan
+            X = np.hstack([X0[:, 1:], X0[:, -1:]])
+            U = np.hstack([U0[:, 1:], U0[:, -1:]])
+        shifted = (X.copy(), U.copy())
+        X[:, 0] = x
+        status, qp_iters, sqp_iters, cost = 3, 0, 0, np.nan
+        plan = None
+        for it in range(1 if self._rti else self._max_iter):
+            new, cost, ok, iters, _ = self._iteration(X, U, refs)
+            sqp_iters, qp_iters = it + 1, qp_iters + max(iters, 0)
+            if new is None:
+                status = 2 if not ok else 3
+                plan = None
+                break
+            step_V = float(np.max(np.abs(new[1] - U)))
+            plan, (X, U) = new, new
+            status = 0 if self._rti or step_V < STEP_TOL_V else 1
+            if status == 0:
+                break
+        fallback = plan is None
+        if fallback:  # the previous plan's next input (the shifted plan's first)
+            plan = shifted
+        self._plan = plan
+        v = plan[1][:, 0].copy()
+        record = {"solve_time_s": time.perf_counter() - start, "solver_status": status,
+                  "qp_iterations": qp_iters, "sqp_iterations": sqp_iters,
+                  "fallback": int(fallback), "predicted_cost": cost,
+                  "saturated": np.abs(v) >= self._v_max * (1 - 1e-9)}
+        return v, record
