@@ -23,24 +23,33 @@ feedforward voltage V_ff and current i_r are the inverse dynamics of the referen
 ``integral action`` is not part of this law (``q_integral`` is not read): the load torques
 are not known to the prediction, which takes them as zero.
 
-The solver is a Gauss-Newton SQP: at the current plan every interval's step and its
-Jacobian (one mapped call of the compiled step), the residuals and their Jacobians, then a
-QP in the voltage increments (the state increments condensed out; the current limits
-become linear rows) solved by CasADi's conic interface (``nmpc.qp_solver``).  With
-``nmpc.rti`` (real-time iteration) it takes one such iteration per sample, from the
-previous plan shifted by one period, the first state replaced by the measured one; without
-it, iterations until the voltage step is below ``STEP_TOL_V`` or ``nmpc.max_iter``.  A QP
-that fails (or gives non-finite numbers) leaves the previous plan, shifted: the voltage
-applied is that plan's next input, and the step is counted in the record ``fallback``.
+With ``nmpc.rti`` (real-time iteration, the default) the law takes one Gauss-Newton SQP
+iteration per sample, from the previous plan shifted by one period with its first state
+replaced by the measured one: at the plan every interval's step and its Jacobian (one
+mapped call of the compiled step), the residuals and their Jacobians, then a QP in the
+voltage increments (the state increments condensed out, so the current limits become
+linear rows) solved by CasADi's conic interface (``nmpc.qp_solver``).  Without it, the NLP
+is solved to convergence (below).  A solve that fails (or gives non-finite numbers) leaves
+the previous plan, shifted: the voltage applied is that plan's next input, and the step is
+counted in the record ``fallback``.
 
 The state from the measurement: on the multibody plant the measured pose, the pose rate
 from omega_m = N J(pose) pose_dot (solved for pose_dot), the measured currents; on the
 decoupled plant (theta_m, omega_m, current) as measured.
 
 Records per step: ``solve_time_s`` (wall time of the whole step: state, linearization,
-QP), ``solver_status`` (0 solved, 1 full solve stopped at ``max_iter``, 2 QP failed, 3 not
-finite; see :data:`STATUS`), ``qp_iterations``, ``sqp_iterations``, ``fallback`` (1 when
-the previous plan was used) and ``predicted_cost`` (the QP's model of the objective).
+QP), ``solver_status`` (0 solved; 1 the full solve stopped at ``max_iter``; 2 the QP or NLP
+solver failed; 3 not finite; see :data:`STATUS`: every status but 0 falls back),
+``qp_iterations`` (the real-time iteration's QP; -1 where the solver does not count them),
+``sqp_iterations`` (iterations of the full solve's NLP solver), ``fallback`` (1 when the
+previous plan was used) and ``predicted_cost`` (the objective at the new plan, as the QP
+models it for the real-time iteration).
+
+Without ``rti`` the NLP (the same objective, dynamics and limits, stage by stage) is solved
+to convergence by CasADi's ``nmpc.solver`` from the shifted plan: IPOPT or CasADi's own
+``sqpmethod`` (with ``qrqp``, or ``osqp`` when that is the ``qp_solver``) with the
+objective's Gauss-Newton Hessian for the Lagrangian's (the multibody step has no second
+derivatives), or fatrop with the exact Hessian (the decoupled plant only).
 """
 
 from __future__ import annotations
@@ -53,12 +62,10 @@ import numpy as np
 from .. import kinematics as kin
 from ..errors import ConfigError
 
-__all__ = ["NMPCLaw", "STATUS", "STEP_TOL_V"]
+__all__ = ["NMPCLaw", "STATUS"]
 
 #: ``solver_status`` codes of the record
 STATUS = {0: "solved", 1: "max_iter", 2: "qp_failed", 3: "not_finite"}
-#: a full solve (``rti`` false) stops when no voltage changes by more than this, V
-STEP_TOL_V = 1e-6
 
 _QP_OPTIONS = {
     "daqp": {},
@@ -125,6 +132,68 @@ def _node_functions(plant, weights):
     return node, measured
 
 
+def _nlp(plant, step, constants, n, s, node, r_voltage, v_max, i_max):
+    """The multiple-shooting NLP of the full solve, stage by stage (x_0, u_0, x_1, ...,
+    x_n; each interval's gap in order, for fatrop's structure detection), with the
+    objective's Gauss-Newton Hessian (the step has no second derivatives beside its
+    Jacobian): ``(solver, lbx, ubx, lbg, ubg, pack, unpack)``."""
+    nw = 12 * n + 9
+    w, p = ca.MX.sym("w", nw), ca.MX.sym("p", 18 * (n + 1) + 3)
+    xi = [list(range(12 * k, 12 * k + 9)) for k in range(n + 1)]
+    ui = [list(range(12 * k + 9, 12 * k + 12)) for k in range(n)]
+    X = ca.horzcat(*(w[i] for i in xi))
+    U = ca.horzcat(*(w[i] for i in ui))
+    refs, tau = ca.reshape(p[:18 * (n + 1)], 18, n + 1), p[18 * (n + 1):]
+    out = node.map(n + 1)(X, refs)
+    r, C, v_ff = out[0][:, 1:], out[1][:, 9:], out[2][:, :n]
+    f = ca.sumsqr(r) + r_voltage * ca.sumsqr(U - v_ff)
+    u = ca.vertcat(U, ca.repmat(tau, 1, n))
+    gaps = X[:, 1:] - step.map(n)(X[:, :n], u, ca.repmat(ca.DM(constants), 1, n))
+    g = ca.vec(gaps)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+    # Gauss-Newton: 2 C_k^T C_k on each state (k >= 1), 2 r on each voltage
+    H = ca.MX(nw, nw)
+    for k in range(1, n + 1):
+        Ck = C[:, 9 * (k - 1):9 * k]
+        H[xi[k], xi[k]] = 2 * Ck.T @ Ck
+    for k in range(n):
+        H[ui[k], ui[k]] = 2 * r_voltage * ca.DM.eye(3)
+    # IPOPT reads the upper triangle, sqpmethod the whole symmetric matrix
+    tri = s.solver == "ipopt"
+    hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [lam_f * (ca.triu(H) if tri else H)],
+                       ["x", "p", "lam_f", "lam_g"],
+                       ["triu_hess_gamma_x_x" if tri else "hess_gamma_x_x"])
+    opts = {"print_time": False}
+    if s.solver == "ipopt":
+        # warm-started from the shifted plan: a small barrier parameter from the start, or
+        # the first iterations move away from it (the default 0.1 takes some 20 iterations)
+        opts.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-8,
+                     "ipopt.max_iter": s.max_iter, "ipopt.warm_start_init_point": "yes",
+                     "ipopt.mu_init": 1e-4, "ipopt.warm_start_bound_push": 1e-9,
+                     "ipopt.warm_start_mult_bound_push": 1e-9, "hess_lag": hess})
+    elif s.solver == "sqpmethod":
+        qpsol = s.qp_solver if s.qp_solver in ("qrqp", "osqp") else "qrqp"
+        opts.update({"qpsol": qpsol, "qpsol_options": {"error_on_fail": False,
+                                                       **_QP_OPTIONS[qpsol]},
+                     "max_iter": s.max_iter, "print_header": False, "print_iteration": False,
+                     "print_status": False, "tol_pr": 1e-9, "tol_du": 1e-6,
+                     "hess_lag": hess})
+    else:  # fatrop: exact Hessian (the decoupled plant's ZOH is linear)
+        opts.update({"structure_detection": "auto", "fatrop.print_level": 0,
+                     "fatrop.tol": 1e-8, "fatrop.max_iter": s.max_iter,
+                     "equality": [True] * g.shape[0], "expand": True})
+    solver = ca.nlpsol("nmpc_nlp", s.solver, {"x": w, "p": p, "f": f, "g": g}, opts)
+    lbx, ubx = np.full(nw, -np.inf), np.full(nw, np.inf)
+    for k in range(n):
+        lbx[ui[k]], ubx[ui[k]] = -v_max, v_max
+        lbx[xi[k + 1][6:9]], ubx[xi[k + 1][6:9]] = -i_max, i_max
+    return (solver, lbx, ubx, np.zeros(g.shape[0]), np.zeros(g.shape[0]),
+            lambda X, U: np.concatenate([np.concatenate([X[:, k], U[:, k]]) if k < n
+                                         else X[:, k] for k in range(n + 1)]),
+            lambda v: (np.stack([v[i] for i in xi], axis=1),
+                       np.stack([v[i] for i in ui], axis=1)))
+
+
 class NMPCLaw:
     """Nonlinear MPC with real-time iteration (see the module docstring).
 
@@ -141,10 +210,11 @@ class NMPCLaw:
         self.settings = settings if settings is not None else ControlSettings()
         self.name = "NMPC"
         s = self.settings.nmpc
-        if s.solver != "sqpmethod":
-            raise ConfigError(f"nmpc.solver = {s.solver!r}: this NMPC solves with its own "
-                              "Gauss-Newton SQP ('sqpmethod'); "
-                              "ipopt and fatrop are not implemented")
+        if s.rti and s.solver != "sqpmethod":
+            raise ConfigError(f"nmpc.solver = {s.solver!r} with nmpc.rti = true: a real-time "
+                              "iteration is one SQP iteration (solver 'sqpmethod'); set "
+                              "nmpc.rti = false to solve with "
+                              f"{s.solver} to convergence")
         self.preview = s.horizon
         self._built = None
 
@@ -159,8 +229,13 @@ class NMPCLaw:
         s, w = self.settings.nmpc, self.settings.lqr
         plant = context.plant
         n, dt = s.horizon, context.dt_s
-        key = (id(plant), n, dt, s.model_substeps, s.qp_solver, w.q_angle, w.q_rate,
-               w.q_current)
+        if not s.rti and s.solver == "fatrop" and not plant.shooting_second_derivatives:
+            raise ConfigError(f"nmpc.solver = 'fatrop': it needs the exact Hessian of the "
+                              f"Lagrangian, and the {plant.name} plant's step has only its "
+                              "compiled Jacobian (use ipopt or sqpmethod)")
+        key = (id(plant), n, dt, s.model_substeps, s.qp_solver, s.rti, s.solver, s.max_iter,
+               w.q_angle, w.q_rate, w.q_current, w.r_voltage, context.v_max_V,
+               context.params.motor.i_max_A)
         if self._built is None or self._built[0] != key:
             if plant.measures_pose:
                 step = plant.shooting_step(dt, s.model_substeps)
@@ -193,9 +268,15 @@ class NMPCLaw:
                            "a": ca.Sparsity.dense(3 * n, 3 * n)},
                           {"error_on_fail": False, "print_time": False,
                            **_QP_OPTIONS[s.qp_solver]})
-            self._built = (key, lin, rollout, qp, measured, node, step, constants, substeps)
+            nlp = None if s.rti else _nlp(plant, step, constants, n, s,
+                                          _node_functions(plant, (w.q_angle, w.q_rate,
+                                                                  w.q_current))[0],
+                                          w.r_voltage, context.v_max_V,
+                                          context.params.motor.i_max_A)
+            self._built = (key, lin, rollout, qp, measured, node, step, constants, substeps,
+                           nlp)
         (_, self._lin, self._rollout, self._qp, self._measured, self._node, self._step,
-         self._constants, self.model_substeps) = self._built
+         self._constants, self.model_substeps, self._nlp) = self._built
         self._n, self._dt = n, dt
         self._rti, self._max_iter = s.rti, s.max_iter
         self._r = w.r_voltage
@@ -262,6 +343,25 @@ class NMPCLaw:
         Xn[:, 1:] += (s + G @ dU).T
         return (Xn, U + dU.reshape(n, 3).T), cost, ok, iters, v_ff
 
+    def _full_solve(self, X, U, refs):
+        """The NLP solved from the plan (X, U) (X[:, 0] the measured state): the new plan or
+        None, the cost, the status code and the iterations."""
+        solver, lbx, ubx, lbg, ubg, pack, unpack = self._nlp
+        x0 = X[:, 0]
+        lo, hi = lbx.copy(), ubx.copy()
+        lo[:9], hi[:9] = x0, x0
+        sol = solver(x0=pack(X, U), p=np.concatenate([refs.T.ravel(), self._tau]), lbx=lo,
+                     ubx=hi, lbg=lbg, ubg=ubg)
+        st = solver.stats()
+        iters = int(st.get("iter_count", -1))
+        w = np.asarray(sol["x"]).ravel()
+        if not np.all(np.isfinite(w)):
+            return None, np.nan, 3, iters
+        cost = float(sol["f"])
+        if not st.get("success"):
+            return None, cost, 1 if "axim" in str(st.get("return_status")) else 2, iters
+        return unpack(w), cost, 0, iters
+
     def step(self, k, t, reference, measurement):
         start = time.perf_counter()
         n = self._n
@@ -277,20 +377,12 @@ class NMPCLaw:
             U = np.hstack([U0[:, 1:], U0[:, -1:]])
         shifted = (X.copy(), U.copy())
         X[:, 0] = x
-        status, qp_iters, sqp_iters, cost = 3, 0, 0, np.nan
-        plan = None
-        for it in range(1 if self._rti else self._max_iter):
-            new, cost, ok, iters, _ = self._iteration(X, U, refs)
-            sqp_iters, qp_iters = it + 1, qp_iters + max(iters, 0)
-            if new is None:
-                status = 2 if not ok else 3
-                plan = None
-                break
-            step_V = float(np.max(np.abs(new[1] - U)))
-            plan, (X, U) = new, new
-            status = 0 if self._rti or step_V < STEP_TOL_V else 1
-            if status == 0:
-                break
+        if self._rti:
+            plan, cost, ok, qp_iters, _ = self._iteration(X, U, refs)
+            status, sqp_iters = (0 if ok else 2) if plan is not None else (2 if not ok else 3), 1
+        else:
+            plan, cost, status, sqp_iters = self._full_solve(X, U, refs)
+            qp_iters = 0
         fallback = plan is None
         if fallback:  # the previous plan's next input (the shifted plan's first)
             plan = shifted

@@ -130,7 +130,8 @@ class NMPCSettings:
         Real-time iteration: one SQP iteration per sample, warm-started from the shifted
         previous plan (False: solve to convergence every sample).
     max_iter : int
-        Iteration limit when ``rti`` is false.
+        Iteration limit of the NLP solver when ``rti`` is false (50: IPOPT needs some 25
+        iterations in the first samples of case 3, where the voltages saturate).
     qp_solver : str
         The QP solver of each SQP iteration (CasADi's conic interface; one of
         :attr:`QP_SOLVERS`: dense solvers of the condensed QP and sparse ones).
@@ -147,7 +148,7 @@ class NMPCSettings:
     horizon: int = 5
     solver: str = "sqpmethod"
     rti: bool = True
-    max_iter: int = 20
+    max_iter: int = 50
     qp_solver: str = "daqp"
     model_substeps: int | None = None
 
