@@ -137,9 +137,12 @@ class NMPCSettings:
         :attr:`QP_SOLVERS`: dense solvers of the condensed QP and sparse ones).
     model_substeps : int or None
         RK4 substeps per period of the multibody prediction model (None: the simulator's
-        own, 20 at 10 ms; fewer is faster and less accurate, and below 14 at 10 ms the
-        electrical mode makes RK4 unstable).  The decoupled plant's ZOH is exact and
-        ignores it.
+        own, 20 at 10 ms, so the prediction is the simulator's arithmetic).  Fewer is
+        faster (the step's Jacobian costs about 0.04 ms a substep) and less accurate:
+        over 5 periods of +/-2 V voltage steps on case 3's circle the currents are off
+        the simulator's by 5e-6 A with 18, 5e-5 A with 16 and 0.27 A (of 0.6 A) with
+        14, where the electrical mode (|lambda h| = 2.6) is barely resolved; below 14
+        at 10 ms RK4 is unstable.  The decoupled plant's ZOH is exact and ignores it.
     """
 
     #: the QP solvers of ``qp_solver`` (a class attribute, not a setting)

@@ -1,0 +1,148 @@
+"""The nonlinear MPC (rrr_analysis.controllers.nmpc): on both plants through simulate, its
+records, its fallback, its prediction model, its tracking and its real-time iteration
+against the full solve.  Short runs; its timing is measured in benchmarks/bench_nmpc.py."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+import rrr_analysis as rrr
+from rrr_analysis import kinematics as kin
+from rrr_analysis.controllers import ControlSettings, Measurement, NMPCSettings
+from rrr_analysis.controllers.nmpc import NMPCLaw
+from rrr_analysis.errors import ConfigError
+
+DECOUPLED, MULTIBODY = "2", "3"  # the paper's disturbed case on each plant
+
+
+def _law(**nmpc):
+    return NMPCLaw(ControlSettings(nmpc=NMPCSettings(**nmpc)))
+
+
+@pytest.mark.parametrize("case", [DECOUPLED, MULTIBODY])
+def test_runs_on_both_plants_with_its_records(case):
+    law = _law()
+    r = rrr.simulate(case, law, duration_s=0.3)
+    rec, n = r.internals, len(r.voltage)
+    for key in ("solve_time_s", "solver_status", "qp_iterations", "sqp_iterations",
+                "fallback", "predicted_cost"):
+        assert rec[key].shape == (n,), key
+        assert np.all(np.isfinite(rec[key])), key
+    assert np.all(rec["solve_time_s"] > 0)
+    assert np.all(rec["solver_status"] == 0) and not rec["fallback"].any()
+    assert np.all(rec["sqp_iterations"] == 1)  # one iteration per sample
+    # the limits hold: the amplifier's on the voltage, the motor's on the current
+    assert np.max(np.abs(r.voltage)) <= 24.0 + 1e-9
+    assert np.max(np.abs(r.current)) <= rrr.RobotParams.paper().motor.i_max_A + 1e-3
+    assert law.preview == NMPCSettings().horizon
+
+
+def test_a_failed_qp_falls_back_to_the_previous_plan_and_is_counted(monkeypatch):
+    law = _law()
+    plans, real = [], law._solve_qp
+    calls = iter(range(10**6))
+
+    def failing(*args):  # the QPs of steps 3 and 4 fail
+        k = next(calls)
+        out = real(*args)
+        return (out[0], out[1], False, out[3]) if k in (3, 4) else out
+
+    monkeypatch.setattr(law, "_solve_qp", failing)
+    step = law.step
+
+    def recording(*args):
+        out = step(*args)
+        plans.append(law._plan[1].copy())
+        return out
+
+    monkeypatch.setattr(law, "step", recording)
+    r = rrr.simulate(DECOUPLED, law, duration_s=0.1)
+    rec = r.internals
+    assert rec["fallback"].tolist() == [0, 0, 0, 1, 1, 0, 0, 0, 0, 0]
+    assert rec["solver_status"][3] == rec["solver_status"][4] == 2
+    # step 2's plan, shifted: its second input at step 3, its third at step 4
+    assert_allclose(r.voltage[3], plans[2][:, 1], rtol=0, atol=0)
+    assert_allclose(r.voltage[4], plans[2][:, 2], rtol=0, atol=0)
+    assert np.max(np.abs(r.voltage[3] - r.voltage[2])) > 1e-6  # not the last voltage held
+
+
+def test_an_iteration_starved_full_solve_falls_back_every_step():
+    law = _law(rti=False, solver="ipopt", max_iter=1)
+    r = rrr.simulate(DECOUPLED, law, duration_s=0.04)
+    rec = r.internals
+    assert rec["fallback"].tolist() == [1, 1, 1, 1]
+    assert rec["solver_status"].tolist() == [1, 1, 1, 1]  # stopped at max_iter
+    # the first plan (the feedforward voltages, Ra i + Kb w of the reference) played on,
+    # one input per step
+    sc, m = rrr.get_scenario(DECOUPLED), rrr.RobotParams.paper().motor
+    t = np.arange(4) * sc.dt_s
+    _, w, dw = kin.actuator_trajectory(*sc.trajectory.sample(t))  # N = 1
+    i = (m.J * dw + m.b * w) / m.Kt
+    assert_allclose(r.voltage, m.Ra * i + m.Kb * w, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("case, substeps, tol", [(MULTIBODY, None, 1e-13),
+                                                  (MULTIBODY, 16, 5e-4),
+                                                  (DECOUPLED, None, 1e-13)])
+def test_the_prediction_is_the_plants_own_step(case, substeps, tol):
+    law = _law(model_substeps=substeps)
+    sc = rrr.get_scenario(case)
+    rrr.simulate(sc, law, duration_s=0.01)  # reset: the law builds its model
+    plant = rrr.make_plant(sc.plant)
+    x0, u0 = rrr.trajectory_operating_point(plant, 0.7)
+    rng = np.random.default_rng(1)
+    U = u0[:3] + rng.uniform(-2, 2, size=(law.preview, 3))
+    stepper = plant.stepper(sc.dt_s)
+    truth = [x0]
+    for u in U:
+        truth.append(stepper.step(truth[-1], np.concatenate([u, np.zeros(3)])))
+    pred = law.predict(x0, U)
+    scale = np.max(np.abs(np.asarray(truth)), axis=0) + 1e-12
+    # each state relative to its largest value over the horizon (16 substeps: currents
+    # within 1e-4 of it, against 0.5 with 14: see NMPCSettings.model_substeps)
+    assert_allclose(pred / scale, np.asarray(truth) / scale, rtol=0, atol=tol)
+    if substeps is not None:  # the setting is the model's, not ignored
+        assert np.max(np.abs(pred - np.asarray(truth))) > 1e-12
+    # the state from a measurement: pose measured, its rate from omega_m, currents
+    th_m, w_m, cur, pose, _ = stepper.measure(truth[-1], None)
+    assert_allclose(law.state(Measurement(th_m, w_m, cur, pose)), truth[-1], rtol=1e-9,
+                    atol=1e-12)
+
+
+def test_tracks_better_than_nonsync_on_the_multibody_plant():
+    nmpc = rrr.simulate(MULTIBODY, _law(), duration_s=0.6).metrics()
+    nonsync = rrr.simulate(MULTIBODY, "NONSYNC", duration_s=0.6).metrics()
+    assert nmpc["rms_platform_error_mm"] < 0.5 * nonsync["rms_platform_error_mm"]
+    assert nmpc["final_platform_error_mm"] < 0.01  # on the reference within 0.6 s
+    assert nmpc["rms_sync_error_rad"] < nonsync["rms_sync_error_rad"]
+
+
+def test_real_time_iteration_is_close_to_the_full_solve():
+    rti = rrr.simulate(MULTIBODY, _law(), duration_s=0.25)
+    full = rrr.simulate(MULTIBODY, _law(rti=False, solver="sqpmethod"), duration_s=0.25)
+    assert np.all(full.internals["solver_status"] == 0)
+    assert full.internals["sqp_iterations"].max() > 1  # it did iterate
+    assert np.max(np.abs(rti.pose - full.pose)[:, :2]) < 3e-4  # m
+    assert np.max(np.abs(rti.voltage - full.voltage)) < 1.0  # V, of 24
+    assert np.max(np.abs(rti.voltage - full.voltage)[10:]) < 0.05
+
+
+@pytest.mark.parametrize("solver", ["ipopt", "sqpmethod", "fatrop"])
+def test_on_the_linear_plant_one_iteration_is_the_full_solve(solver):
+    # one Gauss-Newton iteration solves a linear-quadratic problem exactly: the condensed
+    # QP must give the NLP solver's optimum
+    rti = rrr.simulate(DECOUPLED, _law(), duration_s=0.1)
+    full = rrr.simulate(DECOUPLED, _law(rti=False, solver=solver), duration_s=0.1)
+    assert np.all(full.internals["solver_status"] == 0)
+    assert_allclose(rti.voltage, full.voltage, rtol=0, atol=1e-8)
+
+
+def test_bad_settings_are_refused():
+    with pytest.raises(ValueError, match="qp_solver"):
+        NMPCSettings(qp_solver="hpipm")
+    with pytest.raises(ValueError, match="model_substeps"):
+        NMPCSettings(model_substeps=0)
+    with pytest.raises(ConfigError, match="rti"):
+        _law(solver="ipopt")
+    with pytest.raises(ConfigError, match="fatrop"):
+        rrr.simulate(MULTIBODY, _law(rti=False, solver="fatrop"), duration_s=0.01)
