@@ -8,7 +8,7 @@ from numpy.testing import assert_allclose
 
 import rrr_analysis as rrr
 from rrr_analysis import kinematics as kin
-from rrr_analysis.controllers import ControlSettings, Measurement, NMPCSettings
+from rrr_analysis.controllers import ControlSettings, LQRSettings, Measurement, NMPCSettings
 from rrr_analysis.controllers.nmpc import NMPCLaw
 from rrr_analysis.errors import ConfigError
 
@@ -72,13 +72,48 @@ def test_an_iteration_starved_full_solve_falls_back_every_step():
     rec = r.internals
     assert rec["fallback"].tolist() == [1, 1, 1, 1]
     assert rec["solver_status"].tolist() == [1, 1, 1, 1]  # stopped at max_iter
-    # the first plan (the feedforward voltages, Ra i + Kb w of the reference) played on,
-    # one input per step
+    # the first plan (the feedforward voltages) played on, one input per step
+    assert_allclose(r.voltage, _feedforward_V(4), rtol=1e-9, atol=1e-12)
+
+
+def _feedforward_V(n):
+    """The decoupled plant's feedforward voltages Ra i + Kb w on the reference (N = 1)."""
     sc, m = rrr.get_scenario(DECOUPLED), rrr.RobotParams.paper().motor
-    t = np.arange(4) * sc.dt_s
-    _, w, dw = kin.actuator_trajectory(*sc.trajectory.sample(t))  # N = 1
+    _, w, dw = kin.actuator_trajectory(*sc.trajectory.sample(np.arange(n) * sc.dt_s))
     i = (m.J * dw + m.b * w) / m.Kt
-    assert_allclose(r.voltage, m.Ra * i + m.Kb * w, rtol=1e-9, atol=1e-12)
+    return m.Ra * i + m.Kb * w
+
+
+@pytest.mark.parametrize("rti", [True, False])
+def test_the_voltage_is_weighted_about_the_feedforward(rti):
+    law = NMPCLaw(ControlSettings(lqr=LQRSettings(r_voltage=1e9),
+                                  nmpc=NMPCSettings(rti=rti, solver="ipopt" if not rti
+                                                    else "sqpmethod")))
+    r = rrr.simulate(DECOUPLED, law, duration_s=0.1)
+    # the voltage weight dominates: the voltages stay at the feedforward (the angle error
+    # of the first sample, 30 mm, moves them by little)
+    ff = _feedforward_V(10)
+    assert np.max(np.abs(r.voltage - ff)) < 0.05 * np.max(np.abs(ff))
+
+
+def test_the_condensed_plan_satisfies_the_linearized_dynamics():
+    law = _law(horizon=8)
+    sc = rrr.get_scenario(MULTIBODY)
+    rrr.simulate(sc, law, duration_s=0.1)
+    X, U = law._plan
+    n, N = law.preview, rrr.make_plant("multibody").gear_ratio
+    pose, vel, acc = sc.trajectory.sample((10 + np.arange(n + 1)) * sc.dt_s)
+    th, dth, ddth = kin.actuator_trajectory(pose, vel, acc)
+    refs = np.hstack([N * th, N * dth, pose, vel, acc, N * ddth]).T
+    U = U + 0.5  # away from the optimum: a step to take
+    (Xn, Un), *_ = law._iteration(X, U, refs)
+    out = law._lin(X, U, np.zeros(3), refs)
+    d, A, B = (np.asarray(out[i]) for i in range(3))
+    dX, dU = Xn - X, Un - U
+    assert np.max(np.abs(dU)) > 1e-3
+    for k in range(n):
+        lin = d[:, k] + A[:, 9 * k:9 * k + 9] @ dX[:, k] + B[:, 3 * k:3 * k + 3] @ dU[:, k]
+        assert_allclose(dX[:, k + 1], lin, rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize("case, substeps, tol", [(MULTIBODY, None, 1e-13),
@@ -146,3 +181,21 @@ def test_bad_settings_are_refused():
         _law(solver="ipopt")
     with pytest.raises(ConfigError, match="fatrop"):
         rrr.simulate(MULTIBODY, _law(rti=False, solver="fatrop"), duration_s=0.01)
+
+
+@pytest.mark.parametrize("rti", [True, False])
+def test_the_current_limit_holds_when_it_binds(rti):
+    import dataclasses
+
+    params = rrr.RobotParams.paper()
+    params = dataclasses.replace(params, motor=dataclasses.replace(params.motor, i_max_A=1.5))
+    free = rrr.simulate(MULTIBODY, _law(), duration_s=0.15)
+    assert np.max(np.abs(free.current)) > 3.0  # unconstrained, the transient needs more
+    r = rrr.simulate(MULTIBODY, _law(rti=rti), params, duration_s=0.15)
+    assert not r.internals["fallback"].any()
+    # at the samples, where it is constrained; the real-time iteration's first plan is
+    # linearized about the feedforward, far from it (3 % over), every later one about the
+    # previous plan; the full solve holds it to its tolerance
+    assert np.max(np.abs(r.current[1])) <= 1.5 * (1.05 if rti else 1 + 1e-6)
+    assert np.max(np.abs(r.current[2:])) <= 1.5 * (1 + 1e-3)
+    assert np.sum(np.abs(r.current[2:]) > 1.5 * 0.999) >= 5  # it did bind
