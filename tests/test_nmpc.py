@@ -24,7 +24,7 @@ def test_runs_on_both_plants_with_its_records(case):
     law = _law()
     r = rrr.simulate(case, law, duration_s=0.3)
     rec, n = r.internals, len(r.voltage)
-    for key in ("solve_time_s", "solver_status", "qp_iterations", "sqp_iterations",
+    for key in ("solve_time_s", "solve_cpu_s", "solver_status", "qp_iterations", "sqp_iterations",
                 "fallback", "predicted_cost"):
         assert rec[key].shape == (n,), key
         assert np.all(np.isfinite(rec[key])), key

@@ -38,8 +38,10 @@ from omega_m = N J(pose) pose_dot (solved for pose_dot), the measured currents; 
 decoupled plant (theta_m, omega_m, current) as measured.
 
 Records per step: ``solve_time_s`` (wall time of the whole step: state, linearization,
-QP), ``solver_status`` (0 solved; 1 the full solve stopped at ``max_iter``; 2 the QP or NLP
-solver failed; 3 not finite; see :data:`STATUS`: every status but 0 falls back),
+QP), ``solve_cpu_s`` (the CPU time of the step's thread: on a busy machine the wall time's
+tail is other processes' time), ``solver_status`` (0 solved; 1 the full solve stopped at
+``max_iter``; 2 the QP or NLP solver failed; 3 not finite; see :data:`STATUS`: every status
+but 0 falls back),
 ``qp_iterations`` (the real-time iteration's QP; -1 where the solver does not count them),
 ``sqp_iterations`` (iterations of the full solve's NLP solver), ``fallback`` (1 when the
 previous plan was used) and ``predicted_cost`` (the objective at the new plan, as the QP
@@ -363,7 +365,7 @@ class NMPCLaw:
         return unpack(w), cost, 0, iters
 
     def step(self, k, t, reference, measurement):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         n = self._n
         x = self.state(measurement)
         refs = _reference_rows(reference, n).T
@@ -388,7 +390,8 @@ class NMPCLaw:
             plan = shifted
         self._plan = plan
         v = plan[1][:, 0].copy()
-        record = {"solve_time_s": time.perf_counter() - start, "solver_status": status,
+        record = {"solve_time_s": time.perf_counter() - start,
+                  "solve_cpu_s": time.thread_time() - cpu, "solver_status": status,
                   "qp_iterations": qp_iters, "sqp_iterations": sqp_iters,
                   "fallback": int(fallback), "predicted_cost": cost,
                   "saturated": np.abs(v) >= self._v_max * (1 - 1e-9)}
