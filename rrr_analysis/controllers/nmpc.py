@@ -275,10 +275,11 @@ class NMPCLaw:
                                                                   w.q_current))[0],
                                           w.r_voltage, context.v_max_V,
                                           context.params.motor.i_max_A)
+            # the plant is kept: its id in the key is then never another plant's
             self._built = (key, lin, rollout, qp, measured, node, step, constants, substeps,
-                           nlp)
+                           nlp, plant)
         (_, self._lin, self._rollout, self._qp, self._measured, self._node, self._step,
-         self._constants, self.model_substeps, self._nlp) = self._built
+         self._constants, self.model_substeps, self._nlp, _) = self._built
         self._n, self._dt = n, dt
         self._rti, self._max_iter = s.rti, s.max_iter
         self._r = w.r_voltage
