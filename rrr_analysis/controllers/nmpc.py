@@ -20,8 +20,8 @@ with J = d theta / d pose; on the decoupled plant theta = theta_m / N.  The refe
 theta_r, theta_r' come from the step's ``reference.preview_*`` (``preview`` = horizon); the
 feedforward voltage V_ff and current i_r are the inverse dynamics of the reference, as in
 :meth:`~rrr_analysis.dynamics.Plant.operating_point` (computed in CasADi on the preview).
-``integral action`` is not part of this law (``q_integral`` is not read): the load torques
-are not known to the prediction, which takes them as zero.
+There is no integral action (``q_integral`` is not read) and no disturbance estimate: the
+prediction takes the load torques as zero.
 
 With ``nmpc.rti`` (real-time iteration, the default) the law takes one Gauss-Newton SQP
 iteration per sample, from the previous plan shifted by one period with its first state
@@ -87,9 +87,9 @@ def _reference_rows(reference, n):
 
 
 def _node_functions(plant, weights):
-    """``node(x, ref) -> (r, dr/dx, v_ff, x_ff)``: the weighted residual of one sample's
-    state (joint angle, joint rate, current; 9), its Jacobian, and the inverse dynamics of
-    the reference there (feedforward voltage, state); ``measured(theta_m, omega_m, current,
+    """``node(x, ref) -> (r, dr/dx, v_ff)``: the weighted residual of one sample's state
+    (joint angle, joint rate, current; 9), its Jacobian, and the feedforward voltage of the
+    reference there (its inverse dynamics); ``measured(theta_m, omega_m, current,
     pose) -> x``: the state from a measurement.  SX, for compiling."""
     mot, N = plant.params.motor, plant.gear_ratio
     x, ref = ca.SX.sym("x", 9), ca.SX.sym("ref", 18)
@@ -113,7 +113,6 @@ def _node_functions(plant, weights):
                         isym)
         G = ca.substitute(G, isym, ca.SX.zeros(3))
         i_ff = ca.solve(G, acc_r - f0)
-        x_ff = ca.vertcat(pose_r, vel_r, i_ff)
         th_mp, w_mp, cur, pose_mp = meas
         Jth = ca.jacobian(ik(pose=pose_mp, mode=mode)["theta"], pose_mp)
         x_meas = ca.vertcat(pose_mp, ca.solve(Jth, w_mp / N), cur)
@@ -122,13 +121,12 @@ def _node_functions(plant, weights):
         e_angle = (th_m_r - th_m) / N
         e_rate = (dth_m_r - w) / N
         i_ff = (mot.J * ddth_m_r + mot.b * dth_m_r) / mot.Kt
-        x_ff = ca.vertcat(th_m_r, dth_m_r, i_ff)
         th_mp, w_mp, cur, _ = meas
         x_meas = ca.vertcat(th_mp, w_mp, cur)
     v_ff = mot.Ra * i_ff + mot.Kb * dth_m_r
     r = ca.vertcat(qa * e_angle, qr * e_rate, qi * (i_ff - i))
-    node = ca.Function("nmpc_node", [x, ref], ca.cse([r, ca.jacobian(r, x), v_ff, x_ff]),
-                       ["x", "ref"], ["r", "dr_dx", "v_ff", "x_ff"])
+    node = ca.Function("nmpc_node", [x, ref], ca.cse([r, ca.jacobian(r, x), v_ff]),
+                       ["x", "ref"], ["r", "dr_dx", "v_ff"])
     measured = ca.Function("nmpc_measured_state", meas, [ca.cse(x_meas)],
                            ["theta_m", "omega_m", "current", "pose"], ["x"])
     return node, measured
@@ -202,8 +200,22 @@ class NMPCLaw:
     Parameters
     ----------
     settings : ControlSettings, optional
-        Reads ``nmpc`` (horizon, rti, max_iter, qp_solver, model_substeps) and the weights
-        of ``lqr``.
+        Reads ``nmpc`` (horizon, rti, solver, max_iter, qp_solver, model_substeps) and the
+        weights of ``lqr``.
+
+    Attributes
+    ----------
+    preview : int
+        The horizon: the reference samples ``step`` reads after the current one.
+    model_substeps : int
+        After :meth:`reset`: the RK4 substeps per period of the prediction model (1 for
+        the decoupled plant's ZOH).
+
+    Raises
+    ------
+    ConfigError
+        For a real-time iteration with a solver other than ``sqpmethod`` (here), or fatrop
+        on a plant without second derivatives (at :meth:`reset`).
     """
 
     def __init__(self, settings=None):
@@ -260,8 +272,8 @@ class NMPCLaw:
                 "nmpc_linearize", [X, U, tau, refs],
                 [xn - X[:, 1:], jac[0], jac[1][:, [j for k in range(n)
                                                     for j in range(6 * k, 6 * k + 3)]],
-                 nd[0], nd[1], nd[2], nd[3]],
-                ["X", "U", "tau", "refs"], ["defect", "A", "B", "r", "C", "v_ff", "x_ff"])
+                 nd[0], nd[1], nd[2]],
+                ["X", "U", "tau", "refs"], ["defect", "A", "B", "r", "C", "v_ff"])
             x0 = ca.MX.sym("x0", 9)
             rollout = ca.Function("nmpc_rollout", [x0, U, tau],
                                   [step.mapaccum(n)(x0, u, c)], ["x0", "U", "tau"], ["X"])
@@ -276,12 +288,13 @@ class NMPCLaw:
                                           w.r_voltage, context.v_max_V,
                                           context.params.motor.i_max_A)
             # the plant is kept: its id in the key is then never another plant's
-            self._built = (key, lin, rollout, qp, measured, node, step, constants, substeps,
-                           nlp, plant)
-        (_, self._lin, self._rollout, self._qp, self._measured, self._node, self._step,
-         self._constants, self.model_substeps, self._nlp, _) = self._built
-        self._n, self._dt = n, dt
-        self._rti, self._max_iter = s.rti, s.max_iter
+            feedforward = ca.Function("nmpc_feedforward", [refs],
+                                      [node.map(n + 1)(ca.DM.zeros(9, n + 1), refs)[2]],
+                                      ["refs"], ["v_ff"])
+            self._built = (key, lin, rollout, qp, measured, feedforward, substeps, nlp, plant)
+        (_, self._lin, self._rollout, self._qp, self._measured, self._feedforward,
+         self.model_substeps, self._nlp, _) = self._built
+        self._n, self._rti = n, s.rti
         self._r = w.r_voltage
         self._v_max = context.v_max_V
         self._i_max = context.params.motor.i_max_A
@@ -311,7 +324,8 @@ class NMPCLaw:
 
     def _iteration(self, X, U, refs):
         """One Gauss-Newton SQP iteration at the plan (X, U), X[:, 0] the measured state:
-        the new plan, the predicted cost, success, QP iterations, and the feedforward."""
+        the new plan (None when the QP failed), the predicted cost, the QP's success and
+        iterations."""
         n = self._n
         out = self._lin(X, U, self._tau, refs)
         d, A, B, r, C, v_ff = (np.asarray(out[i]) for i in range(6))
@@ -341,10 +355,10 @@ class NMPCLaw:
                                                 -self._v_max - Uf, self._v_max - Uf)
         cost = qp_cost + float(b.ravel() @ b.ravel() + self._r * dv @ dv)
         if not (ok and np.all(np.isfinite(dU))):
-            return None, cost, ok, iters, v_ff
+            return None, cost, ok, iters
         Xn = X.copy()
-        Xn[:, 1:] += (s + G @ dU).T
-        return (Xn, U + dU.reshape(n, 3).T), cost, ok, iters, v_ff
+        Xn[:, 1:] += (s + G @ dU).T  # the linearized prediction, as RTI has it
+        return (Xn, U + dU.reshape(n, 3).T), cost, ok, iters
 
     def _full_solve(self, X, U, refs):
         """The NLP solved from the plan (X, U) (X[:, 0] the measured state): the new plan or
@@ -371,7 +385,7 @@ class NMPCLaw:
         x = self.state(measurement)
         refs = _reference_rows(reference, n).T
         if self._plan is None:  # the first plan: the feedforward voltages, rolled out
-            v_ff = np.asarray(self._node.map(n + 1)(np.zeros((9, n + 1)), refs)[2])
+            v_ff = np.asarray(self._feedforward(refs))
             U = np.clip(v_ff[:, :n], -self._v_max, self._v_max)
             X = self.predict(x, U.T).T
         else:  # the previous plan shifted by one period
@@ -381,8 +395,8 @@ class NMPCLaw:
         shifted = (X.copy(), U.copy())
         X[:, 0] = x
         if self._rti:
-            plan, cost, ok, qp_iters, _ = self._iteration(X, U, refs)
-            status, sqp_iters = (0 if ok else 2) if plan is not None else (2 if not ok else 3), 1
+            plan, cost, ok, qp_iters = self._iteration(X, U, refs)
+            status, sqp_iters = 0 if plan is not None else (3 if ok else 2), 1
         else:
             plan, cost, status, sqp_iters = self._full_solve(X, U, refs)
             qp_iters = 0
