@@ -121,20 +121,23 @@ class NMPCSettings:
     ----------
     horizon : int
         Prediction horizon, control periods.  5 (50 ms at the paper's 10 ms): on case 3
-        10 tracks no better (the same RMS platform error to 6 digits over 1 s) at twice
-        the time per step (8 ms median, over the real-time budget).
+        10 tracks no better (the same RMS platform error to 4 digits over 6 s, voltages
+        within 2 mV) at over twice the time per step (median 8-11 ms, over the budget).
     solver : str
-        NLP solver (one of :data:`NLP_SOLVERS`); the NMPC implements ``'sqpmethod'`` (a
-        Gauss-Newton SQP of its own on a condensed QP) and refuses the others.
+        NLP solver of the full solve (``rti`` false; one of :data:`NLP_SOLVERS`: IPOPT,
+        fatrop on the decoupled plant only, or CasADi's sqpmethod).  The real-time
+        iteration is an SQP iteration of the law's own and needs ``'sqpmethod'``.
     rti : bool
-        Real-time iteration: one SQP iteration per sample, warm-started from the shifted
-        previous plan (False: solve to convergence every sample).
+        Real-time iteration: one Gauss-Newton SQP iteration per sample (one QP),
+        warm-started from the shifted previous plan (False: the NLP solved to convergence
+        by ``solver`` every sample).
     max_iter : int
         Iteration limit of the NLP solver when ``rti`` is false (50: IPOPT needs some 25
         iterations in the first samples of case 3, where the voltages saturate).
     qp_solver : str
-        The QP solver of each SQP iteration (CasADi's conic interface; one of
-        :attr:`QP_SOLVERS`: dense solvers of the condensed QP and sparse ones).
+        The QP solver of the real-time iteration's condensed, dense QP (CasADi's conic
+        interface; one of :attr:`QP_SOLVERS`), and of the full solve's sqpmethod where it
+        is a sparse one (``qrqp``, ``osqp``; else ``qrqp``).
     model_substeps : int or None
         RK4 substeps per period of the multibody prediction model (None: the simulator's
         own, 20 at 10 ms, so the prediction is the simulator's arithmetic).  Fewer is
