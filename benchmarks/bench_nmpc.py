@@ -17,6 +17,17 @@
 
 ``--bound`` also solves case 3's tracking bound (``rrr.optimal.best_tracking``, 12-24 s);
 without it the README's 1.901 mm is quoted.
+
+Measured on the 2-core development machine (2026-12-13), case 3, real-time iteration with
+the defaults, 600 steps: median 3.59 ms, p99 4.53 ms, max 4.97 ms at load average 0.7
+(targets met); median 4.21 ms, p99 11.9 ms at load average 3.1 (two other test runs on the
+two cores: the tail is the other processes' time, the step's own CPU time is unchanged).
+No fallbacks.  RMS platform error 1.933 mm (NONSYNC 13.327 mm, the bound 1.901 mm), RMS
+sync error 8.99 mrad (NONSYNC 71.5 mrad).  Horizon 10: median 6.7 ms, the same tracking.
+Full solves on the first second: sqpmethod median 22 ms (3 iterations), IPOPT 35 ms
+(4 iterations); both within 0.3 V and 0.02 mm of the real-time iteration.  Case 2
+(decoupled): median 0.54 ms, RMS platform error 1.224 mm (the bound: the first sample's
+offset alone).
 """
 
 import argparse
