@@ -116,6 +116,24 @@ def test_the_condensed_plan_satisfies_the_linearized_dynamics():
         assert_allclose(dX[:, k + 1], lin, rtol=1e-9, atol=1e-12)
 
 
+def test_the_angle_error_is_the_same_on_every_turn_of_the_reference():
+    # the inverse kinematics folds the joint angles into (-pi, pi]; the reference follows
+    # the measured (unwrapped) angles onto any turn
+    law = _law()
+    sc = rrr.get_scenario(MULTIBODY)
+    r = rrr.simulate(sc, law, duration_s=0.05)
+    X, U = law._plan
+    n, N = law.preview, r.settings["gear_ratio"]
+    pose, vel, acc = sc.trajectory.sample((5 + np.arange(n + 1)) * sc.dt_s)
+    th, dth, ddth = kin.actuator_trajectory(pose, vel, acc)
+    refs = np.hstack([N * th, N * dth, pose, vel, acc, N * ddth]).T
+    turned = refs.copy()
+    turned[0:3] += 2 * np.pi * N * np.array([[1], [-1], [2]])
+    res = [np.asarray(law._lin(X, U, np.zeros(3), q)[3]) for q in (refs, turned)]
+    assert np.max(np.abs(res[0][:3])) > 1e-3  # an error there to compare
+    assert_allclose(res[1], res[0], rtol=0, atol=1e-8)
+
+
 @pytest.mark.parametrize("case, substeps, tol", [(MULTIBODY, None, 1e-13),
                                                   (MULTIBODY, 16, 5e-4),
                                                   (DECOUPLED, None, 1e-13)])
