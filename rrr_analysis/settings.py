@@ -256,10 +256,10 @@ _CONTROL_DOCS = {
     'mpc.current_limit': "constrain the predicted currents to the motor's i_max_A",
     'mpc.max_iter': "iteration limit of the MPC's QP solver",
     'nmpc.horizon': 'nonlinear MPC prediction horizon, control periods',
-    'nmpc.solver': "nonlinear MPC's NLP solver",
+    'nmpc.solver': "NLP solver of the NMPC's full solve (rti false)",
     'nmpc.rti': 'real-time iteration: one SQP iteration per sample',
     'nmpc.max_iter': 'NMPC iteration limit when rti is false',
-    'nmpc.qp_solver': "QP solver of the NMPC's SQP iterations (CasADi conic)",
+    'nmpc.qp_solver': "QP solver of the NMPC's real-time iteration (CasADi conic)",
     'nmpc.model_substeps': 'RK4 substeps per period of the multibody prediction model '
                            "(null: the simulator's)",
 }
