@@ -14,7 +14,7 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from .controllers.optimal_settings import NLP_SOLVERS, QP_SOLVERS
+from .controllers.optimal_settings import NLP_SOLVERS, QP_SOLVERS, NMPCSettings
 from .errors import ConfigError
 from .trajectories import SinusoidDisturbance
 
@@ -210,6 +210,8 @@ _CONTROL_META = {
     "nmpc.horizon": ("", 1, False, None, None),
     "nmpc.solver": ("", None, False, None, NLP_SOLVERS),
     "nmpc.max_iter": ("", 1, False, None, None),
+    "nmpc.qp_solver": ("", None, False, None, NMPCSettings.QP_SOLVERS),
+    "nmpc.model_substeps": ("", 1, False, None, None),
 }
 
 
@@ -256,9 +258,12 @@ _CONTROL_DOCS = {
     'mpc.condensed': 'linear MPC QP in the inputs alone (dense), else states and inputs',
     'mpc.model_defect': "predict the reference's defect from the preview",
     'nmpc.horizon': 'nonlinear MPC prediction horizon, control periods',
-    'nmpc.solver': "nonlinear MPC's NLP solver",
+    'nmpc.solver': "NLP solver of the NMPC's full solve (rti false)",
     'nmpc.rti': 'real-time iteration: one SQP iteration per sample',
     'nmpc.max_iter': 'NMPC iteration limit when rti is false',
+    'nmpc.qp_solver': "QP solver of the NMPC's real-time iteration (CasADi conic)",
+    'nmpc.model_substeps': 'RK4 substeps per period of the multibody prediction model '
+                           "(null: the simulator's)",
 }
 
 

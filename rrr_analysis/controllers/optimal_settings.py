@@ -158,25 +158,49 @@ class MPCSettings:
 
 @dataclass(frozen=True)
 class NMPCSettings:
-    """The nonlinear MPC (NMPC) on the multibody plant.
+    """The nonlinear MPC (NMPC) on the law's nominal plant (see
+    :mod:`rrr_analysis.controllers.nmpc`).
 
     Attributes
     ----------
     horizon : int
-        Prediction horizon, control periods.
+        Prediction horizon, control periods.  5 (50 ms at the paper's 10 ms): on case 3
+        10 tracks no better (the same RMS platform error to 4 digits over 6 s, voltages
+        within 2 mV) at over twice the time per step (median 8-11 ms, over the budget).
     solver : str
-        NLP solver (one of :data:`NLP_SOLVERS`).
+        NLP solver of the full solve (``rti`` false; one of :data:`NLP_SOLVERS`: IPOPT,
+        fatrop on the decoupled plant only, or CasADi's sqpmethod).  The real-time
+        iteration is an SQP iteration of the law's own and needs ``'sqpmethod'``.
     rti : bool
-        Real-time iteration: one SQP iteration per sample, warm-started from the shifted
-        previous plan (False: solve to convergence every sample).
+        Real-time iteration: one Gauss-Newton SQP iteration per sample (one QP),
+        warm-started from the shifted previous plan (False: the NLP solved to convergence
+        by ``solver`` every sample).
     max_iter : int
-        Iteration limit when ``rti`` is false.
+        Iteration limit of the NLP solver when ``rti`` is false (50: IPOPT needs some 25
+        iterations in the first samples of case 3, where the voltages saturate).
+    qp_solver : str
+        The QP solver of the real-time iteration's condensed, dense QP (CasADi's conic
+        interface; one of :attr:`QP_SOLVERS`), and of the full solve's sqpmethod where it
+        is a sparse one (``qrqp``, ``osqp``; else ``qrqp``).
+    model_substeps : int or None
+        RK4 substeps per period of the multibody prediction model (None: the simulator's
+        own, 20 at 10 ms, so the prediction is the simulator's arithmetic).  Fewer is
+        faster (the step's Jacobian costs about 0.04 ms a substep) and less accurate:
+        over 5 periods of +/-2 V voltage steps on case 3's circle the currents are off
+        the simulator's by 5e-6 A with 18, 5e-5 A with 16 and 0.27 A (of 0.6 A) with
+        14, where the electrical mode (|lambda h| = 2.6) is barely resolved; below 14
+        at 10 ms RK4 is unstable.  The decoupled plant's ZOH is exact and ignores it.
     """
 
-    horizon: int = 10
+    #: the QP solvers of ``qp_solver`` (a class attribute, not a setting)
+    QP_SOLVERS = ("daqp", "qpoases", "qrqp", "osqp")
+
+    horizon: int = 5
     solver: str = "sqpmethod"
     rti: bool = True
-    max_iter: int = 20
+    max_iter: int = 50
+    qp_solver: str = "daqp"
+    model_substeps: int | None = None
 
     def __post_init__(self):
         if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
@@ -188,3 +212,11 @@ class NMPCSettings:
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
                 or self.max_iter < 1:
             raise ValueError(f"NMPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
+        if self.qp_solver not in self.QP_SOLVERS:
+            raise ValueError(f"NMPC qp_solver = {self.qp_solver!r}: choose from "
+                             f"{', '.join(self.QP_SOLVERS)}")
+        if self.model_substeps is not None and (
+                isinstance(self.model_substeps, bool)
+                or not isinstance(self.model_substeps, int) or self.model_substeps < 1):
+            raise ValueError(f"NMPC model_substeps = {self.model_substeps!r}: must be null "
+                             "or a whole number >= 1")
