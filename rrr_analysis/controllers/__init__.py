@@ -35,6 +35,7 @@ from .anfis import ANFIS, ANFISSettings, FuzzyPD, FuzzySettings
 from .law import ControlLaw, LawContext, Measurement, Reference
 from .lqr import LQRLaw
 from .mpc import MPCLaw
+from .nmpc import NMPCLaw
 from .open_loop import OpenLoopLaw
 from .optimal_settings import LQRSettings, MPCSettings, NMPCSettings
 from .pidnn import PIDNN, PIDNNSettings
@@ -46,7 +47,7 @@ __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNN
            "default_settings", "SETTINGS_CLASSES",
            "ControlSettings", "ControlLaw", "LawContext", "Reference", "Measurement",
            "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw",
-           "LQRLaw", "ScheduledLQRLaw", "MPCLaw"]
+           "LQRLaw", "ScheduledLQRLaw", "MPCLaw", "NMPCLaw"]
 
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
@@ -333,6 +334,7 @@ LAWS["LQR"] = functools.partial(LQRLaw, sync=False)
 LAWS["SYNC-LQR"] = ScheduledLQRLaw  # time-varying along the trajectory on the multibody plant
 LAWS["MPC"] = functools.partial(MPCLaw, sync=False)
 LAWS["SYNC-MPC"] = functools.partial(MPCLaw, sync=True)
+LAWS["NMPC"] = NMPCLaw
 
 
 def _register_tuned():
