@@ -145,4 +145,6 @@ def test_the_sync_weight_couples_the_actuators_on_the_multibody_plant():
     plain, coupled = run(0.0), run(1e5)
     assert np.all(plain.voltage_sync == 0)
     assert np.abs(coupled.voltage_sync).max() > 0.1
-    assert coupled.metrics()["rms_sync_error_rad"] < 0.7 * plain.metrics()["rms_sync_error_rad"]
+    sync = [r.metrics()["rms_sync_error_rad"] * 1e3 for r in (plain, coupled)]
+    assert sync[1] < 0.7 * sync[0]
+    assert sync == pytest.approx([41.7, 21.9], rel=0.01)  # the README quotes them
