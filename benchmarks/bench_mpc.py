@@ -37,7 +37,7 @@ BOUND_MM = {"1": 1.224, "2": 1.224, "3": 1.901, "4": 1.224}
 
 #: (plugin, condensed) pairs tried; qpOASES and qrqp are dense solvers (condensed only)
 FORMULATIONS = (("daqp", True), ("qpoases", True), ("qrqp", True), ("osqp", True),
-                ("hpipm", False), ("osqp", False), ("daqp", False))
+                ("hpipm", False), ("osqp", False))
 
 
 def _ms(a, q):

@@ -109,7 +109,7 @@ def accuracy_section():
         truth.append(stepper.step(truth[-1], np.concatenate([u, np.zeros(3)])))
     truth = np.asarray(truth)
     print("prediction model against the simulator's step, 5 periods of +/-2 V steps:")
-    for sub in (14, 16, 18, 20):
+    for sub in (15, 16, 18, 20):
         law = _law(model_substeps=sub)
         rrr.simulate("3", law, duration_s=0.01)
         e = np.abs(law.predict(x0, U) - truth)

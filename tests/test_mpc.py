@@ -199,3 +199,16 @@ def test_settings_reject_bad_values():
         MPCSettings(condensed="yes")
     with pytest.raises(ValueError, match="solver"):
         MPCSettings(solver="gurobi")
+
+
+@pytest.mark.parametrize("solver, condensed", [("hpipm", True), ("daqp", False),
+                                               ("qpoases", False), ("qrqp", False)])
+def test_a_solver_that_cannot_take_the_qp_form_is_refused_by_name(solver, condensed):
+    """hpipm needs the sparse QP, the dense active-set solvers the condensed one: refused
+    with both settings named, before any run (the conic plugin would fail inside)."""
+    from rrr_analysis.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=rf"solver = '{solver}' with condensed = "
+                                          rf"{str(condensed).lower()}"):
+        rrr.simulate("2", "MPC", duration_s=0.05, **{"control.mpc.solver": solver,
+                                                     "control.mpc.condensed": condensed})

@@ -217,3 +217,12 @@ def test_the_current_limit_holds_when_it_binds(rti):
     assert np.max(np.abs(r.current[1])) <= 1.5 * (1.05 if rti else 1 + 1e-6)
     assert np.max(np.abs(r.current[2:])) <= 1.5 * (1 + 1e-3)
     assert np.sum(np.abs(r.current[2:]) > 1.5 * 0.999) >= 5  # it did bind
+
+
+@pytest.mark.parametrize("substeps", [1, 8, 14])
+def test_a_prediction_model_too_coarse_for_rk4_is_refused(substeps):
+    """Substeps at or past RK4's stability limit on the electrical pole: a ConfigError
+    naming the setting and the least count that works (15 at 10 ms), not a solver failure."""
+    with pytest.raises(ConfigError, match=rf"control\.nmpc\.model_substeps = {substeps}: "
+                                          r".*use at least 15"):
+        rrr.simulate(MULTIBODY, _law(model_substeps=substeps), duration_s=0.02)

@@ -32,7 +32,7 @@ def test_the_recorded_optimum_is_what_simulate_gives(law):
 def test_a_tuned_law_is_its_law_with_the_tuned_keys_over_the_scenario():
     """NONSYNC-TUNED runs NONSYNC with the tuned K and C; the scenario's other settings
     (here the measured di/dt) stay; the voltages equal NONSYNC's run at those settings."""
-    law = rrr.make_law("NONSYNC-TUNED", {"smc": {"didt": "measured", "K": 1.0}})
+    law = rrr.make_law("NONSYNC-TUNED", {"smc": {"didt": "measured"}})
     smc = law.settings.smc
     best = TUNED["NONSYNC"]["best_settings"]
     assert (smc.K, smc.C, smc.didt) == (best["control.smc.K"], best["control.smc.C"],
@@ -47,3 +47,17 @@ def test_tuned_settings_sets_only_the_named_keys():
     out = tuned_settings(base, {"control.smc.K": 3.0, "control.pidnn.output_gain_V": 0.5})
     assert out.smc.K == 3.0 and out.pidnn.output_gain_V == 0.5
     assert out.pidnn.eps_max == 0.2 and out.smc.C == base.smc.C
+
+
+def test_a_tuned_key_set_otherwise_is_refused_not_ignored():
+    """Asking NONSYNC-TUNED for another K contradicts the law: a ConfigError naming the
+    key, never a run that silently ignores it; tuning a tuned key is refused the same way."""
+    from rrr_analysis.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"NONSYNC-TUNED: control\.smc\.K = 20\.0: a tuned"):
+        rrr.simulate("2", "NONSYNC-TUNED", duration_s=0.1, **{"control.smc.K": 20.0})
+    with pytest.raises(ConfigError, match=r"control\.smc\.C is one of its tuned settings"):
+        rrr.tune("NONSYNC-TUNED", ["2"], {"control.smc.C": (1.0, 100.0)})
+    # a key it does not tune is the scenario's (SYNC2-TUNED tunes no pidnn.eps_max)
+    law = rrr.make_law("SYNC2-TUNED", {"pidnn": {"eps_max": 0.2}})
+    assert law.settings.pidnn.eps_max == 0.2

@@ -194,6 +194,25 @@ def _nlp(plant, step, constants, n, s, node, r_voltage, v_max, i_max):
                        np.stack([v[i] for i in ui], axis=1)))
 
 
+#: the real-axis end of RK4's stability region, |h lambda| < 2.785
+RK4_REAL_LIMIT = 2.785
+
+
+def _check_rk4_stable(motor, dt, substeps):
+    """Refuse a prediction model whose RK4 substeps reach RK4's stability limit on the
+    motors' electrical pole, about -Ra/La (the fastest mode of the multibody plant): below
+    it the predictions are poor (14 substeps at 10 ms: currents 0.27 A off), past it they
+    blow up."""
+    pole = motor.Ra / motor.La
+    need = int(np.ceil(dt * pole / RK4_REAL_LIMIT))
+    if dt / substeps * pole >= RK4_REAL_LIMIT:
+        raise ConfigError(f"control.nmpc.model_substeps = {substeps}: RK4 substeps of "
+                          f"{dt / substeps * 1e3:.3g} ms are too coarse for the motors' "
+                          f"electrical pole (h Ra/La = {dt / substeps * pole:.3g}, RK4 is "
+                          f"stable below {RK4_REAL_LIMIT}); use at least {need}, or null for "
+                          "the simulator's")
+
+
 class NMPCLaw:
     """Nonlinear MPC with real-time iteration (see the module docstring).
 
@@ -225,9 +244,10 @@ class NMPCLaw:
         self.name = "NMPC"
         s = self.settings.nmpc
         if s.rti and s.solver != "sqpmethod":
-            raise ConfigError(f"nmpc.solver = {s.solver!r} with nmpc.rti = true: a real-time "
+            raise ConfigError(f"control.nmpc.solver = {s.solver!r} with control.nmpc.rti = "
+                              "true: a real-time "
                               "iteration is one SQP iteration (solver 'sqpmethod'); set "
-                              "nmpc.rti = false to solve with "
+                              "control.nmpc.rti = false to solve with "
                               f"{s.solver} to convergence")
         self.preview = s.horizon
         self._built = None
@@ -244,12 +264,14 @@ class NMPCLaw:
         plant = context.plant
         n, dt = s.horizon, context.dt_s
         if not s.rti and s.solver == "fatrop" and not plant.shooting_second_derivatives:
-            raise ConfigError(f"nmpc.solver = 'fatrop': it needs the exact Hessian of the "
+            raise ConfigError(f"control.nmpc.solver = 'fatrop': it needs the exact Hessian of the "
                               f"Lagrangian, and the {plant.name} plant's step has only its "
                               "compiled Jacobian (use ipopt or sqpmethod)")
         key = (id(plant), n, dt, s.model_substeps, s.qp_solver, s.rti, s.solver, s.max_iter,
                w.q_angle, w.q_rate, w.q_current, w.r_voltage, context.v_max_V,
                context.params.motor.i_max_A)
+        if s.model_substeps is not None and plant.measures_pose:
+            _check_rk4_stable(context.params.motor, dt, s.model_substeps)
         if self._built is None or self._built[0] != key:
             if plant.measures_pose:
                 step = plant.shooting_step(dt, s.model_substeps)

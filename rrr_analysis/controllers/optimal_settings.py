@@ -16,6 +16,11 @@ __all__ = ["LQRSettings", "MPCSettings", "NMPCSettings", "QP_SOLVERS", "NLP_SOLV
 
 #: QP solvers of CasADi's conic interface the linear MPC may use
 QP_SOLVERS = ("osqp", "qrqp", "hpipm", "daqp", "qpoases")
+#: QP solvers that take only the sparse (multiple-shooting) QP, and only the condensed one
+#: (measured: hpipm refuses a QP without its stage structure; daqp fails every sparse solve,
+#: qpOASES and qrqp are dense active-set solvers)
+SPARSE_ONLY = ("hpipm",)
+DENSE_ONLY = ("daqp", "qpoases", "qrqp")
 #: NLP solvers the nonlinear MPC may use
 NLP_SOLVERS = ("ipopt", "fatrop", "sqpmethod")
 
@@ -151,6 +156,13 @@ class MPCSettings:
         for name in ("current_limit", "condensed", "model_defect"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"MPC {name} = {getattr(self, name)!r}: must be true or false")
+        if self.condensed and self.solver in SPARSE_ONLY:
+            raise ValueError(f"MPC solver = {self.solver!r} with condensed = true: "
+                             f"{self.solver} takes the sparse QP (set condensed = false)")
+        if not self.condensed and self.solver in DENSE_ONLY:
+            raise ValueError(f"MPC solver = {self.solver!r} with condensed = false: "
+                             f"{self.solver} is a dense solver and fails the sparse QP (set "
+                             "condensed = true)")
         if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
                 or self.max_iter < 1:
             raise ValueError(f"MPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
@@ -189,7 +201,9 @@ class NMPCSettings:
         over 5 periods of +/-2 V voltage steps on case 3's circle the currents are off
         the simulator's by 5e-6 A with 18, 5e-5 A with 16 and 0.27 A (of 0.6 A) with
         14, where the electrical mode (|lambda h| = 2.6) is barely resolved; below 14
-        at 10 ms RK4 is unstable.  The decoupled plant's ZOH is exact and ignores it.
+        at 10 ms RK4 is unstable.  The law refuses a count with h Ra/La at or above
+        RK4's real stability limit 2.785 (15 at 10 ms).  The decoupled plant's ZOH is exact
+        and ignores it.
     """
 
     #: the QP solvers of ``qp_solver`` (a class attribute, not a setting)

@@ -2,8 +2,9 @@
 
 Each is its law with the settings :func:`rrr_analysis.tune` found (:data:`TUNED`, written
 by ``python scripts/tune_laws.py --write``, which records the scenarios, the tuned keys and
-their bounds, the cost and the time).  The tuned keys override the scenario's values of the
-same keys; every other setting is the scenario's.  ``TUNED`` is data, not a hidden constant:
+their bounds, the cost and the time).  The tuned keys take the tuned values (a scenario
+that sets one of them to anything but its default is refused, naming it); every other
+setting is the scenario's.  ``TUNED`` is data, not a hidden constant:
 the report prints it, and ``tests/test_tuned.py`` checks that each tuned law's cost is below
 its paper law's on the scenarios it was tuned for.
 """
@@ -71,12 +72,31 @@ def tuned_settings(settings, overrides: dict):
     return ControlSettings.from_dict(data)
 
 
+def _value(settings, key):
+    group, name = key.removeprefix("control.").split(".", 1)
+    return getattr(getattr(settings, group), name)
+
+
 def tuned_factory(name: str):
     """The factory of ``<name>-TUNED``: the registered law ``name`` built with the tuned
-    values over the scenario's settings."""
-    def factory(settings):
-        from . import LAWS
+    values over the scenario's settings.
 
-        return LAWS[name](tuned_settings(settings, TUNED[name]["best_settings"]))
+    A scenario that sets a tuned key to anything but its default contradicts the tuned
+    law: the factory refuses it (ConfigError naming the key) rather than ignore it, or
+    silently run another law than the one named."""
+    def factory(settings):
+        from ..errors import ConfigError
+        from . import LAWS, ControlSettings
+
+        best = TUNED[name]["best_settings"]
+        default = ControlSettings()
+        clash = [k for k in best if _value(settings, k) != _value(default, k)]
+        if clash:
+            tuned = ", ".join(f"{k} = {best[k]:.6g}" for k in clash)
+            raise ConfigError(f"{name}{TUNED_SUFFIX}: {', '.join(clash)} = "
+                              f"{', '.join(repr(_value(settings, k)) for k in clash)}: a tuned "
+                              f"setting of this law (tuned: {tuned}); set it on {name} "
+                              "instead")
+        return LAWS[name](tuned_settings(settings, best))
     factory.__doc__ = f"{name} with the settings of rrr.tune (TUNED[{name!r}])."
     return factory

@@ -210,6 +210,18 @@ def _check_scenarios(scenarios):
     return out
 
 
+def _check_not_tuned(law, keys):
+    """A ``-TUNED`` law's tuned settings are fixed: tuning them is tuning its base law."""
+    from ..controllers.tuned import TUNED, TUNED_SUFFIX
+
+    base = law.removesuffix(TUNED_SUFFIX)
+    if law.endswith(TUNED_SUFFIX) and base in TUNED:
+        fixed = [k for k in keys if k in TUNED[base]["best_settings"]]
+        if fixed:
+            raise ConfigError(f"law {law!r}: {', '.join(fixed)} is one of its tuned "
+                              f"settings; tune {base!r} instead")
+
+
 def _check_parameters(parameters):
     """``[(key, low, high)]`` after checking every key, bound and range."""
     from ..settings import SETTINGS
@@ -224,7 +236,8 @@ def _check_parameters(parameters):
             raise ConfigError(f"parameter {key!r}: unknown setting (see rrr-report "
                               "--list-settings)")
         if s.kind != "float":
-            raise ConfigError(f"parameter {key!r}: a {s.kind} setting, not a real number: "
+            article = "an" if s.kind[0] in "aeiou" else "a"
+            raise ConfigError(f"parameter {key!r}: {article} {s.kind} setting, not a real number: "
                               "only float settings can be tuned")
         try:
             low, high = (float(b) for b in bounds)
@@ -569,6 +582,7 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
     law = _check_law(law)
     scs = _check_scenarios(scenarios)
     specs = _check_parameters(parameters)
+    _check_not_tuned(law, [key for key, _, _ in specs])
     if method not in METHODS:
         raise ConfigError(f"method = {method!r}: choose from {', '.join(METHODS)}")
     if cost is not None and not callable(cost):
