@@ -569,7 +569,8 @@ def report_main(argv=None) -> int:
 
     parser = _parser(
         "rrr-report",
-        "Run NONSYNC, SYNC1 and SYNC2 through the paper's cases and write the comparison "
+        "Run control laws (by default the paper's NONSYNC, SYNC1 and SYNC2; --controllers "
+        "all for every law) through the paper's cases and write the comparison "
         "report (report.html, report.pdf, metrics.json, metrics.csv, figures/, results/) "
         "under --out.  Only these entries of --out are replaced; its other files are left "
         "alone.")

@@ -475,7 +475,10 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
         raise ConfigError(f"law {name!r}: preview = {preview!r}: expected a whole number of "
                           "samples >= 0")
     preview = int(preview)
-    check_run_size(dt, T + preview * h, m_in)  # the preview samples past the end too
+    if preview:  # the preview samples past the end too
+        check_memory((n * m_in + preview) * 3 * 6 * 8,
+                     f"law {name!r}: preview = {preview} samples (its horizon) past the end "
+                     "of the run: the reference")
     # the trajectory past the end of the run too, so that every preview is full
     t_fine = np.arange(n * m_in + 1 + preview) * h
     params, N = nominal.params, plant.gear_ratio

@@ -2,6 +2,7 @@
 table, the bar chart and the section on whether synchronization coupling helps."""
 
 import copy
+import html as html_lib
 import json
 
 import numpy as np
@@ -74,6 +75,12 @@ def test_the_coupling_section_says_where_it_helps_and_where_it_hurts():
     m = _metrics()
     m["cases"]["2"]["LQR"] = {"diverged": "at t = 1 s", "time_s": 1.0}
     assert ("2", "SYNC-LQR") not in {(f["case"], f["coupled"]) for f in coupling_findings(m)}
+    # the text names the pairs that ran, and no other
+    m2 = _metrics()
+    for case in m2["cases"].values():
+        del case["MPC"], case["SYNC-MPC"]
+    (only,) = [p.text for p in _coupling_section(m2).paragraphs]
+    assert "SYNC-LQR is LQR with a cost" in only and "MPC" not in only
     # only the paper's pair: no section (nothing isolates the coupling)
     assert _coupling_section({"cases": {"2": {"NONSYNC": m["cases"]["3"]["LQR"],
                                               "SYNC2": m["cases"]["3"]["LQR"]}}}) is None
@@ -98,3 +105,14 @@ def test_a_report_with_many_laws(tmp_path):
         saved["cases"]["1"]["NONSYNC"]["rms_platform_error_mm"]
     csv = (tmp_path / "metrics.csv").read_text().splitlines()
     assert "energy_J" in csv[0] and len(csv) == 1 + len(laws)
+    # the report says what it compares, and how to rebuild the tuned law
+    from rrr_analysis.controllers.tuned import TUNED
+    from rrr_analysis.report.content import TITLE_ALL
+
+    assert html_lib.escape(TITLE_ALL) in html
+    assert saved["meta"]["tuned_laws"]["NONSYNC-TUNED"]["best_settings"] == \
+        TUNED["NONSYNC"]["best_settings"]
+    assert "Tuned laws" in html and f"{TUNED['NONSYNC']['best_settings']['control.smc.K']}" \
+        in html
+    # without the bound, the turned table has no column of dashes for the ratio
+    assert "RMS platform error / the bound" not in html

@@ -36,7 +36,7 @@ from ..scenarios import CASES, _trajectory_to_dict, get_case, get_scenario
 from ..simulation import SimulationDivergedError, check_run_size, simulate
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
-from .content import METRIC_COLUMNS, PDF_INFO, TITLE, front_lines, report_sections
+from .content import METRIC_COLUMNS, PDF_INFO, front_lines, report_sections, report_title
 from .figures import case_figures, workspace_figures
 from .html import write_html
 from .output import atomic_output
@@ -362,6 +362,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                            "git_commit": _git_commit(), "build": build_info(),
                            "parameters": params.to_dict(),
                            "settings": resolved, "overrides": overrides,
+                           "tuned_laws": _tuned_records(controllers),
                            "generated": _dt.datetime.now(_dt.timezone.utc).isoformat(
                                timespec="seconds")}
 
@@ -390,18 +391,28 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                      plot_mismatch(smc))])
         sections = report_sections(metrics, refs)
         front = front_lines(metrics)
+        title = report_title(metrics)
         pdf_job = None
         if "pdf" in formats:
             def pdf_job():
-                write_pdf(tmp / "report.pdf", sections, figures, title=TITLE, front=front,
+                write_pdf(tmp / "report.pdf", sections, figures, title=title, front=front,
                           info=PDF_INFO)
         svgs = _save_figures(tmp / "figures", figures, "html" in formats, pdf_job)
         if "html" in formats:
-            write_html(tmp / "report.html", sections, svgs, title=TITLE, front=front)
+            write_html(tmp / "report.html", sections, svgs, title=title, front=front)
         write_json(tmp / "metrics.json", metrics, indent=1)
         _write_csv(tmp / "metrics.csv", metrics)
         bar.update(1)
     return metrics
+
+
+def _tuned_records(controllers) -> dict:
+    """The recorded optimum of each -TUNED law among ``controllers`` (its settings, bounds,
+    scenarios, method and costs)."""
+    from ..controllers.tuned import TUNED, TUNED_SUFFIX
+
+    return {n: TUNED[n.removesuffix(TUNED_SUFFIX)] for n in controllers
+            if n.endswith(TUNED_SUFFIX) and n.removesuffix(TUNED_SUFFIX) in TUNED}
 
 
 def _bound(key, params, overrides, case_metrics):

@@ -22,7 +22,8 @@ from .tables import (
 )
 
 __all__ = ["report_sections", "front_lines", "metric_rows", "coupling_findings",
-           "METRIC_COLUMNS", "COMPARISON_COLUMNS", "COUPLING_PAIRS", "TITLE",
+           "METRIC_COLUMNS", "COMPARISON_COLUMNS", "COUPLING_PAIRS", "TITLE", "TITLE_ALL",
+           "report_title",
            "PDF_INFO"]
 
 #: metrics shown in the per-case tables: (key, header, format)
@@ -46,6 +47,14 @@ METRIC_COLUMNS = (
 OPTIMAL_HEADING = "OPTIMAL (bound)"
 
 TITLE = "rrr_analysis: NONSYNC, SYNC1 and SYNC2 on the 3-RRR"
+#: the title of a report that compares other laws too
+TITLE_ALL = "rrr_analysis: the paper's controllers and the optimal-feedback laws on the 3-RRR"
+
+
+def report_title(metrics) -> str:
+    """:data:`TITLE` for the paper's controllers, :data:`TITLE_ALL` when others ran."""
+    names = {n for case in metrics["cases"].values() for n in case if n != OPTIMAL}
+    return TITLE if names <= {"NONSYNC", "SYNC1", "SYNC2"} else TITLE_ALL
 SUBTITLE = ("Synchronization controllers for a 3-RRR parallel manipulator: the paper's "
             "cases re-run and compared.")
 PDF_INFO = {"Title": "rrr_analysis controller comparison", "Author": "rrr_analysis",
@@ -59,7 +68,8 @@ VERDICTS = {True: ("HOLDS", "good"), False: ("FAILS", "bad"), None: ("not evalua
 BOUND_TEXT = ("OPTIMAL (bound): the best tracking any controller could achieve on this case "
               "(rrr_analysis.optimal.best_tracking: the open-loop optimal voltages over the "
               "whole run at the same sample time and limits, with the disturbance known and "
-              "the model exact); the last row is each controller's RMS error over it.")
+              "the model exact); 'RMS platform error / the bound's' is each controller's RMS "
+              "error over it.")
 
 
 def _fmt(value, how):
@@ -149,7 +159,8 @@ def _case_section(key, case_metrics, figures):
                       f"Case {key}, the controllers' metrics.",
                       widths=[0.4] + [share] * len(rows))
     else:  # many controllers: one row each, the metrics that compare them
-        cols = [i for i, (k, _, _) in enumerate(METRIC_COLUMNS) if k in COMPARISON_COLUMNS]
+        cols = [i for i, (k, _, _) in enumerate(METRIC_COLUMNS) if k in COMPARISON_COLUMNS
+                and any(i < len(r["cells"]) and r["cells"][i] != DASH for r in rows)]
         table = Table(["controller"] + [METRIC_COLUMNS[i][1] for i in cols],
                       [[r["controller"]] + [r["cells"][i] if i < len(r["cells"]) else DASH
                                             for i in cols] for r in rows],
@@ -200,7 +211,7 @@ def _coupling_section(metrics):
     if not any(f["coupled"] != "SYNC2" for f in found):
         return None
     rows = [[f"{f['case']} ({f['conditions']})", f"{f['coupled']} / {f['uncoupled']}",
-             f"{f['platform_ratio']:.3g}", f"{f['sync_ratio']:.3g}"] for f in found]
+             f"{f['platform_ratio']:.3f}", f"{f['sync_ratio']:.3f}"] for f in found]
     table = Table(["case", "coupled / uncoupled", "RMS platform error ratio",
                    "RMS sync error ratio"], rows,
                   "The coupled law over its uncoupled twin (below 1: the coupling helps).",
@@ -216,9 +227,13 @@ def _coupling_section(metrics):
         return ", ".join(sorted({f"case {f['case']} ({f['conditions']})" for f in hits})) \
             or "no case"
 
-    text = ["The optimal-feedback laws isolate the paper's question: SYNC-LQR and SYNC-MPC "
-            "are LQR and MPC with a cost on the pairwise synchronization errors added, "
-            "everything else equal.  With the coupling, the RMS synchronization error is "
+    pairs = sorted({(f["coupled"], f["uncoupled"]) for f in principled})
+    named = " and ".join(a for a, _ in pairs)
+    twins = " and ".join(b for _, b in pairs)
+    text = [f"The optimal-feedback laws isolate the paper's question: {named} "
+            f"{'is' if len(pairs) == 1 else 'are'} {twins} with a cost on the pairwise "
+            "synchronization errors added, everything else equal.  With the coupling, the RMS "
+            "synchronization error is "
             f"{span('sync_ratio')} of the uncoupled law's, and the RMS platform error "
             f"{span('platform_ratio')}.  The platform error falls by more than 1 % in "
             f"{where(lambda f: f['platform_ratio'] < 0.99)}; it rises by more than 1 % in "
@@ -258,6 +273,13 @@ def _reproducibility_section(meta):
     subsections += [Section(f"settings-{key}", f"Case {key} settings",
                             [Paragraph(json_text(s), "pre")])
                     for key, s in meta["settings"].items()]
+    if meta.get("tuned_laws"):
+        subsections.append(Section(
+            "tuned-laws", "Tuned laws",
+            ["Each -TUNED law is its paper law with these settings over the case's (found by "
+             "rrr.tune over the scenarios named, recorded in "
+             "rrr_analysis/controllers/tuned.py by scripts/tune_laws.py):",
+             Paragraph(json_text(meta["tuned_laws"]), "pre")]))
     return Section("reproducibility", "Reproducibility",
                    [Paragraph(f"Command: {meta['command']}", "code"),
                     Paragraph(f"Git commit: {commit_text(meta)}", "code"),
@@ -298,6 +320,7 @@ def front_lines(metrics) -> list:
     n = {v: sum(c["verdict"] is v for c in metrics["claims"]) for v in VERDICTS}
     return [SUBTITLE, "",
             f"Cases: {', '.join(metrics['cases'])}",
-            f"Claims: {n[True]} hold, {n[False]} fail, {n[None]} not evaluated", "",
+            f"Claims: {n[True]} {'holds' if n[True] == 1 else 'hold'}, {n[False]} "
+            f"{'fails' if n[False] == 1 else 'fail'}, {n[None]} not evaluated", "",
             f"Generated {meta['generated']}", f"Command: {meta['command']}",
             f"Git commit: {commit_text(meta)}"]

@@ -16,8 +16,8 @@ __all__ = ["COLORS", "case_figures", "fig_comparison", "fig_platform", "fig_lyap
 
 COLORS = {"NONSYNC": "tab:blue", "SYNC1": "tab:green", "SYNC2": "tab:red",
           "OPTIMAL": "tab:purple", "NONSYNC-TUNED": "tab:cyan", "SYNC1-TUNED": "tab:olive",
-          "SYNC2-TUNED": "tab:pink", "LQR": "tab:orange", "SYNC-LQR": "tab:brown",
-          "MPC": "tab:gray", "SYNC-MPC": "black", "NMPC": "gold"}
+          "SYNC2-TUNED": "tab:pink", "LQR": "tab:orange", "SYNC-LQR": "goldenrod",
+          "MPC": "tab:gray", "SYNC-MPC": "black", "NMPC": "magenta"}
 
 #: figure width, in: the text width of an A4 page, so the PDF shows the figures at 1:1
 WIDTH_IN = 7.3
@@ -163,25 +163,29 @@ COMPARISON_MIN = 5
 
 
 def fig_comparison(results, title, diverged=None):
-    """Bars of each run's RMS platform error and RMS synchronization error (log scale), the
-    tracking bound's (``OPTIMAL``) as a dashed line; diverged runs are left out and named."""
+    """Horizontal bars of each run's RMS platform error and RMS synchronization error, on a
+    linear scale with the value at each bar's end, the tracking bound's (``OPTIMAL``) as a
+    dashed line; diverged runs are left out and named."""
     diverged = diverged or {}
     names = [n for n in results if n != "OPTIMAL" and n not in diverged]
     m = {n: results[n].metrics() for n in names}
-    fig = new_figure((WIDTH_IN, 3.2))
-    axes = fig.subplots(1, 2)
+    fig = new_figure((WIDTH_IN, 0.6 + 0.28 * len(names)))
+    axes = fig.subplots(1, 2, sharey=True)
+    y = np.arange(len(names))[::-1]
     for ax, (key, scale, label) in zip(axes, (
             ("rms_platform_error_mm", 1.0, "RMS platform error (mm)"),
             ("rms_sync_error_rad", 1e3, "RMS sync error (mrad)")), strict=True):
-        values = [m[n][key] * scale for n in names]
-        ax.bar(range(len(names)), values, color=[COLORS.get(n, "0.5") for n in names])
-        ax.set_xticks(range(len(names)), names, rotation=60, ha="right", fontsize=7)
-        ax.set_yscale("log")
-        ax.set_ylabel(label)
+        values = np.array([m[n][key] * scale for n in names])
+        ax.barh(y, values, color=[COLORS.get(n, "0.5") for n in names], height=0.7)
+        for yi, v in zip(y, values, strict=True):
+            ax.text(v, yi, f" {v:.3g}", va="center", fontsize=7)
+        ax.set_xlim(0, 1.25 * values.max())
+        ax.set_xlabel(label)
         if "OPTIMAL" in results:
-            ax.axhline(results["OPTIMAL"].metrics()[key] * scale, color=COLORS["OPTIMAL"],
+            ax.axvline(results["OPTIMAL"].metrics()[key] * scale, color=COLORS["OPTIMAL"],
                        ls="--", lw=1, label="OPTIMAL (bound)")
-            ax.legend(fontsize=7)
+            ax.legend(fontsize=7, loc="lower right")
+    axes[0].set_yticks(y, names, fontsize=7)
     missing = [n for n in results if n in diverged]
     fig.suptitle(f"{title}: the controllers compared"
                  + (f" (diverged: {', '.join(missing)})" if missing else ""))
