@@ -109,7 +109,7 @@ def test_a_report_with_many_laws(tmp_path):
     from rrr_analysis.controllers.tuned import TUNED
     from rrr_analysis.report.content import TITLE_ALL
 
-    assert html_lib.escape(TITLE_ALL) in html
+    assert TITLE_ALL in html_lib.unescape(html)
     assert saved["meta"]["tuned_laws"]["NONSYNC-TUNED"]["best_settings"] == \
         TUNED["NONSYNC"]["best_settings"]
     assert "Tuned laws" in html and f"{TUNED['NONSYNC']['best_settings']['control.smc.K']}" \
