@@ -21,7 +21,9 @@ FAST = {
     "rrr-workspace": ["--resolution", "30", "--orientation-resolution", "0", "--quiet"],
     "rrr-smc-analysis": ["--no-tracking", "--quiet"],
     "rrr-lyapunov": ["--case", "1"],
-    "rrr-report": ["--case", "1", "--controllers", "NONSYNC", "--format", "html", "--quiet"],
+    # the file-handling checks need a report, not its bound or a full run: 1 s, no bound
+    "rrr-report": ["--case", "1", "--controllers", "NONSYNC", "--format", "html", "--quiet",
+                   "--no-bound", "--set", "duration_s=1.0"],
     "rrr-ocp": ["bound", "--set", "duration_s=0.3", "--quiet"],
 }
 #: where a command's options (and their defaults) are listed: rrr-ocp's under each problem
