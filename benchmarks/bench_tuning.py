@@ -13,31 +13,15 @@
     python benchmarks/bench_tuning.py
 """
 
-import contextlib
-import os
-import tempfile
 import time
+
+from bench_optimal import _empty_cache  # the same folder: benchmarks/
 
 import rrr_analysis as rrr
 from rrr_analysis.optimal import tune
 
 ISSUE = {"control.smc.K": (0.1, 100.0), "control.smc.C": (0.1, 50.0)}
 WIDE = {"control.smc.K": (1.0, 1000.0), "control.smc.C": (1.0, 1000.0)}
-
-
-@contextlib.contextmanager
-def _empty_cache():
-    """An empty compile cache while the block runs (a first-time compile), the user's after."""
-    saved = os.environ.get("RRR_ANALYSIS_CACHE")
-    with tempfile.TemporaryDirectory() as empty:
-        os.environ["RRR_ANALYSIS_CACHE"] = empty
-        try:
-            yield
-        finally:
-            if saved is None:
-                del os.environ["RRR_ANALYSIS_CACHE"]
-            else:
-                os.environ["RRR_ANALYSIS_CACHE"] = saved
 
 
 def _line(label, wall, res):
