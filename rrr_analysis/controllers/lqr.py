@@ -27,9 +27,9 @@ that the same weights mean the same on the decoupled (N = 1) and the geared (N =
 plant: stage cost q_angle e^2 + q_rate e'^2 + q_current i~^2 + q_integral z^2
 + r_voltage (V - V_ff)^2 per actuator, and for ``SYNC-LQR`` plus ``sync_weight`` times
 the sum over the pairs of (e_i - e_j)^2.  :func:`cost_matrices` builds (Q, R);
-:meth:`LQRLaw.gain` turns (A, B, Q, R) into the gain and :meth:`LQRLaw.feedback_gain`
-picks the gain of a step, so a scheduled (time-varying) LQR overrides :meth:`LQRLaw.model`,
-:meth:`LQRLaw.gain` or :meth:`LQRLaw.feedback_gain` and keeps the rest.
+:meth:`LQRLaw.gain` turns (A, B, Q, R) into the gain, :meth:`LQRLaw.gains` picks the gains
+of a step and :meth:`LQRLaw.feedback` applies them, so a scheduled (time-varying) LQR
+(:mod:`.tvlqr`) overrides :meth:`LQRLaw.gains` and the error state and keeps the rest.
 """
 
 from __future__ import annotations
@@ -194,26 +194,35 @@ class LQRLaw:
         e[:, 3] = self.z
         return e.ravel(), v_ff
 
-    def integrate(self, e_theta_m, v, saturated):
+    def integrate(self, e_theta_m, v, saturated, kz=None):
         """z[k+1] = z[k] + dt e[k] / N, held per actuator while saturated the way its own
-        integral pushes (``anti_windup``)."""
+        integral gain ``kz`` (default: this law's) pushes (``anti_windup``)."""
         dz = self.dt * e_theta_m / self.N
         if self.settings.lqr.anti_windup:
-            pushes = -self._kz * dz  # the voltage change the integration would cause
+            kz = self._kz if kz is None else kz
+            pushes = -kz * dz  # the voltage change the integration would cause
             dz = np.where(saturated & (np.sign(pushes) == np.sign(v)), 0.0, dz)
         self.z = self.z + dz
 
-    def feedback_gain(self, k: int):
-        """The gain applied at step ``k``: :attr:`K` (a scheduled LQR returns its own)."""
-        return self.K
+    def gains(self, k: int):
+        """(K_track, K, kz) applied at step ``k``: the per-actuator gain, the applied gain
+        and each actuator's own integral gain (a scheduled LQR returns its own)."""
+        return self.K_track, self.K, self._kz
 
-    def step(self, k, t, reference, measurement):
-        xe, v_ff = self.error_state(reference, measurement)
-        v_track = v_ff - self.K_track @ xe
-        v = v_ff - self.feedback_gain(k) @ xe
+    def feedback(self, k, x, v_ff, e_theta_m):
+        """The voltage and record of step ``k`` for the error state ``x`` (with the
+        integral), the feedforward ``v_ff`` and the motor angle errors ``e_theta_m``; the
+        integral advances."""
+        K_track, K, kz = self.gains(k)
+        v_track = v_ff - K_track @ x
+        v = v_ff - K @ x
         saturated = np.abs(v) > self.v_max
-        self.integrate(xe[::NX], v, saturated)
+        self.integrate(e_theta_m, v, saturated, kz)
         record = {"v_track_V": v_track, "v_sync_V": v - v_track, "saturated": saturated,
                   "v_ff_V": v_ff, "integral": self.z.copy()}
         return np.clip(v, -self.v_max, self.v_max), record
+
+    def step(self, k, t, reference, measurement):
+        xe, v_ff = self.error_state(reference, measurement)
+        return self.feedback(k, xe, v_ff, xe[::NX])
 

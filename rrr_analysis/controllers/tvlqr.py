@@ -165,21 +165,14 @@ class ScheduledLQRLaw(LQRLaw):
         pose_dot = np.linalg.solve(J, measurement.omega_m / self.N)
         return np.concatenate([pose, pose_dot, measurement.current])
 
+    def gains(self, k):
+        if not self.scheduled:
+            return super().gains(k)
+        return self.K_track[k], self.K[k], self._kz[k]
+
     def step(self, k, t, reference, measurement):
         if not self.scheduled:
             return super().step(k, t, reference, measurement)
         j = min(k, len(self.K) - 1)
         dx = np.concatenate([self.measured_state(measurement) - self.x_r[j], self.z])
-        v_ff = self.v_ff[j]
-        v_track = v_ff - self.K_track[j] @ dx
-        v = v_ff - self.K[j] @ dx
-        saturated = np.abs(v) > self.v_max
-        e_joint = (measurement.theta_m - reference.theta_m) / self.N
-        dz = self.dt * e_joint
-        if self.settings.lqr.anti_windup:
-            pushes = -self._kz[j] * dz
-            dz = np.where(saturated & (np.sign(pushes) == np.sign(v)), 0.0, dz)
-        self.z = self.z + dz
-        record = {"v_track_V": v_track, "v_sync_V": v - v_track, "saturated": saturated,
-                  "v_ff_V": v_ff, "integral": self.z.copy()}
-        return np.clip(v, -self.v_max, self.v_max), record
+        return self.feedback(j, dx, self.v_ff[j], measurement.theta_m - reference.theta_m)
