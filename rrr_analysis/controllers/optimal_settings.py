@@ -32,6 +32,13 @@ def _positive(cls, **values):
                          "must be positive")
 
 
+def _whole_numbers(cls, **values):
+    """Each of ``values`` a whole number >= 1 (a bool is not one)."""
+    for k, v in values.items():
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{cls} {k} = {v!r}: must be a whole number >= 1")
+
+
 def _non_negative(cls, **values):
     bad = {k: v for k, v in values.items() if not (v >= 0)}
     if bad:
@@ -145,9 +152,7 @@ class MPCSettings:
     model_defect: bool = True
 
     def __post_init__(self):
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
-                or self.horizon < 1:
-            raise ValueError(f"MPC horizon = {self.horizon!r}: must be a whole number >= 1")
+        _whole_numbers("MPC", horizon=self.horizon, max_iter=self.max_iter)
         if self.solver not in QP_SOLVERS:
             raise ValueError(f"MPC solver = {self.solver!r}: choose from "
                              f"{', '.join(QP_SOLVERS)}")
@@ -163,9 +168,6 @@ class MPCSettings:
             raise ValueError(f"MPC solver = {self.solver!r} with condensed = false: "
                              f"{self.solver} is a dense solver and fails the sparse QP (set "
                              "condensed = true)")
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
-                or self.max_iter < 1:
-            raise ValueError(f"MPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
 
 
 @dataclass(frozen=True)
@@ -217,15 +219,10 @@ class NMPCSettings:
     model_substeps: int | None = None
 
     def __post_init__(self):
-        if isinstance(self.horizon, bool) or not isinstance(self.horizon, int) \
-                or self.horizon < 1:
-            raise ValueError(f"NMPC horizon = {self.horizon!r}: must be a whole number >= 1")
+        _whole_numbers("NMPC", horizon=self.horizon, max_iter=self.max_iter)
         if self.solver not in NLP_SOLVERS:
             raise ValueError(f"NMPC solver = {self.solver!r}: choose from "
                              f"{', '.join(NLP_SOLVERS)}")
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) \
-                or self.max_iter < 1:
-            raise ValueError(f"NMPC max_iter = {self.max_iter!r}: must be a whole number >= 1")
         if self.qp_solver not in self.QP_SOLVERS:
             raise ValueError(f"NMPC qp_solver = {self.qp_solver!r}: choose from "
                              f"{', '.join(self.QP_SOLVERS)}")
