@@ -475,8 +475,8 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
         raise ConfigError(f"law {name!r}: preview = {preview!r}: expected a whole number of "
                           "samples >= 0")
     preview = int(preview)
-    if preview:  # the preview samples past the end too
-        check_memory((n * m_in + preview) * 3 * 6 * 8,
+    if preview:  # the preview samples past the end too: six (n, 3) float arrays
+        check_memory((n * m_in + preview) * 6 * 3 * 8,
                      f"law {name!r}: preview = {preview} samples (its horizon) past the end "
                      "of the run: the reference")
     # the trajectory past the end of the run too, so that every preview is full
