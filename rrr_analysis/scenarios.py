@@ -23,7 +23,13 @@ import numpy as np
 
 from .controllers import ControlSettings
 from .errors import ConfigError
-from .settings import DISTURBANCE_KEYS, MISMATCH_KEYS, SETTINGS, validate_settings
+from .settings import (
+    DISTURBANCE_KEYS,
+    MASS_MISMATCH_KEYS,
+    MOTOR_MISMATCH_KEYS,
+    SETTINGS,
+    validate_settings,
+)
 from .trajectories import (
     CircleTrajectory,
     NoDisturbance,
@@ -192,7 +198,8 @@ def disturbance_torques(settings: dict, t_s: np.ndarray, rng: np.random.Generato
 
 @dataclass(frozen=True)
 class Mismatch:
-    """The true plant's motor parameters as factors of the controller's nominal ones."""
+    """The true plant's motor parameters and masses as factors of the controller's nominal
+    ones."""
 
     J: float = 1.0
     Kt: float = 1.0
@@ -200,12 +207,25 @@ class Mismatch:
     Ra: float = 1.0
     b: float = 1.0
     La: float = 1.0
+    mass_link1: float = 1.0
+    mass_link2: float = 1.0
+    mass_platform: float = 1.0
 
     def apply(self, params):
-        """``params`` with the motor scaled by these factors."""
-        motor = dataclasses.replace(params.motor, **{k: getattr(params.motor, k) *
-                                                     getattr(self, k) for k in MISMATCH_KEYS})
-        return dataclasses.replace(params, motor=motor)
+        """``params`` with the motor and the masses scaled by these factors (a given inertia
+        scales with its body's mass; a default one follows the mass by its formula)."""
+        motor = dataclasses.replace(params.motor, **{
+            k: getattr(params.motor, k) * getattr(self, k) for k in MOTOR_MISMATCH_KEYS})
+        m, scaled = params.masses, {}
+        for key in MASS_MISMATCH_KEYS:
+            body, factor = key[len("mass_"):], getattr(self, key)
+            if factor != 1.0:
+                scaled[body] = getattr(m, body) * factor
+                inertia = getattr(m, f"{body}_inertia")
+                if inertia is not None:
+                    scaled[f"{body}_inertia"] = inertia * factor
+        masses = dataclasses.replace(m, **scaled) if scaled else m
+        return dataclasses.replace(params, motor=motor, masses=masses)
 
 
 #: trajectory classes a scenario's dict form names by ``kind``

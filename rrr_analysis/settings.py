@@ -19,7 +19,8 @@ from .errors import ConfigError
 from .trajectories import SinusoidDisturbance
 
 __all__ = ["Setting", "SETTINGS", "validate_settings", "describe_settings", "DISTURBANCE_KEYS",
-           "MISMATCH_KEYS", "TRAJECTORY_SETTINGS"]
+           "MISMATCH_KEYS", "MOTOR_MISMATCH_KEYS", "MASS_MISMATCH_KEYS",
+           "TRAJECTORY_SETTINGS"]
 
 
 @dataclass(frozen=True)
@@ -133,8 +134,15 @@ def _s(key, kind, unit, default, doc, **kw):
 
 #: the disturbance group: one sinusoid per actuator plus white noise, at the motor shafts
 DISTURBANCE_KEYS = ("amplitudes_Nm", "frequencies_Hz", "phases_rad", "noise_std_Nm")
+#: motor parameters that a mismatch may scale (true = factor x nominal)
+MOTOR_MISMATCH_KEYS = ("J", "Kt", "Kb", "Ra", "b", "La")
+#: masses that a mismatch may scale: the body's mass and, where it is given, its inertia (a
+#: uniformly heavier body); the decoupled plant has no links, so only the multibody one feels
+#: them, and there each distinct value builds and compiles a plant of its own (the motor
+#: parameters are inputs of one compiled plant)
+MASS_MISMATCH_KEYS = ("mass_link1", "mass_link2", "mass_platform")
 #: plant parameters that a mismatch may scale (true = factor x nominal)
-MISMATCH_KEYS = ("J", "Kt", "Kb", "Ra", "b", "La")
+MISMATCH_KEYS = MOTOR_MISMATCH_KEYS + MASS_MISMATCH_KEYS
 
 #: case 2's disturbance: the defaults of the disturbance object itself
 _DISTURBANCE = {f.name: list(f.default) for f in dataclasses.fields(SinusoidDisturbance)}
@@ -161,7 +169,9 @@ _TOP = [
     _s("mismatch", "group", "", None, "true plant parameters as factors of the controller's "
        "nominal ones (null: none)", optional=True),
     *[_s(f"mismatch.{k}", "float", "", 1.0, f"true {k} / nominal {k}", low=0.0, low_open=True)
-      for k in MISMATCH_KEYS],
+      for k in MOTOR_MISMATCH_KEYS],
+    *[_s(f"mismatch.{k}", "float", "", 1.0, f"true / nominal {k[5:]} mass (and inertia, where "
+         "given; multibody plant only)", low=0.0, low_open=True) for k in MASS_MISMATCH_KEYS],
     _s("integrator", "str", "", "rk4", "multibody plant: compiled fixed-step RK4, or CVODES "
        "(BDF, for checking); the decoupled plant is always stepped exactly (ZOH)",
        choices=("rk4", "cvodes")),

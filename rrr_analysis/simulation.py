@@ -42,10 +42,18 @@ from .params import RobotParams
 from .scenarios import Scenario, get_scenario
 
 __all__ = ["SimulationResult", "SimulationDivergedError", "simulate", "check_run_size",
-           "BAND_MM", "RK4_SUBSTEP_S"]
+           "BAND_MM", "RK4_SUBSTEP_S", "METRICS", "LIST_METRICS"]
 
 #: band of the "time to enter and stay" metric, mm
 BAND_MM = 1.0
+#: the names of :meth:`SimulationResult.metrics`, in its order
+METRICS = ("rms_platform_error_mm", "max_platform_error_mm",
+           "max_platform_error_after_transient_mm", "transient_s", "final_platform_error_mm",
+           "rms_orientation_error_rad", "rms_tracking_error_rad", "max_tracking_error_rad",
+           "rms_sync_error_rad", "time_to_band_s", "band_mm", "rms_voltage_V", "max_voltage_V",
+           "energy_J", "saturated_fraction")
+#: the metrics that are one value per actuator (lists of 3)
+LIST_METRICS = ("rms_tracking_error_rad", "max_tracking_error_rad")
 #: default initial transient excluded from the "after the transient" metrics, s: every run
 #: starts 30 mm off the reference, so a maximum over the whole run is that offset
 TRANSIENT_S = 1.0

@@ -189,10 +189,18 @@ class KinematicModel:
                                        None if index_offset is None else int(row))
 
 
-@functools.lru_cache(maxsize=16)
 def model(params: RobotParams | None = None) -> KinematicModel:
-    """The cached :class:`KinematicModel` of ``params`` (default: the paper's robot)."""
-    return KinematicModel(params if params is not None else RobotParams.paper())
+    """The cached :class:`KinematicModel` of ``params`` (default: the paper's robot).
+
+    Kinematics depend on the geometry alone, so robots that differ only in their motors or
+    masses (every draw of a motor-mismatch study) share one model and its compiled code.
+    """
+    return _model_of(params.geometry if params is not None else RobotParams.paper().geometry)
+
+
+@functools.lru_cache(maxsize=16)
+def _model_of(geometry) -> KinematicModel:
+    return KinematicModel(RobotParams(geometry=geometry))
 
 
 def _poses(name, value):
