@@ -449,12 +449,18 @@ class DecoupledPlant(Plant):
         return SymbolicPlant(_zoh_functions(), _zoh_measure(),
                              np.concatenate([Ad.ravel(order="F"), Bd.ravel(order="F")]))
 
-    def platform_pose(self, t, theta, pose_ref, recorded=None):
+    def platform_pose(self, t, theta, pose_ref, recorded=None, solved=None):
+        """The forward kinematics of the measured joint angles from the reference poses;
+        ``solved``: those rows already solved by :func:`kin.forward_kinematics_rows` (a
+        batch of runs solves them in one call), used where every row converged."""
         from .errors import ForwardKinematicsError, SimulationDivergedError
 
         params = self.params
         try:
-            pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
+            if solved is not None and np.all(solved[1]):
+                pose = solved[0]
+            else:
+                pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
         except ForwardKinematicsError as exc:
             k = exc.index or 0
             raise SimulationDivergedError(

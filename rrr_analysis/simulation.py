@@ -103,11 +103,13 @@ class SimulationResult:
     def energy_J(self) -> float:
         """The electrical energy the amplifiers deliver to the three motors, J: the integral
         of sum_j V_j i_j over the run, with each held voltage times the trapezoid of the
-        current over its period (regeneration counts negative)."""
-        n = len(self.voltage)
+        current over its period (regeneration counts negative).  A run cut short by a
+        divergence (``.partial``) holds the voltage applied after its last sample too: the
+        periods counted are those between samples."""
+        n = min(len(self.voltage), len(self.t) - 1)
         dt = np.diff(self.t[:n + 1])
         i_mean = 0.5 * (self.current[:n] + self.current[1:n + 1])
-        return float(np.sum(self.voltage * i_mean * dt[:, None]))
+        return float(np.sum(self.voltage[:n] * i_mean * dt[:, None]))
 
     def metrics(self, transient_s: float = TRANSIENT_S) -> dict:
         """Figures of merit (see README "Metrics").
@@ -383,19 +385,15 @@ def _fused_loop(law, context, plant, sc, engine):
     for i, arr in enumerate(outs):
         buf.set_res(i, memoryview(arr))
 
-    def run(x, last, ref, tau, rec, volt, v_track, v_sync, sat, state_names, law_name):
-        """Fills the arrays; returns (the sample and the reason of a divergence, or None;
-        the other records of the periods run, stacked by name)."""
+    def iterate(x, last, ref, tau):
+        """The compiled loop over the run's periods, stopping after the chunk in which it
+        diverged: the raw outputs of :func:`post`."""
         assert buf is not None
         x0, s0, l0, refs, taus, _, _ = ins
         X, S, L, V, R, M, P, G = outs
         n = len(ref)
         x0[:], s0[:], l0[:] = x, sym.state0, last
-        xs, meas = np.empty((n + 1, nx)), np.empty((n + 1, 9))
-        pose, margin = np.empty((n + 1, 3)), np.empty((n + 1, 3))
-        rows = np.empty((n, n_r))
-        xs[0] = x
-        done = 0
+        raw = _FusedRaw.empty(n, nx, n_r, x)
         for c0 in range(0, n, CHUNK):
             _interrupt.check()  # a signal swallowed by CasADi's C++ code stops the run here
             r = min(CHUNK, n - c0)
@@ -403,16 +401,25 @@ def _fused_loop(law, context, plant, sc, engine):
             if r < CHUNK:
                 refs[r:], taus[r:] = 0.0, 0.0
             trigger()
-            xs[c0 + 1:c0 + r + 1], meas[c0:c0 + r] = X[:r], M[:r]
-            pose[c0:c0 + r], margin[c0:c0 + r] = P[:r], G[:r]
-            volt[c0:c0 + r], rows[c0:c0 + r] = V[:r], R[:r]
-            done = c0 + r
+            raw.store(c0, r, X, V, R, M, P, G)
             x0[:], s0[:], l0[:] = X[r - 1], S[r - 1], L[r - 1]
+            raw.last[:] = l0
             if not (np.all(np.isfinite(X[:r])) and np.all(G[:r] >= 0)
                     and np.all(np.isfinite(V[:r]))):
-                break  # diverged in this chunk: the checks below find where
+                break  # diverged in this chunk: the checks of post() find where
+        return raw
+
+    def post(raw, rec, volt, v_track, v_sync, sat, state_names, law_name):
+        """Fills the run's arrays from the loop's raw outputs; returns (the sample and the
+        reason of a divergence, or None; the other records of the periods run, stacked by
+        name).  A loop that went on past a divergence gives the same: the checks find the
+        first failing sample."""
+        xs, meas, pose, margin, rows, done = (raw.xs, raw.meas, raw.pose, raw.margin,
+                                              raw.rows, raw.done)
+        n = len(rows)
+        volt[:done] = raw.volt[:done]
         if done == n:  # the last sample, after the last period
-            mn = measure(x=xs[n], last=l0)
+            mn = measure(x=xs[n], last=raw.last)
             meas[n], pose[n], margin[n] = (np.asarray(mn[k]).ravel()
                                            for k in ("measurement", "pose", "margin"))
         bad = None
@@ -456,8 +463,51 @@ def _fused_loop(law, context, plant, sc, engine):
         m0 = np.asarray(measure(x=x, last=raw)["measurement"]).ravel()
         return m0[:3], raw
 
-    run.initial = initial
-    return run
+    return _FusedLoop(iterate, post, initial, chunk, sym, symp)
+
+
+@dataclass
+class _FusedLoop:
+    """A run's compiled loop: ``iterate(x0, last0, references, torques) -> raw``, ``post(raw,
+    ...)`` filling the run's arrays, ``initial(x0)``; and what a batch of runs needs to map
+    the same compiled chunk over many runs (:mod:`rrr_analysis.batch`)."""
+
+    iterate: object
+    post: object
+    initial: object
+    chunk: object
+    law: object
+    plant: object
+
+
+@dataclass
+class _FusedRaw:
+    """The raw outputs of a compiled loop over n periods: states and measurements at the
+    n + 1 samples, voltages and records of the n periods, the periods run (``done``) and
+    the joint angles to unwrap from after the last of them."""
+
+    xs: np.ndarray
+    meas: np.ndarray
+    pose: np.ndarray
+    margin: np.ndarray
+    volt: np.ndarray
+    rows: np.ndarray
+    last: np.ndarray
+    done: int = 0
+
+    @classmethod
+    def empty(cls, n, nx, n_r, x0):
+        raw = cls(np.empty((n + 1, nx)), np.empty((n + 1, 9)), np.empty((n + 1, 3)),
+                  np.empty((n + 1, 3)), np.empty((n, 3)), np.empty((n, n_r)), np.empty(3))
+        raw.xs[0] = x0
+        return raw
+
+    def store(self, c0, r, X, V, R, M, P, G):
+        """Periods c0 .. c0 + r - 1 from a chunk's outputs (rows in time order)."""
+        self.xs[c0 + 1:c0 + r + 1], self.meas[c0:c0 + r] = X[:r], M[:r]
+        self.pose[c0:c0 + r], self.margin[c0:c0 + r] = P[:r], G[:r]
+        self.volt[c0:c0 + r], self.rows[c0:c0 + r] = V[:r], R[:r]
+        self.done = c0 + r
 
 
 _MEASURES: dict = {}
@@ -473,6 +523,45 @@ def _compiled_measure(symp):
 
 
 def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
+    """One run: the steps of :func:`_run_steps`, with the compiled loop run here."""
+    steps = _run_steps(sc, law, name, nominal, plant, engine)
+    try:
+        next(steps)
+        while True:  # every request (a compiled loop, a pose) answered: compute it yourself
+            steps.send(None)
+    except StopIteration as done:
+        return done.value
+
+
+@dataclass
+class _FusedRequest:
+    """What a run of the compiled loop needs computed: its :class:`_FusedLoop` and inputs
+    (initial state and joint angles, references (n, 9) and load torques (n, 3))."""
+
+    loop: _FusedLoop
+    x0: np.ndarray
+    last0: np.ndarray
+    references: np.ndarray
+    torques: np.ndarray
+
+
+@dataclass
+class _PoseRequest:
+    """The forward kinematics a run of a pose-less plant needs: its joint angles (n + 1, 3)
+    from the reference poses (n + 1, 3) (:func:`kin.forward_kinematics_rows`)."""
+
+    plant: Plant
+    theta: np.ndarray
+    guess: np.ndarray
+
+
+def _run_steps(sc, law, name, nominal, plant, engine="auto"):
+    """A run as a generator: set up, and where the law and the plant run as one compiled
+    loop, yield a :class:`_FusedRequest` and take the loop's raw outputs (or None: compute
+    them here); where the plant's pose is the forward kinematics of the measured angles,
+    yield a :class:`_PoseRequest` and take the solved rows (or None); return the
+    :class:`SimulationResult` (``StopIteration.value``) or raise its divergence.  One code
+    path for a run alone and in a batch, so that the two agree bitwise."""
     dt, T = sc.dt_s, sc.duration_s
     m_in = sc.smc_substeps
     n = check_run_size(dt, T, m_in)
@@ -552,8 +641,13 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
 
     if fused is not None:  # the whole loop in compiled code, 64 periods per call
         ref = np.hstack([arrays["theta_m"], arrays["dtheta_m"], arrays["ddtheta_m"]])[:n]
-        bad, fused_records = fused(x, last, ref, tau, rec, volt, v_track, v_sync, sat,
-                                   plant.state_names, name)
+        # a batch of runs (rrr_analysis.batch) answers with the raw outputs of its own call
+        # of the same compiled chunk, mapped over runs; alone, the run loops itself
+        raw = yield _FusedRequest(fused, x, last, ref, tau)
+        if raw is None:
+            raw = fused.iterate(x, last, ref, tau)
+        bad, fused_records = fused.post(raw, rec, volt, v_track, v_sync, sat,
+                                        plant.state_names, name)
         if bad is not None:
             raise diverged(*bad)
     for k in range(n + 1 if fused is None else 0):
@@ -604,8 +698,13 @@ def _run(sc, law, name, nominal, plant, engine="auto") -> SimulationResult:
 
     if fused is None:
         _check_records(name, records)
+    theta = rec["theta_m"] / N
+    solved = None if plant.measures_pose else (yield _PoseRequest(plant, theta, pose_ref))
     try:
-        pose = plant.platform_pose(t, rec["theta_m"] / N, pose_ref, rec["pose"])
+        if solved is None:
+            pose = plant.platform_pose(t, theta, pose_ref, rec["pose"])
+        else:
+            pose = plant.platform_pose(t, theta, pose_ref, rec["pose"], solved=solved)
     except SimulationDivergedError as exc:
         raise diverged(int(round(exc.time_s / dt)), exc.where) from exc
     return result(n + 1, pose)

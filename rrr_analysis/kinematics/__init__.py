@@ -37,6 +37,7 @@ from .forward import (
     classify_pose,
     forward_kinematics,
     forward_kinematics_all,
+    forward_kinematics_rows,
     working_mode,
 )
 from .inverse import (
@@ -68,6 +69,7 @@ __all__ = [
     "inverse_kinematics_full",
     "forward_kinematics",
     "forward_kinematics_all",
+    "forward_kinematics_rows",
     "loop_closure",
     "actuator_trajectory",
     "jacobians",

@@ -33,8 +33,8 @@ def chunk_size() -> int:
 class BatchEvaluator:
     """Evaluates CasADi Functions row-wise on batches, with the maps and native code cached.
 
-    One per :class:`~rrr_analysis.kinematics.symbolic.KinematicModel`: the caches are keyed
-    by the Function's name, unique within one model (no state shared between models).
+    One per :class:`~rrr_analysis.kinematics.symbolic.KinematicModel` (one per geometry):
+    the caches are keyed by the Function object (no state shared between models).
     """
 
     def __init__(self):
@@ -43,22 +43,24 @@ class BatchEvaluator:
 
     def mapped(self, f: ca.Function, n: int) -> ca.Function:
         """``f`` mapped over ``n`` rows (``f`` itself for one row), built once."""
-        # the class tells a Function from its compiled twin of the same name
-        key = (f.name(), f.class_name(), n)
+        # by the Function itself: robots that share a geometry share this evaluator, and
+        # their Functions of other parameters (a mass matrix) share a name; the entry keeps
+        # ``f`` alive, so that its id stays its own
+        key = (id(f), n)
         if key not in self._maps:
-            self._maps[key] = f.map(n, "thread", THREADS) if n > 1 else f
-        return self._maps[key]
+            self._maps[key] = (f.map(n, "thread", THREADS) if n > 1 else f, f)
+        return self._maps[key][0]
 
     def compiled(self, f: ca.Function) -> ca.Function:
         """``f`` compiled to native code once (see :func:`rrr_analysis._compile.compiled`).
 
         Same name, inputs and outputs as ``f``; ``f`` itself where no C compiler works.
         """
-        if f.name() not in self._native:
+        if id(f) not in self._native:
             from .._compile import compiled as native  # loads only when first needed
 
-            self._native[f.name()] = native(f)
-        return self._native[f.name()]
+            self._native[id(f)] = (native(f), f)
+        return self._native[id(f)][0]
 
     def evaluate(self, f: ca.Function, /, *args, **inputs):
         """Evaluate ``f`` row-wise on (N, k) input arrays.

@@ -58,19 +58,7 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
     params = _params(params)
     th, single_t = _poses("theta", theta)
     g, single_g = _poses("guess", guess)
-    km = model(params)
-    if compiled:
-        newton = km.batch.compiled(km.fk_unrolled)
-    else:
-        newton = km.fk_newton
-    pose = km.evaluate(newton, pose0=g, theta=th)["pose"]
-    th2 = np.broadcast_to(np.atleast_2d(th), pose.shape)
-    res = np.full(len(pose), np.inf)
-    ok = np.all(np.isfinite(pose), axis=1)
-    if np.any(ok):
-        residual = km.batch.compiled(km.residual) if compiled else km.residual
-        r = km.evaluate(residual, pose=pose[ok], theta=th2[ok])["residual"]
-        res[ok] = np.max(np.abs(r), axis=1)
+    pose, res, th2 = _fk_solve(model(params), th, g, compiled)
     bad = np.flatnonzero(~(res < FK_RESIDUAL_TOL))
     if bad.size:
         k = int(bad[0])
@@ -83,6 +71,34 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
         )
     pose[:, 2] = _wrap_np(pose[:, 2])
     return pose[0] if single_t and single_g else pose
+
+
+def _fk_solve(km, th, g, compiled):
+    """Newton from the guesses and the loop-closure residual of each row: ``(pose
+    (unwrapped phi), largest |residual| per row (inf where Newton gave no finite pose),
+    theta broadcast to the rows)``."""
+    newton = km.batch.compiled(km.fk_unrolled) if compiled else km.fk_newton
+    pose = km.evaluate(newton, pose0=g, theta=th)["pose"]
+    th2 = np.broadcast_to(np.atleast_2d(th), pose.shape)
+    res = np.full(len(pose), np.inf)
+    ok = np.all(np.isfinite(pose), axis=1)
+    if np.any(ok):
+        residual = km.batch.compiled(km.residual) if compiled else km.residual
+        r = km.evaluate(residual, pose=pose[ok], theta=th2[ok])["residual"]
+        res[ok] = np.max(np.abs(r), axis=1)
+    return pose, res, th2
+
+
+def forward_kinematics_rows(theta, guess, params=None):
+    """:func:`forward_kinematics` (compiled) of (N, 3) rows without raising: ``(pose
+    (N, 3), converged (N,) bool)``; a row that did not converge has an undefined pose.  The
+    same arithmetic row by row, so that a stack of many runs' rows gives each run's poses
+    bitwise."""
+    th, _ = _poses("theta", theta)
+    g, _ = _poses("guess", guess)
+    pose, res, _ = _fk_solve(model(_params(params)), th, g, True)
+    pose[:, 2] = _wrap_np(pose[:, 2])
+    return pose, res < FK_RESIDUAL_TOL
 
 
 def _platform_angle_polynomial(km: KinematicModel, theta: np.ndarray):
