@@ -1,0 +1,1 @@
+"""Studies: a declared set of scenarios (designs of draws over varied settings), run in chunks."""
