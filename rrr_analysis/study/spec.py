@@ -688,8 +688,13 @@ class Study:
     def fingerprint(self) -> str:
         """SHA-256 (hex) of the canonical JSON of :meth:`to_dict`: equal for equal studies,
         different when any field differs (a resumed study checks it)."""
-        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"),
-                          allow_nan=False)
+        data = self.to_dict()
+        # the order of the varied keys is the order of the draws' columns, and the order of
+        # the overrides is the order Scenario.replace applies them in: both are kept as
+        # lists of pairs, every other table is sorted
+        data["vary"] = [[k, table] for k, table in data["vary"].items()]
+        data["study"]["overrides"] = [[k, v] for k, v in data["study"]["overrides"].items()]
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
     @classmethod
