@@ -472,6 +472,15 @@ def test_whole_number_settings_get_python_ints():
     example = Study.from_toml(EXAMPLE)
     sc = example.scenario(example.draws()[0])
     assert type(sc.seed) is int and sc.seed == int(example.draws()[0, 4])
+    data = base_dict()
+    data["vary"] = {"control.mpc.horizon": {"distribution": "integers", "low": 5, "high": 40},
+                    "substeps": {"distribution": "integers", "low": 1, "high": 8}}
+    study = Study.from_dict(data)
+    assert all(v.integer for v in study.vary)
+    for row in study.draws()[:4]:
+        sc = study.scenario(row)
+        assert type(sc.control.mpc.horizon) is int and sc.control.mpc.horizon == row[0]
+        assert type(sc.substeps) is int and sc.substeps == row[1]
 
 
 def test_an_indexed_key_changes_only_its_entry(example):
