@@ -248,6 +248,8 @@ RULES = {
                            ['vary."disturbance.amplitudes_Nm[3]"', "past the end"]),
     "unquoted dotted key": (lambda d: {**d, "vary": {"mismatch": {"Kb": U}}},
                             ['vary."mismatch"', 'vary."mismatch.Kb"']),
+    "distribution not text": (_vary("mismatch.Kb", {"distribution": ["uniform"]}),
+                              ['vary."mismatch.Kb".distribution = [\'uniform\']']),
     "unknown distribution": (_vary("mismatch.Kb", {"distribution": "gauss", "mean": 1}),
                              ['vary."mismatch.Kb".distribution = \'gauss\'', "unknown"]),
     "missing parameter": (_vary("mismatch.Kb", {"distribution": "uniform", "low": 0.9}),
@@ -423,6 +425,7 @@ def test_a_study_is_frozen_and_hashable(example):
     with pytest.raises(ValueError):
         example.draws()[0, 0] = 1.0  # shared by every caller: read-only
     assert hash(example) == hash(Study.from_toml(EXAMPLE))
+    assert hash(Study.from_dict(grid_dict())) == hash(Study.from_dict(grid_dict()))
 
 
 def test_a_study_pickles_for_the_workers(example):

@@ -230,6 +230,7 @@ class Vary:
         if self.params:
             raise ConfigError(f"{label}: a grid axis takes no distribution parameters "
                               f"(got {', '.join(self.params)})")
+        object.__setattr__(self, "params", _Frozen())
         if isinstance(self.grid, (str, bytes, Mapping)) or not hasattr(self.grid, "__len__"):
             raise ConfigError(f"{label}.values = {self.grid!r}: expected a list of numbers")
         if len(self.grid) < 1:
@@ -240,7 +241,7 @@ class Vary:
         object.__setattr__(self, "grid", values)
 
     def _check_distribution(self, label, target):
-        if self.distribution not in DISTRIBUTIONS:
+        if not isinstance(self.distribution, str) or self.distribution not in DISTRIBUTIONS:
             raise ConfigError(f"{label}.distribution = {self.distribution!r}: unknown (choose "
                               f"from {', '.join(DISTRIBUTIONS)})")
         if target.kind == "int" and self.distribution != "integers":
