@@ -1,8 +1,27 @@
 """The declaration of a study: a base scenario, the laws to run on it, and the settings that
 vary over a design of draws.
 
-A study is read from a TOML file (the format is in ``docs``, and in
-:meth:`Study.from_toml`)::
+A study is read from a TOML file::
+
+    [study]
+    case = "4"                       # the base scenario (rrr_analysis.scenarios)
+    laws = ["NONSYNC", "SYNC2"]      # names in rrr_analysis.controllers.LAWS
+    design = "lhs"                   # random | lhs | grid | saltelli
+    n = 200
+    seed = 0
+    [study.overrides]                # fixed dotted overrides of the base scenario
+    "control.smc.K" = 20.0
+    [vary."mismatch.J"]              # one table per varied key, quoted when dotted
+    distribution = "normal"          # uniform, normal, lognormal, truncnormal, integers
+    mean = 1.0
+    std = 0.1
+    [vary."disturbance.amplitudes_Nm[1]"]   # one entry of a list setting
+    distribution = "uniform"
+    low = 0.0
+    high = 2e-5
+
+(a grid design gives each key an axis instead: ``grid = [start, stop, count]`` or
+``values = [...]``), and used as::
 
     study = Study.from_toml("studies/mismatch.toml")
     x = study.draws()                   # (n_draws, len(study.vary)), one column per key
@@ -21,9 +40,8 @@ import hashlib
 import json
 import math
 import os
-import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -31,362 +49,32 @@ import numpy as np
 from ..controllers import LAWS
 from ..errors import ConfigError
 from ..scenarios import CASES, get_scenario
-from ..settings import SETTINGS, TRAJECTORY_SETTINGS
+from ..settings import SETTINGS
 from ..simulation import METRICS
-from .design import DESIGNS, n_rows
+from .design import (
+    DESIGNS,
+    DISTRIBUTIONS,
+    Vary,
+    _freeze,
+    _number,
+    _one_line,
+    _target,
+    _thaw,
+    _vary_label,
+    draws,
+    n_rows,
+)
 
 __all__ = ["DISTRIBUTIONS", "DESIGNS", "Vary", "Study"]
-
-#: the distributions of a varied key and their parameters, in the order a file gives them
-DISTRIBUTIONS = {
-    "uniform": ("low", "high"),
-    "normal": ("mean", "std"),
-    "lognormal": ("median", "sigma"),
-    "truncnormal": ("mean", "std", "low", "high"),
-    "integers": ("low", "high"),
-}
 
 #: the keys of a ``[study]`` table, and of the whole file
 _STUDY_KEYS = ("name", "description", "case", "laws", "design", "n", "seed", "metrics",
                "chunk_size", "overrides")
 _FILE_KEYS = ("study", "vary")
-#: kinds of setting that can take a drawn number (see rrr_analysis.settings.Setting.kind)
-_LIST_LENGTH = {"vector2": 2, "vector3": 3}
-_NUMERIC_KINDS = ("float", "int", *_LIST_LENGTH)
-_INDEXED = re.compile(r"^(?P<base>[^\[\]]+)\[(?P<index>[0-9]+)\]$")
-#: the unbounded inverse CDFs are infinite at 0 and 1; a unit sample there (probability
-#: 2^-53 a draw) is moved to the nearest interior double instead of becoming an infinite draw
-_U_LOW, _U_HIGH = float(np.nextafter(0.0, 1.0)), float(np.nextafter(1.0, 0.0))
-
-
-def _vary_label(key) -> str:
-    """How a message names a varied key: as the file writes it, ``vary."mismatch.Kb"``."""
-    return f"vary.{json.dumps(str(key))}"
 
 
 def _override_label(key) -> str:
     return f"study.overrides.{json.dumps(str(key))}"
-
-
-def _one_line(text) -> str:
-    # the CLI prints the message as one line and exits; a multi-line cause would break it up
-    return " ".join(str(text).split())
-
-
-class _Frozen(Mapping):
-    """A read-only mapping that pickles (a ``MappingProxyType`` does not, and a study is
-    sent to workers) and hashes by its content, so a frozen study is hashable."""
-
-    __slots__ = ("_data",)
-
-    def __init__(self, data=()):
-        self._data = dict(data)
-
-    def __getitem__(self, key):
-        return self._data[key]
-
-    def __iter__(self):
-        return iter(self._data)
-
-    def __len__(self):
-        return len(self._data)
-
-    def __eq__(self, other):
-        return isinstance(other, Mapping) and self._data == dict(other.items())
-
-    def __hash__(self):
-        return hash(json.dumps(_thaw(self), sort_keys=True, default=repr))
-
-    def __repr__(self):
-        return repr(self._data)
-
-    def __reduce__(self):
-        return (_Frozen, (self._data,))
-
-
-def _freeze(value):
-    """``value`` with its tables as :class:`_Frozen` and its lists as tuples."""
-    if isinstance(value, Mapping):
-        return _Frozen({k: _freeze(v) for k, v in value.items()})
-    if isinstance(value, (list, tuple)):
-        return tuple(_freeze(v) for v in value)
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def _thaw(value):
-    """Plain data again (dicts and lists): what JSON, TOML and ``Scenario.replace`` take."""
-    if isinstance(value, Mapping):
-        return {k: _thaw(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_thaw(v) for v in value]
-    return value
-
-
-def _number(value, label, *, whole=False) -> float | int:
-    """A finite number (an int when ``whole``); ConfigError naming ``label`` otherwise."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(f"{label} = {value!r}: expected a {'whole ' if whole else ''}number")
-    value = value.item() if isinstance(value, np.generic) else value
-    if not math.isfinite(value):
-        raise ConfigError(f"{label} = {value!r}: must be finite")
-    if whole:
-        if isinstance(value, float) and not value.is_integer():
-            raise ConfigError(f"{label} = {value!r}: expected a whole number")
-        return int(value)
-    return float(value)
-
-
-@dataclass(frozen=True)
-class _Target:
-    """Where a varied key lands in a scenario: the setting, and the entry of a list one."""
-
-    setting: str        # the setting's dotted key, without an index
-    index: int | None   # the entry of a list setting, or None for the whole setting
-    kind: str           # the setting's kind: float, int, vector2 or vector3
-    length: int         # entries of a list setting, 0 for a number
-
-
-def _target(key) -> _Target:
-    """The setting a varied key names.
-
-    Raises
-    ------
-    ConfigError
-        For a key that names no setting, a setting that is not a number (text, a switch, a
-        table), or an index on a number or past the end of a list.
-    """
-    label = _vary_label(key)
-    if not isinstance(key, str) or not key:
-        raise ConfigError(f"{label}: a varied key is a non-empty dotted setting name")
-    match = _INDEXED.match(key)
-    name, index = (match["base"], int(match["index"])) if match else (key, None)
-    setting = SETTINGS.get(name) or next(
-        (s for s in TRAJECTORY_SETTINGS if s.key == name), None)
-    if setting is None:
-        raise ConfigError(f"{label}: unknown setting {name!r} (rrr-report --list-settings "
-                          "prints them)")
-    if setting.kind not in _NUMERIC_KINDS:
-        what = "a table of settings" if setting.kind == "group" else f"a {setting.kind}"
-        raise ConfigError(f"{label}: {name} is {what}; only numbers and lists of numbers "
-                          "can be varied")
-    length = _LIST_LENGTH.get(setting.kind, 0)
-    if index is not None:
-        if not length:
-            raise ConfigError(f"{label}: {name} is a number, not a list: it takes no index")
-        if index >= length:
-            raise ConfigError(f"{label}: index {index} is past the end of {name} (a list of "
-                              f"{length}: indices 0 to {length - 1})")
-    return _Target(name, index, setting.kind, length)
-
-
-@dataclass(frozen=True)
-class Vary:
-    """One varied key: a distribution of its values, or a grid axis.
-
-    Parameters
-    ----------
-    key : str
-        The setting as written in the file: a dotted key of ``Scenario.replace``
-        (``"mismatch.Kb"``, ``"control.smc.K"``, ``"seed"``), or one entry of a list setting
-        (``"disturbance.amplitudes_Nm[1]"``).  A list setting without an index takes the
-        drawn value in every entry.
-    distribution : str or None
-        One of :data:`DISTRIBUTIONS`; None on a grid axis.
-    params : mapping of str to float
-        The distribution's parameters by name, in the setting's own unit: ``uniform``
-        (low, high), ``normal`` (mean, std), ``lognormal`` (median, sigma: the standard
-        deviation of the log), ``truncnormal`` (mean, std, low, high: the normal cut to
-        [low, high]), ``integers`` (low, high, both inclusive).  Empty on a grid axis.
-    grid : tuple of float or None
-        A grid axis: its values (a linspace already expanded).
-
-    Raises
-    ------
-    ConfigError
-        For an unknown key, distribution or parameter, a missing parameter, or parameters
-        that define no distribution (low >= high, std <= 0, ...); a whole-number setting
-        (``seed``, ``smc_substeps``) takes ``integers`` or a grid of whole numbers.
-    """
-
-    key: str
-    distribution: str | None
-    params: Mapping[str, float] = field(default_factory=dict)
-    grid: tuple[float, ...] | None = None
-
-    def __post_init__(self):
-        label = _vary_label(self.key)
-        target = _target(self.key)
-        if (self.distribution is None) == (self.grid is None):
-            raise ConfigError(f"{label}: give either a distribution or a grid axis, not "
-                              f"{'both' if self.grid is not None else 'neither'}")
-        if self.grid is not None:
-            self._check_grid(label, target)
-        else:
-            self._check_distribution(label, target)
-
-    def _check_grid(self, label, target):
-        if self.params:
-            raise ConfigError(f"{label}: a grid axis takes no distribution parameters "
-                              f"(got {', '.join(self.params)})")
-        object.__setattr__(self, "params", _Frozen())
-        if isinstance(self.grid, (str, bytes, Mapping)) or not hasattr(self.grid, "__len__"):
-            raise ConfigError(f"{label}.values = {self.grid!r}: expected a list of numbers")
-        if len(self.grid) < 1:
-            raise ConfigError(f"{label}.values = []: a grid axis needs at least one value")
-        whole = target.kind == "int"
-        values = tuple(float(_number(v, f"{label}.values[{i}]", whole=whole))
-                       for i, v in enumerate(self.grid))
-        object.__setattr__(self, "grid", values)
-
-    def _check_distribution(self, label, target):
-        if not isinstance(self.distribution, str) or self.distribution not in DISTRIBUTIONS:
-            raise ConfigError(f"{label}.distribution = {self.distribution!r}: unknown (choose "
-                              f"from {', '.join(DISTRIBUTIONS)})")
-        if target.kind == "int" and self.distribution != "integers":
-            # a continuous draw would be refused by every run of a whole-number setting
-            raise ConfigError(f"{label}.distribution = {self.distribution!r}: "
-                              f"{target.setting} is a whole-number setting; use "
-                              "distribution = \"integers\" (or a grid of whole numbers)")
-        names = DISTRIBUTIONS[self.distribution]
-        if not isinstance(self.params, Mapping):
-            raise ConfigError(f"{label}: parameters {self.params!r}: expected a table")
-        unknown = [k for k in self.params if k not in names]
-        if unknown:
-            raise ConfigError(f"{label}.{unknown[0]} = {self.params[unknown[0]]!r}: not a "
-                              f"parameter of {self.distribution} (it takes "
-                              f"{', '.join(names)})")
-        missing = [k for k in names if k not in self.params]
-        if missing:
-            raise ConfigError(f"{label}: distribution {self.distribution!r} needs "
-                              f"{', '.join(missing)}")
-        whole = self.distribution == "integers"
-        p = {k: _number(self.params[k], f"{label}.{k}", whole=whole) for k in names}
-        for name in ("std", "sigma"):
-            if name in p and not p[name] > 0:
-                raise ConfigError(f"{label}.{name} = {p[name]!r}: must be > 0")
-        if "low" in p:
-            if whole and not p["low"] <= p["high"]:
-                raise ConfigError(f"{label}.low = {p['low']!r}: must be <= high = "
-                                  f"{p['high']!r}")
-            if not whole and not p["low"] < p["high"]:
-                raise ConfigError(f"{label}.low = {p['low']!r}: must be < high = "
-                                  f"{p['high']!r}")
-        object.__setattr__(self, "params", _Frozen(p))
-
-    @property
-    def integer(self) -> bool:
-        """The values are whole numbers: an ``integers`` distribution, or any axis of a
-        whole-number setting (which takes nothing else)."""
-        return self.distribution == "integers" or _target(self.key).kind == "int"
-
-    @property
-    def centre(self) -> float:
-        """A typical value: the median of the distribution, or the middle of the grid axis
-        (the value the study's check applies to the base scenario)."""
-        if self.grid is not None:
-            return self.grid[len(self.grid) // 2]
-        return float(self.ppf(np.array([0.5]))[0])
-
-    def ppf(self, u: np.ndarray) -> np.ndarray:
-        """The inverse CDF: unit-interval samples to values of the distribution.
-
-        Parameters
-        ----------
-        u : array_like
-            Samples in [0, 1].
-
-        Returns
-        -------
-        ndarray of float64, the shape of ``u``
-            Values in the setting's unit (whole numbers for ``integers``).
-
-        Raises
-        ------
-        ValueError
-            On a grid axis, or for samples outside [0, 1].
-        """
-        if self.distribution is None:
-            raise ValueError(f"{_vary_label(self.key)}: a grid axis has no distribution")
-        u = np.asarray(u, dtype=np.float64)
-        if not np.all((u >= 0.0) & (u <= 1.0)):  # NaN fails too
-            bad = u[~((u >= 0.0) & (u <= 1.0))]
-            raise ValueError(f"{_vary_label(self.key)}: unit samples must be in [0, 1] "
-                             f"({bad.size} are not, e.g. {bad.flat[0]!r})")
-        p, dist = self.params, self.distribution
-        if dist == "uniform":
-            return p["low"] + u * (p["high"] - p["low"])
-        if dist == "integers":
-            # equal strata of the unit interval, one per integer; u = 1 joins the top one
-            count = p["high"] - p["low"] + 1
-            return np.minimum(p["low"] + np.floor(u * count), float(p["high"]))
-        from scipy.special import ndtri
-
-        if dist == "normal":
-            return p["mean"] + p["std"] * ndtri(np.clip(u, _U_LOW, _U_HIGH))
-        if dist == "lognormal":
-            return p["median"] * np.exp(p["sigma"] * ndtri(np.clip(u, _U_LOW, _U_HIGH)))
-        from scipy.stats import truncnorm
-
-        a, b = (p["low"] - p["mean"]) / p["std"], (p["high"] - p["mean"]) / p["std"]
-        x = truncnorm.ppf(u, a, b, loc=p["mean"], scale=p["std"])
-        return np.clip(x, p["low"], p["high"])  # rounding in the far tails
-
-    def to_table(self) -> dict:
-        """The ``[vary."key"]`` table of a study file (a grid axis as its ``values``)."""
-        if self.grid is not None:
-            return {"values": list(self.grid)}
-        return {"distribution": self.distribution, **self.params}
-
-    @classmethod
-    def from_table(cls, key, table) -> Vary:
-        """The varied key of a ``[vary."key"]`` table: ``distribution`` and its parameters,
-        or a grid axis, ``grid = [start, stop, count]`` (numpy.linspace) or ``values``.
-
-        Raises
-        ------
-        ConfigError
-            Naming the key and what is wrong with its table.
-        """
-        label = _vary_label(key)
-        if not isinstance(table, Mapping):
-            raise ConfigError(f"{label} = {table!r}: expected a table (distribution and its "
-                              "parameters, or grid/values)")
-        table = dict(table)
-        if not ({"distribution", "grid", "values"} & set(table)):
-            nested = [k for k, v in table.items() if isinstance(v, Mapping)]
-            hint = (f" (a dotted key is quoted: [vary.\"{key}.{nested[0]}\"], not "
-                    f"[vary.{key}.{nested[0]}])" if nested else "")
-            raise ConfigError(f"{label}: no distribution, grid or values{hint}")
-        if "grid" in table or "values" in table:
-            if "grid" in table and "values" in table:
-                raise ConfigError(f"{label}: give grid = [start, stop, count] or values, "
-                                  "not both")
-            if "distribution" in table:
-                raise ConfigError(f"{label}: give a distribution or a grid axis, not both")
-            extra = [k for k in table if k not in ("grid", "values")]
-            if extra:
-                raise ConfigError(f"{label}.{extra[0]} = {table[extra[0]]!r}: a grid axis "
-                                  "takes only grid or values")
-            if "values" in table:
-                values = table["values"]
-                if isinstance(values, (str, bytes, Mapping)) or not isinstance(
-                        values, (list, tuple)):
-                    raise ConfigError(f"{label}.values = {values!r}: expected a list of "
-                                      "numbers")
-                return cls(key, None, {}, tuple(values))
-            spec = table["grid"]
-            if not isinstance(spec, (list, tuple)) or len(spec) != 3:
-                raise ConfigError(f"{label}.grid = {spec!r}: expected [start, stop, count]")
-            start = _number(spec[0], f"{label}.grid[0] (start)")
-            stop = _number(spec[1], f"{label}.grid[1] (stop)")
-            count = _number(spec[2], f"{label}.grid[2] (count)", whole=True)
-            if count < 1:
-                raise ConfigError(f"{label}.grid[2] (count) = {count!r}: must be >= 1")
-            return cls(key, None, {}, tuple(np.linspace(start, stop, count).tolist()))
-        params = {k: v for k, v in table.items() if k != "distribution"}
-        return cls(key, table["distribution"], params, None)
 
 
 @dataclass(frozen=True)
@@ -658,8 +346,6 @@ class Study:
 
     @functools.cached_property
     def _draws(self):
-        from .design import draws
-
         x = draws(self.vary, self.design, self.n, self.seed)
         x.setflags(write=False)  # shared by every caller
         return x
