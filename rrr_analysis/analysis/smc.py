@@ -42,7 +42,8 @@ from ..scenarios import PAPER_DT_S, paper_trajectory
 
 __all__ = ["SMCLoop", "smc_loop", "closed_loop_poles", "continuous_spectral_abscissa_per_s",
            "sampled_spectral_radius", "design_deviation", "loop_analysis", "dt_sweep",
-           "mismatch_loop", "mismatch_sweep", "coupling_along_trajectory", "full_analysis",
+           "mismatch_loop", "mismatch_sweep", "mismatch_stability_limits",
+           "coupling_along_trajectory", "full_analysis",
            "motor_power_balance", "DESIGN_TOLERANCE", "LIMIT_RTOL"]
 
 #: relative deviation of the slow closed-loop poles from -C and -K beyond which the design
@@ -419,6 +420,74 @@ def mismatch_sweep(params: RobotParams, dt=PAPER_DT_S, settings=None, n=41):
         "sampled_stable": bool(sampled_spectral_radius(loop, dt) < 1),
         "continuous_stable": bool(continuous_spectral_abscissa_per_s(loop) < 0)}
     return out
+
+
+def mismatch_stability_limits(params: RobotParams, name, others=None, dt=PAPER_DT_S,
+                              settings=None, lo=0.5, hi=2.0, n=41, didt=None) -> dict:
+    """Stability limits of the sampled SMC loop in the true ``name`` factor, with other
+    motor parameters off their nominal values too.
+
+    The SMC is designed on ``params.motor``; the true motor has ``name`` scaled by the
+    swept factor and each parameter of ``others`` by its factor.  The margin is the sampled
+    spectral radius - 1 at ``dt`` (< 0: stable), scanned on ``n`` log-spaced factors from
+    ``lo`` to ``hi`` and bisected like :func:`mismatch_sweep` (to :data:`LIMIT_RTOL`): with
+    ``others`` empty and the same range it gives that sweep's sampled limits.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The nominal robot (its motor is the controller's).
+    name : str
+        The swept motor parameter: ``J``, ``Kt``, ``Kb``, ``Ra``, ``b`` or ``La``.
+    others : mapping of str to float, optional
+        Fixed true/nominal factors of other motor parameters (e.g. ``{"J": 1.2}``).
+    dt : float
+        Sample time of the law, s (the control period over the SMC substeps).
+    settings : SMCSettings, optional
+        The SMC gains; default the paper's.
+    lo, hi : float
+        The factor range scanned, 0 < lo < hi.
+    n : int
+        Factors scanned (>= 2); two sign changes between adjacent ones are not seen.
+    didt : {'neglect', 'measured'}, optional
+        The law's di/dt term; default that of ``settings``.
+
+    Returns
+    -------
+    dict
+        ``boundaries`` (every factor in [lo, hi] where stability changes),
+        ``stable_limits`` ([lower, upper]: the boundaries next below and above the factor
+        1, None where there is none in the range), ``stable_range`` (the stable interval
+        around 1, the range ends where there is no boundary; None if the loop is unstable
+        at factor 1) and ``all_stable`` (stable over the whole range).
+
+    Raises
+    ------
+    ValueError
+        For an unknown parameter name, a non-positive factor or range, or n < 2.
+    """
+    others = dict(others or {})
+    known = {f.name for f in dataclasses.fields(params.motor)}
+    for key in (name, *others):
+        if key not in known:
+            raise ValueError(f"motor parameter {key!r}: unknown (choose from "
+                             f"{', '.join(sorted(known))})")
+    if name in others:
+        raise ValueError(f"motor parameter {name!r}: both swept and fixed in others")
+    if not 0 < lo < hi or any(not f > 0 for f in others.values()) or n < 2:
+        raise ValueError(f"range [{lo!r}, {hi!r}], n = {n!r}, others = {others!r}: factors "
+                         "must be > 0 with lo < hi, and n >= 2")
+    s = settings or SMCSettings()
+    mode = s.didt if didt is None else didt
+    fixed = {k: getattr(params.motor, k) * f for k, f in others.items()}
+    nominal_value = getattr(params.motor, name)
+
+    def margin(f):
+        true = dataclasses.replace(params.motor, **fixed, **{name: nominal_value * f})
+        return sampled_spectral_radius(smc_loop(params.motor, true, s), dt, mode) - 1.0
+
+    factors = np.logspace(np.log10(lo), np.log10(hi), int(n))
+    return _stability_limits(margin, factors, [margin(f) for f in factors], (lo, hi))
 
 
 def coupling_along_trajectory(params: RobotParams, n_points=12, freqs_hz=None):
