@@ -423,15 +423,17 @@ def mismatch_sweep(params: RobotParams, dt=PAPER_DT_S, settings=None, n=41):
 
 
 def mismatch_stability_limits(params: RobotParams, name, others=None, dt=PAPER_DT_S,
-                              settings=None, lo=0.5, hi=2.0, n=41, didt=None) -> dict:
+                              settings=None, lo=0.5, hi=2.0, n=41, didt=None,
+                              rtol=LIMIT_RTOL) -> dict:
     """Stability limits of the sampled SMC loop in the true ``name`` factor, with other
     motor parameters off their nominal values too.
 
     The SMC is designed on ``params.motor``; the true motor has ``name`` scaled by the
     swept factor and each parameter of ``others`` by its factor.  The margin is the sampled
     spectral radius - 1 at ``dt`` (< 0: stable), scanned on ``n`` log-spaced factors from
-    ``lo`` to ``hi`` and bisected like :func:`mismatch_sweep` (to :data:`LIMIT_RTOL`): with
-    ``others`` empty and the same range it gives that sweep's sampled limits.
+    ``lo`` to ``hi`` and bisected like :func:`mismatch_sweep` (Brent's method, to ``rtol``):
+    with ``others`` empty, the same range and the default ``rtol`` it gives that sweep's
+    sampled limits.
 
     Parameters
     ----------
@@ -451,6 +453,10 @@ def mismatch_stability_limits(params: RobotParams, name, others=None, dt=PAPER_D
         Factors scanned (>= 2); two sign changes between adjacent ones are not seen.
     didt : {'neglect', 'measured'}, optional
         The law's di/dt term; default that of ``settings``.
+    rtol : float
+        Relative tolerance of the limits (the sweep's :data:`LIMIT_RTOL` by default, which
+        hides how little the limits move with some factors: the lower Kb limit moves by
+        about 1e-4 from J x 1 to J x 20).
 
     Returns
     -------
@@ -487,7 +493,17 @@ def mismatch_stability_limits(params: RobotParams, name, others=None, dt=PAPER_D
         return sampled_spectral_radius(smc_loop(params.motor, true, s), dt, mode) - 1.0
 
     factors = np.logspace(np.log10(lo), np.log10(hi), int(n))
-    return _stability_limits(margin, factors, [margin(f) for f in factors], (lo, hi))
+    values = [margin(f) for f in factors]
+    if rtol == LIMIT_RTOL:
+        return _stability_limits(margin, factors, values, (lo, hi))
+    # _stability_limits bisects to LIMIT_RTOL only; the same result to another tolerance
+    roots = _roots_on_grid(margin, factors, values, rtol)
+    lower = max((r for r in roots if r < 1.0), default=None)
+    upper = min((r for r in roots if r > 1.0), default=None)
+    return {"boundaries": roots, "stable_limits": [lower, upper],
+            "stable_range": ([lo if lower is None else lower, hi if upper is None else upper]
+                             if margin(1.0) < 0 else None),
+            "all_stable": bool(not roots and np.all(np.asarray(values) < 0))}
 
 
 def coupling_along_trajectory(params: RobotParams, n_points=12, freqs_hz=None):
