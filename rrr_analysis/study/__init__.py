@@ -1,0 +1,1 @@
+"""Robustness studies: designs, batch runs, and their summaries, figures and pages."""
