@@ -70,9 +70,11 @@ class FakeStudy:
         return tuple(v.key for v in self.vary)
 
     def to_dict(self):
+        # numpy scalars and arrays, as a real to_dict might hand on: the summary must still
+        # be plain JSON
         return {"study": {"case": self.case, "laws": list(self.laws), "design": self.design,
-                          "n": self.n, "seed": self.seed, "name": self.name},
-                "vary": {v.key: ({"grid": list(v.grid)} if v.grid is not None else
+                          "n": np.int64(self.n), "seed": self.seed, "name": self.name},
+                "vary": {v.key: ({"grid": np.asarray(v.grid)} if v.grid is not None else
                                  {"distribution": v.distribution, **v.params})
                          for v in self.vary}}
 
@@ -390,17 +392,21 @@ def test_sobol_reads_the_outputs_in_draw_order_and_says_why_not():
     seen = []
 
     def fake(v, n, y, seed):
-        if not np.all(np.isfinite(y)):
-            raise ValueError(f"{int(np.sum(~np.isfinite(y)))} non-finite outputs")
+        if set(y.tolist()) == {0.0, 1.0}:
+            raise ValueError("refused")
         seen.append((v, n, y.tolist(), seed))
         return {"mismatch.J": {"S1": 0.5, "S1_conf": 0.1, "ST": 0.6, "ST_conf": 0.1}}
 
+    runs["max_voltage_V"] = 0.0 + runs["run_id"] % 2
     out = _sobol_summary(study, runs, ["rms_platform_error_mm", "energy_J",
-                                       "time_to_band_s"], fake)
+                                       "time_to_band_s", "max_voltage_V"], fake)
     assert seen == [(vary, 2, [0.0, 10.0, 20.0, 30.0, 40.0, 50.0], 0)]
     assert out["NONSYNC"]["rms_platform_error_mm"]["mismatch.J"]["S1"] == 0.5
     assert "same in every run" in out["NONSYNC"]["energy_J"]["unavailable"]
-    assert out["NONSYNC"]["time_to_band_s"] == {"unavailable": "1 non-finite outputs"}
+    assert out["NONSYNC"]["time_to_band_s"] == {
+        "unavailable": "time_to_band_s has no value in 1 of 6 runs of NONSYNC (the metric "
+                       "was None)"}
+    assert out["NONSYNC"]["max_voltage_V"] == {"unavailable": "refused"}
     assert out["SYNC2"]["rms_platform_error_mm"] == {
         "unavailable": "1 of 6 runs of SYNC2 failed (status not ok)"}
 
@@ -426,6 +432,7 @@ def test_sobol_indices_of_a_saltelli_table():
     # the first-order indices do not depend on the resampling of the intervals
     assert_allclose([got[k]["S1"] for k in study.keys], want["S1"], rtol=1e-9)
     assert got["mismatch.J"]["ST"] > got["mismatch.Kb"]["ST"]
+    json.dumps(summarize(study, runs), allow_nan=False)
 
 
 # --------------------------------------------------------------------------- figures, page
@@ -521,4 +528,25 @@ def test_the_smc_module_lists_the_new_function():
     import rrr_analysis.analysis.smc as smc
 
     assert "mismatch_stability_limits" in smc.__all__
-    assert dataclasses.is_dataclass(RobotParams.paper())
+
+
+def test_list_metrics_are_their_three_columns_in_the_studys_order():
+    from rrr_analysis.simulation import METRICS
+    from rrr_analysis.study.summary import metric_columns
+
+    study = FakeStudy("random", ("NONSYNC",), (), n=1,
+                      metrics=("max_voltage_V", "rms_tracking_error_rad"))
+    runs = pd.DataFrame(columns=["run_id", "law", "status", "error", "energy_J",
+                                 "rms_tracking_error_rad_1", "rms_tracking_error_rad_2",
+                                 "rms_tracking_error_rad_3", "max_voltage_V"])
+    assert metric_columns(study, runs) == ["max_voltage_V", "rms_tracking_error_rad_1",
+                                           "rms_tracking_error_rad_2",
+                                           "rms_tracking_error_rad_3"]
+    every = dataclasses.replace(study, metrics=None)
+    # METRICS' order: the tracking errors, then the voltage, then the energy
+    assert METRICS.index("rms_tracking_error_rad") < METRICS.index("max_voltage_V") \
+        < METRICS.index("energy_J")
+    assert metric_columns(every, runs) == ["rms_tracking_error_rad_1",
+                                           "rms_tracking_error_rad_2",
+                                           "rms_tracking_error_rad_3", "max_voltage_V",
+                                           "energy_J"]

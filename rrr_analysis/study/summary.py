@@ -263,14 +263,18 @@ def _sobol_summary(study, runs, columns, sobol_fn):
                 per[c] = {"unavailable": why}
                 continue
             y = rows[c].to_numpy(dtype=float, na_value=np.nan)
-            finite = y[np.isfinite(y)]
-            if finite.size == y.size and finite.size and np.ptp(finite) == 0:
+            missing = int(np.count_nonzero(~np.isfinite(y)))
+            if missing:  # ok runs all: the metric is None in these (a band never reached)
+                per[c] = {"unavailable": f"{c} has no value in {missing} of {y.size} runs of "
+                                         f"{law} (the metric was None)"}
+                continue
+            if np.ptp(y) == 0:
                 per[c] = {"unavailable": f"{c} is the same in every run: no variance to "
                                          "attribute"}
                 continue
             try:
                 per[c] = sobol_fn(study.vary, study.n, y, study.seed)
-            except ValueError as exc:  # non-finite outputs: the function says how many
+            except ValueError as exc:  # whatever else the estimator refuses, it says why
                 per[c] = {"unavailable": str(exc)}
         out[law] = per
     return out
