@@ -1,1 +1,1 @@
-"""Robustness studies: designs, batch runs, and their summaries, figures and pages."""
+"""Studies: a declared set of scenarios (designs of draws over varied settings), run in chunks."""
