@@ -32,6 +32,8 @@ _EXPORTS = {
                    "Scenario", "Mismatch", "get_scenario"),
     ".settings": ("SETTINGS", "Setting", "describe_settings", "validate_settings"),
     ".simulation": ("SimulationDivergedError", "SimulationResult", "simulate"),
+    ".batch": ("simulate_batch",),
+    ".study": ("Study", "Vary", "run_study", "StudyResult"),
     ".trajectories": ("CircleTrajectory", "SampledTrajectory", "QuinticTrajectory",
                       "SinusoidDisturbance", "NoDisturbance"),
     ".workspace": ("OrientationWorkspace", "TrajectoryCheck", "WorkspaceMap",

@@ -651,3 +651,13 @@ def tune_main(argv=None) -> int:
     from .cli_tune import main
 
     return main(argv)
+
+
+@_run("rrr-sweep")
+def sweep_main(argv=None) -> int:
+    """``rrr-sweep STUDY.toml --out DIR``: run a robustness study on Dask, write its tables,
+    summary, figures and page (see :mod:`rrr_analysis.cli_sweep`)."""
+    _headless()
+    from .cli_sweep import main
+
+    return main(argv)

@@ -1,0 +1,125 @@
+"""Benchmark: robustness studies (``rrr.run_study``, ``rrr-sweep``) against a plain loop.
+
+- ``loop``: the plain loop of a user today, ``simulate`` per draw of case 4 with a random
+  mismatch of every motor parameter (NONSYNC, decoupled plant), on one core, timed over
+  ``--loop-draws`` draws (per draw: the time of a 1000-draw loop is 1000 times it).
+- ``decoupled``: the same 1000 draws as a study on a LocalCluster of 2 single-threaded
+  workers (the cluster's start counted apart), and serially in this process
+  (``workers=0``): the ratio to the loop is the target (at least 20x).
+- ``multibody``: 1000 runs of the same study on the multibody plant (target: at most 60 s
+  on 2 cores).
+- ``memory``: a 100,000-run decoupled study streamed to disk (1 s runs, to keep the
+  benchmark short: memory is bounded by the chunk, not the run length), with the peak
+  resident memory of this process and of each worker (target: at most 1 GB).
+- ``same``: serial and Dask tables bitwise equal, and the draws the same for 1 and 2
+  workers (asserted).
+
+    python benchmarks/bench_study.py [--skip-multibody] [--skip-memory] [--loop-draws 200]
+"""
+
+import argparse
+import os
+import resource
+import tempfile
+import time
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+import rrr_analysis as rrr  # noqa: E402
+from rrr_analysis.study import Study, run_study  # noqa: E402
+
+KEYS = ("J", "Kt", "Kb", "Ra", "b", "La")
+
+
+def study_text(n, plant="decoupled", duration_s=6.0, chunk_size=None):
+    lines = ["[study]", 'name = "bench"', 'case = "4"', 'laws = ["NONSYNC"]',
+             'design = "random"', f"n = {n}", "seed = 1"]
+    if chunk_size:
+        lines.append(f"chunk_size = {chunk_size}")
+    lines += ["[study.overrides]", f'plant = "{plant}"', f"duration_s = {duration_s}"]
+    for k in KEYS:
+        lines += [f'[vary."mismatch.{k}"]', 'distribution = "uniform"', "low = 0.97",
+                  "high = 1.05"]
+    return "\n".join(lines) + "\n"
+
+
+def loop(study, draws_n):
+    """The plain loop over simulate, per draw, s (warm: plant and compiled code built)."""
+    draws = study.draws()[:draws_n]
+    base = study.base_scenario()
+    rrr.simulate(base, "NONSYNC")
+    start = time.perf_counter()
+    for row in draws:
+        sc = base.replace(mismatch=dict(zip(KEYS, row.tolist(), strict=True)))
+        try:
+            rrr.simulate(sc, "NONSYNC").metrics()
+        except rrr.SimulationDivergedError:
+            pass
+    return (time.perf_counter() - start) / len(draws)
+
+
+def on_cluster(study, workers=2):
+    from distributed import Client, LocalCluster
+
+    t0 = time.perf_counter()
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        client.run(lambda: rrr.simulate(study.base_scenario().replace(duration_s=0.1),
+                                        "NONSYNC"))  # warm: imports and the compiled code
+        started = time.perf_counter() - t0
+        res = run_study(study, client=client, progress=False)
+        rss = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+    return res, started, res.elapsed_s, max(rss.values()) / 1024
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--loop-draws", type=int, default=200)
+    ap.add_argument("--skip-multibody", action="store_true")
+    ap.add_argument("--skip-memory", action="store_true")
+    args = ap.parse_args()
+    print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+
+    dec = Study.from_toml(study_text(1000))
+    per_draw = loop(dec, args.loop_draws)
+    print(f"loop over simulate: {1e3 * per_draw:.2f} ms a draw ({args.loop_draws} draws), "
+          f"{1000 * per_draw:.1f} s for 1000")
+    res, started, wall, _ = on_cluster(dec)
+    ok = (res.runs.status == "ok").mean()
+    print(f"decoupled study, 1000 runs, 2 workers: {wall:.2f} s (cluster start "
+          f"{started:.1f} s apart), {1000 * per_draw / wall:.1f}x the loop; {100 * ok:.0f} % ok")
+    serial = run_study(dec, workers=0, progress=False)
+    print(f"decoupled study, 1000 runs, serial in this process: {serial.elapsed_s:.2f} s, "
+          f"{1000 * per_draw / serial.elapsed_s:.1f}x the loop")
+    import pandas as pd
+
+    pd.testing.assert_frame_equal(res.runs, serial.runs, check_exact=True)
+    assert np.array_equal(Study.from_toml(study_text(1000)).draws(), dec.draws())
+    print("serial and 2-worker tables: bitwise equal")
+
+    if not args.skip_multibody:
+        mb = Study.from_toml(study_text(1000, plant="multibody"))
+        res, started, wall, _ = on_cluster(mb)
+        print(f"multibody study, 1000 runs, 2 workers: {wall:.1f} s (cluster start "
+              f"{started:.1f} s apart); {100 * (res.runs.status == 'ok').mean():.0f} % ok")
+
+    if not args.skip_memory:
+        big = Study.from_toml(study_text(100_000, duration_s=1.0, chunk_size=500))
+        with tempfile.TemporaryDirectory() as tmp:
+            from distributed import Client, LocalCluster
+
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                              dashboard_address=None) as cluster, Client(cluster) as client:
+                res = run_study(big, client=client, out=os.path.join(tmp, "out"),
+                                progress=False)
+                rss = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+        own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+        print(f"100,000-run study to disk: {res.elapsed_s:.0f} s; peak resident memory "
+              f"{own:.0f} MB here, {max(rss.values()) / 1024:.0f} MB per worker at most")
+
+
+if __name__ == "__main__":
+    main()

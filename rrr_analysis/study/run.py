@@ -1,0 +1,432 @@
+"""Running a study: chunks of runs through :func:`~rrr_analysis.batch.simulate_batch`, in
+this process or on Dask workers, each finished chunk saved at once (Parquet), the whole
+assembled into the study's tables, summary, figures and page.
+
+A chunk is the draws ``[start, stop)`` of one law: its rows are a function of the study
+alone (the draws come from the study seed, and every run is computed exactly as
+:func:`~rrr_analysis.simulation.simulate` computes it), so serial and Dask runs, on any
+number of workers, give bitwise the same tables, and a chunk computed twice (a worker lost
+and its task retried) is the same file.
+
+The output folder::
+
+    runs.parquet, runs.csv   one row per (draw, law)
+    summary.json             per law: success rate, metric quantiles, boundaries, indices
+    figures/                 PNG and SVG
+    study.html               one self-contained page
+    study.toml               the study as it ran
+    chunks/                  one Parquet file per finished chunk, and study.json (the
+                             study's fingerprint): what ``resume`` reuses
+
+The tables, summary, figures and page replace the previous ones only when the study has
+finished (:func:`~rrr_analysis.report.output.atomic_output`); ``chunks/`` fills as the
+chunks finish, so that a study interrupted (Ctrl-C, SIGTERM, a lost machine) resumes with
+``resume=True`` and computes only the chunks that are missing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .. import _interrupt
+from ..errors import ConfigError, OutputError, SimulationDivergedError
+from ..simulation import LIST_METRICS, METRICS
+
+__all__ = ["run_study", "run_chunk", "StudyResult", "Chunk", "chunks", "metric_columns",
+           "default_chunk_size", "SWEEP_OUTPUTS", "CHUNKS_FOLDER"]
+
+#: what a study writes in its output folder (besides ``chunks/``)
+SWEEP_OUTPUTS = ("runs.parquet", "runs.csv", "summary.json", "figures", "study.html",
+                 "study.toml")
+#: the folder of the finished chunks, inside the output folder
+CHUNKS_FOLDER = "chunks"
+_MARKER = "study.json"
+#: runs per chunk unless the study says: each chunk a few hundred milliseconds of work
+#: (measured: a decoupled run about 6 ms in a batch, a multibody run about 40 ms)
+_CHUNK_RUNS = {"decoupled": 100, "multibody": 20}
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """The draws ``[start, stop)`` of the law ``law`` (its index in the study's laws)."""
+
+    law_index: int
+    law: str
+    start: int
+    stop: int
+
+    @property
+    def name(self) -> str:
+        """The chunk's file name (without ``.parquet``), unique within a study."""
+        return f"chunk-{self.law_index:02d}-{self.start:08d}"
+
+
+def default_chunk_size(study) -> int:
+    """Draws per chunk: the study's ``chunk_size``, else by the base scenario's plant."""
+    if study.chunk_size is not None:
+        return int(study.chunk_size)
+    return _CHUNK_RUNS.get(study.base_scenario().plant, 50)
+
+
+def chunks(study) -> list[Chunk]:
+    """Every chunk of the study, law by law, in draw order."""
+    size, n = default_chunk_size(study), study.n_draws
+    return [Chunk(i, law, a, min(a + size, n)) for i, law in enumerate(study.laws)
+            for a in range(0, n, size)]
+
+
+def metric_columns(study) -> list[str]:
+    """The metric columns of the runs table: the study's metrics (default all of
+    :data:`~rrr_analysis.simulation.METRICS`), the per-actuator ones as ``name_1..3``."""
+    names = study.metrics if study.metrics is not None else METRICS
+    return [c for m in names for c in ([f"{m}_{k}" for k in (1, 2, 3)]
+                                       if m in LIST_METRICS else [m])]
+
+
+def _metric_row(metrics: dict, columns) -> dict:
+    flat = {}
+    for name, value in metrics.items():
+        if name in LIST_METRICS:
+            flat.update({f"{name}_{k + 1}": float(v) for k, v in enumerate(value)})
+        else:
+            flat[name] = float("nan") if value is None else float(value)
+    return {c: flat.get(c, float("nan")) for c in columns}
+
+
+def _status(outcome) -> tuple[str, str]:
+    if not isinstance(outcome, BaseException):
+        return "ok", ""
+    kind = "diverged" if isinstance(outcome, SimulationDivergedError) else "error"
+    return kind, f"{type(outcome).__name__}: {outcome}"
+
+
+def run_chunk(study, chunk: Chunk, rows: np.ndarray | None = None):
+    """The rows of the runs table for one chunk, as a ``pyarrow.Table``.
+
+    Every run of the chunk goes through :func:`~rrr_analysis.batch.simulate_batch` (in
+    lockstep where the law has a compiled step).  A run whose draw is not a valid setting,
+    that diverges or that raises is a row with its status and error; it never stops the
+    chunk.
+
+    Parameters
+    ----------
+    study : Study
+    chunk : Chunk
+    rows : ndarray, optional
+        The chunk's draws (``study.draws()[chunk.start:chunk.stop]``; computed if left out).
+    """
+    import pyarrow as pa
+
+    from ..batch import simulate_batch
+    from ..simulation import simulate
+
+    if rows is None:
+        rows = study.draws()[chunk.start:chunk.stop]
+    outcomes: list = [None] * len(rows)
+    scenarios, where = [], []
+    for j, row in enumerate(rows):
+        try:
+            scenarios.append(study.scenario(row))
+            where.append(j)
+        except (ConfigError, ValueError, TypeError) as exc:
+            outcomes[j] = exc
+    try:
+        done = simulate_batch(scenarios, chunk.law, errors="return")
+    except Exception:  # noqa: BLE001 - a failure outside any one run: find whose, run by run
+        done = []
+        for sc in scenarios:
+            try:
+                done.append(simulate(sc, chunk.law))
+            except Exception as exc:  # noqa: BLE001 - recorded in the run's row
+                done.append(exc)
+    for j, outcome in zip(where, done, strict=True):
+        outcomes[j] = outcome
+    columns = metric_columns(study)
+    table: dict = {"run_id": [], "law": []}
+    table.update({k: [] for k in study.keys})
+    table.update({"status": [], "error": []})
+    table.update({c: [] for c in columns})
+    nan = dict.fromkeys(columns, float("nan"))
+    for j, (row, outcome) in enumerate(zip(rows, outcomes, strict=True)):
+        table["run_id"].append(chunk.start + j)
+        table["law"].append(chunk.law)
+        for vary, value in zip(study.vary, row, strict=True):
+            table[vary.key].append(int(value) if vary.integer else float(value))
+        status, error = _status(outcome)
+        table["status"].append(status)
+        table["error"].append(error)
+        values = _metric_row(outcome.metrics(), columns) if status == "ok" else nan
+        for c in columns:
+            table[c].append(values[c])
+    return pa.table(table)
+
+
+@dataclass
+class StudyResult:
+    """A finished study: its runs table and summary, where they were written, and what
+    this call computed (``chunks_run``) and found done (``chunks_reused``)."""
+
+    study: object
+    runs: object  # pandas.DataFrame
+    summary: dict
+    out: Path | None
+    chunks_run: int = 0
+    chunks_reused: int = 0
+    elapsed_s: float = 0.0
+    files: list = field(default_factory=list)
+
+
+def run_study(study, client=None, out=None, *, workers=None, scheduler=None, resume=False,
+              progress=True) -> StudyResult:
+    """Run a study: every (draw, law), in chunks, on Dask or in this process.
+
+    Parameters
+    ----------
+    study : Study, str or Path
+        The study, or its TOML file.
+    client : dask.distributed.Client, optional
+        Run on this client's cluster.
+    out : str or Path, optional
+        The output folder (see the module docstring); None keeps everything in memory.
+    workers : int, optional
+        Without a client or scheduler: 0 runs every chunk here, one after the other; N
+        starts a ``LocalCluster`` of N single-threaded worker processes (default: one per
+        core this process may use).  CasADi's solvers are not thread-safe, hence processes.
+    scheduler : str, optional
+        The address of a running Dask scheduler (``tcp://host:8786``).
+    resume : bool
+        Reuse the chunks already in ``out/chunks`` (of this very study: its fingerprint
+        is checked) and compute only the missing ones.
+    progress : bool
+        A progress bar over the runs (tqdm, on standard error).
+
+    Returns
+    -------
+    StudyResult
+
+    Raises
+    ------
+    ConfigError
+        For a bad study, or options that contradict each other.
+    OutputError
+        When ``out`` cannot be written, holds the chunks of another study (or of this one
+        without ``resume``), or holds a file of the user's where an output goes.
+    """
+    import pandas as pd
+
+    from .spec import Study
+
+    t0 = time.perf_counter()
+    if not isinstance(study, Study):
+        study = Study.from_toml(study)
+    chosen = [name for name, v in (("client", client), ("workers", workers),
+                                   ("scheduler", scheduler)) if v is not None]
+    if len(chosen) > 1:
+        raise ConfigError(f"{' and '.join(chosen)}: give at most one of client, workers and "
+                          "scheduler")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 0):
+        raise ConfigError(f"workers = {workers!r}: expected a whole number >= 0 (0: run here)")
+    if resume and out is None:
+        raise ConfigError("resume: needs the output folder (out) that holds the chunks")
+    every = chunks(study)
+    store = _ChunkStore(out, study, resume) if out is not None else None
+    done = store.done() if store is not None else {}
+    todo = [c for c in every if c.name not in done]
+    tables = dict(done)
+    bar = _progress(progress, study, every, done)
+    try:
+        for chunk, table in _execute(study, todo, client, workers, scheduler):
+            if store is not None:
+                store.save(chunk, table)
+            tables[chunk.name] = table
+            bar.update(table.num_rows)
+    finally:
+        bar.close()
+    runs = _assemble(study, every, tables, pd)
+    from .summary import summarize
+
+    summary = summarize(study, runs)
+    result = StudyResult(study, runs, summary, None if out is None else Path(out),
+                         chunks_run=len(todo), chunks_reused=len(every) - len(todo))
+    if out is not None:
+        result.files = _write_outputs(study, runs, summary, Path(out))
+    result.elapsed_s = time.perf_counter() - t0
+    return result
+
+
+def _progress(enabled, study, every, done):
+    from tqdm import tqdm
+
+    total = sum(c.stop - c.start for c in every)
+    bar = tqdm(total=total, unit="run", disable=not enabled, desc=study.name or "study",
+               leave=False)
+    bar.update(sum(t.num_rows for t in done.values()))
+    return bar
+
+
+def _execute(study, todo, client, workers, scheduler):
+    """Yield (chunk, table) as the chunks finish: here, or on a Dask cluster."""
+    if not todo:
+        return
+    draws = study.draws()
+    if client is None and scheduler is None and workers == 0:
+        for chunk in todo:
+            _interrupt.check()
+            yield chunk, run_chunk(study, chunk, draws[chunk.start:chunk.stop])
+        return
+    with _client(client, workers, scheduler) as c:
+        from distributed import as_completed
+
+        remote = c.scatter(study, broadcast=True)  # sent once to every worker
+        futures = {c.submit(run_chunk, remote, chunk, draws[chunk.start:chunk.stop],
+                            key=f"rrr-{study.fingerprint()[:12]}-{chunk.name}",
+                            pure=False): chunk for chunk in todo}
+        try:
+            for future in as_completed(futures):
+                _interrupt.check()
+                yield futures[future], future.result()
+                future.release()
+        finally:
+            for future in futures:
+                future.cancel()
+
+
+@contextlib.contextmanager
+def _client(client, workers, scheduler):
+    """The client to run on: the given one, one of a running scheduler, or one of a new
+    ``LocalCluster`` (closed afterwards)."""
+    if client is not None:
+        yield client
+        return
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            c = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise ConfigError(f"scheduler = {scheduler!r}: cannot connect ({exc})") from None
+        with c:
+            yield c
+        return
+    n = workers if workers is not None else len(os.sched_getaffinity(0))
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as c:
+        yield c
+
+
+def _assemble(study, every, tables, pd):
+    """The runs table: every chunk in order (law by law, draw by draw)."""
+    import pyarrow as pa
+
+    table = pa.concat_tables([tables[c.name] for c in every])
+    return table.to_pandas()
+
+
+def _write_outputs(study, runs, summary, out: Path) -> list[str]:
+    """Write the tables, summary, figures, page and declaration, replacing the previous
+    ones of this command only (never a user's file)."""
+    import tomli_w
+
+    from ..jsonio import jsonable
+    from ..report.output import atomic_output
+    from .figures import write_figures
+    from .html import write_html
+
+    with atomic_output(out, "rrr-sweep", names=SWEEP_OUTPUTS) as tmp:
+        runs.to_parquet(tmp / "runs.parquet", index=False)
+        runs.to_csv(tmp / "runs.csv", index=False)
+        (tmp / "summary.json").write_text(
+            json.dumps(jsonable(summary), indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        (tmp / "study.toml").write_text(tomli_w.dumps(study.to_dict()), encoding="utf-8")
+        (tmp / "figures").mkdir()
+        figures = write_figures(study, runs, summary, tmp / "figures")
+        write_html(study, runs, summary, [tmp / "figures" / f for f in figures],
+                   tmp / "study.html")
+        written = sorted(p.name for p in tmp.iterdir())
+    return written
+
+
+class _ChunkStore:
+    """``out/chunks``: one Parquet file per finished chunk, and the study's fingerprint.
+
+    A chunk is written to a hidden part file and renamed into place, so a file there is
+    always whole; an interrupted write leaves no part file behind."""
+
+    def __init__(self, out, study, resume):
+        from ..report.output import check_output_folder
+
+        self.out = check_output_folder(out)
+        self.folder = self.out / CHUNKS_FOLDER
+        self.study = study
+        marker = self.folder / _MARKER
+        fingerprint = study.fingerprint()
+        if self.folder.exists():
+            if not marker.is_file():
+                raise OutputError(f"--out {str(out)!r}: {str(self.folder)!r} exists and is not "
+                                  "a study's chunk folder (it was left untouched); choose "
+                                  "another --out")
+            try:
+                saved = json.loads(marker.read_text(encoding="utf-8"))["fingerprint"]
+            except (OSError, ValueError, KeyError, TypeError):
+                raise OutputError(f"{str(marker)!r}: unreadable; remove {str(self.folder)!r} "
+                                  "to start the study over") from None
+            if saved != fingerprint:
+                raise OutputError(f"--out {str(out)!r}: its chunks are of another study (or of "
+                                  "this one before an edit); choose another --out, or remove "
+                                  f"{str(self.folder)!r} to start over")
+            if not resume:
+                n = len(self._files())
+                raise OutputError(f"--out {str(out)!r}: holds this study's chunks ({n} of "
+                                  f"{len(chunks(study))} done); pass --resume to reuse them and "
+                                  "compute only the missing ones, or choose another --out")
+        elif resume:
+            raise OutputError(f"--resume: {str(self.folder)!r} does not exist: nothing to "
+                              "resume (run without --resume to start)")
+        else:
+            self.folder.mkdir(parents=True, exist_ok=False)
+            text = json.dumps({"fingerprint": fingerprint, "study": study.to_dict()},
+                              indent=1, default=str) + "\n"
+            part = self.folder / f".part-{_MARKER}"
+            part.write_text(text, encoding="utf-8")
+            part.replace(marker)
+
+    def _files(self):
+        return sorted(self.folder.glob("chunk-*.parquet"))
+
+    def done(self) -> dict:
+        """The chunks already saved that belong to the study's chunking, by name."""
+        import pyarrow.parquet as pq
+
+        names = {c.name: c for c in chunks(self.study)}
+        out = {}
+        for path in self._files():
+            name = path.name[:-len(".parquet")]
+            chunk = names.get(name)
+            if chunk is None:
+                continue
+            try:
+                table = pq.read_table(path)
+            except (OSError, ValueError):  # damaged: computed again
+                continue
+            if table.num_rows == chunk.stop - chunk.start:
+                out[name] = table
+        return out
+
+    def save(self, chunk, table):
+        import pyarrow.parquet as pq
+
+        part = self.folder / f".part-{chunk.name}.parquet"
+        try:
+            pq.write_table(table, part)
+            part.replace(self.folder / f"{chunk.name}.parquet")
+        finally:
+            with contextlib.suppress(FileNotFoundError):
+                part.unlink()
