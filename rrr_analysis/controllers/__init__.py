@@ -269,12 +269,16 @@ class PaperLaw:
 
         NONSYNC and SYNC2 (every SMC and PIDNNC setting; see :mod:`.symbolic`): the same
         arithmetic in the same order as the Python law, so the compiled loop gives the
-        Python steps' results.  SYNC1 and multirate runs: None (step by step).
+        Python steps' results.  SYNC1 (every fuzzy and ANFIS setting; see
+        :mod:`.symbolic_anfis`) likewise, numpy's summation order and numpy's exp included.
+        Multirate runs: None (step by step).
         """
         from . import symbolic
 
-        if self.name == "SYNC1" or context.substeps != 1:
+        if context.substeps != 1:
             return None
+        if self.name == "SYNC1":
+            return self._symbolic_sync1(context)
         s = self.settings.smc
         smc = SMC(context.motor, s, context.dt_s)
         constants = [smc._gain, smc._w_coeff, smc._di_coeff, s.C, s.K, s.switching_gain,
@@ -296,6 +300,17 @@ class PaperLaw:
                            state0=np.array([0.0] * 4 + symbolic.pidnn_state0(p)),
                            constants=np.array(constants), records=symbolic.SYNC2_RECORDS)
 
+    def _symbolic_sync1(self, context: LawContext):
+        from . import symbolic_anfis as sa
+
+        fz, an = self.settings.fuzzy, self.settings.anfis
+        structure = (fz.feedforward, bool(an.lr_premise), sa.NUMPY_EXP)
+        fuzzy = FuzzyPD(context.motor, fz, context.gear_ratio)
+        return SymbolicLaw(build=functools.partial(sa.sync1_step, *structure),
+                           key=("SYNC1", *structure), state0=sa.sync1_state0(an),
+                           constants=sa.sync1_constants(fuzzy, an, context.v_max_V),
+                           records=sa.SYNC1_RECORDS)
+
     def finish(self, internals: dict) -> dict:
         """The collected records, with the PIDNNC's rows unpacked into named arrays (and
         the guard counts of a compiled run summed into :attr:`guard_hits`)."""
@@ -303,6 +318,9 @@ class PaperLaw:
                   if key.startswith("guard_")}
         if counts:
             self._compiled_guard_hits = counts
+        eps = internals.get("eps")
+        if self.name == "SYNC1" and eps is not None and eps.ndim == 2:  # a compiled run's
+            internals["eps"] = eps.reshape(len(eps), 3, 2)  # rows: (k, j) row-major
         rows = internals.pop("pidnn_row", None)
         if rows is not None and len(rows):
             internals.update(PIDNN.unpack(rows))

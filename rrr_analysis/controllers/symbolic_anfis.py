@@ -1,0 +1,292 @@
+"""SYNC1 (the fuzzy PD tracking controller plus the ANFIS synchronization compensator of
+:mod:`.anfis`) as a CasADi step, for the engine's compiled loop.
+
+The step is :meth:`FuzzyPD.voltage`, :meth:`ANFIS.step` and the saturation of
+:meth:`Controller.step` with numpy's arithmetic in numpy's order, so that the compiled loop
+and the Python steps agree bitwise:
+
+- ``np.sum`` over 4 (or 2) values adds them left to right; the fuzzy rule base's
+  ``np.einsum("ki,kj,ij->k")`` adds its 9 products left to right from 0 with i outer (both
+  measured: other orders differ on a few % of random inputs);
+- ``a ** 2`` of an array is numpy's square, ``a * a`` (CasADi's constant power 2 is too);
+- ``np.clip``, ``np.maximum`` and ``np.minimum`` are ``fmin`` / ``fmax`` (equal for
+  every number; only NaN differs, and a NaN stops the run either way);
+- ``np.exp`` of a float64 array is not libm's ``exp``: on a CPU with AVX512-SKX numpy's
+  wheels call Intel's SVML kernel ``__svml_exp8_ha``, which differs from libm in the last
+  bit on about 5 % of arguments.  :func:`svml_exp` is that kernel's arithmetic (table of
+  2^(j/16), degree-6 polynomial, FMAs) in plain float64 operations, the FMAs emulated
+  exactly with Dekker's product and Knuth's sum (see :func:`_fma`).  :data:`NUMPY_EXP`
+  says, from a probe of numpy at import, which exp this numpy computes ('svml' or 'libm');
+  it is part of the step's key.
+
+state = per actuator k: the membership centres (2 inputs x 2 MFs), then the widths (same
+layout), then the consequents (4 rules x (a, b, c)): 60 values, in the layout of
+``ANFIS.centre``, ``ANFIS.width`` and ``ANFIS.conseq`` flattened row-major.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["sync1_step", "sync1_state0", "sync1_constants", "svml_exp", "SYNC1_CONSTANTS",
+           "SYNC1_RECORDS", "NUMPY_EXP"]
+
+#: the numbers of a SYNC1 step, in the order of the constants vector
+SYNC1_CONSTANTS = ("fuzzy_gain_times_N", "e_scale", "de_scale", "Kb", "gear_ratio",
+                   "eps_scale", "anfis_gain_V", "lr_consequent", "lr_premise", "v_max_V",
+                   "one")
+#: the record of a SYNC1 step: (name, width); ``eps`` is (3, 2) row-major
+SYNC1_RECORDS = (("v_track_V", 3), ("saturated", 3), ("v_sync_V", 3), ("eps", 6),
+                 ("u_sync_V", 3))
+_N_STATE = 12 + 12 + 36
+
+# -- numpy's exp: SVML's __svml_exp8_ha (the data of numpy's wheel, read from the binary) ---
+
+_TOP = [float.fromhex(h) for h in (
+    "0x1.0000000000000p+0", "0x1.0b5586cf9890fp+0", "0x1.172b83c7d517bp+0",
+    "0x1.2387a6e756238p+0", "0x1.306fe0a31b715p+0", "0x1.3dea64c123422p+0",
+    "0x1.4bfdad5362a27p+0", "0x1.5ab07dd485429p+0", "0x1.6a09e667f3bcdp+0",
+    "0x1.7a11473eb0187p+0", "0x1.8ace5422aa0dbp+0", "0x1.9c49182a3f090p+0",
+    "0x1.ae89f995ad3adp+0", "0x1.c199bdd85529cp+0", "0x1.d5818dcfba487p+0",
+    "0x1.ea4afa2a490dap+0")]  # 2^(j/16) rounded
+_TAIL = [float.fromhex(h) for h in (
+    "0x0.0p+0", "0x1.79aa65d837b6dp-54", "-0x1.01b15eaa59348p-55", "0x1.68efde3a8a894p-54",
+    "0x1.34d754db0abb6p-55", "0x1.59f48a72a4c6dp-55", "0x1.690cebb7aafb0p-56",
+    "0x1.063e1e21c5409p-54", "-0x1.3b3efbf5e2228p-54", "-0x1.b32dcb94da51dp-56",
+    "0x1.db72fc1f0eab4p-55", "0x1.1affc2b91ce27p-56", "0x1.c1a7792cb3387p-55",
+    "0x1.36eae30af0cb3p-56", "0x1.4a385a63d07a7p-56", "-0x1.ff7128fd391f0p-55")]
+_INV_LN2 = float.fromhex("0x1.71547652b82fep+0")
+_LN2_HI = float.fromhex("0x1.62e42fefa39efp-1")
+_LN2_LO = float.fromhex("0x1.abc9e3b39803fp-56")
+_A = [float.fromhex(h) for h in (  # exp(r) - 1 = r (A0 + A1 r + ... + A5 r^5)
+    "0x1.fffffffffff70p-1", "0x1.000000000d008p-1", "0x1.5555553939732p-3",
+    "0x1.55557242d68fep-5", "0x1.1101cbbc265c0p-7", "0x1.7411836940c04p-10")]
+#: |x| from which SVML leaves the main path for its scalar "rare" routine
+_RARE = float.fromhex("0x1.61da04cbafe44p+9")  # 707.7
+_SPLIT = 134217729.0  # 2^27 + 1 (Veltkamp)
+
+
+class _Ops:
+    """The few operations :func:`svml_exp` needs beyond + - * /, for numpy or CasADi."""
+
+    def __init__(self, floor, where, fabs, exp, pow2):
+        self.floor, self.where, self.fabs, self.exp, self.pow2 = floor, where, fabs, exp, pow2
+
+
+NUMPY_OPS = _Ops(np.floor, np.where, np.abs, lambda x: np.vectorize(math.exp)(x),
+                 lambda m: np.ldexp(1.0, np.asarray(m).astype(int)))
+
+
+def _casadi_ops():
+    import casadi as ca
+
+    return _Ops(ca.floor, ca.if_else, ca.fabs, ca.exp, lambda m: 2.0 ** m)
+
+
+def _split(a, one):
+    t = (_SPLIT * a) * one
+    hi = (t - (t - a) * one) * one
+    return hi, (a - hi) * one
+
+
+def _two_prod(a, b, one, b_split=None):
+    """(p, e) with p = fl(a b) and p + e = a b exactly (Dekker; no FMA)."""
+    p = (a * b) * one
+    ah, al = _split(a, one)
+    bh, bl = b_split if b_split is not None else _split(b, one)
+    e = (((ah * bh - p) * one + ah * bl) * one + al * bh) * one + al * bl
+    return p, e * one
+
+
+def _two_sum(a, b, one):
+    """(s, t) with s = fl(a + b) and s + t = a + b exactly (Knuth)."""
+    s = (a + b) * one
+    bb = (s - a) * one
+    return s, ((a - (s - bb) * one) * one + (b - bb) * one) * one
+
+
+def _const_split(c):
+    hi = (_SPLIT * c) - ((_SPLIT * c) - c)
+    return hi, c - hi
+
+
+def _fma(a, b, c, one, b_split=None):
+    """fl(a b + c) with one rounding, emulated: a b + c = s + t + e exactly, returned as
+    fl(s + fl(t + e)).  Exact unless s + (t + e) lies within 2^-53 relative of a midpoint
+    between two doubles while t + e is inexact (a double rounding; not met in 10^7 random
+    arguments of :func:`svml_exp`, see the tests)."""
+    p, e = _two_prod(a, b, one, b_split)
+    s, t = _two_sum(p, c, one)
+    return s + (t + e) * one
+
+
+def svml_exp(x, one=1.0, ops=NUMPY_OPS):
+    """``__svml_exp8_ha(x)`` (numpy's float64 exp with AVX512-SKX), in float64 operations.
+
+    ``one`` is 1.0; CasADi gets it as a symbol, so that it cannot simplify the error-free
+    transformations away ((a + b) - a is not b in floating point).  Arguments with
+    |x| >= 707.7 (results below 1e-307 or above 1e307) take SVML's scalar rare path, here
+    libm's exp (equal to it there as far as tested, not proved)."""
+    # N = x / ln 2 rounded towards zero on the grid 1/16 (vfmadd {rz} with a shifter
+    # 1.5 2^48): floor of the exact product, 16 x / ln2 = y + ey
+    p, err = _two_prod(x, _INV_LN2, one, _const_split(_INV_LN2))
+    y, ey = 16.0 * p, 16.0 * err
+    fy = ops.floor(y)
+    n16 = fy - ops.where(y == fy, ops.where(ey < 0.0, 1.0, 0.0), 0.0)
+    m = ops.floor(n16 / 16.0)
+    j = n16 - 16.0 * m  # 0 .. 15, the table index
+    top, tail = 0.0, 0.0
+    for i in range(16):
+        top = top + ops.where(j == i, _TOP[i], 0.0)
+        tail = tail + ops.where(j == i, _TAIL[i], 0.0)
+    n = n16 / 16.0
+    r = _fma(-n, _LN2_HI, x, one, _const_split(_LN2_HI))  # vfnmadd: x - n ln2_hi
+    r = _fma(-n, _LN2_LO, r, one, _const_split(_LN2_LO))
+    r2 = r * r
+    p45 = _fma(r, _A[5], _A[4], one, _const_split(_A[5]))
+    p23 = _fma(r, _A[3], _A[2], one, _const_split(_A[3]))
+    p01 = _fma(r, _A[1], _A[0], one, _const_split(_A[1]))
+    poly = _fma(r2, p45, p23, one)
+    poly = _fma(r2, poly, p01, one)
+    q = _fma(poly, r, tail, one)
+    res = _fma(top, q, top, one)
+    # vscalef: res 2^floor(n) = res 2^m, exact for |x| < 707.7 (m >= -1022, res in [1, 2))
+    out = res * ops.pow2(ops.where(ops.fabs(x) >= _RARE, 0.0, m))
+    return ops.where(ops.fabs(x) >= _RARE, ops.exp(x), out)
+
+
+def _probe_numpy_exp() -> str:
+    """Which exp numpy computes for float64 arrays here: 'svml' when it is
+    :func:`svml_exp` on a few thousand arguments where SVML and libm differ, else 'libm'
+    (numpy without AVX512-SKX or SVML calls libm's exp)."""
+    rng = np.random.default_rng(20261213)
+    x = np.concatenate([rng.uniform(-20.0, 0.0, 4000), rng.uniform(-1.0, 1.0, 1000),
+                        -0.5 * rng.uniform(0.0, 5.0, 1000) ** 2])
+    ours = np.exp(x)
+    if np.array_equal(ours, svml_exp(x)):
+        return "svml"
+    return "libm"
+
+
+#: the exp of numpy's float64 arrays on this machine: 'svml' or 'libm'
+NUMPY_EXP = _probe_numpy_exp()
+
+
+# -- the state, the constants, the step --------------------------------------------------------
+
+def sync1_state0(anfis_settings) -> np.ndarray:
+    """The ANFIS's state after ``reset`` in the layout of :func:`sync1_step`."""
+    from .anfis import ANFIS
+
+    net = ANFIS(anfis_settings)
+    return np.concatenate([net.centre.ravel(), net.width.ravel(), net.conseq.ravel()])
+
+
+def sync1_constants(fuzzy, anfis_settings, v_max_V) -> np.ndarray:
+    """The numbers of a SYNC1 step (:data:`SYNC1_CONSTANTS`) from a :class:`FuzzyPD`
+    ``fuzzy`` (its gain as it computes it) and the ANFIS settings."""
+    a = anfis_settings
+    return np.array([fuzzy.gain * fuzzy.gear_ratio, fuzzy.s.e_scale, fuzzy.s.de_scale,
+                     fuzzy.m.Kb, fuzzy.gear_ratio, a.eps_scale, a.gain_V, a.lr_consequent,
+                     a.lr_premise, v_max_V, 1.0], dtype=float)
+
+
+def _tri3(x, ca):
+    x = ca.fmin(ca.fmax(x, -1.0), 1.0)
+    return [ca.fmax(-x, 0.0), 1.0 - ca.fabs(x), ca.fmax(x, 0.0)]
+
+
+def _fuzzy(ref, meas, q, feedforward, ca):
+    """:meth:`FuzzyPD.voltage` per actuator."""
+    gain_n, e_scale, de_scale, kb, N = (q[i] for i in range(5))
+    v = []
+    for k in range(3):
+        e, de = ref[k] - meas[k], ref[3 + k] - meas[3 + k]
+        mu_e = _tri3((e / N) / e_scale, ca)
+        mu_d = _tri3((de / N) / de_scale, ca)
+        out = 0.0
+        for i in range(3):  # einsum's order: from 0, i outer, j inner
+            for j in range(3):
+                c = min(max((i - 1 + j - 1) / 2.0, -1.0), 1.0)  # the rule table
+                out = out + (mu_e[i] * mu_d[j]) * c
+        vk = gain_n * out
+        if feedforward:
+            vk = vk + kb * ref[3 + k]
+        v.append(vk)
+    return v
+
+
+def _anfis(state, e, q, premise, exp_impl, ca):
+    """:meth:`ANFIS.step`: (u (3), eps (3 x 2), next state (60))."""
+    from .pidnn import OTHERS
+
+    eps_scale, gain, lr_c, lr_p, one = q[5], q[6], q[7], q[8], q[10]
+    ops = _casadi_ops()
+    exp = (lambda v: svml_exp(v, one, ops)) if exp_impl == "svml" else ca.exp
+    centre = [[[state[4 * k + 2 * j + a] for a in range(2)] for j in range(2)]
+              for k in range(3)]
+    width = [[[state[12 + 4 * k + 2 * j + a] for a in range(2)] for j in range(2)]
+             for k in range(3)]
+    conseq = [[[state[24 + 12 * k + 3 * r + i] for i in range(3)] for r in range(4)]
+              for k in range(3)]
+    rules = [(0, 0), (0, 1), (1, 0), (1, 1)]
+    u_all, eps_all, c_next, w_next, a_next = [], [], [], [], []
+    for k, (m, n) in enumerate(OTHERS.tolist()):
+        eps = [e[k] - e[m], e[k] - e[n]]
+        x = [ca.fmin(ca.fmax(v / eps_scale, -4.0), 4.0) for v in eps]
+        c, w, cq = centre[k], width[k], conseq[k]
+        z = [[(x[j] - c[j][a]) / w[j][a] for a in range(2)] for j in range(2)]
+        mu = [[exp(-0.5 * (z[j][a] * z[j][a])) for a in range(2)] for j in range(2)]
+        wr = [mu[0][a] * mu[1][b] for a, b in rules]
+        total = ((wr[0] + wr[1]) + wr[2]) + wr[3]
+        safe = ca.fmax(total, 1e-300)
+        wbar = [ca.if_else(total > 1e-300, v / safe, 0.25) for v in wr]
+        f = [(cq[r][0] * x[0] + cq[r][1] * x[1]) + cq[r][2] for r in range(4)]
+        u_norm = (((wbar[0] * f[0]) + wbar[1] * f[1]) + wbar[2] * f[2]) + wbar[3] * f[3]
+        u = gain * u_norm
+        g = -(x[0] + x[1])
+        phi = [x[0], x[1], 1.0]
+        lg = lr_c * g
+        a_next.append([cq[r][i] - (lg * wbar[r]) * phi[i] for r in range(4) for i in range(3)])
+        if premise:
+            D = [[(f[2 * a + b] - u_norm) / safe for b in range(2)] for a in range(2)]
+            du_dmu = [[D[a][0] * mu[1][0] + D[a][1] * mu[1][1] for a in range(2)],
+                      [D[0][b] * mu[0][0] + D[1][b] * mu[0][1] for b in range(2)]]
+            pg = lr_p * g
+            grad = [[((pg * du_dmu[j][a]) * mu[j][a]) / w[j][a] for a in range(2)]
+                    for j in range(2)]
+            c_next.append([c[j][a] - grad[j][a] * z[j][a] for j in range(2) for a in range(2)])
+            w_next.append([ca.fmax(w[j][a] - grad[j][a] * (z[j][a] * z[j][a]), 0.05)
+                           for j in range(2) for a in range(2)])
+        else:
+            c_next.append([c[j][a] for j in range(2) for a in range(2)])
+            w_next.append([w[j][a] for j in range(2) for a in range(2)])
+        u_all.append(u)
+        eps_all += eps
+    nxt = [v for blk in (c_next, w_next, a_next) for row in blk for v in row]
+    return u_all, eps_all, nxt
+
+
+def sync1_step(feedforward: bool, premise: bool, exp_impl: str):
+    """SYNC1: the fuzzy PD tracking law plus the ANFIS on the joint errors, saturated.
+
+    ``feedforward``: the fuzzy law's back-EMF feedforward; ``premise``: the ANFIS learns
+    its membership functions (``lr_premise`` non-zero); ``exp_impl``: numpy's exp,
+    'svml' or 'libm' (:data:`NUMPY_EXP`)."""
+    import casadi as ca
+
+    state, ref = ca.SX.sym("state", _N_STATE), ca.SX.sym("reference", 9)
+    meas, q = ca.SX.sym("measurement", 9), ca.SX.sym("constants", len(SYNC1_CONSTANTS))
+    v_track = _fuzzy(ref, meas, q, feedforward, ca)
+    N, v_max = q[4], q[9]
+    e = [(ref[i] - meas[i]) / N for i in range(3)]  # joint errors
+    u, eps, nxt = _anfis(state, e, q, premise, exp_impl, ca)
+    v_track, v_sync = ca.vertcat(*v_track), ca.vertcat(*u) * N
+    v = v_track + v_sync
+    record = ca.vertcat(v_track, ca.fabs(v) > v_max, v_sync, *eps, *u)
+    return ca.Function("sync1_step", [state, ref, meas, q],
+                       [ca.fmin(ca.fmax(v, -v_max), v_max), ca.vertcat(*nxt), record],
+                       ["state", "reference", "measurement", "constants"],
+                       ["voltage", "state_next", "record"])
