@@ -19,6 +19,10 @@ and the Python steps agree bitwise:
   says, from a probe of numpy at import, which exp this numpy computes ('svml' or 'libm');
   it is part of the step's key.
 
+The one known way to part from the Python steps: an ANFIS membership below 1e-307 (an
+input more than 37.6 widths from a centre; the paper's settings never come near) is libm's
+exp, one ulp off numpy's on about 2 in 10^4 such values (:func:`svml_exp`).
+
 state = per actuator k: the membership centres (2 inputs x 2 MFs), then the widths (same
 layout), then the consequents (4 rules x (a, b, c)): 60 values, in the layout of
 ``ANFIS.centre``, ``ANFIS.width`` and ``ANFIS.conseq`` flattened row-major.
@@ -75,7 +79,15 @@ class _Ops:
         self.floor, self.where, self.fabs, self.exp, self.pow2 = floor, where, fabs, exp, pow2
 
 
-NUMPY_OPS = _Ops(np.floor, np.where, np.abs, lambda x: np.vectorize(math.exp)(x),
+def _libm_exp(x: float) -> float:
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return math.inf
+
+
+#: the operations for numpy arrays (``exp``: libm's, elementwise)
+NUMPY_OPS = _Ops(np.floor, np.where, np.abs, np.vectorize(_libm_exp, otypes=[float]),
                  lambda m: np.ldexp(1.0, np.asarray(m).astype(int)))
 
 
@@ -127,8 +139,9 @@ def svml_exp(x, one=1.0, ops=NUMPY_OPS):
 
     ``one`` is 1.0; CasADi gets it as a symbol, so that it cannot simplify the error-free
     transformations away ((a + b) - a is not b in floating point).  Arguments with
-    |x| >= 707.7 (results below 1e-307 or above 1e307) take SVML's scalar rare path, here
-    libm's exp (equal to it there as far as tested, not proved)."""
+    |x| >= 707.7 (results below 1e-307 or above 1e307) take SVML's scalar "rare" routine,
+    which is not emulated: libm's exp instead, which differs from it by one ulp on about
+    2 in 10^4 of those arguments (tested)."""
     # N = x / ln 2 rounded towards zero on the grid 1/16 (vfmadd {rz} with a shifter
     # 1.5 2^48): floor of the exact product, 16 x / ln2 = y + ey
     p, err = _two_prod(x, _INV_LN2, one, _const_split(_INV_LN2))
@@ -159,18 +172,23 @@ def svml_exp(x, one=1.0, ops=NUMPY_OPS):
 
 def _probe_numpy_exp() -> str:
     """Which exp numpy computes for float64 arrays here: 'svml' when it is
-    :func:`svml_exp` on a few thousand arguments where SVML and libm differ, else 'libm'
-    (numpy without AVX512-SKX or SVML calls libm's exp)."""
+    :func:`svml_exp` on 6000 arguments (on about 300 of which SVML and libm differ),
+    'libm' when it is libm's exp (numpy without AVX512-SKX or without SVML), else
+    'other'."""
     rng = np.random.default_rng(20261213)
     x = np.concatenate([rng.uniform(-20.0, 0.0, 4000), rng.uniform(-1.0, 1.0, 1000),
                         -0.5 * rng.uniform(0.0, 5.0, 1000) ** 2])
     ours = np.exp(x)
     if np.array_equal(ours, svml_exp(x)):
         return "svml"
-    return "libm"
+    if np.array_equal(ours, NUMPY_OPS.exp(x)):
+        return "libm"
+    return "other"
 
 
-#: the exp of numpy's float64 arrays on this machine: 'svml' or 'libm'
+#: the exp of numpy's float64 arrays on this machine: 'svml' (SVML's kernel, emulated),
+#: 'libm' or 'other' (neither: the step then uses libm's exp, and the compiled loop agrees
+#: with the Python steps to rounding only)
 NUMPY_EXP = _probe_numpy_exp()
 
 
@@ -273,8 +291,8 @@ def sync1_step(feedforward: bool, premise: bool, exp_impl: str):
     """SYNC1: the fuzzy PD tracking law plus the ANFIS on the joint errors, saturated.
 
     ``feedforward``: the fuzzy law's back-EMF feedforward; ``premise``: the ANFIS learns
-    its membership functions (``lr_premise`` non-zero); ``exp_impl``: numpy's exp,
-    'svml' or 'libm' (:data:`NUMPY_EXP`)."""
+    its membership functions (``lr_premise`` non-zero); ``exp_impl``: numpy's exp
+    (:data:`NUMPY_EXP`; 'svml' is :func:`svml_exp`, anything else libm's exp)."""
     import casadi as ca
 
     state, ref = ca.SX.sym("state", _N_STATE), ca.SX.sym("reference", 9)
