@@ -304,7 +304,7 @@ class PaperLaw:
         from . import symbolic_anfis as sa
 
         fz, an = self.settings.fuzzy, self.settings.anfis
-        structure = (fz.feedforward, bool(an.lr_premise), sa.NUMPY_EXP)
+        structure = (bool(fz.feedforward), bool(an.lr_premise), sa.NUMPY_EXP)
         fuzzy = FuzzyPD(context.motor, fz, context.gear_ratio)
         return SymbolicLaw(build=functools.partial(sa.sync1_step, *structure),
                            key=("SYNC1", *structure), state0=sa.sync1_state0(an),
