@@ -21,6 +21,10 @@ ANFIS compensator (per actuator k, first-order Sugeno)
     with the plant sensitivity taken as d eps_j / d u_k = -1 (more voltage reduces the own
     error): consequents with ``lr_consequent``, membership centres and widths with
     ``lr_premise``.
+
+The engine's compiled loop runs SYNC1 through :mod:`.symbolic_anfis`, which repeats the
+arithmetic below in numpy's order (summation orders, numpy's exp): a change here needs the
+same change there (``tests/test_sync1_symbolic.py`` checks that the two agree bitwise).
 """
 
 from __future__ import annotations

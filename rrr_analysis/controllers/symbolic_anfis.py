@@ -98,6 +98,7 @@ def _casadi_ops():
 
 
 def _split(a, one):
+    """(hi, lo), a = hi + lo with 26-bit halves (Veltkamp)."""
     t = (_SPLIT * a) * one
     hi = (t - (t - a) * one) * one
     return hi, (a - hi) * one
