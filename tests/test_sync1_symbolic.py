@@ -15,12 +15,12 @@ svml_only = pytest.mark.skipif(NUMPY_EXP != "svml", reason="numpy's exp is not S
 
 
 def _exp_arguments(n, seed):
-    """Arguments of SVML's main path, |x| < 707.7."""
+    """Arguments of SVML's main path (|x| < 707.7), and a few of its rare one."""
     rng = np.random.default_rng(seed)
     return np.concatenate([
         -0.5 * rng.uniform(0.0, 37.6, n) ** 2,  # the ANFIS's arguments, -z^2 / 2
         rng.uniform(-1e-3, 0.0, n), rng.uniform(-707.7, 707.7, n),
-        rng.uniform(-1e-15, 1e-15, n // 10), [0.0, -0.0, 1e-300, -707.69]])
+        rng.uniform(-1e-15, 1e-15, n // 10), [0.0, -0.0, 1e-300, -707.69, -720.0, -745.0]])
 
 
 @svml_only
@@ -32,15 +32,18 @@ def test_svml_exp_is_numpys_exp():
 
 
 @svml_only
-def test_svml_exps_rare_range_is_libms_to_one_ulp():
-    """|x| >= 707.7 (results below 1e-307 or above 1e307): SVML's scalar routine, which the
-    step does not emulate (libm's exp instead): a few in 10^4 differ, by one ulp."""
-    x = np.random.default_rng(3).uniform(-745.2, -707.7, 200_000)
-    x = np.concatenate([x, -x[x > -709.78], [-707.7, -745.13, -800.0, 710.0]])
-    with np.errstate(over="ignore"):
-        diff = np.abs(svml_exp(x).view(np.int64) - np.exp(x).view(np.int64))
-    assert diff.max() <= 1
-    assert np.count_nonzero(diff) < 1e-3 * len(x)
+def test_svml_exps_rare_range_is_numpys_exp():
+    """|x| >= 707.7 (results below 1e-307 or above 1e307): SVML's scalar routine (libm's exp
+    differs from it on about 2 in 10^4 of these arguments, by one ulp)."""
+    x = np.random.default_rng(3).uniform(-746.0, -707.6, 400_000)
+    x = np.concatenate([x, -x[x > -709.8], [-707.7, -708.3964185322641, -745.1332191019411,
+                                            -745.14, -800.0, 709.782712893384, 710.0,
+                                            -np.inf, np.inf]])
+    with np.errstate(over="ignore", invalid="ignore"):
+        ours, theirs = svml_exp(x), np.exp(x)
+        libm = symbolic_anfis.NUMPY_OPS.exp(x)
+    assert_array_equal(ours.view(np.int64), theirs.view(np.int64))
+    assert np.count_nonzero(libm != theirs) > 10  # the emulation is needed here too
 
 
 @svml_only

@@ -19,10 +19,6 @@ and the Python steps agree bitwise:
   says, from a probe of numpy at import, which exp this numpy computes ('svml' or 'libm');
   it is part of the step's key.
 
-The one known way to part from the Python steps: an ANFIS membership below 1e-307 (an
-input more than 37.6 widths from a centre; the paper's settings never come near) is libm's
-exp, one ulp off numpy's on about 2 in 10^4 such values (:func:`svml_exp`).
-
 state = per actuator k: the membership centres (2 inputs x 2 MFs), then the widths (same
 layout), then the consequents (4 rules x (a, b, c)): 60 values, in the layout of
 ``ANFIS.centre``, ``ANFIS.width`` and ``ANFIS.conseq`` flattened row-major.
@@ -70,6 +66,62 @@ _A = [float.fromhex(h) for h in (  # exp(r) - 1 = r (A0 + A1 r + ... + A5 r^5)
 #: |x| from which SVML leaves the main path for its scalar "rare" routine
 _RARE = float.fromhex("0x1.61da04cbafe44p+9")  # 707.7
 _SPLIT = 134217729.0  # 2^27 + 1 (Veltkamp)
+
+# SVML's scalar routine for |x| >= 707.7 (__svml_dexp_ha_cout_rare_internal): k = rint(64 x /
+# ln 2) by a shifter, no FMA, 2^(k/64) from a table of 64 (high, low) pairs, the scale built
+# in the exponent bits (here exact products by powers of two)
+_R = {name: float.fromhex(h) for name, h in (
+    ("inv_ln2_64", "0x1.71547652b82fep+6"), ("shift", "0x1.8000000000000p+52"),
+    ("c2", "0x1.0000000000000p-1"), ("c3", "0x1.55555555548f8p-3"),
+    ("c4", "0x1.5555555558fccp-5"), ("c5", "0x1.111123aaf20d3p-7"),
+    ("c6", "0x1.6c16a1c2a3ffdp-10"), ("over", "0x1.62e42fefa39efp+9"),
+    ("subnormal", "-0x1.6232bdd7abcd2p+9"), ("under", "-0x1.74910d52d3051p+9"),
+    ("ln2_64_hi", "0x1.62e42fefa0000p-7"), ("ln2_64_lo", "0x1.cf79abc9e3b3ap-46"),
+    ("split", "0x1.8000000000000p+32"))}
+_RARE_TABLE = [float.fromhex(h) for h in (  # (2^(j/64) high, low) pairs, j = 0 .. 63
+    "0x1.0000000000000p+0", "0x0.0p+0", "0x1.02c9a3e778061p+0", "-0x1.160139cd8dc5dp-56",
+    "0x1.059b0d3158574p+0", "0x1.cd2523567f613p-55", "0x1.0874518759bc8p+0",
+    "0x1.0f74e61e6c861p-57", "0x1.0b5586cf9890fp+0", "0x1.79aa65d837b6dp-54",
+    "0x1.0e3ec32d3d1a2p+0", "0x1.ebe3d702f9cd1p-60", "0x1.11301d0125b51p+0",
+    "-0x1.556522a2fbd0ep-54", "0x1.1429aaea92de0p+0", "-0x1.1c923b9d5f416p-54",
+    "0x1.172b83c7d517bp+0", "-0x1.01b15eaa59348p-55", "0x1.1a35beb6fcb75p+0",
+    "0x1.b898c3f1353bfp-55", "0x1.1d4873168b9aap+0", "0x1.aecf73e3a2f60p-54",
+    "0x1.2063b88628cd6p+0", "0x1.a6f4144a6c38dp-55", "0x1.2387a6e756238p+0",
+    "0x1.68efde3a8a894p-54", "0x1.26b4565e27cddp+0", "0x1.0472b981fe7f2p-55",
+    "0x1.29e9df51fdee1p+0", "0x1.2f7e16d09ab31p-55", "0x1.2d285a6e4030bp+0",
+    "0x1.b3782720c0ab4p-55", "0x1.306fe0a31b715p+0", "0x1.34d754db0abb6p-55",
+    "0x1.33c08b26416ffp+0", "0x1.fdd395dd3f84ap-55", "0x1.371a7373aa9cbp+0",
+    "-0x1.24aedcc4b5068p-54", "0x1.3a7db34e59ff7p+0", "-0x1.1d1e83e9436d2p-56",
+    "0x1.3dea64c123422p+0", "0x1.59f48a72a4c6dp-55", "0x1.4160a21f72e2ap+0",
+    "-0x1.8a78f4817895bp-58", "0x1.44e086061892dp+0", "0x1.363ed60c2ac11p-59",
+    "0x1.486a2b5c13cd0p+0", "0x1.ecce1daa10379p-57", "0x1.4bfdad5362a27p+0",
+    "0x1.690cebb7aafb0p-56", "0x1.4f9b2769d2ca7p+0", "-0x1.f94340071a38ep-55",
+    "0x1.5342b569d4f82p+0", "-0x1.8dec6bd0f385fp-56", "0x1.56f4736b527dap+0",
+    "0x1.3350518fdd78ep-54", "0x1.5ab07dd485429p+0", "0x1.063e1e21c5409p-54",
+    "0x1.5e76f15ad2148p+0", "0x1.432e62b64c035p-54", "0x1.6247eb03a5585p+0",
+    "-0x1.c33c53bef4da8p-55", "0x1.6623882552225p+0", "-0x1.3cedd78565858p-54",
+    "0x1.6a09e667f3bcdp+0", "-0x1.3b3efbf5e2228p-54", "0x1.6dfb23c651a2fp+0",
+    "-0x1.367efb86da9eep-57", "0x1.71f75e8ec5f74p+0", "-0x1.81f647e5a3ecfp-56",
+    "0x1.75feb564267c9p+0", "-0x1.619321e55e68ap-55", "0x1.7a11473eb0187p+0",
+    "-0x1.b32dcb94da51dp-56", "0x1.7e2f336cf4e62p+0", "0x1.5ebe1abd66c55p-57",
+    "0x1.82589994cce13p+0", "-0x1.369b6f13b3734p-54", "0x1.868d99b4492edp+0",
+    "-0x1.4d450d872576ep-54", "0x1.8ace5422aa0dbp+0", "0x1.db72fc1f0eab4p-55",
+    "0x1.8f1ae99157736p+0", "0x1.bf68359f35f44p-56", "0x1.93737b0cdc5e5p+0",
+    "-0x1.da9b88b6c1e29p-58", "0x1.97d829fde4e50p+0", "-0x1.2434322f4f9aap-54",
+    "0x1.9c49182a3f090p+0", "0x1.1affc2b91ce27p-56", "0x1.a0c667b5de565p+0",
+    "-0x1.7c50422622263p-55", "0x1.a5503b23e255dp+0", "-0x1.1bbd1d3bcbb15p-54",
+    "0x1.a9e6b5579fdbfp+0", "0x1.469846e735ab3p-55", "0x1.ae89f995ad3adp+0",
+    "0x1.c1a7792cb3387p-55", "0x1.b33a2b84f15fbp+0", "-0x1.5c3d956dcaebap-58",
+    "0x1.b7f76f2fb5e47p+0", "-0x1.8d6f438ad9334p-57", "0x1.bcc1e904bc1d2p+0",
+    "0x1.4ffd70a5fddcdp-56", "0x1.c199bdd85529cp+0", "0x1.36eae30af0cb3p-56",
+    "0x1.c67f12e57d14bp+0", "0x1.4e08fd10959acp-55", "0x1.cb720dcef9069p+0",
+    "0x1.76b2c6c921968p-57", "0x1.d072d4a07897cp+0", "-0x1.fad5d3ffffa6fp-55",
+    "0x1.d5818dcfba487p+0", "0x1.4a385a63d07a7p-56", "0x1.da9e603db3285p+0",
+    "0x1.e5a50d5c192acp-55", "0x1.dfc97337b9b5fp+0", "-0x1.2d52107b43e1fp-55",
+    "0x1.e502ee78b3ff6p+0", "0x1.4b604603a88d3p-56", "0x1.ea4afa2a490dap+0",
+    "-0x1.ff7128fd391f0p-55", "0x1.efa1bee615a27p+0", "0x1.ec3bc41aa2008p-55",
+    "0x1.f50765b6e4540p+0", "0x1.a64a931d185eep-55", "0x1.fa7c1819e90d8p+0",
+    "0x1.7893b4d91cd9dp-56",)]
 
 
 class _Ops:
@@ -135,14 +187,48 @@ def _fma(a, b, c, one, b_split=None):
     return s + (t + e) * one
 
 
+def _svml_exp_rare(x, one, ops):
+    """SVML's scalar routine (|x| >= 707.7, finite x)."""
+    R = _R
+    t = (R["inv_ln2_64"] * x + R["shift"]) * one
+    k = (t - R["shift"]) * one  # rint(64 x / ln 2)
+    m = ops.floor(k / 64.0)
+    j = k - 64.0 * m
+    hi, lo = 0.0, 0.0
+    for i in range(64):
+        hi = hi + ops.where(j == i, _RARE_TABLE[2 * i], 0.0)
+        lo = lo + ops.where(j == i, _RARE_TABLE[2 * i + 1], 0.0)
+    r = (x - k * R["ln2_64_hi"]) - k * R["ln2_64_lo"]
+    p = R["c6"] * r
+    for c in ("c5", "c4", "c3", "c2"):
+        p = (p + R[c]) * r
+    p = (((p * r) + r) + lo) * hi
+    # a normal result: (hi + p) 2^m, the scale split in two beyond the exponent range
+    big = m + 1023.0 > 2046.0
+    normal = ((p + hi) * ops.pow2(ops.where(big, m - 1.0, m))) * ops.where(big, 2.0, 1.0)
+    # a subnormal one: scaled by 2^(m + 60), then 2^-60, with a split of the sum when the
+    # exponent field m + 1083 exceeds 50
+    s = ops.pow2(ops.where(x < R["subnormal"], m + 60.0, 0.0))
+    ps, hs = p * s, s * hi
+    ys = hs + ps
+    err = ((hs - ys) * one + ps) * one
+    c = (ys * R["split"]) * one
+    top = ((ys + c) * one - c) * one
+    rest = ((ys - top) * one + err) * one
+    tiny = 2.0 ** -60
+    sub = ops.where(m + 1083.0 > 50.0, top * tiny + rest * tiny, ys * tiny)
+    out = ops.where(x < R["subnormal"], sub, normal)
+    out = ops.where(x < R["under"], 0.0, out)
+    return ops.where(x > R["over"], math.inf, out)
+
+
 def svml_exp(x, one=1.0, ops=NUMPY_OPS):
     """``__svml_exp8_ha(x)`` (numpy's float64 exp with AVX512-SKX), in float64 operations.
 
     ``one`` is 1.0; CasADi gets it as a symbol, so that it cannot simplify the error-free
     transformations away ((a + b) - a is not b in floating point).  Arguments with
-    |x| >= 707.7 (results below 1e-307 or above 1e307) take SVML's scalar "rare" routine,
-    which is not emulated: libm's exp instead, which differs from it by one ulp on about
-    2 in 10^4 of those arguments (tested)."""
+    |x| >= 707.7 (results below 1e-307 or above 1e307) take SVML's scalar "rare" routine
+    (:func:`_svml_exp_rare`), as in SVML."""
     # N = x / ln 2 rounded towards zero on the grid 1/16 (vfmadd {rz} with a shifter
     # 1.5 2^48): floor of the exact product, 16 x / ln2 = y + ey
     p, err = _two_prod(x, _INV_LN2, one, _const_split(_INV_LN2))
@@ -168,7 +254,7 @@ def svml_exp(x, one=1.0, ops=NUMPY_OPS):
     res = _fma(top, q, top, one)
     # vscalef: res 2^floor(n) = res 2^m, exact for |x| < 707.7 (m >= -1022, res in [1, 2))
     out = res * ops.pow2(ops.where(ops.fabs(x) >= _RARE, 0.0, m))
-    return ops.where(ops.fabs(x) >= _RARE, ops.exp(x), out)
+    return ops.where(ops.fabs(x) >= _RARE, _svml_exp_rare(x, one, ops), out)
 
 
 def _probe_numpy_exp() -> str:
