@@ -432,8 +432,12 @@ class DecoupledPlant(Plant):
         """Exact ZOH discretization (Ad, Bd) (cached per period)."""
         key = ("zoh", float(dt_s))
         if key not in self._cache:
-            jac = _jacobians(self, np.zeros(self.nx), np.zeros(self.nu))
-            A, B = jac["A"], jac["B"]
+            # A and B straight from the right-hand side's expressions (linear: no point to
+            # evaluate at), without building the plant's Functions: a mismatch draw needs
+            # only these (bitwise the Jacobians of linearize)
+            xdot, _, _, x, u = _decoupled(self.params, self.gear_ratio,
+                                          self.settings["gravity_m_s2"], self.settings["mode"])
+            A, B = (np.asarray(ca.evalf(ca.jacobian(xdot, v))) for v in (x, u))
             self._cache[key] = _zoh(A, B, dt_s)
         Ad, Bd = self._cache[key]
         return Ad.copy(), Bd.copy()
@@ -452,21 +456,24 @@ class DecoupledPlant(Plant):
     def platform_pose(self, t, theta, pose_ref, recorded=None, solved=None):
         """The forward kinematics of the measured joint angles from the reference poses;
         ``solved``: those rows already solved by :func:`kin.forward_kinematics_rows` (a
-        batch of runs solves them in one call), used where every row converged."""
+        batch of runs solves them in one call)."""
         from .errors import ForwardKinematicsError, SimulationDivergedError
 
         params = self.params
-        try:
-            if solved is not None and np.all(solved[1]):
-                pose = solved[0]
-            else:
-                pose = kin.forward_kinematics(theta, pose_ref, params, compiled=True)
-        except ForwardKinematicsError as exc:
-            k = exc.index or 0
-            raise SimulationDivergedError(
+
+        def left(k):
+            return SimulationDivergedError(
                 t[k], f"the measured joint angles {np.round(theta[k], 6).tolist()} rad "
                       "assemble no platform pose near the reference (the platform left the "
-                      "workspace)") from exc
+                      "workspace)")
+
+        if solved is not None and not np.all(solved[1]):
+            raise left(int(np.argmin(solved[1])))  # the first row that did not converge
+        try:
+            pose = solved[0] if solved is not None else \
+                kin.forward_kinematics(theta, pose_ref, params, compiled=True)
+        except ForwardKinematicsError as exc:
+            raise left(exc.index or 0) from exc
         mode = np.asarray(self.settings["mode"])
         modes = kin.working_mode(pose, theta, params)
         bad = np.flatnonzero(np.any(modes != mode, axis=1))

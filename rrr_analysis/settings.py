@@ -11,6 +11,7 @@ dataclass defaults), with units and ranges from the table below.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -304,7 +305,9 @@ def _all():
 SETTINGS: dict[str, Setting] = _all()
 
 
+@functools.cache
 def _children(prefix):
+    """The settings directly under ``prefix`` by name (read-only: shared by every call)."""
     n = prefix.count(".")  # prefix is "" or ends with a dot
     return {k.split(".")[n]: s for k, s in SETTINGS.items()
             if k.startswith(prefix) and k.count(".") == n}

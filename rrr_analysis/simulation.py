@@ -7,8 +7,8 @@ the sample; propagate the plant exactly (the decoupled motors' ZOH discretizatio
 a compiled fixed-step RK4 integrator (the multibody plant, ``substeps`` per sample).  Laws
 work at the motor shaft (theta_m = N theta); errors are reported at the joints.
 
-When the law and the plant both give their step as a CasADi function (the paper's NONSYNC
-and SYNC2; both plants), the whole loop runs as one compiled ``mapaccum`` of
+When the law and the plant both give their step as a CasADi function (the paper's NONSYNC,
+SYNC1 and SYNC2; both plants), the whole loop runs as one compiled ``mapaccum`` of
 :data:`CHUNK` periods, with bitwise the results of the step-by-step loop
 (``engine='python'``).
 
@@ -258,7 +258,8 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
         ``params``) is the nominal robot, with the scenario's plant model; a string is the
         scenario's setting ``plant`` (the model's name).
     engine : {'auto', 'python'}
-        ``auto``: a law with a symbolic step (:meth:`PaperLaw.symbolic`: NONSYNC and SYNC2)
+        ``auto``: a law with a symbolic step (:meth:`PaperLaw.symbolic`: NONSYNC, SYNC1
+        and SYNC2)
         on a plant with one (both plants) runs as one compiled loop; everything else step
         by step in Python.  ``python``: always step by step.  The two give bitwise the
         same results (tested).

@@ -43,7 +43,7 @@ def assert_same(a, b):
     assert a.metrics() == b.metrics()
 
 
-@pytest.mark.parametrize("law", ["NONSYNC", "SYNC2"])
+@pytest.mark.parametrize("law", ["NONSYNC", "SYNC1", "SYNC2"])
 def test_batch_equals_simulate_bitwise_on_the_decoupled_plant(law):
     # factors down to 0.96: some runs diverge (a true Kb 2 % low destabilizes the SMC)
     scenarios = _draws(24, 0.96, 1.05, duration_s=3.0)
@@ -86,7 +86,7 @@ def test_runs_are_stepped_together(monkeypatch):
 
 def test_laws_without_a_compiled_step_run_one_by_one_with_the_same_results():
     scenarios = _draws(3, 0.98, 1.02, duration_s=0.5)
-    for law in ("SYNC1", "LQR"):
+    for law in ("LQR", "SYNC-LQR"):
         for a, s in zip(rrr.simulate_batch(scenarios, law), scenarios, strict=True):
             assert_same(a, rrr.simulate(s, law))
 

@@ -65,7 +65,7 @@ def default_settings(overrides: dict | None = None) -> dict:
     ValueError
         For an unknown group or setting, or a value its settings class rejects.
     """
-    out = {name: dataclasses.asdict(cls()) for name, cls in SETTINGS_CLASSES.items()}
+    out = {name: dict(values) for name, values in _defaults().items()}
     out["v_max_V"] = 24.0
     for group, values in (overrides or {}).items():
         if group == "v_max_V":
@@ -76,8 +76,22 @@ def default_settings(overrides: dict | None = None) -> dict:
         elif values is not None:
             if not isinstance(values, dict):
                 raise ValueError(f"control.{group} = {values!r}: expected a table of settings")
-            out[group] = dataclasses.asdict(_build(group, {**out[group], **values}))
+            out[group] = _fields(_build(group, {**out[group], **values}))
     return out
+
+
+def _fields(settings) -> dict:
+    """A settings object's fields as a dict: :func:`dataclasses.asdict` of these flat
+    classes (numbers, strings, tuples), a study's thousands of draws at a tenth of its
+    cost."""
+    return {f.name: list(v) if isinstance(v := getattr(settings, f.name), list) else v
+            for f in dataclasses.fields(settings)}
+
+
+@functools.lru_cache(maxsize=1)
+def _defaults() -> dict:
+    """Every settings class's defaults (read-only: callers copy)."""
+    return {name: _fields(cls()) for name, cls in SETTINGS_CLASSES.items()}
 
 
 class Controller:
@@ -188,7 +202,7 @@ class ControlSettings:
 
     def to_dict(self) -> dict:
         """Every setting as a nested dict (the form of :func:`default_settings`)."""
-        out = {name: dataclasses.asdict(getattr(self, name)) for name in SETTINGS_CLASSES}
+        out = {name: _fields(getattr(self, name)) for name in SETTINGS_CLASSES}
         return {"v_max_V": self.v_max_V, **out}
 
     @classmethod
