@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
 
 
 def _band(t):
@@ -309,12 +310,88 @@ def tuned() -> str:
     return "\n".join(rows)
 
 
+def _study(name):
+    """The shipped study ``studies/<name>.toml`` run in memory (bitwise the same on any
+    number of workers)."""
+    from rrr_analysis.study import Study, run_study
+
+    return run_study(Study.from_toml(ROOT / "studies" / f"{name}.toml"), progress=False)
+
+
+def _pct(entry):
+    return f"{100 * entry['success_rate']:.1f} % ({entry['ok']} of {entry['runs']})"
+
+
+def study_grid() -> str:
+    """studies/smc_mismatch_grid.toml: the stability boundary in the true Kb for each true
+    J, against the sampled SMC loop's limit."""
+    res = _study("smc_mismatch_grid")
+    s = res.summary
+    limits = [g["boundaries"][0] for g in s["analytic_boundary"]["at_grid"]
+              if g["boundaries"]]
+    rows = ["| law | stable runs | simulated Kb boundary, every J from 0.5 to 2 (bracket) | "
+            "sampled SMC loop's Kb limit over those J |", "| --- | --- | --- | --- |"]
+    for law, entry in s["laws"].items():
+        found = s["stability"][law]["boundary"]
+        brackets = sorted({tuple(round(v, 6) for v in b["bracket"]) for b in found})
+        text = "; ".join(f"{a:.4g} to {b:.4g}" for a, b in brackets)
+        per_j = f"{len(found)} of {len(res.study.vary[0].grid)} J values"
+        lim = (f"{min(limits):.5f} to {max(limits):.5f}" if law == "NONSYNC" else
+               "(the same SMC)")
+        rows.append(f"| {law} | {_pct(entry)} | {text} ({per_j}) | {lim} |")
+    return "\n".join(rows)
+
+
+def study_montecarlo() -> str:
+    """studies/motor_mismatch_montecarlo.toml: every law's success rate and metric
+    quantiles under random mismatch of every motor parameter."""
+    s = _study("motor_mismatch_montecarlo").summary
+    rows = ["| law | runs that held | RMS platform error, mm: median / 95 % | max after the "
+            "transient, mm: median | RMS sync error, mrad: median | max voltage, V: median |",
+            "| --- | --- | --- | --- | --- | --- |"]
+    for law, entry in s["laws"].items():
+        m = entry["metrics"]
+
+        def q(col, key, scale=1.0, m=m):
+            v = m[col][key]
+            return "-" if v is None else f"{scale * v:.3g}"
+
+        rows.append(f"| {law} | {_pct(entry)} | {q('rms_platform_error_mm', 'median')} / "
+                    f"{q('rms_platform_error_mm', 'q95')} | "
+                    f"{q('max_platform_error_after_transient_mm', 'median')} | "
+                    f"{q('rms_sync_error_rad', 'median', 1e3)} | "
+                    f"{q('max_voltage_V', 'median')} |")
+    return "\n".join(rows)
+
+
+def study_sobol() -> str:
+    """studies/sobol_motor.toml: first-order and total Sobol indices of the RMS platform
+    error and the RMS synchronization error, with their 95 % confidence intervals."""
+    res = _study("sobol_motor")
+    s = res.summary
+    keys = list(res.study.keys)
+    rows = ["| law, metric | " + " | ".join(f"`{k.split('.')[-1]}` S1 / ST" for k in keys)
+            + " |", "| --- | " + " | ".join("---" for _ in keys) + " |"]
+    for law in res.study.laws:
+        for metric in ("rms_platform_error_mm", "rms_sync_error_rad"):
+            idx = s["sobol"][law][metric]
+            if "unavailable" in idx:
+                rows.append(f"| {law}, {metric} | unavailable: {idx['unavailable']} |")
+                continue
+            cells = [f"{idx[k]['S1']:.2f} ± {idx[k]['S1_conf']:.2f} / "
+                     f"{idx[k]['ST']:.2f} ± {idx[k]['ST_conf']:.2f}" for k in keys]
+            rows.append(f"| {law}, `{metric}` | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
 BLOCKS = {"claims": claims, "cases": cases, "multirate": multirate, "nonsync_dt": nonsync_dt,
           "smc_analysis": smc_analysis, "coupling": coupling, "lyapunov": lyapunov,
           "workspace": workspace, "bound": bound, "motion": motion, "feedback": feedback,
-          "tuned": tuned}
+          "tuned": tuned, "study_grid": study_grid, "study_montecarlo": study_montecarlo,
+          "study_sobol": study_sobol}
 #: blocks too slow for the default test run (checked with ``pytest -m slow``)
-SLOW = ("multirate", "bound", "motion", "feedback")
+SLOW = ("multirate", "bound", "motion", "feedback", "study_grid", "study_montecarlo",
+        "study_sobol")
 
 _BLOCK = re.compile(r"<!-- generated: (\w+) -->\n(.*?)<!-- end: \1 -->", re.S)
 

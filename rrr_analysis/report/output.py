@@ -28,7 +28,7 @@ from pathlib import Path
 from .. import _interrupt
 from ..errors import OutputError
 
-__all__ = ["atomic_output", "check_output_folder", "MANIFEST_PREFIX"]
+__all__ = ["atomic_output", "check_output_folder", "check_entries", "MANIFEST_PREFIX"]
 
 MANIFEST_PREFIX = ".rrr_analysis-"
 _TMP_PREFIX = ".rrr_analysis-partial-"
@@ -110,6 +110,23 @@ def _check_names(out: Path, names, manifest: dict, command: str):
                 f"--out {str(out)!r}: {name} exists and is not the one {command} wrote there "
                 f"last (a file of yours, or changed since); move it away or choose another "
                 f"--out: nothing was written")
+
+
+def check_entries(out, command: str, names) -> None:
+    """Check, before any work, that none of ``names`` in ``out`` is an entry that
+    ``command`` did not write there (what :func:`atomic_output` checks again at the end:
+    a command that writes its outputs only after a long computation calls this first).
+
+    Raises
+    ------
+    OutputError
+        Naming the first such entry.
+    """
+    out = check_output_folder(out)
+    if out.is_dir():
+        manifest_file = _manifest_path(out, command)
+        previous = _read_manifest(manifest_file) if manifest_file.exists() else {}
+        _check_names(out, names, previous, command)
 
 
 @contextlib.contextmanager

@@ -236,6 +236,10 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
         raise ConfigError(f"workers = {workers!r}: expected a whole number >= 0 (0: run here)")
     if resume and out is None:
         raise ConfigError("resume: needs the output folder (out) that holds the chunks")
+    if out is not None:  # a file of the user's under an output's name: refused now
+        from ..report.output import check_entries
+
+        check_entries(out, "rrr-sweep", SWEEP_OUTPUTS)
     every = chunks(study)
     store = _ChunkStore(out, study, resume) if out is not None else None
     done = store.done() if store is not None else {}
