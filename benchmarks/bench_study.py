@@ -4,7 +4,8 @@
   mismatch of every motor parameter (NONSYNC, decoupled plant), on one core, timed over
   ``--loop-draws`` draws (per draw: the time of a 1000-draw loop is 1000 times it).
 - ``decoupled``: the same 1000 draws as a study on a LocalCluster of 2 single-threaded
-  workers (the cluster's start counted apart), and serially in this process
+  workers (the cluster's start and a small warm-up study counted apart: the imports and
+  the compiled code, about 2 s), and serially in this process
   (``workers=0``): the ratio to the loop is the target (at least 20x).
 - ``multibody``: 1000 runs of the same study on the multibody plant (target: at most 60 s
   on 2 cores).
@@ -61,14 +62,21 @@ def loop(study, draws_n):
     return (time.perf_counter() - start) / len(draws)
 
 
+def warm(study, **where):
+    """A small study of the same kind first: every process has imported what a study
+    imports and loaded the compiled code (a cluster's first seconds, reported apart)."""
+    small = Study.from_dict({**study.to_dict(), "study": {**study.to_dict()["study"],
+                                                          "n": 8, "chunk_size": 2}})
+    run_study(small, progress=False, **where)
+
+
 def on_cluster(study, workers=2):
     from distributed import Client, LocalCluster
 
     t0 = time.perf_counter()
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster, Client(cluster) as client:
-        client.run(lambda: rrr.simulate(study.base_scenario().replace(duration_s=0.1),
-                                        "NONSYNC"))  # warm: imports and the compiled code
+        warm(study, client=client)
         started = time.perf_counter() - t0
         res = run_study(study, client=client, progress=False)
         rss = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
@@ -91,6 +99,7 @@ def main():
     ok = (res.runs.status == "ok").mean()
     print(f"decoupled study, 1000 runs, 2 workers: {wall:.2f} s (cluster start "
           f"{started:.1f} s apart), {1000 * per_draw / wall:.1f}x the loop; {100 * ok:.0f} % ok")
+    warm(dec, workers=0)
     serial = run_study(dec, workers=0, progress=False)
     print(f"decoupled study, 1000 runs, serial in this process: {serial.elapsed_s:.2f} s, "
           f"{1000 * per_draw / serial.elapsed_s:.1f}x the loop")

@@ -421,6 +421,9 @@ class DecoupledPlant(Plant):
     #: its symbolic step is small enough to expand into scalar expressions (an optimal
     #: control problem over hundreds of intervals then evaluates several times faster)
     expandable = True
+    #: its platform_pose takes rows already solved (``solved``): a batch of runs solves
+    #: their forward kinematics in one call
+    solves_poses_in_batches = True
 
     def rest_state(self, pose) -> np.ndarray:
         """The state at rest (zero rates and currents) with the platform at ``pose``."""

@@ -631,13 +631,16 @@ def _run_steps(sc, law, name, nominal, plant, engine="auto"):
             voltage_sync=v_sync[:periods], disturbance=tau[:periods], saturated=sat[:periods],
             internals=internals, guard_hits=dict(getattr(law, "guard_hits", None) or {}))
 
-    def diverged(k, where):
-        """The error for a divergence found at sample k, carrying the run up to k - 1."""
+    def diverged(k, where, solved=None):
+        """The error for a divergence found at sample k, carrying the run up to k - 1
+        (its poses from the rows of ``solved``, where they were solved already)."""
         exc = SimulationDivergedError(t[k], where)
         if k > 0:
+            args = (t[:k], rec["theta_m"][:k] / N, pose_ref[:k], rec["pose"][:k])
             with contextlib.suppress(SimulationDivergedError):
-                exc.partial = result(k, plant.platform_pose(
-                    t[:k], rec["theta_m"][:k] / N, pose_ref[:k], rec["pose"][:k]))
+                exc.partial = result(k, plant.platform_pose(*args) if solved is None else
+                                     plant.platform_pose(*args, solved=(solved[0][:k],
+                                                                        solved[1][:k])))
         return exc
 
     if fused is not None:  # the whole loop in compiled code, 64 periods per call
@@ -700,14 +703,15 @@ def _run_steps(sc, law, name, nominal, plant, engine="auto"):
     if fused is None:
         _check_records(name, records)
     theta = rec["theta_m"] / N
-    solved = None if plant.measures_pose else (yield _PoseRequest(plant, theta, pose_ref))
+    solved = (yield _PoseRequest(plant, theta, pose_ref)) \
+        if getattr(plant, "solves_poses_in_batches", False) else None
     try:
         if solved is None:
             pose = plant.platform_pose(t, theta, pose_ref, rec["pose"])
         else:
             pose = plant.platform_pose(t, theta, pose_ref, rec["pose"], solved=solved)
     except SimulationDivergedError as exc:
-        raise diverged(int(round(exc.time_s / dt)), exc.where) from exc
+        raise diverged(int(round(exc.time_s / dt)), exc.where, solved) from exc
     return result(n + 1, pose)
 
 

@@ -84,8 +84,13 @@ def _fields(settings) -> dict:
     """A settings object's fields as a dict: :func:`dataclasses.asdict` of these flat
     classes (numbers, strings, tuples), a study's thousands of draws at a tenth of its
     cost."""
-    return {f.name: list(v) if isinstance(v := getattr(settings, f.name), list) else v
-            for f in dataclasses.fields(settings)}
+    return {name: list(v) if isinstance(v := getattr(settings, name), list) else v
+            for name in _field_names(type(settings))}
+
+
+@functools.cache
+def _field_names(cls) -> tuple:
+    return tuple(f.name for f in dataclasses.fields(cls))
 
 
 @functools.lru_cache(maxsize=1)
@@ -142,7 +147,7 @@ class Controller:
 def _build(kind, overrides):
     cls = SETTINGS_CLASSES[kind]
     data = dict(overrides or {})
-    known = {f.name for f in dataclasses.fields(cls)}
+    known = set(_field_names(cls))
     unknown = set(data) - known
     if unknown:
         raise ValueError(f"unknown {kind} setting(s) {sorted(unknown)} (known: "

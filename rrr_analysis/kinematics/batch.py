@@ -121,8 +121,27 @@ class BatchEvaluator:
             block = [c[start:start + size] for c in cols]
             if size < m:
                 block = [np.vstack([b, np.repeat(b[-1:], m - size, axis=0)]) for b in block]
-            res = self.mapped(f, m).call([ca.DM(b.T) for b in block])
+            fm = self.mapped(f, m)
+            if _dense(fm):
+                # through a buffer of raw pointers: a (k, m) CasADi matrix is column-major,
+                # the memory of the C-ordered (m, k) block; no conversion to DM and back
+                args = [np.ascontiguousarray(b, dtype=float) for b in block]
+                res = [np.empty((m, f.numel_out(i))) for i in range(f.n_out())]
+                buf, trigger = fm.buffer()
+                for i, a in enumerate(args):
+                    buf.set_arg(i, memoryview(a))
+                for i, a in enumerate(res):
+                    buf.set_res(i, memoryview(a))
+                trigger()
+            else:
+                res = [np.asarray(r).T for r in fm.call([ca.DM(b.T) for b in block])]
             for o, r in zip(outs, res, strict=True):
-                o[start:start + size] = np.asarray(r).T[:size]
+                o[start:start + size] = r[:size]
             start += size
         return outs
+
+
+def _dense(f: ca.Function) -> bool:
+    """Every input and output of ``f`` dense (a buffer holds their nonzeros only)."""
+    return all(f.sparsity_in(i).is_dense() for i in range(f.n_in())) and \
+        all(f.sparsity_out(i).is_dense() for i in range(f.n_out()))
