@@ -1,8 +1,10 @@
 """Benchmark: robustness studies (``rrr.run_study``, ``rrr-sweep``) against a plain loop.
 
-- ``loop``: the plain loop of a user today, ``simulate`` per draw of case 4 with a random
+- ``loop``: the plain loop of a user, ``simulate`` per draw of case 4 with a random
   mismatch of every motor parameter (NONSYNC, decoupled plant), on one core, timed over
-  ``--loop-draws`` draws (per draw: the time of a 1000-draw loop is 1000 times it).
+  ``--loop-draws`` draws (per draw: the time of a 1000-draw loop is 1000 times it); and
+  the same loop with the package as it was before the batch engine (``--baseline``, a
+  commit checked out in a temporary worktree).
 - ``decoupled``: the same 1000 draws as a study on a LocalCluster of 2 single-threaded
   workers (the cluster's start and a small warm-up study counted apart: the imports and
   the compiled code, about 2 s), and serially in this process
@@ -70,6 +72,44 @@ def warm(study, **where):
     run_study(small, progress=False, **where)
 
 
+_OLD_LOOP = """
+import time, numpy as np, rrr_analysis as rrr
+rng = np.random.default_rng(1)
+draws = 0.97 + 0.08 * rng.random(({n}, 6))
+base = rrr.get_scenario("4")
+rrr.simulate(base, "NONSYNC")
+t0 = time.perf_counter()
+for row in draws:
+    sc = base.replace(mismatch=dict(zip(("J", "Kt", "Kb", "Ra", "b", "La"), row.tolist())))
+    try:
+        rrr.simulate(sc, "NONSYNC").metrics()
+    except rrr.SimulationDivergedError:
+        pass
+print((time.perf_counter() - t0) / len(draws))
+"""
+
+
+def loop_at(commit, draws_n):
+    """The same plain loop with the package of an earlier commit (a temporary git
+    worktree), per draw, s: the loop "of today" as it stood before the batch engine."""
+    import subprocess
+    import sys
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = os.path.join(tmp, "tree")
+        subprocess.run(["git", "-C", root, "worktree", "add", "-q", "--detach", tree, commit],
+                       check=True)
+        try:
+            out = subprocess.run([sys.executable, "-c", _OLD_LOOP.format(n=draws_n)],
+                                 cwd=tree, env={**os.environ, "PYTHONPATH": tree},
+                                 capture_output=True, text=True, check=True)
+        finally:
+            subprocess.run(["git", "-C", root, "worktree", "remove", "--force", tree],
+                           check=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def on_cluster(study, workers=2):
     from distributed import Client, LocalCluster
 
@@ -88,6 +128,9 @@ def main():
     ap.add_argument("--loop-draws", type=int, default=200)
     ap.add_argument("--skip-multibody", action="store_true")
     ap.add_argument("--skip-memory", action="store_true")
+    ap.add_argument("--baseline", metavar="COMMIT", default="0c80f33",
+                    help="the commit whose plain loop is the baseline too (before the batch "
+                         "engine); '' to skip")
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
 
@@ -95,10 +138,15 @@ def main():
     per_draw = loop(dec, args.loop_draws)
     print(f"loop over simulate: {1e3 * per_draw:.2f} ms a draw ({args.loop_draws} draws), "
           f"{1000 * per_draw:.1f} s for 1000")
+    old = loop_at(args.baseline, args.loop_draws) if args.baseline else None
+    if old is not None:
+        print(f"the same loop at {args.baseline}: {1e3 * old:.2f} ms a draw")
     res, started, wall, _ = on_cluster(dec)
     ok = (res.runs.status == "ok").mean()
+    vs_old = f", {1000 * old / wall:.1f}x the loop at {args.baseline}" if old else ""
     print(f"decoupled study, 1000 runs, 2 workers: {wall:.2f} s (cluster start "
-          f"{started:.1f} s apart), {1000 * per_draw / wall:.1f}x the loop; {100 * ok:.0f} % ok")
+          f"{started:.1f} s apart), {1000 * per_draw / wall:.1f}x the loop{vs_old}, "
+          f"{85 / wall:.1f}x the issue's 85 ms a draw; {100 * ok:.0f} % ok")
     warm(dec, workers=0)
     serial = run_study(dec, workers=0, progress=False)
     print(f"decoupled study, 1000 runs, serial in this process: {serial.elapsed_s:.2f} s, "
