@@ -7,7 +7,7 @@ from rrr_analysis import kinematics as kin
 from rrr_analysis.controllers import make_controller
 from rrr_analysis.controllers.pidnn import PIDNN, PIDNNSettings
 from rrr_analysis.params import RobotParams
-from rrr_analysis.scenarios import get_case, reference_circle
+from rrr_analysis.scenarios import get_case, get_scenario, reference_circle
 from rrr_analysis.simulation import SimulationDivergedError, SimulationResult, simulate
 
 PAPER = RobotParams.paper()
@@ -396,3 +396,38 @@ def test_max_platform_error_after_the_transient():
         "max_platform_error_after_transient_mm"] is None
     with pytest.raises(ValueError, match="transient_s"):
         _platform_run(err).metrics(transient_s=-1.0)
+
+
+def test_mass_mismatch_scales_the_bodies_of_the_true_plant_only():
+    import dataclasses
+
+    from rrr_analysis.params import Masses, RobotParams
+    from rrr_analysis.scenarios import Mismatch
+
+    paper = RobotParams.paper()
+    true = Mismatch(mass_link1=1.5, mass_platform=2.0).apply(paper)
+    assert true.masses.link1 == 1.5 * paper.masses.link1
+    assert true.masses.link2 == paper.masses.link2
+    assert true.masses.platform == 2.0 * paper.masses.platform
+    assert true.motor == paper.motor and true.geometry == paper.geometry
+    # a default inertia follows its mass by its formula; a given one is scaled with it
+    assert true.inertias()[2] == pytest.approx(2.0 * paper.inertias()[2], rel=1e-15)
+    given = dataclasses.replace(paper, masses=Masses(platform_inertia=0.01))
+    assert Mismatch(mass_platform=3.0).apply(given).masses.platform_inertia == \
+        pytest.approx(0.03, rel=1e-15)
+    assert Mismatch().apply(paper) == paper
+    # the multibody plant feels them, the decoupled one (motors only) does not
+    sc = get_scenario("1").replace(duration_s=0.5)
+    heavy = {"mismatch.mass_platform": 3.0}
+    for plant, differs in (("multibody", True), ("decoupled", False)):
+        a = simulate(sc.replace(plant=plant), "NONSYNC")
+        b = simulate(sc.replace(plant=plant, **heavy), "NONSYNC")
+        assert (not np.array_equal(a.pose, b.pose)) == differs, plant
+
+
+def test_metrics_names_every_metric_in_order():
+    from rrr_analysis.simulation import LIST_METRICS, METRICS
+
+    m = simulate(1, "NONSYNC", duration_s=0.5).metrics()
+    assert tuple(m) == METRICS
+    assert {k for k, v in m.items() if isinstance(v, list)} == set(LIST_METRICS)
