@@ -506,7 +506,7 @@ def test_the_page_is_self_contained_and_has_the_numbers(grid_case, tmp_path, kb_
         assert text in html
     for limit in kb_limits.values():
         assert f"{limit:.6g}" in html
-    assert "Failed runs by message" in html
+    assert "Failed runs by reason" in html
 
 
 def test_the_page_of_a_random_study(random_study, random_runs, tmp_path):
@@ -550,3 +550,18 @@ def test_list_metrics_are_their_three_columns_in_the_studys_order():
                                            "rms_tracking_error_rad_2",
                                            "rms_tracking_error_rad_3", "max_voltage_V",
                                            "energy_J"]
+
+
+def test_failed_runs_are_grouped_by_their_reason_not_their_numbers():
+    from rrr_analysis.study.html import _failures
+
+    runs = pd.DataFrame({
+        "law": ["A", "A", "A", "A", "B"],
+        "status": ["diverged", "diverged", "error", "ok", "diverged"],
+        "error": ["diverged at t = 1.2 s: angles [1.5, -2.25e-3]",
+                  "diverged at t = 3 s: angles [0.7, 4]",
+                  "mismatch.J = -0.1: must be > 0", "", "diverged at t = 1.2 s: angles [1, 2]"]})
+    rows = _failures(runs).rows
+    assert [(r[0], r[1], r[3]) for r in rows] == [("A", "diverged", "2"), ("A", "error", "1"),
+                                                  ("B", "diverged", "1")]
+    assert rows[0][2] == "diverged at t = 1.2 s: angles [1.5, -2.25e-3]"  # the first, whole

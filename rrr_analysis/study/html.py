@@ -112,16 +112,26 @@ def _law_tables(study, summary):
     return out
 
 
+#: a number in a message (a time, an angle): messages that differ only there are one reason
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
 def _failures(runs):
+    """The failed runs grouped by their reason: the message with its numbers left out, one
+    message of the group as its example."""
     bad = runs[runs["status"].astype(str) != "ok"]
     if not len(bad):
         return None
-    msgs = (bad.assign(error=bad["error"].fillna("").astype(str))
-            .groupby(["law", "status", "error"]).size().reset_index(name="runs")
-            .sort_values("runs", ascending=False).head(20))
-    return Table(["law", "status", "message", "runs"],
-                 [[r.law, r.status, r.error or "–", int(r.runs)] for r in msgs.itertuples()],
-                 caption="Failed runs by message (the 20 most frequent)",
+    errors = bad["error"].fillna("").astype(str)
+    groups = (bad.assign(error=errors, reason=errors.map(lambda e: _NUMBER.sub("#", e)))
+              .groupby(["law", "status", "reason"], sort=False)
+              .agg(runs=("error", "size"), example=("error", "first")).reset_index()
+              .sort_values("runs", ascending=False, kind="stable").head(20))
+    return Table(["law", "status", "reason (an example)", "runs"],
+                 [[r.law, r.status, r.example or "–", int(r.runs)]
+                  for r in groups.itertuples()],
+                 caption="Failed runs by reason: messages that differ only in their numbers "
+                         "are one reason (the 20 most frequent)",
                  align=("l", "l", "l", "r"))
 
 
