@@ -9,9 +9,10 @@ calls it last: an interrupted run never writes its output, and stops soon.
 
 from __future__ import annotations
 
+import contextlib
 import signal
 
-__all__ = ["Terminated", "request", "reset", "requested", "check"]
+__all__ = ["Terminated", "request", "reset", "requested", "check", "held"]
 
 
 class Terminated(KeyboardInterrupt):
@@ -19,13 +20,32 @@ class Terminated(KeyboardInterrupt):
 
 
 _requested = None
+_held = 0
 
 
 def request(signum):
-    """Record ``signum`` and raise the matching exception (for signal handlers)."""
+    """Record ``signum`` and raise the matching exception (for signal handlers); inside
+    :func:`held`, only record it."""
     global _requested
     _requested = signum
+    if _held:
+        return
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+@contextlib.contextmanager
+def held():
+    """Hold Ctrl-C and SIGTERM over a block that must not be cut in the middle (a cluster
+    of processes starting or closing: cut, it leaves processes and tracebacks behind); a
+    signal that came meanwhile is raised when the block ends."""
+    global _held
+    _held += 1
+    try:
+        yield
+    finally:
+        _held -= 1
+    if not _held:
+        check()
 
 
 def reset():

@@ -80,7 +80,8 @@ def _interrupt_in(exc):
 def _interrupted(prog, exc) -> int:
     """One line for Ctrl-C (exit status 130) or SIGTERM (143)."""
     word, code = ("terminated", 143) if isinstance(exc, _Terminated) else ("interrupted", 130)
-    print(f"{prog}: {word}; the output folder is as it was", file=sys.stderr)
+    note = getattr(exc, "output_note", None) or "the output folder is as it was"
+    print(f"{prog}: {word}; {note}", file=sys.stderr)
     return code
 
 
@@ -136,8 +137,9 @@ def _run(prog):
                     # import cut short by Ctrl-C surfaces as an ImportError)
                     return _interrupted(prog, _Terminated() if _interrupt.requested() ==
                                         signal.SIGTERM else KeyboardInterrupt())
-                print(f"{prog}: failed ({type(exc).__name__}: {exc}); the output folder is "
-                      "as it was", file=sys.stderr)
+                note = getattr(exc, "output_note", None) or "the output folder is as it was"
+                print(f"{prog}: failed ({type(exc).__name__}: {exc}); {note}",
+                      file=sys.stderr)
                 return 1
             finally:
                 sys.unraisablehook = previous_hook

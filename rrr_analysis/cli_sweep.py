@@ -65,6 +65,12 @@ def main(argv=None) -> int:
     from . import _compile
 
     _compile.quiet(args.quiet)
+    import logging
+
+    # what Dask and its event loop log (a worker lost at Ctrl-C, a task cancelled, a port
+    # taken) is not the study's business: its failures reach the command as exceptions
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
     from .report.output import check_output_folder
     from .study import Study, run_study
 

@@ -740,7 +740,7 @@ _cached_reference = functools.lru_cache(maxsize=8)(_reference_arrays)
 def _state_divergence(names, x) -> str:
     """Why a state with a non-finite entry diverged: the first such entry, named."""
     i = int(np.argmax(~np.isfinite(x)))
-    return f"state {names[i]} = {x[i]!r}"
+    return f"state {names[i]} = {float(x[i])!r}"
 
 
 def _checked_step(name, out):

@@ -182,7 +182,10 @@ def test_the_grid_is_the_cartesian_product_first_axis_slowest():
 
 def test_a_grid_axis_from_start_stop_count_is_a_linspace():
     vary = Vary.from_table("mismatch.J", {"grid": [0.8, 1.2, 21]})
-    assert vary.grid == tuple(np.linspace(0.8, 1.2, 21))
+    assert_allclose(vary.grid, np.linspace(0.8, 1.2, 21), rtol=1e-12, atol=0)
+    # written as the user would: no floating-point noise in the tables and files
+    assert vary.grid[3] == 0.86 and repr(vary.grid[3]) == "0.86"
+    assert Vary.from_table("mismatch.Kb", {"grid": [0.95, 1.05, 41]}).grid[1] == 0.9525
     assert Vary.from_table("mismatch.J", {"grid": [0.8, 1.2, 1]}).grid == (0.8,)
 
 

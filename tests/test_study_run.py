@@ -289,3 +289,82 @@ def test_a_grid_s_stability_boundary_is_the_smc_analysis_s_limit():
     analytic = {g["fixed"]["mismatch.J"]: g["boundaries"]
                 for g in res.summary["analytic_boundary"]["at_grid"]}
     assert analytic[1.0][0] == pytest.approx(0.98226, abs=5e-5)
+
+
+def test_a_study_too_large_for_memory_is_refused_before_any_work(tmp_path):
+    from rrr_analysis.errors import RunTooLargeError
+
+    huge = Study.from_toml(SMALL.replace("n = 12", "n = 100000000000"))
+    with pytest.raises(RunTooLargeError, match="100,000,000,000 draws x 2 laws"):
+        run_study(huge, out=tmp_path / "out", workers=0, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_local_cluster_of_many_processes_per_core_is_refused(small):
+    with pytest.raises(ConfigError, match="workers = 1000: more than 4 worker processes"):
+        run_study(small, workers=1000, progress=False)
+
+
+def test_a_server_that_is_no_scheduler_is_a_named_error(small, tmp_path, monkeypatch):
+    import threading
+
+    from rrr_analysis.study import run as run_module
+
+    monkeypatch.setattr(run_module, "CONNECT_TIMEOUT_S", 1)
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen()
+    accepted = []
+    threading.Thread(target=lambda: accepted.append(server.accept()), daemon=True).start()
+    address = f"tcp://127.0.0.1:{server.getsockname()[1]}"  # accepts, and never answers
+    try:
+        with pytest.raises(ConfigError, match=f"scheduler = '{address}'"):
+            run_study(small, scheduler=address, out=tmp_path / "out", progress=False)
+    finally:
+        server.close()
+    assert not (tmp_path / "out").exists()  # the folder it made for the chunks is gone
+
+
+def test_an_interrupt_says_what_is_kept(small, tmp_path, monkeypatch):
+    from rrr_analysis.study import run as run_module
+
+    real, calls = run_module.run_chunk, []
+
+    def stop_at_the_third(*args):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(*args)
+
+    monkeypatch.setattr(run_module, "run_chunk", stop_at_the_third)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt) as info:
+        run_study(small, out=out, workers=0, progress=False)
+    assert "2 finished chunks of 6 are kept" in info.value.output_note
+    assert "--resume" in info.value.output_note
+    calls.clear()
+    calls.extend([1] * 5)  # no more interrupts
+    first = tmp_path / "first"
+    monkeypatch.setattr(run_module, "run_chunk", lambda *a: (_ for _ in ()).throw(
+        KeyboardInterrupt()))
+    with pytest.raises(KeyboardInterrupt):
+        run_study(small, out=first, workers=0, progress=False)
+    assert not first.exists()  # nothing finished: the folders it made are removed
+
+
+def test_ctrl_c_while_the_local_cluster_starts_is_one_line(small, tmp_path):
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "rrr_analysis.cli_sweep", str(path),
+                             "--out", str(out), "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (out / CHUNKS_FOLDER / "study.json").exists():  # the cluster starts now
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.02)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err

@@ -217,6 +217,8 @@ RULES = {
     "saltelli n not a power of 2": (
         lambda d: {**d, "study": {**d["study"], "design": "saltelli", "n": 100}},
         ["study.n = 100", "power of 2"]),
+    "masses on the decoupled plant": (_vary("mismatch.mass_platform", U),
+                                      ["mismatch.mass_platform", "no links", "multibody"]),
     "seed negative": (_set(("study", "seed"), -1), ["study.seed = -1", ">= 0"]),
     "seed not whole": (_set(("study", "seed"), 0.5), ["study.seed = 0.5"]),
     "unknown case": (_set(("study", "case"), "9"), ["study.case = '9'", "unknown"]),
@@ -571,3 +573,14 @@ def test_the_fingerprint_keeps_the_order_of_the_overrides():
     sa, sb = Study.from_dict(a), Study.from_dict(b)
     assert sa.base_scenario().mismatch.J != sb.base_scenario().mismatch.J
     assert sa.fingerprint() != sb.fingerprint()
+
+
+def test_the_seed_defaults_to_0_and_masses_vary_on_the_multibody_plant():
+    data = Study.from_toml(EXAMPLE).to_dict()
+    del data["study"]["seed"]
+    assert Study.from_dict(data).seed == 0
+    data["study"]["overrides"] = {"plant": "multibody"}
+    data["vary"] = {"mismatch.mass_platform": {"distribution": "uniform", "low": 0.9,
+                                               "high": 1.1}}
+    study = Study.from_dict(data)
+    assert study.scenario([1.05]).mismatch.mass_platform == 1.05

@@ -234,7 +234,9 @@ def _versions():
 
 def _svg(fig) -> str:
     buf = io.StringIO()
-    with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: small and fast
+    # text as text: small and fast; a fixed salt for the element ids: the same figure is
+    # the same file, run after run
+    with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "rrr_analysis"}):
         fig.savefig(buf, format="svg")
     text = buf.getvalue()
     text = text[text.index("<svg"):]  # drop the XML prolog and DOCTYPE

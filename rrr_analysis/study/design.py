@@ -375,7 +375,10 @@ class Vary:
             count = _number(spec[2], f"{label}.grid[2] (count)", whole=True)
             if count < 1:
                 raise ConfigError(f"{label}.grid[2] (count) = {count!r}: must be >= 1")
-            return cls(key, None, {}, tuple(np.linspace(start, stop, count).tolist()))
+            # rounded to 12 significant digits: [0.95, 1.05, 41] is 0.9525, not
+            # 0.9524999999999999, in every table and file
+            values = (float(f"{v:.12g}") for v in np.linspace(start, stop, count))
+            return cls(key, None, {}, tuple(values))
         params = {k: v for k, v in table.items() if k != "distribution"}
         return cls(key, table["distribution"], params, None)
 

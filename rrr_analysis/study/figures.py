@@ -174,7 +174,7 @@ def fig_stability(study, runs, summary, law):
                         color="k", capsize=3, lw=1)
         if analytic is not None:
             for x in analytic["at_grid"][0]["boundaries"]:
-                ax.axvline(x, color="tab:blue", lw=1.8)
+                ax.axvline(x, color="tab:blue", lw=1.8, zorder=4)
         ax.set_yticks([])
         ax.set_xlabel(last.key)
         ax.set_title(f"{law}: run status over {last.key}", fontsize=10)
@@ -206,12 +206,13 @@ def fig_stability(study, runs, summary, law):
         if analytic is not None and not lead:
             cx = np.asarray(analytic["curve"]["x"])
             for line in _branches(analytic["curve"]["boundaries"]):
-                ax.plot(cx, line, color="tab:blue", lw=1.8)
+                ax.plot(cx, line, color="tab:blue", lw=1.8, zorder=4)  # over the brackets
         elif analytic is not None:
             for g in analytic["at_grid"]:
                 if all(np.isclose(g["fixed"][k], x) for k, x in fixed.items()):
                     for y in g["boundaries"]:
-                        ax.plot(g["fixed"][first.key], y, "o", color="tab:blue", ms=4)
+                        ax.plot(g["fixed"][first.key], y, "o", color="tab:blue", ms=4,
+                                zorder=4)
         ax.set_xlabel(first.key)
         ax.set_ylabel(last.key)
         if fixed:

@@ -28,7 +28,9 @@ from __future__ import annotations
 
 import contextlib
 import json
+import logging
 import os
+import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,7 +42,7 @@ from ..errors import ConfigError, OutputError, SimulationDivergedError
 from ..simulation import LIST_METRICS, METRICS
 
 __all__ = ["run_study", "run_chunk", "StudyResult", "Chunk", "chunks", "metric_columns",
-           "default_chunk_size", "SWEEP_OUTPUTS", "CHUNKS_FOLDER"]
+           "default_chunk_size", "check_study_size", "SWEEP_OUTPUTS", "CHUNKS_FOLDER"]
 
 #: what a study writes in its output folder (besides ``chunks/``)
 SWEEP_OUTPUTS = ("runs.parquet", "runs.csv", "summary.json", "figures", "study.html",
@@ -234,8 +236,13 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
         raise ConfigError(f"workers = {workers!r}: expected a whole number >= 0 (0: run here)")
+    if workers is not None and workers > MAX_WORKERS_PER_CORE * _cores():
+        raise ConfigError(f"workers = {workers}: more than {MAX_WORKERS_PER_CORE} worker "
+                          f"processes per core of this machine ({_cores()} cores); for more, "
+                          "start a cluster and give its scheduler")
     if resume and out is None:
         raise ConfigError("resume: needs the output folder (out) that holds the chunks")
+    check_study_size(study)
     if out is not None:  # a file of the user's under an output's name: refused now
         from ..report.output import check_entries
 
@@ -252,6 +259,10 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
                 store.save(chunk, table)
             tables[chunk.name] = table
             bar.update(table.num_rows)
+    except BaseException as exc:
+        if store is not None:
+            store.stopped(exc)  # says what is kept; removes what this call made and holds nothing
+        raise
     finally:
         bar.close()
     runs = _assemble(study, every, tables, pd)
@@ -264,6 +275,35 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
         result.files = _write_outputs(study, runs, summary, Path(out))
     result.elapsed_s = time.perf_counter() - t0
     return result
+
+
+#: a local cluster of more worker processes per core than this is refused (a typo, such as
+#: --workers 1000, would start a thousand processes)
+MAX_WORKERS_PER_CORE = 4
+#: memory per row of the runs table beside its metric and varied columns (law, status,
+#: error, index), bytes: a generous bound, with Arrow's and pandas's copies
+_ROW_BYTES = 400
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0))
+
+
+def check_study_size(study) -> None:
+    """Refuse, before any work, a study whose draws and runs table would not fit in memory.
+
+    Raises
+    ------
+    RunTooLargeError
+        Naming the study's size and the memory it would need.
+    """
+    from .._memory import check_memory
+
+    n_runs = study.n_draws * len(study.laws)
+    columns = len(study.keys) + len(metric_columns(study))
+    need = study.n_draws * len(study.keys) * 8 * 3 + n_runs * (columns * 8 * 3 + _ROW_BYTES)
+    check_memory(need, f"the study: {study.n_draws:,} draws x {len(study.laws)} laws = "
+                       f"{n_runs:,} runs, its draws and its table of {columns} columns")
 
 
 def _progress(enabled, study, every, done):
@@ -289,7 +329,8 @@ def _execute(study, todo, client, workers, scheduler):
     with _client(client, workers, scheduler) as c:
         from distributed import as_completed
 
-        remote = c.scatter(study, broadcast=True)  # sent once to every worker
+        with _interrupt.held():  # cut, a broadcast leaves the scheduler's tasks failing
+            remote = c.scatter(study, broadcast=True)  # sent once to every worker
         futures = {c.submit(run_chunk, remote, chunk, draws[chunk.start:chunk.stop],
                             key=f"rrr-{study.fingerprint()[:12]}-{chunk.name}",
                             pure=False): chunk for chunk in todo}
@@ -313,17 +354,58 @@ def _client(client, workers, scheduler):
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        try:
-            c = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise ConfigError(f"scheduler = {scheduler!r}: cannot connect ({exc})") from None
-        with c:
+        with _connect(scheduler) as c:
             yield c
         return
-    n = workers if workers is not None else len(os.sched_getaffinity(0))
-    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                      dashboard_address=None) as cluster, Client(cluster) as c:
-        yield c
+    n = workers if workers is not None else _cores()
+    stack = contextlib.ExitStack()
+    try:
+        with _interrupt.held():  # a Ctrl-C while the processes start comes once they have
+            # no dashboard port to collide with another cluster's; Dask's own log lines (a
+            # worker lost at Ctrl-C, a heartbeat missed) are not the study's: what fails
+            # reaches us as the task's exception
+            cluster = stack.enter_context(LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
+                silence_logs=logging.CRITICAL))
+            client = stack.enter_context(Client(cluster))
+        yield client
+    finally:
+        with _interrupt.held():  # closed whole, even on a second Ctrl-C
+            stack.close()
+
+
+#: how long a scheduler has to answer, s
+CONNECT_TIMEOUT_S = 15
+
+
+def _connect(address):
+    """A client of the scheduler at ``address``, or a ConfigError saying why not: the
+    connection is made in a thread with a deadline, since a server that is not a Dask
+    scheduler may accept the connection and never answer (or answer garbage)."""
+    import threading
+
+    from distributed import Client
+
+    box: dict = {}
+
+    def connect():
+        try:
+            box["client"] = Client(address, timeout=f"{CONNECT_TIMEOUT_S}s")
+        except Exception as exc:  # noqa: BLE001 - any failure: reported as the reason
+            box["error"] = exc
+
+    thread = threading.Thread(target=connect, name="rrr-sweep-connect", daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT_S + 5)
+    if thread.is_alive():
+        raise ConfigError(f"scheduler = {address!r}: no Dask scheduler answered within "
+                          f"{CONNECT_TIMEOUT_S + 5} s (is it the address of one?)")
+    if "error" in box:
+        exc = box["error"]
+        reason = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
+        raise ConfigError(f"scheduler = {address!r}: cannot connect to a Dask scheduler "
+                          f"there ({type(exc).__name__}: {reason})")
+    return box["client"]
 
 
 def _assemble(study, every, tables, pd):
@@ -370,6 +452,7 @@ class _ChunkStore:
         self.out = check_output_folder(out)
         self.folder = self.out / CHUNKS_FOLDER
         self.study = study
+        self.created: list[Path] = []  # the folders this run made (out, chunks)
         marker = self.folder / _MARKER
         fingerprint = study.fingerprint()
         if self.folder.exists():
@@ -395,7 +478,12 @@ class _ChunkStore:
             raise OutputError(f"--resume: {str(self.folder)!r} does not exist: nothing to "
                               "resume (run without --resume to start)")
         else:
+            self.created = _missing_folders(self.folder)
             self.folder.mkdir(parents=True, exist_ok=False)
+            mask = os.umask(0)
+            os.umask(mask)
+            for folder in self.created:  # mkdir's mode is the umask's already; said here
+                os.chmod(folder, 0o777 & ~mask)
             text = json.dumps({"fingerprint": fingerprint, "study": study.to_dict()},
                               indent=1, default=str) + "\n"
             part = self.folder / f".part-{_MARKER}"
@@ -404,6 +492,20 @@ class _ChunkStore:
 
     def _files(self):
         return sorted(self.folder.glob("chunk-*.parquet"))
+
+    def stopped(self, exc):
+        """A run of the study stopped by ``exc``: the folders this call made are removed if
+        no chunk was saved in them; otherwise they stay, for ``resume``, and ``exc`` says
+        so (``output_note``, the line the command prints)."""
+        n = len(self._files())
+        if n == 0 and self.created:
+            for folder in reversed(self.created):
+                shutil.rmtree(folder, ignore_errors=True)
+            return
+        with contextlib.suppress(AttributeError, TypeError):
+            exc.output_note = (f"{n} finished chunks of {len(chunks(self.study))} are kept in "
+                               f"{str(self.folder)!r}: rerun with --resume to finish the "
+                               "study; its earlier outputs are as they were")
 
     def done(self) -> dict:
         """The chunks already saved that belong to the study's chunking, by name."""
@@ -434,3 +536,14 @@ class _ChunkStore:
         finally:
             with contextlib.suppress(FileNotFoundError):
                 part.unlink()
+
+
+def _missing_folders(folder: Path) -> list[Path]:
+    """``folder`` and those of its parents that do not exist yet, outermost first."""
+    missing = []
+    while not folder.exists():
+        missing.append(folder)
+        if folder.parent == folder:
+            break
+        folder = folder.parent
+    return missing[::-1]

@@ -267,6 +267,11 @@ class Study:
         # each key at its centre, alone: a key that names nothing in this scenario, or a
         # distribution centred where the setting cannot be, fails here and not in every run
         for j, v in enumerate(self.vary):
+            if v.key.startswith("mismatch.mass_") and base.plant != "multibody":
+                # valid, but the decoupled plant has no links: every run would be the same
+                raise ConfigError(f"{_vary_label(v.key)}: the {base.plant} plant has no links "
+                                  "and ignores the masses; vary them with plant = "
+                                  "\"multibody\" in [study.overrides]")
             try:
                 base.replace(**self._changes(plan, {j: v.centre}))
             except ConfigError as exc:
@@ -406,7 +411,7 @@ class Study:
         if unknown:
             raise ConfigError(f"study.{unknown[0]} = {study[unknown[0]]!r}: unknown (known: "
                               f"{', '.join(_STUDY_KEYS)})")
-        required = ["case", "laws", "design", "seed"]
+        required = ["case", "laws", "design"]
         if study.get("design") != "grid":
             required.append("n")
         missing = [k for k in required if k not in study]
@@ -421,7 +426,7 @@ class Study:
             n = math.prod(len(v.grid) if v.grid is not None else 1 for v in vary)
         overrides = study.get("overrides", {})
         return cls(case=study["case"], laws=study["laws"], design=study["design"], n=n,
-                   seed=study["seed"], overrides=overrides, vary=vary,
+                   seed=study.get("seed", 0), overrides=overrides, vary=vary,
                    metrics=study.get("metrics"), chunk_size=study.get("chunk_size"),
                    name=study.get("name", ""), description=study.get("description", ""))
 
