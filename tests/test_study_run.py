@@ -311,6 +311,7 @@ def test_a_server_that_is_no_scheduler_is_a_named_error(small, tmp_path, monkeyp
     from rrr_analysis.study import run as run_module
 
     monkeypatch.setattr(run_module, "CONNECT_TIMEOUT_S", 1)
+    monkeypatch.setattr(run_module, "CONNECT_MARGIN_S", 0.5)
     server = socket.socket()
     server.bind(("127.0.0.1", 0))
     server.listen()

@@ -24,6 +24,13 @@ def _exp_arguments(n, seed):
 
 
 @svml_only
+def test_svml_exp_is_numpys_exp_on_a_sample():
+    x = _exp_arguments(20_000, 2)  # the million below, in the slow checks
+    assert_array_equal(svml_exp(x).view(np.int64), np.exp(x).view(np.int64))
+
+
+@pytest.mark.slow  # 5 s
+@svml_only
 def test_svml_exp_is_numpys_exp():
     x = _exp_arguments(1_000_000, 1)
     assert_array_equal(svml_exp(x).view(np.int64), np.exp(x).view(np.int64))
@@ -88,7 +95,8 @@ def test_the_compiled_sync1_gives_the_python_steps_results(case, plant):
     assert np.any(a.internals["u_sync_V"] != 0)
 
 
-@pytest.mark.parametrize("plant", ["decoupled", "multibody"])
+@pytest.mark.parametrize("plant", ["decoupled", pytest.param("multibody",
+                                                             marks=pytest.mark.slow)])
 @pytest.mark.parametrize("settings", [
     {"mismatch.J": 1.2, "mismatch.Kt": 0.9},
     {"gear_ratio": 7.3, "mismatch.Ra": 1.1, "control.anfis.gain_V": 0.02,

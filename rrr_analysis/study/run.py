@@ -374,8 +374,9 @@ def _client(client, workers, scheduler):
             stack.close()
 
 
-#: how long a scheduler has to answer, s
-CONNECT_TIMEOUT_S = 15
+#: how long a scheduler has to answer, s (Dask's own timeout), and the margin after it
+#: before the connection is given up (a server that answers nothing), s
+CONNECT_TIMEOUT_S, CONNECT_MARGIN_S = 15, 5
 
 
 def _connect(address):
@@ -396,10 +397,11 @@ def _connect(address):
 
     thread = threading.Thread(target=connect, name="rrr-sweep-connect", daemon=True)
     thread.start()
-    thread.join(CONNECT_TIMEOUT_S + 5)
+    thread.join(CONNECT_TIMEOUT_S + CONNECT_MARGIN_S)
     if thread.is_alive():
         raise ConfigError(f"scheduler = {address!r}: no Dask scheduler answered within "
-                          f"{CONNECT_TIMEOUT_S + 5} s (is it the address of one?)")
+                          f"{CONNECT_TIMEOUT_S + CONNECT_MARGIN_S:g} s (is it the address of "
+                          "one?)")
     if "error" in box:
         exc = box["error"]
         reason = str(exc).splitlines()[0][:160] if str(exc) else type(exc).__name__
