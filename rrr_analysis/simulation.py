@@ -155,6 +155,153 @@ class SimulationResult:
             "saturated_fraction": float(np.mean(self.saturated)),
         }
 
+    def _held(self, a) -> np.ndarray:
+        """A per-period array (voltages, load torques) on the samples: row k is what is
+        applied from t_k on; NaN where no period starts (the last sample of a full run)."""
+        n = len(self.t)
+        out = np.full((n, a.shape[1]), np.nan)
+        m = min(len(a), n)
+        out[:m] = a[:m]
+        return out
+
+    def to_pandas(self):
+        """The run as a tidy table: one row per sample, units in the column names.
+
+        Columns: ``t_s``; the platform pose ``x_m``, ``y_m``, ``phi_rad`` and its reference
+        ``x_ref_m``, ``y_ref_m``, ``phi_ref_rad``; per joint k = 1, 2, 3 the angle
+        ``thetak_rad``, its reference ``thetak_ref_rad``, the tracking error ``ek_rad``
+        (reference minus measured), the motor speed ``omega_mk_rad_s`` (at the motor shaft),
+        the current ``ik_A``, the voltage ``Vk_V`` and the load torque ``tau_Lk_Nm`` applied
+        from that sample on (held over the period; NaN on the last sample, from which no
+        period starts); and ``platform_error_mm``, the distance of the platform's centre
+        from its reference.
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``len(self.t)`` rows.
+
+        Raises
+        ------
+        ImportError
+            If pandas is not installed (it is an optional extra, imported only here).
+        """
+        import pandas as pd
+
+        cols = {"t_s": self.t}
+        for i, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("phi", "rad"))):
+            cols[f"{name}_{unit}"] = self.pose[:, i]
+        for i, (name, unit) in enumerate((("x", "m"), ("y", "m"), ("phi", "rad"))):
+            cols[f"{name}_ref_{unit}"] = self.pose_ref[:, i]
+        e, volt, tau = self.tracking_error, self._held(self.voltage), self._held(self.disturbance)
+        for k in range(3):
+            j = k + 1
+            cols[f"theta{j}_rad"] = self.theta[:, k]
+            cols[f"theta{j}_ref_rad"] = self.theta_ref[:, k]
+            cols[f"e{j}_rad"] = e[:, k]
+            cols[f"omega_m{j}_rad_s"] = self.omega_m[:, k]
+            cols[f"i{j}_A"] = self.current[:, k]
+            cols[f"V{j}_V"] = volt[:, k]
+            cols[f"tau_L{j}_Nm"] = tau[:, k]
+        cols["platform_error_mm"] = self.platform_error_m * 1e3
+        return pd.DataFrame(cols)
+
+    #: the labels of :meth:`to_timeresponse` (the state names are the plants')
+    OUTPUT_LABELS = ("theta1", "theta2", "theta3", "x", "y", "phi")
+    INPUT_LABELS = ("V1", "V2", "V3")
+    STATE_LABELS = ("theta_m1", "theta_m2", "theta_m3", "omega_m1", "omega_m2", "omega_m3",
+                    "i1", "i2", "i3")
+
+    def to_timeresponse(self):
+        """The run as python-control's time response.
+
+        Outputs: the measured joint angles ``theta1..3`` (rad) and the platform pose ``x``,
+        ``y`` (m), ``phi`` (rad); inputs: the voltages ``V1..3`` (V), each sample's the one
+        applied from it on, NaN on the last sample of a full run (python-control takes
+        inputs on the samples, and no period starts there); states: the motor angles
+        ``theta_m1..3`` (rad, the joint angles times the gear ratio), speeds ``omega_m1..3``
+        (rad/s) and currents ``i1..3`` (A), the names of :meth:`Plant.nlsys`'s states.
+
+        Returns
+        -------
+        control.TimeResponseData
+            With ``time`` (s), ``outputs`` (6, n + 1), ``inputs`` (3, n + 1), ``states``
+            (9, n + 1), the labels above, ``title`` naming the case and the controller and
+            ``sysname`` the plant.
+        """
+        import control
+
+        N = float(self.settings.get("gear_ratio", 1.0))
+        outputs = np.hstack([self.theta, self.pose]).T
+        states = np.hstack([self.theta * N, self.omega_m, self.current]).T
+        inputs = self._held(self.voltage).T
+        return control.TimeResponseData(
+            np.asarray(self.t, dtype=float), outputs, states=states, inputs=inputs,
+            output_labels=list(self.OUTPUT_LABELS), input_labels=list(self.INPUT_LABELS),
+            state_labels=list(self.STATE_LABELS),
+            title=f"case {self.case}, {self.controller}",
+            sysname=str(self.settings.get("plant", "plant")), issiso=False)
+
+    #: the kinds of :meth:`plot`
+    PLOT_KINDS = ("tracking", "errors", "voltages", "currents")
+
+    def plot(self, kind="tracking", ax=None):
+        """One figure of the run against time.
+
+        Parameters
+        ----------
+        kind : {"tracking", "errors", "voltages", "currents"}
+            ``"tracking"``: the joint angles (solid) and their references (dashed), rad,
+            six lines; ``"errors"``: the tracking errors e1..3, rad; ``"voltages"``: the
+            voltages V1..3 as held over each period (steps), V; ``"currents"``: the
+            currents i1..3, A.  Three lines each but ``"tracking"``.
+        ax : matplotlib.axes.Axes, optional
+            Draw on these axes; by default on those of a new figure (made with
+            ``matplotlib.figure.Figure``, so pyplot's state is left alone).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The new figure, or the figure of ``ax``.
+
+        Raises
+        ------
+        ValueError
+            For a kind not in :attr:`PLOT_KINDS`.
+        """
+        if kind not in self.PLOT_KINDS:
+            raise ValueError(f"plot kind {kind!r}: must be one of "
+                             f"{', '.join(map(repr, self.PLOT_KINDS))}")
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            fig = Figure(figsize=(7, 4))
+            ax = fig.add_subplot()
+        else:
+            fig = ax.figure
+        t = self.t
+        for k in range(3):
+            j = k + 1
+            if kind == "tracking":
+                (line,) = ax.plot(t, self.theta[:, k], label=f"theta{j}")
+                ax.plot(t, self.theta_ref[:, k], "--", color=line.get_color(),
+                        label=f"theta{j} ref")
+            elif kind == "errors":
+                ax.plot(t, self.tracking_error[:, k], label=f"e{j}")
+            elif kind == "voltages":
+                ax.plot(t, self._held(self.voltage)[:, k], drawstyle="steps-post",
+                        label=f"V{j}")
+            else:
+                ax.plot(t, self.current[:, k], label=f"i{j}")
+        ylabel = {"tracking": "joint angle (rad)", "errors": "tracking error (rad)",
+                  "voltages": "voltage (V)", "currents": "current (A)"}[kind]
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(ylabel)
+        ax.set_title(f"case {self.case}, {self.controller}: {kind}")
+        ax.legend(fontsize="small", ncol=2 if kind == "tracking" else 1)
+        ax.grid(True, alpha=0.3)
+        return fig
+
     _ARRAYS = ("t", "pose_ref", "pose", "theta_ref", "theta", "omega_m", "current", "voltage",
                "voltage_track", "voltage_sync", "disturbance", "saturated")
 

@@ -1,0 +1,108 @@
+"""Interoperability with the scientific-Python ecosystem: results as pandas tables,
+python-control time responses and matplotlib figures; the plant in control.interconnect."""
+
+import subprocess
+import sys
+
+import control
+import numpy as np
+import pytest
+
+import rrr_analysis as rrr
+
+
+@pytest.fixture(scope="module")
+def run():
+    return rrr.simulate(1, "NONSYNC", duration_s=0.5)
+
+
+def test_import_rrr_analysis_imports_no_pandas():
+    code = "import sys, rrr_analysis; print('pandas' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
+
+
+def test_simulation_to_pandas_columns_are_the_arrays_with_units(run):
+    df = run.to_pandas()
+    n = len(run.t)
+    assert len(df) == n == 51
+    expected = {"t_s": run.t, "x_m": run.pose[:, 0], "y_m": run.pose[:, 1],
+                "phi_rad": run.pose[:, 2], "x_ref_m": run.pose_ref[:, 0],
+                "y_ref_m": run.pose_ref[:, 1], "phi_ref_rad": run.pose_ref[:, 2],
+                "platform_error_mm": run.platform_error_m * 1e3}
+    for k in range(3):
+        j = k + 1
+        expected.update({
+            f"theta{j}_rad": run.theta[:, k], f"theta{j}_ref_rad": run.theta_ref[:, k],
+            f"e{j}_rad": run.theta_ref[:, k] - run.theta[:, k],
+            f"omega_m{j}_rad_s": run.omega_m[:, k], f"i{j}_A": run.current[:, k]})
+    for name, values in expected.items():
+        np.testing.assert_array_equal(df[name].to_numpy(), values, err_msg=name)
+    for k in range(3):  # held per period: sample k's is the one applied from it on
+        j = k + 1
+        for name, a in ((f"V{j}_V", run.voltage), (f"tau_L{j}_Nm", run.disturbance)):
+            np.testing.assert_array_equal(df[name].to_numpy()[:-1], a[:, k], err_msg=name)
+            assert np.isnan(df[name].iloc[-1]), name
+    held = {f"{p}{j}_{u}" for j in (1, 2, 3) for p, u in (("V", "V"), ("tau_L", "Nm"))}
+    assert set(df.columns) == set(expected) | held
+    assert not df.drop(columns=sorted(held)).isna().to_numpy().any()
+
+
+def test_simulation_to_timeresponse_is_python_control_s(run):
+    tr = run.to_timeresponse()
+    n = len(run.t)
+    assert isinstance(tr, control.TimeResponseData)
+    np.testing.assert_array_equal(tr.time, run.t)
+    assert tr.outputs.shape == (6, n) and tr.inputs.shape == (3, n)
+    assert tr.states.shape == (9, n)
+    assert tr.output_labels == ["theta1", "theta2", "theta3", "x", "y", "phi"]
+    assert tr.input_labels == ["V1", "V2", "V3"]
+    plant = rrr.make_plant("decoupled", rrr.RobotParams())
+    assert tr.state_labels == list(plant.state_names)  # the plant's own names
+    np.testing.assert_array_equal(tr.outputs[:3], run.theta.T)
+    np.testing.assert_array_equal(tr.outputs[3:], run.pose.T)
+    np.testing.assert_array_equal(tr.states[3:6], run.omega_m.T)
+    np.testing.assert_array_equal(tr.states[6:], run.current.T)
+    np.testing.assert_array_equal(tr.inputs[:, :-1], run.voltage.T)
+    assert np.isnan(tr.inputs[:, -1]).all()
+    assert "1" in tr.title and "NONSYNC" in tr.title
+    theirs, ours = tr.to_pandas(), run.to_pandas()
+    assert len(theirs) == len(ours)
+    np.testing.assert_array_equal(theirs["time"], ours["t_s"])
+    np.testing.assert_array_equal(theirs["theta2"], ours["theta2_rad"])
+    np.testing.assert_array_equal(theirs["V1"], ours["V1_V"])  # NaN included
+    np.testing.assert_array_equal(theirs["i3"], ours["i3_A"])
+
+
+@pytest.mark.parametrize("kind, ylabel, lines", [
+    ("tracking", "joint angle (rad)", 6), ("errors", "tracking error (rad)", 3),
+    ("voltages", "voltage (V)", 3), ("currents", "current (A)", 3)])
+def test_simulation_plot_kinds(run, kind, ylabel, lines):
+    from matplotlib.figure import Figure
+
+    fig = run.plot(kind)
+    assert isinstance(fig, Figure)
+    (ax,) = fig.axes
+    assert ax.get_xlabel() == "t (s)" and ax.get_ylabel() == ylabel
+    assert len(ax.lines) == lines
+    np.testing.assert_array_equal(ax.lines[0].get_xdata(), run.t)
+
+
+def test_simulation_plot_on_given_axes_and_pyplot_untouched(run):
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+
+    before = plt.get_fignums()
+    run.plot("errors")
+    assert plt.get_fignums() == before
+    fig = Figure()
+    ax1, ax2 = fig.subplots(1, 2)
+    assert run.plot("currents", ax=ax2) is fig
+    assert len(ax2.lines) == 3 and len(ax1.lines) == 0
+
+
+def test_simulation_plot_unknown_kind_is_named(run):
+    with pytest.raises(ValueError, match=r"'phase'.*'tracking', 'errors', 'voltages', "
+                                         r"'currents'"):
+        run.plot("phase")
