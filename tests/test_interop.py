@@ -17,7 +17,10 @@ def run():
 
 
 def test_import_rrr_analysis_imports_no_pandas():
-    code = "import sys, rrr_analysis; print('pandas' in sys.modules)"
+    """pandas is an optional extra: neither the package nor the modules of the results
+    whose ``to_pandas`` imports it load it."""
+    code = ("import sys, rrr_analysis, rrr_analysis.simulation, rrr_analysis.optimal.ocp, "
+            "rrr_analysis.study.run; print('pandas' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
@@ -87,6 +90,9 @@ def test_simulation_plot_kinds(run, kind, ylabel, lines):
     assert ax.get_xlabel() == "t (s)" and ax.get_ylabel() == ylabel
     assert len(ax.lines) == lines
     np.testing.assert_array_equal(ax.lines[0].get_xdata(), run.t)
+    if kind == "tracking":  # measured then reference, joint by joint
+        np.testing.assert_array_equal(ax.lines[0].get_ydata(), run.theta[:, 0])
+        np.testing.assert_array_equal(ax.lines[1].get_ydata(), run.theta_ref[:, 0])
 
 
 def test_simulation_plot_on_given_axes_and_pyplot_untouched(run):
