@@ -112,3 +112,53 @@ def test_simulation_plot_unknown_kind_is_named(run):
     with pytest.raises(ValueError, match=r"'phase'.*'tracking', 'errors', 'voltages', "
                                          r"'currents'"):
         run.plot("phase")
+
+
+def test_ocp_to_pandas_columns_are_the_solution_s_arrays():
+    from rrr_analysis.optimal import best_tracking
+
+    sol = best_tracking(rrr.get_scenario(1).replace(duration_s=0.3))
+    df = sol.to_pandas()
+    assert len(df) == len(sol.t) == 31
+    np.testing.assert_array_equal(df["t_s"], sol.t)
+    for i, name in enumerate(("x_m", "y_m", "phi_rad")):
+        np.testing.assert_array_equal(df[name], sol.pose[:, i])
+    units = {"theta_m": "rad", "omega_m": "rad_s", "i": "A"}
+    for j, name in enumerate(sol.plant.state_names):  # theta_m1 .. i3
+        unit = units[name.rstrip("123")]
+        np.testing.assert_array_equal(df[f"{name}_{unit}"], sol.state[:, j], err_msg=name)
+    for k in range(3):
+        np.testing.assert_array_equal(df[f"V{k + 1}_V"].to_numpy()[:-1], sol.voltage[:, k])
+        assert np.isnan(df[f"V{k + 1}_V"].iloc[-1])
+    assert df.shape[1] == 1 + 3 + 3 + 9
+
+
+SMALL_STUDY = """
+[study]
+name = "tiny"
+case = "1"
+laws = ["NONSYNC"]
+design = "random"
+n = 2
+seed = 5
+chunk_size = 2
+metrics = ["rms_platform_error_mm"]
+[study.overrides]
+duration_s = 0.3
+[vary."mismatch.Kb"]
+distribution = "uniform"
+low = 0.95
+high = 1.03
+"""
+
+
+def test_study_to_pandas_is_a_copy_of_the_runs_table():
+    pytest.importorskip("pandas")
+    from rrr_analysis.study import Study, run_study
+
+    res = run_study(Study.from_toml(SMALL_STUDY), workers=0, progress=False)
+    df = res.to_pandas()
+    assert df.equals(res.runs) and len(df) == 2
+    assert df is not res.runs
+    df.iloc[0, 0] = None  # changing the copy leaves the result's table alone
+    assert not df.equals(res.runs)

@@ -138,6 +138,49 @@ class OCPResult:
         r = self.playback()
         return r.metrics() if transient_s is None else r.metrics(transient_s)
 
+    def to_pandas(self):
+        """The predicted solution as a tidy table: one row per sample, units in the column
+        names, in the style of :meth:`SimulationResult.to_pandas`.
+
+        Columns: ``t_s``; the predicted pose ``x_m``, ``y_m``, ``phi_rad``; the voltages
+        ``V1_V``, ``V2_V``, ``V3_V`` held from that sample on (NaN on the last sample, from
+        which no interval starts); then each plant state by its name and unit
+        (``theta_m1_rad``, ``omega_m1_rad_s``, ``i1_A``, ... on the decoupled plant;
+        ``xdot_m_s``, ``phidot_rad_s``, ... on the multibody one, whose ``x``, ``y``, ``phi``
+        states are ``x_state_m``, ``y_state_m``, ``phi_state_rad`` beside the pose).
+
+        Returns
+        -------
+        pandas.DataFrame
+            ``len(self.t)`` rows.
+
+        Raises
+        ------
+        ImportError
+            If pandas is not installed (it is an optional extra, imported only here).
+        """
+        import pandas as pd
+
+        units = {"x": "m", "y": "m", "phi": "rad", "xdot": "m_s", "ydot": "m_s",
+                 "phidot": "rad_s"}
+        n = len(self.t)
+        volt = np.full((n, 3), np.nan)
+        volt[:min(len(self.voltage), n)] = self.voltage[:n]
+        cols = {"t_s": self.t, "x_m": self.pose[:, 0], "y_m": self.pose[:, 1],
+                "phi_rad": self.pose[:, 2]}
+        cols.update({f"V{k + 1}_V": volt[:, k] for k in range(3)})
+        names = getattr(self.plant, "state_names", None) or [
+            f"x{j}" for j in range(self.state.shape[1])]
+        for j, name in enumerate(names):
+            unit = units.get(name) or ("rad" if name.startswith("theta") else "rad_s"
+                                       if name.startswith("omega") else "A"
+                                       if name.startswith("i") else "")
+            col = f"{name}_{unit}" if unit else name
+            if col in cols:
+                col = f"{name}_state_{unit}"
+            cols[col] = self.state[:, j]
+        return pd.DataFrame(cols)
+
     def to_dict(self) -> dict:
         """Summary (no arrays): cost, duration, limits, activity, solver statistics."""
         return {"name": self.name, "duration_s": self.duration_s, "cost": self.cost,

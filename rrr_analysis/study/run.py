@@ -184,6 +184,17 @@ class StudyResult:
     elapsed_s: float = 0.0
     files: list = field(default_factory=list)
 
+    def to_pandas(self):
+        """The runs table, one row per (draw, law) run (a copy: changing it leaves this
+        result alone).
+
+        Returns
+        -------
+        pandas.DataFrame
+            The table of :attr:`runs`, as written to ``runs.parquet``/``runs.csv``.
+        """
+        return self.runs.copy()
+
 
 def run_study(study, client=None, out=None, *, workers=None, scheduler=None, resume=False,
               progress=True) -> StudyResult:
