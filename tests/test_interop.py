@@ -162,3 +162,50 @@ def test_study_to_pandas_is_a_copy_of_the_runs_table():
     assert df is not res.runs
     df.iloc[0, 0] = None  # changing the copy leaves the result's table alone
     assert not df.equals(res.runs)
+
+
+def test_the_plant_closes_a_loop_with_python_control_s_own_tools():
+    """Plant.nlsys()'s signal names (V1..3, tau_L1..3 in; theta1..3, omega_m1..3, ... out)
+    connect by name in control.interconnect with a proportional-derivative law on the joint
+    errors, V = Kp (r - theta) - Kd omega_m / N; input_output_response over 0.2 s agrees
+    with the closed loop integrated exactly (matrix exponential of the motors' own
+    matrices, eqs. (5)-(6)) to 1e-8 rad and 1e-7 V."""
+    import scipy.linalg as sla
+
+    from rrr_analysis.dynamics import motor_matrices
+
+    params = rrr.RobotParams()
+    plant = rrr.make_plant("decoupled", params)
+    N, I3 = plant.gear_ratio, np.eye(3)
+    Kp, Kd = 20.0, 1.0  # V/rad, V s/rad
+    pd = control.ss(np.zeros((0, 0)), np.zeros((0, 9)), np.zeros((3, 0)),
+                    np.hstack([Kp * I3, -Kp * I3, -Kd / N * I3]),
+                    inputs=["r1", "r2", "r3", "theta1", "theta2", "theta3",
+                            "omega_m1", "omega_m2", "omega_m3"],
+                    outputs=["V1", "V2", "V3"], name="pd")
+    loop = control.interconnect(
+        [plant.nlsys(), pd], inplist=["r1", "r2", "r3", "tau_L1", "tau_L2", "tau_L3"],
+        outlist=["theta1", "theta2", "theta3", "V1", "V2", "V3"], name="loop",
+        ignore_outputs=[f"{s}{j}" for s in ("theta_m", "i") for j in (1, 2, 3)])
+    assert loop.ninputs == 6 and loop.noutputs == 6 and loop.nstates == 9
+    r = np.array([0.1, -0.05, 0.2])  # rad, a step from rest at zero
+    t = np.linspace(0.0, 0.2, 201)
+    U = np.concatenate([r, np.zeros(3)])[:, None] * np.ones_like(t)
+    resp = control.input_output_response(loop, t, U, X0=np.zeros(9),
+                                         solve_ivp_method="LSODA",
+                                         solve_ivp_kwargs={"rtol": 1e-10, "atol": 1e-12})
+    assert resp.success
+    # reference: the motors' matrices, states grouped (theta_m1..3, omega_m1..3, i1..3)
+    Am, Bm = motor_matrices(params.motor)
+    A, Bv = np.kron(Am, I3), np.kron(Bm, I3)[:, :3]
+    Ct = np.hstack([I3 / N, np.zeros((3, 6))])
+    Cw = np.hstack([np.zeros((3, 3)), I3, np.zeros((3, 3))])
+    M = np.zeros((10, 10))
+    M[:9, :9] = A - Bv @ (Kp * Ct + Kd / N * Cw)
+    M[:9, 9] = Bv @ (Kp * r)
+    X = np.array([sla.expm(M * tk)[:9, 9] for tk in t])  # from x0 = 0
+    theta = X[:, :3] / N
+    V = Kp * (r - theta) - Kd / N * X[:, 3:6]
+    np.testing.assert_allclose(resp.outputs[:3].T, theta, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(resp.outputs[3:].T, V, rtol=0, atol=1e-7)
+    assert np.abs(theta[-1] - r).max() < 0.1 * np.abs(r).max()  # it did track the step
