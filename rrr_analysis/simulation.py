@@ -220,7 +220,9 @@ class SimulationResult:
         applied from it on, NaN on the last sample of a full run (python-control takes
         inputs on the samples, and no period starts there); states: the motor angles
         ``theta_m1..3`` (rad, the joint angles times the gear ratio), speeds ``omega_m1..3``
-        (rad/s) and currents ``i1..3`` (A), the names of :meth:`Plant.nlsys`'s states.
+        (rad/s) and currents ``i1..3`` (A): the decoupled plant's states, by the names of
+        its :meth:`Plant.nlsys` (on the multibody plant, whose state is the platform's, these
+        are the measured motor quantities).
 
         Returns
         -------

@@ -65,6 +65,8 @@ def test_simulation_to_timeresponse_is_python_control_s(run):
     assert tr.state_labels == list(plant.state_names)  # the plant's own names
     np.testing.assert_array_equal(tr.outputs[:3], run.theta.T)
     np.testing.assert_array_equal(tr.outputs[3:], run.pose.T)
+    N = run.settings["gear_ratio"]
+    np.testing.assert_array_equal(tr.states[:3], run.theta.T * N)  # motor angles
     np.testing.assert_array_equal(tr.states[3:6], run.omega_m.T)
     np.testing.assert_array_equal(tr.states[6:], run.current.T)
     np.testing.assert_array_equal(tr.inputs[:, :-1], run.voltage.T)
@@ -209,3 +211,13 @@ def test_the_plant_closes_a_loop_with_python_control_s_own_tools():
     np.testing.assert_allclose(resp.outputs[:3].T, theta, rtol=0, atol=1e-8)
     np.testing.assert_allclose(resp.outputs[3:].T, V, rtol=0, atol=1e-7)
     assert np.abs(theta[-1] - r).max() < 0.1 * np.abs(r).max()  # it did track the step
+
+
+def test_timeresponse_motor_angles_carry_the_gear_ratio():
+    """On the multibody plant (N = 130) the state theta_m is N times the joint angle."""
+    r = rrr.simulate(rrr.get_scenario(1).replace(duration_s=0.1, plant="multibody"),
+                     "NONSYNC")
+    tr = r.to_timeresponse()
+    assert r.settings["gear_ratio"] == 130.0 and tr.sysname == "multibody"
+    np.testing.assert_allclose(tr.states[:3], 130.0 * r.theta.T, rtol=1e-15)
+    np.testing.assert_array_equal(tr.outputs[:3], r.theta.T)
