@@ -17,15 +17,7 @@ import numpy as np
 
 from . import _interrupt
 from .errors import ConfigError, SimulationDivergedError
-from .simulation import (
-    CHUNK,
-    _cached_plant,
-    _FusedRaw,
-    _FusedRequest,
-    _PoseRequest,
-    _run_steps,
-    _true_plant,
-)
+from .simulation import CHUNK, _FusedRaw, _FusedRequest, _PoseRequest, _prepare, _run_steps
 
 __all__ = ["simulate_batch", "BATCH_RUNS"]
 
@@ -80,14 +72,10 @@ def simulate_batch(scenarios, law, plant=None, *, params=None, engine="auto",
     >>> results = rrr.simulate_batch(runs, "NONSYNC")
     >>> [round(r.metrics()["rms_platform_error_mm"], 2) for r in results]  # doctest: +SKIP
     """
-    from .params import RobotParams
-
     if errors not in ("raise", "return"):
         raise ConfigError(f"errors = {errors!r}: choose 'raise' or 'return'")
     if engine not in ("auto", "python"):
         raise ConfigError(f"engine = {engine!r}: choose 'auto' or 'python'")
-    if isinstance(plant, RobotParams):
-        params, plant = plant, None
     out: list = [None] * len(scenarios)
     active: dict = {}  # index -> (its steps, what it asks for)
 
@@ -130,24 +118,7 @@ def simulate_batch(scenarios, law, plant=None, *, params=None, engine="auto",
 def _steps(scenario, law, plant, params, engine):
     """The engine's steps of one run (:func:`rrr_analysis.simulation._run_steps`), set up
     as :func:`~rrr_analysis.simulation.simulate` sets them up."""
-    from .controllers import make_law
-    from .params import RobotParams
-    from .scenarios import Scenario, get_scenario
-
-    sc = scenario if isinstance(scenario, Scenario) else get_scenario(scenario)
-    if isinstance(plant, str):
-        sc = sc.replace(plant=plant)
-    if isinstance(law, str):
-        name, run_law = law, make_law(law, sc.control)
-    else:
-        name, run_law = getattr(law, "name", type(law).__name__), law
-    if plant is None or isinstance(plant, str):
-        p = params if params is not None else RobotParams.paper()
-        nominal = _cached_plant(sc.plant, p, sc.gear_ratio, tuple(p.geometry.mode))
-    else:
-        nominal = plant
-    true = nominal if sc.mismatch is None else _true_plant(nominal, sc.mismatch)
-    return _run_steps(sc, run_law, name, nominal, true, engine)
+    return _run_steps(*_prepare(scenario, law, plant, params), engine)
 
 
 def _answer_fused(items):

@@ -310,10 +310,10 @@ class SimulationResult:
             cols[f"theta{k + 1}"] = self.theta[:, k]
             cols[f"e{k + 1}"] = self.tracking_error[:, k]
             cols[f"i{k + 1}"] = self.current[:, k]
-        pad = lambda a: np.vstack([a, np.full((1, a.shape[1]), np.nan)])  # noqa: E731
+        volt, tau = self._held(self.voltage), self._held(self.disturbance)
         for k in range(3):
-            cols[f"V{k + 1}"] = pad(self.voltage)[:, k]
-            cols[f"tau_L{k + 1}"] = pad(self.disturbance)[:, k]
+            cols[f"V{k + 1}"] = volt[:, k]
+            cols[f"tau_L{k + 1}"] = tau[:, k]
         with open(path, "w", newline="", encoding="utf-8") as f:
             w = csv.writer(f)
             w.writerow(cols)

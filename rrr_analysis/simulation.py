@@ -123,6 +123,14 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
     """
     if engine not in ("auto", "python"):
         raise ConfigError(f"engine = {engine!r}: choose 'auto' or 'python'")
+    return _run(*_prepare(scenario, law, plant, params, overrides), engine)
+
+
+def _prepare(scenario, law, plant=None, params=None, overrides=None):
+    """What a run needs, resolved and checked as :func:`simulate` documents: ``(scenario,
+    law, its name, the nominal plant, the true plant)`` (a batch of runs sets each up so
+    too)."""
+    overrides = dict(overrides or {})
     if isinstance(plant, RobotParams):
         params, plant = plant, None
     elif isinstance(plant, str):  # the setting of the same name: the scenario's plant model
@@ -148,9 +156,8 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
         nominal = _cached_plant(sc.plant, params, sc.gear_ratio, tuple(params.geometry.mode))
     else:
         nominal = plant
-    params = nominal.params
     true = nominal if sc.mismatch is None else _true_plant(nominal, sc.mismatch)
-    return _run(sc, law, name, nominal, true, engine)
+    return sc, law, name, nominal, true
 
 
 #: periods per call of the compiled loop (and between checks for a swallowed Ctrl-C)

@@ -232,7 +232,6 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
         When ``out`` cannot be written, holds the chunks of another study (or of this one
         without ``resume``), or holds a file of the user's where an output goes.
     """
-    import pandas as pd
 
     from .spec import Study
 
@@ -276,7 +275,7 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
         raise
     finally:
         bar.close()
-    runs = _assemble(study, every, tables, pd)
+    runs = _assemble(every, tables)
     from .summary import summarize
 
     summary = summarize(study, runs)
@@ -421,7 +420,7 @@ def _connect(address):
     return box["client"]
 
 
-def _assemble(study, every, tables, pd):
+def _assemble(every, tables):
     """The runs table: every chunk in order (law by law, draw by draw)."""
     import pyarrow as pa
 

@@ -48,12 +48,9 @@ def metric_columns(study, runs) -> list[str]:
     """The metric columns of ``runs``: those of ``study.metrics`` (default every metric of
     :data:`rrr_analysis.simulation.METRICS`) in that order, a list metric as its three
     columns ``name_1..3``; a column the table does not have is left out."""
-    from ..simulation import LIST_METRICS, METRICS
+    from .run import metric_columns as study_columns  # the columns a study's runs have
 
-    names = []
-    for m in study.metrics or METRICS:
-        names += [f"{m}_{k}" for k in (1, 2, 3)] if m in LIST_METRICS else [m]
-    return [c for c in names if c in runs.columns]
+    return [c for c in study_columns(study) if c in runs.columns]
 
 
 def metric_stats(values) -> dict:
