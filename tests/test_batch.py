@@ -49,7 +49,7 @@ def test_batch_equals_simulate_bitwise_on_the_decoupled_plant(law):
     scenarios = _draws(24, 0.96, 1.05, duration_s=3.0)
     got = rrr.simulate_batch(scenarios, law, errors="return")
     want = [_one(s, law) for s in scenarios]
-    # the SMC's laws lose some runs (SYNC1's fuzzy PD does not cancel the back-EMF)
+    # the SMC's laws lose some runs; SYNC1 does not cancel the measured speed's back-EMF
     assert any(isinstance(w, SimulationDivergedError) for w in want) == (law != "SYNC1")
     assert any(not isinstance(w, BaseException) for w in want)
     for a, b in zip(got, want, strict=True):
