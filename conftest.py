@@ -1,0 +1,15 @@
+"""Settings for the whole test session: the tests in tests/ and the doctests of the package."""
+
+import pytest
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compile_cache(tmp_path_factory):
+    """A cache of compiled libraries of the session's own (inherited by every subprocess), so
+    that the tests never write to, nor read from, the user's cache."""
+    mp = pytest.MonkeyPatch()
+    folder = tmp_path_factory.mktemp("compile_cache")
+    mp.setenv("RRR_ANALYSIS_CACHE", str(folder))
+    mp.delenv("RRR_ANALYSIS_QUIET", raising=False)
+    yield folder
+    mp.undo()

@@ -1,0 +1,148 @@
+"""Every public name is documented the numpydoc way, with units (issue: documentation).
+
+The public names are ``rrr_analysis.__all__`` and ``rrr_analysis.optimal.__all__``; for each
+class, its public methods and properties too.  numpydoc's own validator checks each
+docstring (summary, Parameters matching the signature, Returns, Examples, ...); the checks
+left out are the optional sections (See Also, an extended summary) and, for methods and
+properties only, Examples.  Besides numpydoc's rules, a parameter that is a number or an
+array names its unit in square brackets (``[s]``, ``[rad/s]``, ``[-]`` for a pure number),
+and data constants carry a ``#:`` comment that the API reference shows.
+"""
+
+import inspect
+import re
+
+import pytest
+
+numpydoc_validate = pytest.importorskip("numpydoc.validate")
+
+import rrr_analysis as rrr  # noqa: E402
+import rrr_analysis.optimal as optimal  # noqa: E402
+
+#: numpydoc checks that are optional here: See Also, an extended summary
+IGNORED = {"SA01", "ES01"}
+#: ... and, for methods and properties, an Examples section
+IGNORED_FOR_MEMBERS = IGNORED | {"EX01"}
+#: a parameter whose type names one of these is a quantity: it needs a unit
+QUANTITY = re.compile(r"\b(float|array|ndarray|array_like|complex)\b")
+UNIT = re.compile(r"\[[^\]]+\]")
+
+
+def _public():
+    seen = {}
+    for space, names in ((rrr, rrr.__all__), (optimal, optimal.__all__)):
+        for name in names:
+            obj = getattr(space, name)
+            seen.setdefault(id(obj), (f"{space.__name__}.{name}", obj))
+    return list(seen.values())
+
+
+PUBLIC = _public()
+CALLABLES = [(n, o) for n, o in PUBLIC if inspect.isclass(o) or inspect.isfunction(o)]
+DATA = [(n, o) for n, o in PUBLIC if not (inspect.isclass(o) or inspect.isfunction(o))]
+
+
+def _members():
+    out = []
+    for _, cls in CALLABLES:
+        if not inspect.isclass(cls):
+            continue
+        for attr, value in vars(cls).items():
+            if attr.startswith("_"):
+                continue
+            if isinstance(value, (staticmethod, classmethod)):
+                value = value.__func__
+            if inspect.isfunction(value) or isinstance(value, property):
+                out.append(f"{cls.__module__}.{cls.__qualname__}.{attr}")
+    return out
+
+
+def _path(obj):
+    return f"{obj.__module__}.{obj.__qualname__}"
+
+
+def _errors(path, ignored):
+    result = numpydoc_validate.validate(path)
+    return [f"{code}: {msg}" for code, msg in result["errors"] if code not in ignored]
+
+
+def _unitless_quantities(path):
+    doc = numpydoc_validate.Validator._load_obj(path)
+    parsed = numpydoc_validate.get_doc_object(doc)
+    bad = []
+    for param in parsed["Parameters"]:
+        if QUANTITY.search(param.type) and not UNIT.search(" ".join(param.desc)):
+            bad.append(f"{param.name} ({param.type}) names no unit in [brackets]")
+    return bad
+
+
+@pytest.mark.parametrize("name,obj", CALLABLES, ids=[n for n, _ in CALLABLES])
+def test_public_name_passes_numpydoc_validation(name, obj):
+    assert _errors(_path(obj), IGNORED) == []
+
+
+@pytest.mark.parametrize("path", _members())
+def test_public_member_passes_numpydoc_validation(path):
+    assert _errors(path, IGNORED_FOR_MEMBERS) == []
+
+
+@pytest.mark.parametrize("name,obj", CALLABLES, ids=[n for n, _ in CALLABLES])
+def test_every_quantity_parameter_names_its_unit(name, obj):
+    assert _unitless_quantities(_path(obj)) == []
+
+
+@pytest.mark.parametrize("path", _members())
+def test_every_quantity_parameter_of_a_member_names_its_unit(path):
+    assert _unitless_quantities(path) == []
+
+
+@pytest.mark.parametrize("name,obj", DATA, ids=[n for n, _ in DATA])
+def test_public_constant_is_documented(name, obj):
+    from sphinx.pycode import ModuleAnalyzer
+
+    short = name.rsplit(".", 1)[1]
+    module = next(m for m, names in _defining_modules() if short in names)
+    docs = ModuleAnalyzer.for_module(module).find_attr_docs()
+    assert any(attr == short and "".join(lines).strip() for (_, attr), lines in docs.items()), (
+        f"{name} has no '#:' comment in {module}")
+
+
+def _defining_modules():
+    """Where each constant is assigned (the module whose source holds its ``#:`` comment)."""
+    import importlib
+
+    found = []
+    for module, names in rrr._EXPORTS.items():
+        found.append((importlib.import_module(module, "rrr_analysis").__name__, names))
+    for name in optimal.__all__:
+        obj = getattr(optimal, name)
+        if not (inspect.isclass(obj) or inspect.isfunction(obj)):
+            for sub in ("ocp", "point_to_point"):
+                mod = importlib.import_module(f"rrr_analysis.optimal.{sub}")
+                if name in vars(mod):
+                    found.append((mod.__name__, (name,)))
+    return found
+
+
+def test_the_checks_catch_an_undocumented_function():
+    """The validator is live: a function with a bare docstring fails every rule above."""
+    errors = numpydoc_validate.validate("tests.test_docstrings._bare")["errors"]
+    codes = {code for code, _ in errors}
+    assert {"PR01", "RT01", "EX01"} <= codes
+    assert _unitless_quantities("tests.test_docstrings._no_unit") == [
+        "dt (float) names no unit in [brackets]"]
+
+
+def _bare(x):
+    """Do something."""
+    return x
+
+
+def _no_unit(dt):
+    """Step once.
+
+    Parameters
+    ----------
+    dt : float
+        The sample period.
+    """
