@@ -85,12 +85,13 @@ print(f"det A_n = {m.det_A_normalized:.3f}, det B_n = {m.det_B_normalized:.3f}, 
 # The workspace and the reference circle
 # --------------------------------------
 # At a fixed orientation, the map shows where every chain reaches and how close each point
-# is to a singularity. The paper's reference is a circle of radius 0.05 m about (0.5, 0.35)
-# m, once around in 6 s, sampled at 10 ms.
+# is to a singularity. The paper's reference is a circle about (0.5, 0.35) m, once around in
+# 6 s, sampled at 10 ms; its cases start the platform 30 mm away from it.
 
 grid = rrr.fixed_orientation_map(phi_rad=0.0, resolution=120)
 t, poses = rrr.paper_trajectory()
 check = rrr.check_trajectory(t, poses)
+print(rrr.get_scenario("1").trajectory)
 print(f"reachable area {grid.reachable_area_m2:.3f} m^2; circle inside: "
       f"{check.inside_workspace}, crosses a singularity: {check.crosses_singularity}, "
       f"nearest singularity {1e3 * check.min_distance_m:.1f} mm away")
