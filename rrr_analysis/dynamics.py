@@ -70,7 +70,7 @@ SINGULAR_ELBOW_SINE = 1e-6
 #: integration of the same sampled loop is tested.
 RK4_SUBSTEP_S = 5e-4
 
-#: plant names accepted by :func:`make_plant`
+#: plant names accepted by :func:`rrr_analysis.make_plant`
 PLANTS = ("decoupled", "multibody")
 
 #: default gear ratios: the paper's motors drive the joints directly (its SMC is designed on
@@ -81,14 +81,42 @@ DEFAULT_GEAR_RATIO = {"decoupled": 1.0, "multibody": 130.0}
 # -- the DC motor ------------------------------------------------------------------------
 
 def motor_matrices(motor: Motor):
-    """Continuous-time state-space matrices of one motor, eqs. (5)-(6).
+    """Continuous-time state-space matrices of one DC motor, eqs. (5)-(6) of the paper.
 
-    States (theta_m rad, omega_m rad/s, i_a A); inputs (V_a V, tau_L N m at the shaft).
+    ``dx/dt = A x + B u`` with the state x = (theta_m [rad], omega_m [rad/s], i_a [A]) at
+    the motor shaft and the input u = (V_a [V], tau_L [N m]), tau_L the external load torque
+    at the shaft (the disturbance of case 2).  The gear ratio does not enter: these are the
+    shaft's own equations.
+
+    Parameters
+    ----------
+    motor : Motor
+        The motor's constants (:class:`rrr_analysis.Motor`: Kt [N m/A], Kb [V s/rad],
+        b [N m s/rad], J [kg m^2], Ra [Ohm], La [H]).
 
     Returns
     -------
-    A : ndarray (3, 3)
-    B : ndarray (3, 2)
+    A : numpy.ndarray
+        State matrix, shape (3, 3), in SI units (rows give theta_m' [rad/s],
+        omega_m' [rad/s^2], i_a' [A/s]).
+    B : numpy.ndarray
+        Input matrix, shape (3, 2): the columns of V_a [V] and tau_L [N m].
+
+    See Also
+    --------
+    motor_zoh : The exact discretization of these matrices.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> A, B = rrr.motor_matrices(rrr.RobotParams.paper().motor)
+    >>> A.shape, B.shape
+    ((3, 3), (3, 2))
+    >>> print(f"{A[1, 2]:.2f} {A[2, 2]:.1f}")  # Kt / J [rad/s^2 per A], -Ra / La [1/s]
+    2253.73 -3950.0
+    >>> bool(np.all(np.linalg.eigvals(A)[1:].real < 0))  # a free integrator, two stable poles
+    True
     """
     A = np.array([[0.0, 1.0, 0.0],
                   [0.0, -motor.b / motor.J, motor.Kt / motor.J],
@@ -120,9 +148,40 @@ def _zoh(A, B, dt):
 
 
 def motor_zoh(motor: Motor, dt_s: float):
-    """Exact zero-order-hold discretization of one motor for a sample time ``dt_s``.
+    """Exact zero-order-hold discretization of one motor for a sample period ``dt_s``.
 
-    x[k+1] = Ad x[k] + Bd u[k] with u held constant over the sample.
+    ``x[k+1] = Ad x[k] + Bd u[k]`` with the input u = (V_a, tau_L) held constant over each
+    sample: the matrix exponential of :func:`motor_matrices`, exact for the linear motor
+    of eqs. (5)-(6) (no integration error).
+
+    Parameters
+    ----------
+    motor : Motor
+        The motor's constants (:class:`rrr_analysis.Motor`).
+    dt_s : float
+        Sample period [s]; must be positive.
+
+    Returns
+    -------
+    Ad : numpy.ndarray
+        Discrete state matrix, shape (3, 3), on the state (theta_m [rad], omega_m [rad/s],
+        i_a [A]).
+    Bd : numpy.ndarray
+        Discrete input matrix, shape (3, 2), on the input (V_a [V], tau_L [N m]).
+
+    Raises
+    ------
+    ValueError
+        If ``dt_s`` is not positive.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> Ad, Bd = rrr.motor_zoh(rrr.RobotParams.paper().motor, 0.01)
+    >>> Ad.shape, Bd.shape
+    ((3, 3), (3, 2))
+    >>> print(f"{Bd[1, 0]:.3f}")  # shaft speed after 10 ms of 1 V from rest [rad/s]
+    10.553
     """
     if not dt_s > 0:
         raise ValueError(f"dt_s = {dt_s!r}: must be positive")
@@ -178,13 +237,29 @@ def _mass_matrix_function(params: RobotParams) -> ca.Function:
 
 
 def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
-    """Task-space inertia M_x (kg, kg m, kg m^2) of the links and platform at pose(s).
+    """Task-space inertia matrix M(X) of the links and the platform at one or more poses.
 
-    Motors (rotor inertia) are excluded; see :func:`make_plant` for the full model.
+    The kinetic energy of the mechanism is T = 1/2 X'^T M(X) X' in the platform pose
+    X = (x, y, phi), M = sum over bodies of m Jg^T Jg + I Jw^T Jw (Jg the Jacobian of the
+    body's centre of mass, Jw of its angle), built by CasADi AD through the closed-form
+    inverse kinematics (see the module text).  The motors' rotor inertia is excluded: the
+    multibody plant of :func:`make_plant` adds N^2 J_rotor J^T J.
+
+    Parameters
+    ----------
+    pose : array_like
+        Platform pose (x [m], y [m], phi [rad]), shape (3,), or several, shape (n, 3).
+    params : RobotParams, optional
+        Geometry and masses; default :meth:`rrr_analysis.RobotParams.paper`.
+    mode : sequence of int, optional
+        Working mode, one sign (+1 or -1) per chain; default ``params.geometry.mode``.
 
     Returns
     -------
-    ndarray, shape (3, 3) or (N, 3, 3)
+    numpy.ndarray
+        Symmetric positive definite M, shape (3, 3) for one pose or (n, 3, 3) for n poses:
+        the x-y block in [kg], the x-phi and y-phi entries in [kg m], the phi-phi entry in
+        [kg m^2].
 
     Raises
     ------
@@ -195,6 +270,18 @@ def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
         ``SINGULAR_ELBOW_SINE`` = 1e-6, i.e. within about 1e-13 m of the workspace
         boundary), where M is unbounded (it grows as 1 / sin^2 of the elbow angle) and
         what floating point gives is noise.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> M = rrr.mass_matrix((0.5, 0.35, 0.0))  # the paper's robot at its home pose
+    >>> print(np.round(M, 4))
+    [[ 5.5657  1.0204 -0.0811]
+     [ 1.0204  6.7446 -0.0475]
+     [-0.0811 -0.0475  0.1461]]
+    >>> rrr.mass_matrix([[0.5, 0.35, 0.0], [0.52, 0.35, 0.1]]).shape
+    (2, 3, 3)
     """
     params = params if params is not None else RobotParams.paper()
     theta = kin.inverse_kinematics(pose, params, mode)  # raises for unreachable poses
@@ -235,22 +322,66 @@ _OUTPUTS = _names("theta") + _names("theta_m") + _names("omega_m") + _names("i")
 class Plant:
     """A plant a simulation can run and a control engineer can linearize.
 
+    The base class of :class:`DecoupledPlant` and :class:`MultibodyPlant`; build one with
+    :func:`make_plant` rather than by hand.  Every plant has the same 6 inputs,
+    ``u = (V1, V2, V3 [V], tau_L1, tau_L2, tau_L3 [N m])`` (armature voltages and load
+    torques at the motor shafts), 9 states (which ones depends on the plant:
+    ``state_names``) and the outputs ``theta1..3`` (joint angles [rad]),
+    ``theta_m1..3`` (motor shaft angles [rad]), ``omega_m1..3`` (shaft speeds [rad/s]) and
+    ``i1..3`` (armature currents [A]), plus ``x, y, phi`` ([m], [m], [rad]) on the
+    multibody plant.  The symbolic model (:attr:`rhs`, :attr:`output`, :attr:`energy`) is
+    built on first use.
+
+    Parameters
+    ----------
+    name : {"decoupled", "multibody"}
+        Which model (one of :data:`rrr_analysis.dynamics.PLANTS`).
+    params : RobotParams
+        Geometry, masses and motor of the robot.
+    settings : dict
+        ``gear_ratio`` (motor shaft angle per joint angle [-]), ``gravity_m_s2`` (in-plane
+        gravity vector (gx, gy) [m/s^2]; multibody only) and ``mode`` (working mode, one
+        sign per chain).
+    state_names : tuple of str
+        Names of the 9 states, in order.
+    input_names : tuple of str
+        Names of the 6 inputs, in order.
+    output_names : tuple of str
+        Names of the outputs, in order.
+
     Attributes
     ----------
-    name : str
-        ``'decoupled'`` or ``'multibody'``.
-    params : RobotParams
-    settings : dict
-        ``gear_ratio`` (motor shaft angle / joint angle), ``gravity_m_s2`` (in-plane
-        gravity vector), ``mode`` (working mode, multibody only).
-    state_names, input_names, output_names : tuple of str
-    rhs : casadi.Function
-        ``rhs(x, u) -> xdot``.
-    output : casadi.Function
-        ``output(x, u) -> y``.
-    energy : casadi.Function
-        ``energy(x) -> E``: kinetic (links, platform, rotors) + potential + magnetic
-        (1/2 La i^2) energy, J.
+    measures_pose : bool
+        Whether the state holds the platform pose (multibody), or the pose follows from
+        the joint angles by forward kinematics (decoupled).
+    expandable : bool
+        Whether an optimal control problem may expand the symbolic step into scalar
+        expressions.
+    shooting_second_derivatives : bool
+        Whether :meth:`shooting_step` has second derivatives (the multibody one has only a
+        compiled Jacobian: a solver approximates the Hessian).
+
+    Other Parameters
+    ----------------
+    _cache : dict, optional
+        Internal cache of derived objects (Jacobians, steppers, integrators); leave it out.
+
+    See Also
+    --------
+    make_plant : Builds a plant by name.
+    linearize : The plant's exact linearization as a python-control state space.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> plant = rrr.make_plant("decoupled")
+    >>> isinstance(plant, rrr.Plant), plant.nx, plant.nu
+    (True, 9, 6)
+    >>> x = plant.rest_state((0.5, 0.35, 0.0))  # at rest at the home pose
+    >>> u = np.array([1.0, 0, 0, 0, 0, 0])       # 1 V on motor 1
+    >>> print(f"{plant.evaluate_rhs(x, u)[plant.state_index('i1')]:.0f}")  # di1/dt [A/s]
+    12500
     """
 
     name: str
@@ -277,39 +408,95 @@ class Plant:
 
     @property
     def rhs(self) -> ca.Function:
-        """``rhs(x, u) -> xdot``."""
+        """Right-hand side ``rhs(x, u) -> xdot`` of the continuous-time model (CasADi, SI).
+
+        States and inputs as ``state_names`` and ``input_names`` order them; built
+        (symbolically, not compiled) on first use.
+        """
         return self._functions[0]
 
     @property
     def output(self) -> ca.Function:
-        """``output(x, u) -> y``."""
+        """Output map ``output(x, u) -> y`` in the order of ``output_names`` (CasADi)."""
         return self._functions[1]
 
     @property
     def energy(self) -> ca.Function:
-        """``energy(x) -> E``, J."""
+        """Stored energy ``energy(x) -> E`` [J] (CasADi).
+
+        Kinetic (rotors; on the multibody plant also links and platform) plus potential
+        (in-plane gravity, multibody only) plus magnetic (1/2 La i^2) energy.
+        """
         return self._functions[2]
 
     @property
     def nx(self) -> int:
+        """Number of states (9)."""
         return len(self.state_names)
 
     @property
     def nu(self) -> int:
+        """Number of inputs (6: three voltages, three load torques)."""
         return len(self.input_names)
 
     @property
     def gear_ratio(self) -> float:
+        """Gear ratio N [-]: motor shaft angle per joint angle, theta_m = N theta."""
         return self.settings["gear_ratio"]
 
     def state_index(self, name) -> int:
+        """Position of a state in the state vector.
+
+        Parameters
+        ----------
+        name : str
+            A name of ``state_names`` (``"theta_m1"``, ``"i2"``, ``"x"``, ...).
+
+        Returns
+        -------
+        int
+            Its index, from 0.
+
+        Raises
+        ------
+        ValueError
+            If the plant has no state of that name.
+        """
         return self.state_names.index(name)
 
     def output_index(self, name) -> int:
+        """Position of an output in the output vector.
+
+        Parameters
+        ----------
+        name : str
+            A name of ``output_names`` (``"theta1"``, ``"omega_m3"``, ...).
+
+        Returns
+        -------
+        int
+            Its index, from 0.
+
+        Raises
+        ------
+        ValueError
+            If the plant has no output of that name.
+        """
         return self.output_names.index(name)
 
     def rest_state(self, pose) -> np.ndarray:
-        """The state at rest (zero rates and currents) with the platform at ``pose``."""
+        """The state at rest (zero rates and currents) with the platform at ``pose``.
+
+        Parameters
+        ----------
+        pose : array_like
+            Platform pose (x [m], y [m], phi [rad]), shape (3,).
+
+        Returns
+        -------
+        numpy.ndarray
+            The state, shape (9,), in the order of ``state_names``.
+        """
         raise NotImplementedError
 
     #: whether the plant's state holds the platform pose (measured), or the pose follows
@@ -323,31 +510,114 @@ class Plant:
     shooting_second_derivatives = True
 
     def with_params(self, params: RobotParams) -> Plant:
-        """The same model (class, gear ratio, gravity, working mode) with other parameters
-        (a mismatched plant: the truth the controller's nominal model differs from)."""
+        """The same model (class, gear ratio, gravity, working mode) with other parameters.
+
+        This is how a mismatched plant is made: the truth the controller's nominal model
+        differs from (see :meth:`rrr_analysis.Mismatch.apply`).
+
+        Parameters
+        ----------
+        params : RobotParams
+            The new geometry, masses and motor.
+
+        Returns
+        -------
+        Plant
+            A new plant of the same class and settings.
+        """
         return make_plant(self.name, params, gear_ratio=self.gear_ratio,
                           gravity_m_s2=self.settings["gravity_m_s2"],
                           mode=self.settings["mode"])
 
     def default_substeps(self, dt_s) -> int:
-        """Integration substeps per period ``dt_s`` when the setting ``substeps`` is null."""
+        """Integration substeps per period ``dt_s`` when the setting ``substeps`` is null.
+
+        Parameters
+        ----------
+        dt_s : float
+            Control period [s].
+
+        Returns
+        -------
+        int
+            The number of substeps (1 here: the decoupled plant is stepped exactly).
+        """
         return 1
 
     def shooting_step(self, dt_s, substeps=None) -> ca.Function:
-        """The step an optimal control problem calls at every interval: the
-        :meth:`symbolic_step`'s, differentiated as CasADi does (``step(x, u, constants)``)."""
+        """The step an optimal control problem calls at every interval.
+
+        The ``symbolic_step``'s ``step(x, u, constants) -> x_next``, differentiated as
+        CasADi does.
+
+        Parameters
+        ----------
+        dt_s : float
+            Interval (control period) [s].
+        substeps : int or None, optional
+            Integration substeps per interval; default None (:meth:`default_substeps`).
+
+        Returns
+        -------
+        casadi.Function
+            ``step(x, u, constants) -> x_next``.
+        """
         return self.symbolic_step(dt_s, substeps).step
 
     def stepper(self, dt_s, substeps=None, integrator="rk4") -> Stepper:
-        """A :class:`Stepper` over periods of ``dt_s`` with the input held (cached)."""
+        """A ``Stepper`` over periods of ``dt_s`` with the input held (cached per call).
+
+        The simulator's step-by-step engine: ``step(x, u) -> x`` over one period and
+        ``measure(x, last_theta)``.  Building one compiles its code (cached on disk).
+
+        Parameters
+        ----------
+        dt_s : float
+            Period over which the input is held [s].
+        substeps : int or None, optional
+            RK4 substeps per period (multibody only); default None
+            (:meth:`default_substeps`).
+        integrator : {"rk4", "cvodes"}, optional
+            Compiled fixed-step RK4 (default), or a tight CVODES integration for checking
+            (multibody only; the decoupled plant is always stepped exactly by its ZOH).
+
+        Returns
+        -------
+        Stepper
+            The stepper, the same object for the same arguments.
+
+        Raises
+        ------
+        ValueError
+            For an unknown ``integrator`` (multibody plant).
+        """
         key = ("stepper", float(dt_s), substeps, integrator)
         if key not in self._cache:
             self._cache[key] = self._make_stepper(float(dt_s), substeps, integrator)
         return self._cache[key]
 
     def platform_pose(self, t, theta, pose_ref, recorded):
-        """The platform poses of a run (n, 3): ``recorded`` (the measured poses) when the
-        plant measures them, else the forward kinematics of the joint angles ``theta``.
+        """The platform poses of a run: measured, or solved from the joint angles.
+
+        ``recorded`` (the measured poses) when the plant measures them (multibody), else
+        the forward kinematics of the joint angles ``theta`` (decoupled).
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Sample times, shape (n,) [s] (to date a divergence).
+        theta : numpy.ndarray
+            Joint angles, shape (n, 3) [rad].
+        pose_ref : numpy.ndarray
+            Reference poses (x [m], y [m], phi [rad]), shape (n, 3): the forward
+            kinematics' initial guesses.
+        recorded : numpy.ndarray or None
+            Measured poses, shape (n, 3) [m, m, rad], or None if the plant measures none.
+
+        Returns
+        -------
+        numpy.ndarray
+            Platform poses (x [m], y [m], phi [rad]), shape (n, 3).
 
         Raises
         ------
@@ -358,13 +628,53 @@ class Plant:
         return recorded
 
     def evaluate_rhs(self, x, u) -> np.ndarray:
+        """The state derivative dx/dt at one state and input, as numbers.
+
+        Parameters
+        ----------
+        x : array_like
+            State, shape (9,), in the order and SI units of ``state_names`` ([rad],
+            [rad/s], [A]; [m], [m/s] on the multibody plant).
+        u : array_like
+            Input (V1..3 [V], tau_L1..3 [N m]), shape (6,).
+
+        Returns
+        -------
+        numpy.ndarray
+            The state derivative, shape (9,), in the state's units per second.
+        """
         return np.asarray(self.rhs(x, u)).ravel()
 
     def evaluate_output(self, x, u) -> np.ndarray:
+        """The output y at one state and input, as numbers.
+
+        Parameters
+        ----------
+        x : array_like
+            State, shape (9,), in the order and SI units of ``state_names`` ([rad],
+            [rad/s], [A]; [m], [m/s] on the multibody plant).
+        u : array_like
+            Input (V1..3 [V], tau_L1..3 [N m]), shape (6,).
+
+        Returns
+        -------
+        numpy.ndarray
+            The outputs, in the order of ``output_names`` ([rad], [rad/s], [A]; [m],
+            [rad]): shape (12,), or (15,) on the multibody plant.
+        """
         return np.asarray(self.output(x, u)).ravel()
 
     def nlsys(self) -> control.NonlinearIOSystem:
-        """The plant as a python-control nonlinear I/O system (continuous time)."""
+        """The plant as a python-control nonlinear I/O system (continuous time).
+
+        States, inputs and outputs carry the plant's names, so
+        ``control.interconnect`` can connect them by signal name.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            ``dx/dt = rhs(x, u)``, ``y = output(x, u)``, named after the plant.
+        """
         return control.nlsys(
             lambda t, x, u, params: self.evaluate_rhs(x, u),
             lambda t, x, u, params: self.evaluate_output(x, u),
@@ -372,10 +682,24 @@ class Plant:
             outputs=list(self.output_names), name=self.name)
 
     def integrator(self, dt_s, solver="cvodes", **options) -> ca.Function:
-        """A compiled CasADi integrator over one sample: ``F(x0=x, u=u) -> xf``.
+        """A CasADi integrator over one sample: ``F(x0=x, u=u) -> xf``.
 
-        ``u`` is held constant over the sample.  Options go to ``casadi.integrator``
-        (defaults: reltol 1e-10, abstol 1e-12).
+        ``u`` is held constant over the sample.  Cached per period, solver and options.
+
+        Parameters
+        ----------
+        dt_s : float
+            Sample period [s].
+        solver : str, optional
+            A CasADi integrator plugin (default ``"cvodes"``).
+        **options
+            Options of ``casadi.integrator`` (defaults: ``reltol=1e-10``,
+            ``abstol=1e-12``).
+
+        Returns
+        -------
+        casadi.Function
+            ``F(x0=x, u=u)`` with ``F(...)["xf"]`` the state after ``dt_s``.
         """
         key = (float(dt_s), solver, tuple(sorted(options.items())))
         if key not in self._cache:
@@ -388,14 +712,53 @@ class Plant:
         return self._cache[key]
 
     def zoh(self, dt_s):
-        """Exact ZOH discretization (Ad, Bd) of a linear plant (the decoupled one)."""
+        """Exact ZOH discretization (Ad, Bd) of a linear plant (the decoupled one).
+
+        Parameters
+        ----------
+        dt_s : float
+            Sample period [s].
+
+        Returns
+        -------
+        Ad : numpy.ndarray
+            Discrete state matrix, shape (9, 9) (on a linear plant).
+        Bd : numpy.ndarray
+            Discrete input matrix, shape (9, 6).
+
+        Raises
+        ------
+        ValueError
+            On a nonlinear plant (the multibody one): use :meth:`integrator`, or
+            :func:`linearize` and discretize the linear model.
+        """
         raise ValueError(f"plant {self.name!r} is nonlinear: use integrator(), or "
                          "linearize() and discretize the linear model")
 
     def operating_point(self, pose, vel, acc):
-        """State and input (x0 (9,), u0 (6,), load torques zero) that follow the pose
-        (m, m, rad) with velocity ``vel`` and acceleration ``acc`` exactly: the inverse
-        dynamics (the La di/dt term of the voltage, 1e-4 of it here, is neglected)."""
+        """State and input that follow the pose with the given velocity and acceleration.
+
+        The inverse dynamics: the state matches the pose and its rate exactly, the currents
+        give the torques of the acceleration, and the voltages are Ra i + Kb omega_m (the
+        La di/dt term of the voltage, about 1e-4 of it here, is neglected).  Load torques
+        are zero.
+
+        Parameters
+        ----------
+        pose : array_like
+            Platform pose (x [m], y [m], phi [rad]), shape (3,).
+        vel : array_like
+            Its time derivative, shape (3,) [m/s, m/s, rad/s].
+        acc : array_like
+            Its second time derivative, shape (3,) [m/s^2, m/s^2, rad/s^2].
+
+        Returns
+        -------
+        x0 : numpy.ndarray
+            State, shape (9,), in the order of ``state_names``.
+        u0 : numpy.ndarray
+            Input (V1..3 [V], tau_L1..3 = 0 [N m]), shape (6,).
+        """
         raise NotImplementedError
 
 
@@ -414,7 +777,46 @@ class Stepper:
 
 
 class DecoupledPlant(Plant):
-    """Three independent motors, eqs. (5)-(6): linear, stepped exactly (ZOH)."""
+    """Three independent motors, eqs. (5)-(6): linear, stepped exactly (ZOH).
+
+    The model the paper's SMC is designed on.  Each motor drives its actuated joint through
+    the gear ratio N (1 by default: theta_m = theta); the mechanism does not load the
+    motors, and the platform pose follows from the joint angles by forward kinematics.
+    States ``theta_m1..3`` [rad], ``omega_m1..3`` [rad/s], ``i1..3`` [A]; outputs
+    ``theta1..3``, ``theta_m1..3``, ``omega_m1..3``, ``i1..3``.  Build it with
+    ``make_plant("decoupled")``.
+
+    Parameters
+    ----------
+    name : {"decoupled", "multibody"}
+        Which model (one of :data:`rrr_analysis.dynamics.PLANTS`).
+    params : RobotParams
+        Geometry, masses and motor of the robot.
+    settings : dict
+        ``gear_ratio`` [-], ``gravity_m_s2`` [m/s^2] and ``mode``, as for :class:`Plant`.
+    state_names : tuple of str
+        Names of the 9 states (``STATES``).
+    input_names : tuple of str
+        Names of the 6 inputs.
+    output_names : tuple of str
+        Names of the outputs (``OUTPUTS``).
+
+    Other Parameters
+    ----------------
+    _cache : dict, optional
+        Internal cache of derived objects; leave it out.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> plant = rrr.make_plant("decoupled")
+    >>> Ad, Bd = plant.zoh(0.01)        # exact over a 10 ms control period
+    >>> Ad.shape, Bd.shape
+    ((9, 9), (9, 6))
+    >>> print(np.round(plant.rest_state((0.5, 0.35, 0.0))[:3], 4))  # theta_m at home [rad]
+    [ 2.3173 -2.1304  0.4072]
+    """
 
     STATES = _names("theta_m") + _names("omega_m") + _names("i")
     OUTPUTS = _OUTPUTS
@@ -426,13 +828,46 @@ class DecoupledPlant(Plant):
     solves_poses_in_batches = True
 
     def rest_state(self, pose) -> np.ndarray:
-        """The state at rest (zero rates and currents) with the platform at ``pose``."""
+        """The state at rest (zero rates and currents) with the platform at ``pose``.
+
+        Parameters
+        ----------
+        pose : array_like
+            Platform pose (x [m], y [m], phi [rad]), shape (3,).
+
+        Returns
+        -------
+        numpy.ndarray
+            (N theta [rad], 0 [rad/s], 0 [A]), shape (9,): the motor shaft angles of the
+            inverse kinematics in the plant's working mode.
+
+        Raises
+        ------
+        UnreachablePoseError
+            If the pose cannot be assembled.
+        """
         pose = np.asarray(pose, dtype=float)
         theta = kin.inverse_kinematics(pose, self.params, self.settings.get("mode"))
         return np.concatenate([self.gear_ratio * theta, np.zeros(6)])
 
     def zoh(self, dt_s):
-        """Exact ZOH discretization (Ad, Bd) (cached per period)."""
+        """Exact ZOH discretization (Ad, Bd) of the three motors (cached per period).
+
+        ``x[k+1] = Ad x[k] + Bd u[k]`` with the input held over the period: block-diagonal
+        copies of :func:`motor_zoh` in the plant's state order.
+
+        Parameters
+        ----------
+        dt_s : float
+            Sample period [s].
+
+        Returns
+        -------
+        Ad : numpy.ndarray
+            Discrete state matrix, shape (9, 9) (a copy: editing it changes no cache).
+        Bd : numpy.ndarray
+            Discrete input matrix, shape (9, 6).
+        """
         key = ("zoh", float(dt_s))
         if key not in self._cache:
             # A and B straight from the right-hand side's expressions (linear: no point to
@@ -449,17 +884,56 @@ class DecoupledPlant(Plant):
         return _ZOHStepper(self.symbolic_step(dt_s))
 
     def symbolic_step(self, dt_s, substeps=None) -> SymbolicPlant:
-        """The step over ``dt_s`` for the engine's compiled loop (the ZOH, with Ad and Bd as
-        inputs, so a new period or motor compiles nothing; ``substeps`` is unused: the ZOH
-        is exact)."""
+        """The step over ``dt_s`` for the engine's compiled loop: the ZOH.
+
+        Ad and Bd are inputs (the ``constants``), so a new period or motor compiles nothing.
+
+        Parameters
+        ----------
+        dt_s : float
+            Control period [s].
+        substeps : int or None, optional
+            Unused (the ZOH is exact); accepted for the common interface.
+
+        Returns
+        -------
+        SymbolicPlant
+            ``step(x, u, constants) -> x_next``, ``measure`` and the constants (Ad and Bd,
+            column-major, 81 + 54 values).
+        """
         Ad, Bd = self.zoh(dt_s)
         return SymbolicPlant(_zoh_functions(), _zoh_measure(),
                              np.concatenate([Ad.ravel(order="F"), Bd.ravel(order="F")]))
 
     def platform_pose(self, t, theta, pose_ref, recorded=None, solved=None):
-        """The forward kinematics of the measured joint angles from the reference poses;
-        ``solved``: those rows already solved by :func:`kin.forward_kinematics_rows` (a
-        batch of runs solves them in one call)."""
+        """The forward kinematics of the measured joint angles from the reference poses.
+
+        Parameters
+        ----------
+        t : numpy.ndarray
+            Sample times, shape (n,) [s] (to date a divergence).
+        theta : numpy.ndarray
+            Measured joint angles, shape (n, 3) [rad].
+        pose_ref : numpy.ndarray
+            Reference poses (x [m], y [m], phi [rad]), shape (n, 3): the initial guesses.
+        recorded : None, optional
+            Unused (the decoupled plant measures no pose); default None.
+        solved : tuple or None, optional
+            ``(poses, converged)``: the rows already solved by
+            ``rrr_analysis.kinematics.forward_kinematics_rows`` (a batch of runs solves them
+            in one call); default None (solve here).
+
+        Returns
+        -------
+        numpy.ndarray
+            Platform poses (x [m], y [m], phi [rad]), shape (n, 3).
+
+        Raises
+        ------
+        SimulationDivergedError
+            When the joint angles assemble no pose near the reference, or only in another
+            working mode.
+        """
         from .errors import ForwardKinematicsError, SimulationDivergedError
 
         params = self.params
@@ -488,6 +962,28 @@ class DecoupledPlant(Plant):
         return pose
 
     def operating_point(self, pose, vel, acc):
+        """State and input that follow the pose with the given velocity and acceleration.
+
+        The motors' inverse dynamics: i = (J N theta'' + b N theta') / Kt and
+        V = Ra i + Kb N theta' (La di/dt neglected); the shaft angles are N times the joint
+        angles wrapped to (-pi, pi].
+
+        Parameters
+        ----------
+        pose : array_like
+            Platform pose (x [m], y [m], phi [rad]), shape (3,).
+        vel : array_like
+            Its time derivative, shape (3,) [m/s, m/s, rad/s].
+        acc : array_like
+            Its second time derivative, shape (3,) [m/s^2, m/s^2, rad/s^2].
+
+        Returns
+        -------
+        x0 : numpy.ndarray
+            State (theta_m [rad], omega_m [rad/s], i [A]), shape (9,).
+        u0 : numpy.ndarray
+            Input (V1..3 [V], tau_L1..3 = 0 [N m]), shape (6,).
+        """
         mot, N = self.params.motor, self.gear_ratio
         theta, theta_dot, theta_ddot = (a[0] for a in kin.actuator_trajectory(
             pose, vel, acc, params=self.params, mode=self.settings["mode"]))  # exact by AD
@@ -557,8 +1053,54 @@ class _ZOHStepper(Stepper):
 
 
 class MultibodyPlant(Plant):
-    """The three motors driving the closed chain through the gear ratio: nonlinear,
-    stepped by compiled fixed-step RK4 (or CVODES, for checking); the pose is measured."""
+    """The three motors driving the closed chain through the gear ratio: the multibody plant.
+
+    Nonlinear, stepped by compiled fixed-step RK4 (or CVODES, for checking); the pose is
+    measured.  Lagrange's equations in the pose X = (x, y, phi), with the rotors:
+    M(X) X'' + c(X, X') + dV/dX = J^T tau with tau_i = N (Kt i_i - tau_L,i) - b N^2 theta_i',
+    and La di/dt = V - Ra i - Kb N theta'.  States ``x, y, phi`` ([m], [m], [rad]), their
+    rates ``xdot, ydot, phidot`` ([m/s], [m/s], [rad/s]) and ``i1..3`` [A]; outputs those
+    of :class:`DecoupledPlant` plus ``x, y, phi``.  Build it with ``make_plant("multibody")``
+    (default gear ratio 130, :data:`rrr_analysis.dynamics.DEFAULT_GEAR_RATIO`).  Evaluating
+    :attr:`Plant.rhs` is cheap; :meth:`Plant.stepper`, :meth:`shooting_step` and
+    :meth:`collocation_rhs` compile C code (seconds to minutes the first time, cached on
+    disk).
+
+    Parameters
+    ----------
+    name : {"decoupled", "multibody"}
+        Which model (one of :data:`rrr_analysis.dynamics.PLANTS`).
+    params : RobotParams
+        Geometry, masses and motor of the robot.
+    settings : dict
+        ``gear_ratio`` [-], ``gravity_m_s2`` [m/s^2] and ``mode``, as for :class:`Plant`.
+    state_names : tuple of str
+        Names of the 9 states (``STATES``).
+    input_names : tuple of str
+        Names of the 6 inputs.
+    output_names : tuple of str
+        Names of the outputs (``OUTPUTS``).
+
+    Other Parameters
+    ----------------
+    _cache : dict, optional
+        Internal cache of derived objects; leave it out.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> plant = rrr.make_plant("multibody")
+    >>> plant.state_names[:6], plant.gear_ratio
+    (('x', 'y', 'phi', 'xdot', 'ydot', 'phidot'), 130.0)
+    >>> x = plant.rest_state((0.5, 0.35, 0.0))
+    >>> xdot = plant.evaluate_rhs(x, [0.0, 0, 0, 0, 0, 0])  # no voltage: stays at rest
+    >>> bool(np.allclose(xdot, 0.0))
+    True
+    >>> x0, u0 = plant.operating_point((0.53, 0.35, 0.0), (0.0, 0.0314, 0.0), (0.0, 0, 0))
+    >>> print(np.round(u0[:3], 3))  # voltages holding that velocity [V]
+    [ 0.157 -1.497  1.676]
+    """
 
     measures_pose = True
     shooting_second_derivatives = False
@@ -566,20 +1108,67 @@ class MultibodyPlant(Plant):
     OUTPUTS = _OUTPUTS + ("x", "y", "phi")
 
     def rest_state(self, pose) -> np.ndarray:
-        """The state at rest (zero rates and currents) with the platform at ``pose``."""
+        """The state at rest (zero rates and currents) with the platform at ``pose``.
+
+        Parameters
+        ----------
+        pose : array_like
+            Platform pose (x [m], y [m], phi [rad]), shape (3,).
+
+        Returns
+        -------
+        numpy.ndarray
+            (pose, 0 [m/s, m/s, rad/s], 0 [A]), shape (9,).
+
+        Raises
+        ------
+        UnreachablePoseError
+            If the pose cannot be assembled in the plant's working mode.
+        """
         pose = np.asarray(pose, dtype=float)
         kin.inverse_kinematics(pose, self.params, self.settings["mode"])  # reachable?
         return np.concatenate([pose, np.zeros(6)])
 
     def default_substeps(self, dt_s) -> int:
+        """RK4 substeps per period ``dt_s`` when the setting ``substeps`` is null.
+
+        Substeps of at most ``RK4_SUBSTEP_S`` (0.5 ms), inside RK4's stability
+        interval for the plant's fastest (electrical) pole.
+
+        Parameters
+        ----------
+        dt_s : float
+            Control period [s].
+
+        Returns
+        -------
+        int
+            The ceiling of dt_s / 0.5 ms, at least 1 (20 for the paper's 10 ms).
+        """
         return max(1, int(np.ceil(dt_s / RK4_SUBSTEP_S - 1e-9)))
 
     def _make_stepper(self, dt_s, substeps, integrator):
         return _RK4Stepper(self, dt_s, substeps or self.default_substeps(dt_s), integrator)
 
     def symbolic_step(self, dt_s, substeps=None) -> SymbolicPlant:
-        """The RK4 step over ``dt_s`` for the engine's compiled loop, with the motor
-        parameters as inputs (a mismatch draw compiles nothing)."""
+        """The RK4 step over ``dt_s`` for the engine's compiled loop (symbolic, uncompiled).
+
+        The motor parameters are inputs (the ``constants``), so a mismatch draw compiles
+        nothing; built once per geometry, masses, gear ratio and period.
+
+        Parameters
+        ----------
+        dt_s : float
+            Control period [s].
+        substeps : int or None, optional
+            RK4 substeps per period; default None (:meth:`default_substeps`).
+
+        Returns
+        -------
+        SymbolicPlant
+            ``step(x, u, constants) -> x_next``, ``measure`` and the constants (the motor's
+            J, Kt, Kb, Ra, b, La in SI units).
+        """
         p = self.params
         step, measure = _multibody_symbolic(p.geometry, p.masses, self.gear_ratio,
                                             self.settings["gravity_m_s2"],
@@ -589,10 +1178,25 @@ class MultibodyPlant(Plant):
                                                       for k in MOTOR_INPUTS], dtype=float))
 
     def shooting_step(self, dt_s, substeps=None) -> ca.Function:
-        """The symbolic step compiled with its Jacobian (:func:`_multibody_step_jacobian`,
-        in the same library, from the on-disk cache): the step an optimal control problem
-        calls at every interval, the simulator's arithmetic with compiled derivatives.  It
-        has no second derivatives (a solver approximates the Hessian)."""
+        """The symbolic step compiled with its Jacobian, for an optimal control problem.
+
+        The step an optimal control problem calls at every interval: the simulator's
+        arithmetic with a compiled Jacobian (chain rule through the RK4 stages, in the same
+        library, from the on-disk cache).  It has no second derivatives (a solver
+        approximates the Hessian).  Compiling it the first time is slow.
+
+        Parameters
+        ----------
+        dt_s : float
+            Interval (control period) [s].
+        substeps : int or None, optional
+            RK4 substeps per interval; default None (:meth:`default_substeps`).
+
+        Returns
+        -------
+        casadi.Function
+            ``step(x, u, constants) -> x_next``, compiled.
+        """
         from ._compile import compiled
 
         p, n = self.params, substeps or self.default_substeps(dt_s)
@@ -601,11 +1205,19 @@ class MultibodyPlant(Plant):
         return compiled(_multibody_symbolic(*key)[0], _multibody_step_jacobian(*key))
 
     def collocation_rhs(self) -> ca.Function:
-        """``rhs(x, v) -> xdot`` without load torques (v the voltages), compiled with its
-        Jacobian and the Hessian of ``lam . xdot`` (:func:`_multibody_rhs_derivatives`, in
-        one library from the on-disk cache, shared by all motor parameters): the
-        right-hand side an optimal control problem calls at every collocation point, with
-        compiled first and second derivatives."""
+        """The right-hand side without load torques, compiled with its derivatives.
+
+        ``rhs(x, v) -> xdot`` (v the voltages [V]), compiled with its Jacobian and the
+        Hessian of ``lam . xdot`` (in one library from the on-disk cache, shared by all
+        motor parameters): the right-hand side an optimal control problem calls at every
+        collocation point, with compiled first and second derivatives.  Compiling it the
+        first time takes seconds.
+
+        Returns
+        -------
+        casadi.Function
+            ``multibody_collocation_rhs(x, v) -> xdot`` with this plant's motor.
+        """
         from ._compile import compiled
 
         p = self.params
@@ -620,6 +1232,27 @@ class MultibodyPlant(Plant):
                            ["xdot"])
 
     def operating_point(self, pose, vel, acc):
+        """State and input that follow the pose with the given velocity and acceleration.
+
+        The currents solve the model's own right-hand side for the acceleration (it is
+        affine in them); the voltages are Ra i + Kb N theta' (La di/dt neglected).
+
+        Parameters
+        ----------
+        pose : array_like
+            Platform pose (x [m], y [m], phi [rad]), shape (3,).
+        vel : array_like
+            Its time derivative, shape (3,) [m/s, m/s, rad/s].
+        acc : array_like
+            Its second time derivative, shape (3,) [m/s^2, m/s^2, rad/s^2].
+
+        Returns
+        -------
+        x0 : numpy.ndarray
+            State (pose, vel, i [A]), shape (9,).
+        u0 : numpy.ndarray
+            Input (V1..3 [V], tau_L1..3 = 0 [N m]), shape (6,).
+        """
         mot = self.params.motor
         theta_dot = kin.actuator_trajectory(pose, vel, acc, params=self.params,
                                             mode=self.settings["mode"])[1][0]
@@ -903,24 +1536,51 @@ def _multibody(params: RobotParams, gear_ratio, gravity_m_s2, mode, motor=None):
 def make_plant(name, params=None, *, gear_ratio=None, gravity_m_s2=(0.0, 0.0), mode=None):
     """Build a plant by name.
 
+    Building is cheap: the symbolic model is made on first use and nothing is compiled
+    until a stepper or an optimal control problem asks for it.
+
     Parameters
     ----------
-    name : {'decoupled', 'multibody'}
-        ``decoupled``: three independent motors, eqs. (5)-(6) (the model the paper's SMC is
-        designed on; the platform pose follows by forward kinematics).  ``multibody``: the
-        three motors driving the closed chain through the gear ratio.
+    name : {"decoupled", "multibody"}
+        ``"decoupled"``: three independent motors, eqs. (5)-(6) (the model the paper's SMC
+        is designed on; the platform pose follows by forward kinematics), a
+        :class:`DecoupledPlant`.  ``"multibody"``: the three motors driving the closed
+        chain through the gear ratio, a :class:`MultibodyPlant`.
     params : RobotParams, optional
+        Geometry, masses and motor; default :meth:`rrr_analysis.RobotParams.paper` (Table 1).
     gear_ratio : float, optional
-        Motor shaft angle per joint angle; default :data:`DEFAULT_GEAR_RATIO` [name].
-    gravity_m_s2 : (float, float)
-        In-plane gravity vector (multibody only); zero for the horizontal plane.
-    mode : sequence of 3 int, optional
-        Working mode; defaults to ``params.geometry.mode``.
+        Motor shaft angle per joint angle [-] (theta_m = N theta; any positive real);
+        default ``DEFAULT_GEAR_RATIO[name]`` (1 decoupled, 130 multibody).
+    gravity_m_s2 : tuple of float, optional
+        In-plane gravity vector (gx, gy) [m/s^2], used by the multibody plant only;
+        default (0, 0), the horizontal plane.
+    mode : sequence of int, optional
+        Working mode, one sign (+1 or -1) per chain; default ``params.geometry.mode``.
+
+    Returns
+    -------
+    Plant
+        A :class:`DecoupledPlant` or a :class:`MultibodyPlant`.
 
     Raises
     ------
     ValueError
-        For an unknown name or a non-positive gear ratio.
+        For an unknown name, a non-positive gear ratio, or a gravity vector that is not
+        two numbers.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> plant = rrr.make_plant("decoupled")
+    >>> type(plant).__name__, plant.gear_ratio, plant.input_names
+    ('DecoupledPlant', 1.0, ('V1', 'V2', 'V3', 'tau_L1', 'tau_L2', 'tau_L3'))
+    >>> geared = rrr.make_plant("multibody", gear_ratio=100, gravity_m_s2=(0.0, -9.81))
+    >>> geared.settings
+    {'gear_ratio': 100.0, 'gravity_m_s2': (0.0, -9.81), 'mode': (1, 1, 1)}
+    >>> rrr.make_plant("rigid")
+    Traceback (most recent call last):
+    ...
+    ValueError: plant 'rigid': unknown (choose from decoupled, multibody)
     """
     if name not in PLANTS:
         raise ValueError(f"plant {name!r}: unknown (choose from {', '.join(PLANTS)})")
@@ -956,7 +1616,44 @@ def linearize(plant: Plant, x0, u0) -> control.StateSpace:
     """Exact linearization at (x0, u0) by CasADi AD, with named states, inputs, outputs.
 
     (x0, u0) need not be an equilibrium: along a trajectory the result is the local
-    linear time-varying model dx' = A dx + B du.
+    linear time-varying model dx' = A dx + B du, dy = C dx + D du in the deviations from
+    (x0, u0).  The Jacobian Function is built once per plant.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (:func:`make_plant`).
+    x0 : array_like
+        State to linearize at, shape (9,), in the order of ``plant.state_names`` and in SI
+        units ([rad], [rad/s], [A]; [m], [m/s] for the multibody pose and its rate).
+    u0 : array_like
+        Input to linearize at (V1..3 [V], tau_L1..3 [N m]), shape (6,).
+
+    Returns
+    -------
+    control.StateSpace
+        Continuous-time (A, B, C, D) named ``"<plant>_lin"``, with the plant's state,
+        input and output names (so ``control.interconnect`` connects it by signal name).
+
+    Raises
+    ------
+    ValueError
+        If ``x0`` or ``u0`` has the wrong number of values.
+
+    See Also
+    --------
+    trajectory_operating_point : A state and input on the reference to linearize at.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> plant = rrr.make_plant("decoupled")
+    >>> sys = rrr.linearize(plant, plant.rest_state((0.5, 0.35, 0.0)), np.zeros(6))
+    >>> sys.nstates, sys.ninputs, sys.noutputs
+    (9, 6, 12)
+    >>> print(np.round(np.sort(np.linalg.eigvals(sys.A).real), 1))  # poles [1/s], x3
+    [-3086.2 -3086.2 -3086.2  -864.8  -864.8  -864.8     0.      0.      0. ]
     """
     x0 = np.asarray(x0, dtype=float).ravel()
     u0 = np.asarray(u0, dtype=float).ravel()
@@ -975,21 +1672,40 @@ def trajectory_operating_point(plant: Plant, t_s: float, trajectory=None):
 
     The state follows the reference exactly; the input is the inverse dynamics: the joint
     torques that produce the reference acceleration, the currents that give them, and the
-    voltages Ra i + Kb w (the La di/dt term, 1e-4 of it here, is neglected).
+    voltages Ra i + Kb w (the La di/dt term, 1e-4 of it here, is neglected).  This is
+    :meth:`Plant.operating_point` at the reference's pose, velocity and acceleration, and
+    the point to :func:`linearize` at for a local model along the trajectory.
 
     Parameters
     ----------
     plant : Plant
+        The plant (:func:`make_plant`); it decides the meaning of the state.
     t_s : float
-        Time on the trajectory, s.
+        Time on the trajectory [s].
     trajectory : object with ``sample(t)``, optional
-        Default: the paper's circle (:class:`~rrr_analysis.trajectories.CircleTrajectory`);
+        Default: the paper's circle (:class:`~rrr_analysis.CircleTrajectory`);
         pass a scenario's ``trajectory`` for its own reference.
 
     Returns
     -------
-    x0 : ndarray (9,)
-    u0 : ndarray (6,)  (load torques zero)
+    x0 : numpy.ndarray
+        State, shape (9,), in the order of ``plant.state_names``: (theta_m [rad],
+        omega_m [rad/s], i [A]) on the decoupled plant, (pose [m, m, rad],
+        its rate [m/s, m/s, rad/s], i [A]) on the multibody plant.
+    u0 : numpy.ndarray
+        Input (V1..3 [V], tau_L1..3 = 0 [N m]), shape (6,).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> plant = rrr.make_plant("decoupled")
+    >>> x0, u0 = rrr.trajectory_operating_point(plant, 1.5)  # a quarter of the circle
+    >>> print(np.round(x0[3:6], 4))  # motor speeds there [rad/s]
+    [ 0.1096 -0.0146 -0.1098]
+    >>> print(np.round(u0, 4))  # the voltages that hold them [V]; no load torque
+    [ 0.0104 -0.0014 -0.0104  0.      0.      0.    ]
+    >>> sys = rrr.linearize(plant, x0, u0)  # the local model there
     """
     from .trajectories import CircleTrajectory
 
