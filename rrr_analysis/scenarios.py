@@ -49,24 +49,94 @@ PAPER_DURATION_S = 6.0
 
 def reference_circle(t, centre_m=(0.5, 0.35), radius_m=0.03, omega_rad_s=np.pi / 3,
                      phi_rad=0.0):
-    """The paper's reference: x = 0.5 + 0.03 cos(pi t / 3), y = 0.35 + 0.03 sin(pi t / 3),
-    phi = 0.
+    """The paper's reference circle and its first two time derivatives at the times ``t``.
+
+    With the defaults, the reference of the paper's section 4:
+    x = 0.5 + 0.03 cos(pi t / 3), y = 0.35 + 0.03 sin(pi t / 3), phi = 0 (one turn in the
+    6 s of a run, starting at (0.53, 0.35)).  The same as
+    ``CircleTrajectory(centre_m, radius_m, omega_rad_s, phi_rad).sample(t)``.
 
     Parameters
     ----------
     t : array_like
-        Times, s.
+        Times, a scalar or shape (n,) [s].
+    centre_m : tuple of float, optional
+        Centre (cx, cy) of the circle [m]; default (0.5, 0.35).
+    radius_m : float, optional
+        Radius [m]; default 0.03.
+    omega_rad_s : float, optional
+        Angular speed along the circle [rad/s]; default pi/3.
+    phi_rad : float, optional
+        Constant platform orientation [rad]; default 0.
 
     Returns
     -------
-    pose, pose_dot, pose_ddot : ndarray, shape (len(t), 3)
-        Pose (m, m, rad) and its first and second time derivatives.
+    pose : numpy.ndarray
+        Poses (x [m], y [m], phi [rad]), shape (n, 3).
+    pose_dot : numpy.ndarray
+        Their time derivatives, shape (n, 3) [m/s, m/s, rad/s].
+    pose_ddot : numpy.ndarray
+        Their second time derivatives, shape (n, 3) [m/s^2, m/s^2, rad/s^2].
+
+    Raises
+    ------
+    ConfigError
+        For a bad centre, radius, speed or orientation (see :class:`CircleTrajectory`).
+
+    See Also
+    --------
+    CircleTrajectory : The same reference as a scenario's trajectory object.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> pose, pose_dot, pose_ddot = rrr.reference_circle([0.0, 1.5, 3.0])
+    >>> print(np.round(pose, 4))
+    [[0.53 0.35 0.  ]
+     [0.5  0.38 0.  ]
+     [0.47 0.35 0.  ]]
+    >>> print(f"{np.linalg.norm(pose_ddot[0]):.5f}")  # centripetal r w^2 [m/s^2]
+    0.03290
     """
     return CircleTrajectory(centre_m, radius_m, omega_rad_s, phi_rad).sample(t)
 
 
 def paper_trajectory(dt_s=PAPER_DT_S, duration_s=PAPER_DURATION_S):
-    """Sample times t = k dt, k = 0..duration/dt, and the reference poses there."""
+    """Sample times t = k dt, k = 0..duration/dt, and the paper's reference poses there.
+
+    The samples of :func:`reference_circle` at the control period: 601 samples over the
+    paper's 6 s at its 10 ms, both ends included.
+
+    Parameters
+    ----------
+    dt_s : float, optional
+        Sample (control) period [s]; default 0.01, the paper's.
+    duration_s : float, optional
+        Length of the run [s]; default 6.0, the paper's.
+
+    Returns
+    -------
+    t : numpy.ndarray
+        Sample times, shape (n + 1,) [s], n = round(duration_s / dt_s).
+    poses : numpy.ndarray
+        Reference poses (x [m], y [m], phi [rad]), shape (n + 1, 3).
+
+    Raises
+    ------
+    ValueError
+        If ``dt_s`` or ``duration_s`` is not positive.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> t, poses = rrr.paper_trajectory()
+    >>> t.shape, poses.shape, float(t[-1])
+    ((601,), (601, 3), 6.0)
+    >>> t, poses = rrr.paper_trajectory(dt_s=0.5, duration_s=1.5)
+    >>> t.tolist()
+    [0.0, 0.5, 1.0, 1.5]
+    """
     if not dt_s > 0:
         raise ValueError(f"dt_s = {dt_s!r}: must be positive")
     if not duration_s > 0:
@@ -97,7 +167,34 @@ PAPER_MISMATCH = {"J": 1.2, "Kt": 0.8, "Ra": 1.2}
 
 @dataclass(frozen=True)
 class Case:
-    """A named test case: a title, a description and its full settings."""
+    """A named test case: a title, a description and its full settings.
+
+    The entries of :data:`rrr_analysis.scenarios.CASES`; :func:`get_scenario` turns one
+    into a :class:`Scenario`.
+
+    Parameters
+    ----------
+    key : str
+        The case's key in the registry (``"1"`` .. ``"4"``).
+    title : str
+        A short title (``"Disturbed"``).
+    description : str
+        What the case is, with its place in the paper (Table 2).
+    settings : dict
+        Every setting of a run, in the form of :data:`rrr_analysis.settings.SETTINGS`
+        (SI units: ``dt_s`` [s], ``initial_pose`` [m, m, rad], ...).
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> case = rrr.get_case("2")
+    >>> case.title
+    'Disturbed'
+    >>> case.settings["disturbance"]["frequencies_Hz"]
+    (0.5, 0.8, 1.3)
+    >>> case.resolved({"dt_s": 0.005})["dt_s"]
+    0.005
+    """
 
     key: str
     title: str
@@ -105,8 +202,23 @@ class Case:
     settings: dict
 
     def resolved(self, overrides=None) -> dict:
-        """The settings with ``overrides`` applied (see :func:`apply_overrides`), checked
-        against :data:`rrr_analysis.settings.SETTINGS`.
+        """The case's settings with ``overrides`` applied and checked.
+
+        The check is :func:`rrr_analysis.validate_settings`, against
+        :data:`rrr_analysis.settings.SETTINGS` (types, ranges, cross rules).  The case
+        itself is not changed.
+
+        Parameters
+        ----------
+        overrides : dict or None, optional
+            Setting names (``"dt_s"``) or dotted paths into nested settings
+            (``"disturbance.amplitudes_Nm"``, ``"control.smc.K"``) with their values; a dict
+            value merges into a dict setting.  Default None (no change).
+
+        Returns
+        -------
+        dict
+            A new dict of the checked settings.
 
         Raises
         ------
@@ -122,6 +234,9 @@ def _case(key, title, description, **changes):
     return Case(key, title, description, settings)
 
 
+#: the registry of test cases, key -> :class:`rrr_analysis.Case`: cases 1 and 2 of the paper's
+#: Table 2 (ideal; sinusoidal load torques with noise, Fig. 7), and case 2 on the multibody
+#: plant (3) and with a mismatched motor (4)
 CASES = {
     "1": _case("1", "Ideal", "Table 2, case 1: no disturbance."),
     "2": _case("2", "Disturbed",
@@ -140,7 +255,33 @@ CASES = {
 
 
 def get_case(key) -> Case:
-    """The case registered under ``key`` ('1', '2', ...; an int works too)."""
+    """The case registered under ``key`` in :data:`rrr_analysis.scenarios.CASES`.
+
+    Parameters
+    ----------
+    key : str or int
+        The case's key, ``"1"`` .. ``"4"`` (an int works too).
+
+    Returns
+    -------
+    Case
+        The registered case itself (shared: do not modify its settings).
+
+    Raises
+    ------
+    ConfigError
+        For an unknown key, naming the known ones.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> rrr.get_case(3).title
+    'Disturbed, multibody plant'
+    >>> rrr.get_case("9")
+    Traceback (most recent call last):
+    ...
+    rrr_analysis.errors.ConfigError: case '9': unknown (choose from 1, 2, 3, 4)
+    """
     k = str(key)
     if k not in CASES:
         raise ConfigError(f"case {key!r}: unknown (choose from {', '.join(CASES)})")
@@ -172,8 +313,9 @@ def apply_overrides(settings: dict, overrides: dict, also_known=()) -> dict:
 
     Raises
     ------
-    ValueError
-        For an unknown top-level or nested key.
+    ConfigError
+        For an unknown top-level or nested key, or a path through a setting that is not
+        a group.
     """
     out = _copy(settings)
     for key, value in overrides.items():
@@ -214,8 +356,44 @@ def disturbance_torques(settings: dict, t_s: np.ndarray, rng: np.random.Generato
 
 @dataclass(frozen=True)
 class Mismatch:
-    """The true plant's motor parameters and masses as factors of the controller's nominal
-    ones."""
+    """The true plant's motor parameters and masses as factors of the controller's nominal ones.
+
+    A scenario's ``mismatch``: the controller is designed on the nominal
+    :class:`rrr_analysis.RobotParams`, the plant runs on :meth:`apply` of them (case 4:
+    J x 1.2, Kt x 0.8, Ra x 1.2).  Every factor is a pure number, true / nominal.
+
+    Parameters
+    ----------
+    J : float, optional
+        Factor on the rotor inertia [-]; default 1.
+    Kt : float, optional
+        Factor on the torque constant [-]; default 1.
+    Kb : float, optional
+        Factor on the back-EMF constant [-]; default 1.
+    Ra : float, optional
+        Factor on the armature resistance [-]; default 1.
+    b : float, optional
+        Factor on the viscous friction [-]; default 1.
+    La : float, optional
+        Factor on the armature inductance [-]; default 1.
+    mass_link1 : float, optional
+        Factor on the first (actuated) links' mass, and on their inertia [-] (multibody
+        plant only); default 1.
+    mass_link2 : float, optional
+        Factor on the second links' mass and inertia [-] (multibody plant only); default 1.
+    mass_platform : float, optional
+        Factor on the platform's mass and inertia [-] (multibody plant only); default 1.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> mismatch = rrr.get_scenario("4").mismatch
+    >>> mismatch.J, mismatch.Kt, mismatch.Ra
+    (1.2, 0.8, 1.2)
+    >>> true = mismatch.apply(rrr.RobotParams.paper())
+    >>> print(f"{true.motor.J:.4g} {true.motor.Kt:.4g}")  # [kg m^2], [N m/A]
+    1.608e-05 0.02416
+    """
 
     J: float = 1.0
     Kt: float = 1.0
@@ -228,8 +406,21 @@ class Mismatch:
     mass_platform: float = 1.0
 
     def apply(self, params):
-        """``params`` with the motor and the masses scaled by these factors (a given inertia
-        scales with its body's mass; a default one follows the mass by its formula)."""
+        """``params`` with the motor and the masses scaled by these factors.
+
+        A given inertia scales with its body's mass; a default one (None) follows the mass
+        by its formula.  The geometry is unchanged.
+
+        Parameters
+        ----------
+        params : RobotParams
+            The nominal parameters.
+
+        Returns
+        -------
+        RobotParams
+            A new parameter set: the true plant's.
+        """
         motor = dataclasses.replace(params.motor, **{
             k: getattr(params.motor, k) * getattr(self, k) for k in MOTOR_MISMATCH_KEYS})
         m, scaled = params.masses, {}
@@ -325,34 +516,76 @@ def _is_disturbance(value) -> bool:
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything one run needs, typed and frozen (build one with :func:`get_scenario` and
-    :meth:`replace`).
+    """Everything one run needs, typed and frozen.
 
-    Attributes
+    Build one with :func:`get_scenario` (a paper's case) and change it with
+    :meth:`replace`; a scenario is what :func:`rrr_analysis.simulate` runs.  The settings
+    part is checked by :func:`rrr_analysis.validate_settings` when the scenario is made
+    (the rules and ranges ``rrr-report --list-settings`` prints), and a scenario
+    round-trips through :meth:`to_dict`, JSON and TOML.
+
+    Parameters
     ----------
-    dt_s, duration_s : float
-        Control period and length of the run, s.
-    trajectory : object
-        The reference, ``sample(t) -> (pose, pose_dot, pose_ddot)``.
-    disturbance : object
-        Load torques at the motor shafts, ``torques(t, rng) -> (len(t), 3)`` N m.
-    initial_pose : tuple
-        Platform pose at rest at t = 0 (m, m, rad).
-    plant : str
-        ``'decoupled'`` or ``'multibody'``.
-    gear_ratio : float or None
-        Motor shaft angle per joint angle (None: the plant's default).
-    integrator, substeps, smc_substeps
-        How the plant is stepped and how often the tracking law runs (see
-        ``--list-settings``).
-    mismatch : Mismatch or None
-        The true plant's motor parameters as factors of the nominal ones.
-    seed : int
-        Seed of the disturbance noise.
-    control : ControlSettings
-        Every controller setting.
-    key, title, description : str
-        Where the scenario came from (a case key, or ``'custom'``).
+    dt_s : float, optional
+        Control period [s], in (0, 1]; default 0.01 (the paper's).
+    duration_s : float, optional
+        Length of the run [s], positive; default 6.0 (the paper's).
+    trajectory : object, optional
+        The reference: any object with ``sample(t) -> (pose, pose_dot, pose_ddot)``,
+        arrays (n, 3) in (m, m, rad) and their time derivatives; default the paper's
+        :class:`CircleTrajectory`.
+    disturbance : object, optional
+        Load torques at the motor shafts: any object with
+        ``torques(t, rng) -> (n, 3)`` in N m; default :class:`NoDisturbance`.
+    initial_pose : tuple of float, optional
+        Platform pose (x [m], y [m], phi [rad]) at rest at t = 0; default (0.5, 0.35, 0),
+        the circle's centre (the reference starts 0.03 m away, at (0.53, 0.35)).
+    plant : {"decoupled", "multibody"}, optional
+        The plant model (:func:`rrr_analysis.make_plant`); default ``"decoupled"``.
+    gear_ratio : float or None, optional
+        Motor shaft angle per joint angle [-]; default None, the plant's default
+        (1 decoupled, 130 multibody).
+    integrator : {"rk4", "cvodes"}, optional
+        How the multibody plant is stepped: compiled fixed-step RK4 (default) or CVODES
+        (for checking); the decoupled plant is always stepped exactly (ZOH).
+    substeps : int or None, optional
+        RK4 substeps per tracking-law period, >= 1; default None (0.5 ms substeps).
+    smc_substeps : int, optional
+        Tracking-law updates per control period (multirate), >= 1; default 1.
+    mismatch : Mismatch or None, optional
+        The true plant's motor parameters and masses as factors of the controller's
+        nominal ones; default None (no mismatch).
+    seed : int, optional
+        Seed of the disturbance noise, >= 0; default 0.
+    control : ControlSettings, optional
+        Every controller setting; default ``ControlSettings()`` (the documented defaults).
+    key : str, optional
+        Where the scenario came from: a case key, or ``"custom"`` (default).
+    title : str, optional
+        A short title; default empty.
+    description : str, optional
+        A description; default empty.
+
+    Raises
+    ------
+    ConfigError
+        For a trajectory without ``sample``, a disturbance without ``torques``, a
+        ``control`` that is not a ``ControlSettings``, or a setting out of its range.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> sc = rrr.get_scenario("2").replace(**{"control.smc.K": 20.0, "dt_s": 1e-3})
+    >>> sc.key, sc.dt_s, sc.control.smc.K
+    ('2', 0.001, 20.0)
+    >>> rrr.Scenario.from_json(sc.to_json()) == sc  # a scenario round-trips
+    True
+    >>> t, poses = sc.replace(duration_s=0.002).reference()
+    >>> t.tolist(), poses[0].tolist()
+    ([0.0, 0.001, 0.002], [0.53, 0.35, 0.0])
+    >>> custom = rrr.Scenario(dt_s=0.005, duration_s=2.0, initial_pose=(0.52, 0.35, 0.0))
+    >>> custom.key, custom.plant
+    ('custom', 'decoupled')
     """
 
     dt_s: float = 0.01
@@ -408,13 +641,30 @@ class Scenario:
         }
 
     def settings(self) -> dict:
-        """The checked settings as a plain dict (what ``Case.resolved`` returns), with the
-        disturbance as its table (None for none)."""
+        """The checked settings as a plain dict, the form of :meth:`Case.resolved`.
+
+        Without the metadata and the trajectory (see :meth:`to_dict` for everything).
+
+        Returns
+        -------
+        dict
+            The settings of :data:`rrr_analysis.settings.SETTINGS` (SI units), with the
+            disturbance as its table (None for none; a user's disturbance object has no
+            table and gives None too) and ``mismatch`` as a dict of factors or None.
+        """
         return self._settings(serializable=False)
 
     def to_dict(self) -> dict:
-        """Everything as plain data (numbers, strings, lists, dicts, None): JSON-ready, and
-        exactly what :meth:`from_dict` takes back.
+        """Everything as plain data (numbers, strings, lists, dicts, None), JSON-ready.
+
+        Exactly what :meth:`from_dict` takes back.
+
+        Returns
+        -------
+        dict
+            ``key``, ``title``, ``description``, every setting (SI units), and the
+            trajectory as a table with its ``kind`` (``"circle"``, ``"sampled"``,
+            ``"quintic"``).
 
         Raises
         ------
@@ -427,6 +677,17 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: dict) -> Scenario:
         """The scenario of :meth:`to_dict` (missing settings take their defaults).
+
+        Parameters
+        ----------
+        data : dict
+            Settings as :meth:`to_dict` writes them; ``trajectory`` and ``disturbance`` may
+            also be objects.
+
+        Returns
+        -------
+        Scenario
+            The checked scenario.
 
         Raises
         ------
@@ -459,12 +720,33 @@ class Scenario:
                    seed=s["seed"], control=control, **meta)
 
     def to_json(self) -> str:
-        """:meth:`to_dict` as JSON text (floats written exactly: they read back equal)."""
+        """:meth:`to_dict` as JSON text (floats written exactly: they read back equal).
+
+        Returns
+        -------
+        str
+            Indented JSON.
+
+        Raises
+        ------
+        ConfigError
+            When the trajectory or the disturbance is a user's object without a dict form.
+        """
         return json.dumps(self.to_dict(), indent=2, allow_nan=False)
 
     @classmethod
     def from_json(cls, text: str) -> Scenario:
         """The scenario of :meth:`to_json` text.
+
+        Parameters
+        ----------
+        text : str
+            JSON of a table of settings.
+
+        Returns
+        -------
+        Scenario
+            The checked scenario.
 
         Raises
         ------
@@ -478,8 +760,21 @@ class Scenario:
         return cls.from_dict(data)
 
     def to_toml(self) -> str:
-        """:meth:`to_dict` as TOML text.  TOML has no null: a setting that is None is left
-        out, and reads back as its default (None for every optional setting)."""
+        """:meth:`to_dict` as TOML text.
+
+        TOML has no null: a setting that is None is left out, and reads back as its default
+        (None for every optional setting).
+
+        Returns
+        -------
+        str
+            TOML text.
+
+        Raises
+        ------
+        ConfigError
+            When the trajectory or the disturbance is a user's object without a dict form.
+        """
         import tomli_w
 
         return tomli_w.dumps(_without_none(self.to_dict()))
@@ -487,6 +782,16 @@ class Scenario:
     @classmethod
     def from_toml(cls, text: str) -> Scenario:
         """The scenario of :meth:`to_toml` text.
+
+        Parameters
+        ----------
+        text : str
+            TOML of a table of settings.
+
+        Returns
+        -------
+        Scenario
+            The checked scenario.
 
         Raises
         ------
@@ -503,8 +808,14 @@ class Scenario:
             raise ConfigError(f"scenario TOML: {exc}") from None
 
     def reference(self):
-        """The sample times t = k dt_s of the run and the reference poses there:
-        ``(t (n + 1,), poses (n + 1, 3))``.
+        """The sample times t = k dt_s of the run and the reference poses there.
+
+        Returns
+        -------
+        t : numpy.ndarray
+            Sample times, shape (n + 1,) [s], n = round(duration_s / dt_s).
+        poses : numpy.ndarray
+            Reference poses (x [m], y [m], phi [rad]), shape (n + 1, 3).
 
         Raises
         ------
@@ -518,8 +829,28 @@ class Scenario:
         return t, self.trajectory.sample(t)[0]
 
     def check_workspace(self, params=None, **options):
-        """:func:`rrr_analysis.workspace.check_trajectory` of this scenario's reference at
-        the run's sample times (``options`` go to it: ``tol``, ``mode``, ...)."""
+        """Whether this scenario's reference stays inside the workspace, clear of singularities.
+
+        :func:`rrr_analysis.check_trajectory` of :meth:`reference` (the run's samples).
+
+        Parameters
+        ----------
+        params : RobotParams, optional
+            The robot; default :meth:`rrr_analysis.RobotParams.paper`.
+        **options
+            Passed on to :func:`rrr_analysis.check_trajectory` (``tol``, ``mode``,
+            ``distance_samples``, ``progress``).
+
+        Returns
+        -------
+        TrajectoryCheck
+            Inside the workspace or not, singularity crossings and the distances to them.
+
+        Raises
+        ------
+        RunTooLargeError
+            When the run's arrays would not fit in memory.
+        """
         from .workspace import check_trajectory
 
         return check_trajectory(*self.reference(), params=params, **options)
@@ -527,11 +858,22 @@ class Scenario:
     # -- changing it -------------------------------------------------------------------------
 
     def replace(self, **overrides) -> Scenario:
-        """A new scenario with ``overrides`` applied: setting names (``dt_s=1e-3``), dotted
-        paths (``**{"control.smc.K": 20.0, "trajectory.radius_m": 0.02}``), tables that
-        merge into a group (``disturbance={"amplitudes_Nm": [...]}``), or objects
-        (``trajectory=QuinticTrajectory(...)``, ``disturbance=MyDisturbance()``,
-        ``control=ControlSettings(...)``, ``mismatch=Mismatch(J=1.1)``).
+        """A new scenario with ``overrides`` applied (the scenario itself is frozen).
+
+        Parameters
+        ----------
+        **overrides
+            Setting names (``dt_s=1e-3``), dotted paths
+            (``**{"control.smc.K": 20.0, "trajectory.radius_m": 0.02}``), tables that
+            merge into a group (``disturbance={"amplitudes_Nm": [...]}``), or objects
+            (``trajectory=QuinticTrajectory(...)``, ``disturbance=MyDisturbance()``,
+            ``control=ControlSettings(...)``, ``mismatch=Mismatch(J=1.1)``).  Values in
+            the settings' SI units.
+
+        Returns
+        -------
+        Scenario
+            The new, checked scenario.
 
         Raises
         ------
@@ -595,12 +937,37 @@ def _replace_field(obj, key, value):
 
 
 def get_scenario(key) -> Scenario:
-    """The paper's case ``key`` ('1'..'4'; an int works too) as a :class:`Scenario`.
+    """The paper's case ``key`` as a :class:`Scenario`.
+
+    Built once per registered case: a scenario is frozen, so the same object is returned
+    each time (change it with :meth:`Scenario.replace`).
+
+    Parameters
+    ----------
+    key : str or int
+        The case's key in :data:`rrr_analysis.scenarios.CASES`, ``"1"`` .. ``"4"`` (an int
+        works too).
+
+    Returns
+    -------
+    Scenario
+        The case's scenario, with ``key``, ``title`` and ``description`` from the case.
 
     Raises
     ------
     ConfigError
         For an unknown key.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> sc = rrr.get_scenario(3)
+    >>> sc.title, sc.plant, sc.duration_s
+    ('Disturbed, multibody plant', 'multibody', 6.0)
+    >>> type(sc.disturbance).__name__, sc.disturbance.amplitudes_Nm
+    ('SinusoidDisturbance', (1e-05, 7.5e-06, 5e-06))
+    >>> rrr.get_scenario("3") is sc
+    True
     """
     case = get_case(key)
     cached = _SCENARIOS.get(case.key)
