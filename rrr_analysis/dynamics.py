@@ -853,8 +853,9 @@ class DecoupledPlant(Plant):
     def zoh(self, dt_s):
         """Exact ZOH discretization (Ad, Bd) of the three motors (cached per period).
 
-        ``x[k+1] = Ad x[k] + Bd u[k]`` with the input held over the period: block-diagonal
-        copies of :func:`motor_zoh` in the plant's state order.
+        ``x[k+1] = Ad x[k] + Bd u[k]`` with the input held over the period: the three
+        motors' :func:`motor_zoh`, interleaved in the plant's state order (all shaft angles,
+        then all speeds, then all currents).
 
         Parameters
         ----------
