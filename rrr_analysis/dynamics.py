@@ -547,8 +547,8 @@ class Plant:
     def shooting_step(self, dt_s, substeps=None) -> ca.Function:
         """The step an optimal control problem calls at every interval.
 
-        The ``symbolic_step``'s ``step(x, u, constants) -> x_next``, differentiated as
-        CasADi does.
+        The step of the plant's ``symbolic_step(dt_s, substeps)``,
+        ``step(x, u, constants) -> x_next``, differentiated as CasADi does.
 
         Parameters
         ----------
@@ -565,7 +565,7 @@ class Plant:
         return self.symbolic_step(dt_s, substeps).step
 
     def stepper(self, dt_s, substeps=None, integrator="rk4") -> Stepper:
-        """A ``Stepper`` over periods of ``dt_s`` with the input held (cached per call).
+        """A ``Stepper`` over periods of ``dt_s`` with the input held (cached).
 
         The simulator's step-by-step engine: ``step(x, u) -> x`` over one period and
         ``measure(x, last_theta)``.  Building one compiles its code (cached on disk).
@@ -584,7 +584,8 @@ class Plant:
         Returns
         -------
         Stepper
-            The stepper, the same object for the same arguments.
+            The stepper, the same object for the same arguments (cached per period,
+            substeps and integrator).
 
         Raises
         ------
