@@ -32,10 +32,83 @@ TRANSIENT_S = 1.0
 
 @dataclass
 class SimulationResult:
-    """Arrays over time of one closed-loop run.
+    """Arrays over time of one closed-loop run, as :func:`rrr_analysis.simulate` returns it.
 
-    Samples ``t`` (n + 1); angles in rad at the joints unless named ``_m`` (motor shaft);
-    voltages, load torques and controller internals per control period (n rows).
+    A run of n control periods of dt has n + 1 samples t_k = k dt, k = 0 .. n: the sampled
+    quantities (poses, angles, speeds, currents) have n + 1 rows; the quantities held over a
+    period (voltages, load torques, saturation flags, the law's internals) have n rows, row
+    k the one applied from t_k to t_{k+1}.  Angles are at the joints (the actuated joints
+    A_i of the paper's Fig. 1), in rad, except ``omega_m``, at the motor shaft (joint speed
+    times the gear ratio ``settings["gear_ratio"]``).  A run cut short by a divergence (the
+    ``partial`` of a :class:`~rrr_analysis.errors.SimulationDivergedError`) holds its first
+    k samples and k periods, the last one the voltage applied after its last sample.
+
+    Parameters
+    ----------
+    case : str
+        The key of the scenario that ran (:attr:`rrr_analysis.Scenario.key`, ``"1"`` to
+        ``"4"`` for the paper's cases).
+    controller : str
+        The law's name: the registered name it was made from, else its ``name`` attribute,
+        else its class name.
+    settings : dict
+        Every setting of the scenario as plain data (:meth:`rrr_analysis.Scenario.settings`:
+        ``dt_s``, ``duration_s``, ``plant``, ``disturbance``, ``mismatch``, ``control``,
+        ...), plus the plant's ``gear_ratio`` [-].
+    t : numpy.ndarray
+        Sample times, shape (n + 1,) [s].
+    pose_ref : numpy.ndarray
+        Reference platform pose (x [m], y [m], phi [rad]) at each sample, shape (n + 1, 3),
+        in the base frame of the paper's Fig. 1.
+    pose : numpy.ndarray
+        Platform pose (x [m], y [m], phi [rad]), shape (n + 1, 3): on the decoupled plant
+        the forward kinematics of the measured joint angles in the working mode of the
+        reference; on the multibody plant the plant's own state.
+    theta_ref : numpy.ndarray
+        Reference joint angles, the inverse kinematics (eq. (1)) of ``pose_ref``, shape
+        (n + 1, 3) [rad], shifted by whole turns onto the branch of the measured angles.
+    theta : numpy.ndarray
+        Measured joint angles, shape (n + 1, 3) [rad] (the motor shaft angles divided by
+        the gear ratio).
+    omega_m : numpy.ndarray
+        Measured motor shaft speeds, shape (n + 1, 3) [rad/s].
+    current : numpy.ndarray
+        Measured armature currents, shape (n + 1, 3) [A].
+    voltage : numpy.ndarray
+        Armature voltages applied over each period, after the amplifier's limit
+        +/- ``control.v_max_V``, shape (n, 3) [V].
+    voltage_track : numpy.ndarray
+        The tracking law's part of the voltage (the SMC's eq. (12) for the paper's laws),
+        shape (n, 3) [V]; the applied voltage for a law that records no such part.
+    voltage_sync : numpy.ndarray
+        The synchronization law's part of the voltage (SYNC1's ANFIS, SYNC2's PIDNN, eq.
+        (18)), shape (n, 3) [V]; zeros for a law without one.
+    disturbance : numpy.ndarray
+        External load torques tau_L at the motor shafts, held over each period, shape
+        (n, 3) [N m].
+    saturated : numpy.ndarray
+        Whether the law asked for more than the amplifier's limit in each period, boolean,
+        shape (n, 3) [-].
+    internals : dict, optional
+        The law's other records, stacked per period (n rows each): for SYNC2 e.g. the
+        learning rate ``eta`` (eq. (34)), the predicted and realized Lyapunov differences
+        ``pred_dV2`` and ``realized_dV2`` (eq. (25)).  Default empty.
+    guard_hits : dict, optional
+        How often each of the law's numerical guards fired over the run (name -> count),
+        empty for a law without guards.  Default empty.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> r = rrr.simulate("2", "SYNC2", duration_s=0.5)
+    >>> r.case, r.controller, r.settings["dt_s"]
+    ('2', 'SYNC2', 0.01)
+    >>> r.t.shape, r.pose.shape, r.voltage.shape
+    ((51,), (51, 3), (50, 3))
+    >>> print(f"{r.metrics()['rms_platform_error_mm']:.2f} mm")
+    26.91 mm
+    >>> r.internals["eta"].shape
+    (50, 3)
     """
 
     case: str
@@ -58,41 +131,107 @@ class SimulationResult:
 
     @property
     def tracking_error(self) -> np.ndarray:
-        """e_k = theta_r - theta at the joints, rad, (n + 1, 3)."""
+        """Tracking errors e = theta_ref - theta at the joints, shape (n + 1, 3) [rad]."""
         return self.theta_ref - self.theta
 
     @property
     def sync_error(self) -> np.ndarray:
-        """Pairwise synchronization errors (e1 - e2, e2 - e3, e3 - e1), rad, (n + 1, 3)."""
+        """Synchronization errors (e1 - e2, e2 - e3, e3 - e1), shape (n + 1, 3) [rad].
+
+        The pairwise differences of :attr:`tracking_error` (eq. (13) of the paper) between
+        neighbouring actuators, cyclically.
+        """
         e = self.tracking_error
         return e - np.roll(e, -1, axis=1)
 
     @property
     def platform_error_m(self) -> np.ndarray:
+        """Distance of the platform's centre from its reference, shape (n + 1,) [m].
+
+        The Euclidean norm of the (x, y) error of :attr:`pose` against :attr:`pose_ref`;
+        the orientation error is not part of it.
+        """
         return np.linalg.norm(self.pose[:, :2] - self.pose_ref[:, :2], axis=1)
 
     def energy_J(self) -> float:
-        """The electrical energy the amplifiers deliver to the three motors, J: the integral
-        of sum_j V_j i_j over the run, with each held voltage times the trapezoid of the
-        current over its period (regeneration counts negative).  A run cut short by a
-        divergence (``.partial``) holds the voltage applied after its last sample too: the
-        periods counted are those between samples."""
+        """Compute the electrical energy the amplifiers deliver to the three motors [J].
+
+        The integral of sum_j V_j i_j over the run, with each held voltage times the
+        trapezoid of the current over its period; regeneration counts negative.  A run cut
+        short by a divergence (``.partial``) holds the voltage applied after its last
+        sample too: the periods counted are those between samples.
+
+        Returns
+        -------
+        float
+            The energy [J] (the ``energy_J`` of :meth:`metrics`).
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> r = rrr.simulate("1", "NONSYNC", duration_s=0.5)
+        >>> print(f"{r.energy_J():.3e} J")
+        3.282e-07 J
+        """
         n = min(len(self.voltage), len(self.t) - 1)
         dt = np.diff(self.t[:n + 1])
         i_mean = 0.5 * (self.current[:n] + self.current[1:n + 1])
         return float(np.sum(self.voltage[:n] * i_mean * dt[:, None]))
 
     def metrics(self, transient_s: float = TRANSIENT_S) -> dict:
-        """Figures of merit (see README "Metrics").
+        """Compute the run's figures of merit, the numbers the report's tables give.
 
-        ``max_platform_error_mm`` is the initial offset for every controller; the maximum
-        over the samples at t >= ``transient_s`` (None when the run is shorter) is
+        ``max_platform_error_mm`` is the initial offset for every controller (each case
+        starts 30 mm off its reference); the maximum over the samples at t >=
+        ``transient_s`` (None when the run is shorter) is
         ``max_platform_error_after_transient_mm``, and ``transient_s`` is recorded.
+
+        Parameters
+        ----------
+        transient_s : float, optional
+            Initial transient left out of ``max_platform_error_after_transient_mm`` [s].
+            Default :data:`~rrr_analysis.results.TRANSIENT_S` (1 s).
+
+        Returns
+        -------
+        dict
+            The keys of :data:`~rrr_analysis.results.METRICS`, in that order, units in the
+            names; floats unless said:
+
+            - ``rms_platform_error_mm``, ``max_platform_error_mm``,
+              ``max_platform_error_after_transient_mm`` (None for a run shorter than
+              ``transient_s``), ``final_platform_error_mm``: RMS, maximum and last value of
+              :attr:`platform_error_m` [mm]; ``transient_s`` [s] as given;
+            - ``rms_orientation_error_rad``: RMS of phi - phi_ref [rad];
+            - ``rms_tracking_error_rad``, ``max_tracking_error_rad``: per joint (lists of 3,
+              :data:`~rrr_analysis.results.LIST_METRICS`), RMS and maximum absolute
+              value of :attr:`tracking_error` [rad];
+            - ``rms_sync_error_rad``: RMS of :attr:`sync_error` over all three pairs [rad];
+            - ``time_to_band_s``: the first time from which the platform error stays below
+              ``band_mm`` (:data:`~rrr_analysis.results.BAND_MM`, 1 mm) to the end [s],
+              None if it is still outside at the last sample;
+            - ``rms_voltage_V``, ``max_voltage_V``: RMS and maximum absolute value of
+              the applied voltages [V];
+            - ``energy_J``: :meth:`energy_J` [J];
+            - ``saturated_fraction``: share of the (period, motor) pairs in which the law
+              asked for more than the voltage limit (:attr:`saturated`) [-].
 
         Raises
         ------
         ValueError
             If ``transient_s`` is negative or not a number.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> m = rrr.simulate("1", "SYNC2").metrics()  # the case's 6 s
+        >>> print(f"{m['max_platform_error_mm']:.1f} mm, then "
+        ...       f"{m['max_platform_error_after_transient_mm']:.2f} mm after 1 s")
+        30.0 mm, then 19.96 mm after 1 s
+        >>> [round(e, 4) for e in m["rms_tracking_error_rad"]]
+        [0.0372, 0.0493, 0.0532]
+        >>> print(m["time_to_band_s"])
+        None
         """
         if not transient_s >= 0:
             raise ValueError(f"transient_s = {transient_s!r}: must be >= 0")
@@ -156,6 +295,19 @@ class SimulationResult:
         ------
         ImportError
             If pandas is not installed (it is an optional extra, imported only here).
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> df = rrr.simulate("1", "NONSYNC", duration_s=0.5).to_pandas()
+        >>> df.shape
+        (51, 29)
+        >>> list(df.columns[:7])
+        ['t_s', 'x_m', 'y_m', 'phi_rad', 'x_ref_m', 'y_ref_m', 'phi_ref_rad']
+        >>> print(f"{df['platform_error_mm'].iloc[-1]:.4f} mm")
+        21.3305 mm
+        >>> df["V1_V"].isna().tolist()[-2:]  # no period starts at the last sample
+        [False, True]
         """
         import pandas as pd
 
@@ -201,6 +353,15 @@ class SimulationResult:
             With ``time`` (s), ``outputs`` (6, n + 1), ``inputs`` (3, n + 1), ``states``
             (9, n + 1), the labels above, ``title`` naming the case and the controller and
             ``sysname`` the plant.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> resp = rrr.simulate("1", "NONSYNC", duration_s=0.5).to_timeresponse()
+        >>> resp.outputs.shape, resp.states.shape, resp.inputs.shape
+        ((6, 51), (9, 51), (3, 51))
+        >>> resp.output_labels[3:], resp.sysname
+        (['x', 'y', 'phi'], 'decoupled')
         """
         import control
 
@@ -241,6 +402,14 @@ class SimulationResult:
         ------
         ValueError
             For a kind not in :attr:`PLOT_KINDS`.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> fig = rrr.simulate("1", "NONSYNC", duration_s=0.5).plot("errors")
+        >>> [line.get_label() for line in fig.axes[0].lines]
+        ['e1', 'e2', 'e3']
+        >>> fig.savefig("errors.png")  # doctest: +SKIP
         """
         if kind not in self.PLOT_KINDS:
             raise ValueError(f"plot kind {kind!r}: must be one of "
@@ -279,8 +448,27 @@ class SimulationResult:
                "voltage_track", "voltage_sync", "disturbance", "saturated")
 
     def to_npz(self, path):
-        """Write every array, the internals and the settings to ``path`` (compressed .npz;
-        :meth:`from_npz` reads it back)."""
+        """Write every array, the internals and the settings to a compressed ``.npz`` file.
+
+        :meth:`from_npz` reads it back, equal array for array.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file to write (overwritten); numpy appends ``.npz`` to a name without it.
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> import numpy as np
+        >>> import rrr_analysis as rrr
+        >>> r = rrr.simulate("1", "NONSYNC", duration_s=0.2)
+        >>> with tempfile.TemporaryDirectory() as tmp:
+        ...     r.to_npz(os.path.join(tmp, "run.npz"))
+        ...     back = rrr.SimulationResult.from_npz(os.path.join(tmp, "run.npz"))
+        >>> back.controller, np.array_equal(back.theta, r.theta)
+        ('NONSYNC', True)
+        """
         data = {name: getattr(self, name) for name in self._ARRAYS}
         data.update({f"internal__{k}": v for k, v in self.internals.items()})
         meta = {"case": self.case, "controller": self.controller, "settings": self.settings,
@@ -289,7 +477,19 @@ class SimulationResult:
 
     @classmethod
     def from_npz(cls, path) -> SimulationResult:
-        """The result that :meth:`to_npz` wrote to ``path``."""
+        """Read the result that :meth:`to_npz` wrote.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The ``.npz`` file.
+
+        Returns
+        -------
+        SimulationResult
+            The run as it was written (its settings and guard hits through JSON: tuples
+            come back as lists).
+        """
         with np.load(path) as d:
             meta = json.loads(str(d["meta"]))
             arrays = {name: d[name] for name in cls._ARRAYS}
@@ -299,8 +499,20 @@ class SimulationResult:
                    guard_hits=meta["guard_hits"], **arrays)
 
     def to_csv(self, path):
-        """One row per sample: t, reference and measured pose, joint angles, errors, and
-        the voltages and load torques applied from that sample on."""
+        """Write the run to a CSV file, one row per sample, in SI units.
+
+        Columns: ``t`` [s]; ``x_ref``, ``x``, ``y_ref``, ``y`` [m], ``phi_ref``, ``phi``
+        [rad]; per joint k = 1, 2, 3 ``thetak_ref``, ``thetak``, the tracking error ``ek``
+        [rad] and the current ``ik`` [A]; then per joint the voltage ``Vk`` [V] and the load
+        torque ``tau_Lk`` [N m] applied from that sample on (``nan`` on the last sample of a
+        full run).  Values are written with 10 significant digits.  For the same data with
+        units in the column names, see :meth:`to_pandas`.
+
+        Parameters
+        ----------
+        path : str or path-like
+            The file to write (overwritten).
+        """
         n = len(self.t)
         cols = {"t": self.t}
         for i, name in enumerate(("x", "y", "phi")):
