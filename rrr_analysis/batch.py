@@ -41,20 +41,28 @@ def simulate_batch(scenarios, law, plant=None, *, params=None, engine="auto",
         A registered name (built for each scenario from its own controller settings) or
         one law object (reset for each run; runs then go one after the other unless it
         has a compiled step).
-    plant, params
-        As for :func:`~rrr_analysis.simulation.simulate`: the nominal plant of every run.
-    engine : {'auto', 'python'}
-        ``python`` runs every scenario step by step (for checking).
-    errors : {'raise', 'return'}
-        ``raise``: the first run that fails raises its exception, as ``simulate`` would.
-        ``return``: a failed run's place in the list holds its exception instead (a
-        :class:`~rrr_analysis.errors.SimulationDivergedError`, with the run up to the
-        divergence as ``.partial``, or the error that stopped it); the other runs go on.
+    plant : Plant, RobotParams or str, optional
+        The nominal plant of every run, as for :func:`~rrr_analysis.simulation.simulate`.
+        Default: each scenario's plant model on the paper's robot.
+    params : RobotParams, optional
+        The nominal robot when ``plant`` is None or a name, as for
+        :func:`~rrr_analysis.simulation.simulate` (default the paper's).
+    engine : {'auto', 'python'}, optional
+        ``'auto'`` (default) steps the runs with a compiled loop together; ``'python'``
+        runs every scenario step by step, one after the other (for checking).
+    errors : {'raise', 'return'}, optional
+        ``'raise'`` (default): the first run that fails raises its exception, as
+        ``simulate`` would.  ``'return'``: a failed run's place in the list holds its
+        exception instead (a :class:`~rrr_analysis.errors.SimulationDivergedError`, with
+        the run up to the divergence as ``.partial``, or the
+        :class:`~rrr_analysis.errors.ConfigError` or ``ValueError`` that stopped it); the
+        other runs go on.
 
     Returns
     -------
-    list of SimulationResult (or exceptions, with ``errors='return'``)
-        One per scenario, in order; each equal to ``simulate(scenario, law, plant)``.
+    list of SimulationResult or Exception
+        One per scenario, in order; each equal bitwise to ``simulate(scenario, law,
+        plant)``; with ``errors='return'``, a failed run's exception in its place.
 
     Raises
     ------
@@ -66,11 +74,18 @@ def simulate_batch(scenarios, law, plant=None, *, params=None, engine="auto",
 
     Examples
     --------
+    Case 4 (disturbance and motor mismatch) with three values of the true back-EMF
+    constant, a factor of the nominal Kb:
+
+    >>> import numpy as np
     >>> import rrr_analysis as rrr
     >>> base = rrr.get_scenario("4").replace(duration_s=1.0)
     >>> runs = [base.replace(**{"mismatch.Kb": f}) for f in (0.99, 1.0, 1.01)]
     >>> results = rrr.simulate_batch(runs, "NONSYNC")
-    >>> [round(r.metrics()["rms_platform_error_mm"], 2) for r in results]  # doctest: +SKIP
+    >>> [round(r.metrics()["rms_platform_error_mm"], 2) for r in results]
+    [20.31, 21.21, 22.16]
+    >>> np.array_equal(results[2].theta, rrr.simulate(runs[2], "NONSYNC").theta)
+    True
     """
     if errors not in ("raise", "return"):
         raise ConfigError(f"errors = {errors!r}: choose 'raise' or 'return'")

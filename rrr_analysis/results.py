@@ -46,8 +46,9 @@ class SimulationResult:
     Parameters
     ----------
     case : str
-        The key of the scenario that ran (:attr:`rrr_analysis.Scenario.key`, ``"1"`` to
-        ``"4"`` for the paper's cases).
+        The key of the scenario that ran (:attr:`rrr_analysis.Scenario.key`: ``"1"`` to
+        ``"4"`` for the paper's cases and their replacements, ``"custom"`` for a scenario
+        built by hand).
     controller : str
         The law's name: the registered name it was made from, else its ``name`` attribute,
         else its class name.

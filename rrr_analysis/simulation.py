@@ -83,43 +83,84 @@ def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> in
 
 def simulate(scenario, law, plant=None, *, params=None, engine="auto",
              **overrides) -> SimulationResult:
-    """Run a control law through a scenario on a plant.
+    """Run a control law through a scenario on a plant: one closed-loop simulation.
+
+    Every control period dt (setting ``dt_s``), the law reads the measured motor angles,
+    speeds and currents and returns the three armature voltages; they are limited to the
+    amplifier's +/- ``control.v_max_V``, held over the period together with the load
+    torques of the scenario's disturbance, and the plant is propagated (the decoupled
+    motors of eqs. (5)-(6) exactly, the multibody plant by fixed-step RK4).  The run
+    starts at rest at the scenario's initial pose, ``duration_s`` long.
 
     Parameters
     ----------
     scenario : Scenario, str or int
         A :class:`~rrr_analysis.scenarios.Scenario`, or the key of one of the paper's cases
-        (:func:`~rrr_analysis.scenarios.get_scenario`).
+        (:func:`~rrr_analysis.scenarios.get_scenario`: 1 to 4, as ``2`` or ``"2"``).
     law : ControlLaw or str
-        Any object of the :class:`~rrr_analysis.controllers.law.ControlLaw` protocol, or a
-        registered name ('NONSYNC', 'SYNC1', 'SYNC2', ...: :func:`make_law`, built with the
-        scenario's controller settings).
+        Any object of the :class:`~rrr_analysis.controllers.ControlLaw` protocol (an
+        instance, not a class), or a registered name (``"NONSYNC"``, ``"SYNC1"``,
+        ``"SYNC2"``, ... : :func:`~rrr_analysis.controllers.make_law`, built with the
+        scenario's controller settings after the overrides).
     plant : Plant, RobotParams or str, optional
         The nominal plant (the law's model; the truth too, unless the scenario has a
         mismatch, which scales its motor).  Default: the scenario's plant model on the
         paper's robot.  A :class:`~rrr_analysis.params.RobotParams` here (or as
         ``params``) is the nominal robot, with the scenario's plant model; a string is the
-        scenario's setting ``plant`` (the model's name).
-    engine : {'auto', 'python'}
-        ``auto``: a law with a symbolic step (:meth:`PaperLaw.symbolic`: NONSYNC, SYNC1
-        and SYNC2)
-        on a plant with one (both plants) runs as one compiled loop; everything else step
-        by step in Python.  ``python``: always step by step.  The two give bitwise the
-        same results (tested).
+        scenario's setting ``plant`` (the model's name, ``"decoupled"`` or
+        ``"multibody"``).
+    params : RobotParams, optional
+        The nominal robot when ``plant`` is None or a name (default
+        :meth:`RobotParams.paper() <rrr_analysis.params.RobotParams.paper>`); not used with
+        a :class:`~rrr_analysis.dynamics.Plant` object, which has its own.
+    engine : {'auto', 'python'}, optional
+        ``'auto'`` (default): a law with a symbolic step
+        (:meth:`~rrr_analysis.controllers.PaperLaw.symbolic`: NONSYNC, SYNC1 and SYNC2) on
+        a plant with one (both plants) runs as one compiled loop; everything else step by
+        step in Python.  ``'python'``: always step by step.  The two give bitwise the same
+        results (tested).
     **overrides
-        Settings of the scenario (:meth:`Scenario.replace`): ``dt_s=1e-3``, or dotted
-        paths passed as a dict, ``simulate(2, "SYNC2", **{"control.smc.K": 20.0})``.
+        Settings of the scenario (:meth:`Scenario.replace
+        <rrr_analysis.scenarios.Scenario.replace>`), in their units: ``dt_s=1e-3``,
+        ``duration_s=2.0``, or dotted paths passed as a dict,
+        ``simulate(2, "SYNC2", **{"control.smc.K": 20.0})``.
 
     Returns
     -------
     SimulationResult
+        The run's arrays over its n + 1 samples (n = ``duration_s / dt_s``), with
+        :meth:`~SimulationResult.metrics` for its figures of merit.
 
     Raises
     ------
     SimulationDivergedError
-        When a state becomes non-finite or the platform leaves the workspace.
+        When a state becomes non-finite, the law returns a non-finite voltage or the
+        platform leaves the workspace; its ``partial`` holds the run up to there.
     ConfigError
-        For an unknown case, law or setting, or a law that breaks the protocol.
+        For an unknown case, law, plant or setting, a run shorter than one control period,
+        or a law that breaks the protocol (a class instead of an instance, a step that does
+        not return ``(voltage (3,), record dict)``, records that change keys).
+    RunTooLargeError
+        When the run's arrays would not fit in the memory available.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> r = rrr.simulate("1", "SYNC2", duration_s=1.0)  # case 1, the first second
+    >>> float(r.t[-1]), r.theta.shape
+    (1.0, (101, 3))
+    >>> print(f"{r.metrics()['final_platform_error_mm']:.3f} mm")
+    4.588 mm
+
+    Settings by dotted path, and the step-by-step loop gives bitwise the compiled one's
+    result:
+
+    >>> fast = rrr.simulate(2, "NONSYNC", duration_s=0.5, **{"control.smc.K": 20.0})
+    >>> slow = rrr.simulate(2, "NONSYNC", duration_s=0.5, engine="python",
+    ...                     **{"control.smc.K": 20.0})
+    >>> np.array_equal(fast.voltage, slow.voltage)
+    True
     """
     if engine not in ("auto", "python"):
         raise ConfigError(f"engine = {engine!r}: choose 'auto' or 'python'")
