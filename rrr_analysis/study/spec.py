@@ -79,39 +79,86 @@ def _override_label(key) -> str:
 
 @dataclass(frozen=True)
 class Study:
-    """A study: a base scenario, the laws run on it, and a design of draws of the varied
-    settings.  Build one with :meth:`from_toml` or :meth:`from_dict`.
+    """A robustness study: a base scenario, the laws run on it and a design of draws.
 
-    Attributes
+    Each draw is one row of values of the varied settings (:attr:`vary`), applied to the
+    base scenario; every draw runs with every law (:func:`~rrr_analysis.study.run_study`).
+    Build one from a study file with :meth:`from_toml` (a path or the TOML text) or
+    :meth:`from_dict`, or directly.  The study is frozen and checked whole when built,
+    before any run: the case, the laws, the metrics, every varied key at its centre and
+    every override.
+
+    Parameters
     ----------
     case : str
-        The base scenario: a case key of :func:`rrr_analysis.scenarios.get_scenario`.
-    laws : tuple of str
+        The base scenario: a case key of :func:`rrr_analysis.scenarios.get_scenario`
+        (``"1"`` to ``"4"``; an int is taken too).
+    laws : sequence of str
         Names in :data:`rrr_analysis.controllers.LAWS`; every draw runs with each.
-    design : str
+    design : {"random", "lhs", "grid", "saltelli"}
         ``"random"`` (independent uniform samples), ``"lhs"`` (Latin hypercube),
         ``"grid"`` (the Cartesian product of the axes) or ``"saltelli"`` (Saltelli's
         extension of Sobol' sequences, for first-order and total Sobol' indices).
     n : int
-        Draws (random, lhs), base samples (saltelli: n (d + 2) draws, a power of 2), or the
-        product of the axes' counts (grid).
+        Draws (random, lhs), base samples (saltelli: n (d + 2) draws for d varied keys, n
+        a power of 2), or the product of the axes' counts (grid).
     seed : int
-        The study seed: the draws are a function of (design, n, seed, vary) alone.
+        The study seed (>= 0): the draws are a function of (design, n, seed, vary) alone.
     overrides : mapping
-        Fixed dotted overrides of the base scenario (``Scenario.replace``).
-    vary : tuple of Vary
-        The varied keys, in file order: the columns of :meth:`draws`.
-    metrics : tuple of str or None
-        Metrics to keep (names in :data:`rrr_analysis.simulation.METRICS`); None: all.
-    chunk_size : int or None
-        Draws per task; None lets the runner choose.
-    name, description : str
-        A title and a description.
+        Fixed dotted overrides of the base scenario, in the settings' units
+        (:meth:`Scenario.replace <rrr_analysis.scenarios.Scenario.replace>`:
+        ``{"duration_s": 2.0, "plant": "multibody"}``); none of them may be varied too.
+    vary : sequence of Vary
+        The varied keys, in file order: the columns of :meth:`draws`.  Grid axes for a
+        grid design, distributions otherwise.
+    metrics : sequence of str or None, optional
+        Metrics to keep in the runs table (names in
+        :data:`rrr_analysis.simulation.METRICS`); None (default): all.
+    chunk_size : int or None, optional
+        Draws per task; None (default) lets the runner choose by plant (100 decoupled, 20
+        multibody).
+    name : str, optional
+        A title, for the progress bar and the study's page.  Default empty.
+    description : str, optional
+        A description, for the study's page.  Default empty.
 
     Raises
     ------
     ConfigError
         At construction, naming the first bad field, key or value (one line).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> study = rrr.Study(
+    ...     case="4", laws=["NONSYNC", "SYNC2"], design="lhs", n=4, seed=0,
+    ...     overrides={"duration_s": 1.0},
+    ...     vary=[rrr.Vary("mismatch.Kb", "uniform", {"low": 0.98, "high": 1.02})])
+    >>> study.keys, study.n_draws
+    (('mismatch.Kb',), 4)
+    >>> np.round(study.draws()[:, 0], 4)
+    array([0.9936, 1.0073, 0.9896, 1.0198])
+    >>> print(f"{study.scenario(study.draws()[0]).mismatch.Kb:.4f}")
+    0.9936
+
+    The same study as a file's TOML text:
+
+    >>> text = '''
+    ... [study]
+    ... case = "4"
+    ... laws = ["NONSYNC", "SYNC2"]
+    ... design = "lhs"
+    ... n = 4
+    ... [study.overrides]
+    ... duration_s = 1.0
+    ... [vary."mismatch.Kb"]
+    ... distribution = "uniform"
+    ... low = 0.98
+    ... high = 1.02
+    ... '''
+    >>> rrr.Study.from_toml(text) == study
+    True
     """
 
     case: str
@@ -281,7 +328,13 @@ class Study:
     # -- the scenarios -----------------------------------------------------------------------
 
     def base_scenario(self):
-        """The base scenario: ``get_scenario(case).replace(**overrides)`` (built once)."""
+        """Return the base scenario, before any draw is applied.
+
+        Returns
+        -------
+        Scenario
+            ``get_scenario(case).replace(**overrides)``, built once when the study is.
+        """
         return self._base
 
     @staticmethod
@@ -308,11 +361,14 @@ class Study:
         ----------
         row : sequence of float or mapping
             One value per varied key, in the order of :attr:`keys` (a row of
-            :meth:`draws`), or a mapping from each key to its value.
+            :meth:`draws`), or a mapping from each key to its value; each in its setting's
+            own unit [unit of the setting] (a mismatch factor [-], ``dt_s`` [s], ...).
 
         Returns
         -------
         Scenario
+            The base scenario with each varied key set to its value (a whole-number setting
+            gets an int; an indexed key ``name[i]`` changes that entry of the list alone).
 
         Raises
         ------
@@ -356,17 +412,29 @@ class Study:
         return x
 
     def draws(self) -> np.ndarray:
-        """The draws, ``(n_draws, len(vary))`` float64 (read-only), one column per varied
-        key: a function of (design, n, seed, vary) alone, however the runs are chunked."""
+        """Return the design's draws, one row per draw and one column per varied key.
+
+        Returns
+        -------
+        numpy.ndarray
+            Shape (:attr:`n_draws`, ``len(vary)``), float64, read-only, each column in its
+            setting's unit: a function of (design, n, seed, vary) alone, however the runs
+            are chunked.
+        """
         return self._draws
 
     # -- conversions -------------------------------------------------------------------------
 
     def to_dict(self) -> dict:
-        """The study as plain data (the ``[study]`` and ``[vary]`` tables), JSON- and
-        TOML-ready, and exactly what :meth:`from_dict` takes back.  A grid axis is written
-        as its ``values``; metrics and chunk_size are left out when None (TOML has no
-        null)."""
+        """Return the study as plain data, the tables of its study file.
+
+        Returns
+        -------
+        dict
+            ``{"study": {...}, "vary": {key: table}}``, JSON- and TOML-ready, and exactly
+            what :meth:`from_dict` takes back.  A grid axis is written as its ``values``;
+            metrics and chunk_size are left out when None (TOML has no null).
+        """
         study = {"name": self.name, "description": self.description, "case": self.case,
                  "laws": list(self.laws), "design": self.design, "n": self.n,
                  "seed": self.seed}
@@ -378,8 +446,15 @@ class Study:
         return {"study": study, "vary": {v.key: v.to_table() for v in self.vary}}
 
     def fingerprint(self) -> str:
-        """SHA-256 (hex) of the canonical JSON of :meth:`to_dict`: equal for equal studies,
-        different when any field differs (a resumed study checks it)."""
+        """Return a hash of the study's declaration, the key a resumed study checks.
+
+        Returns
+        -------
+        str
+            SHA-256 (64 hex digits) of the canonical JSON of :meth:`to_dict`: equal for
+            equal studies, different when any field differs (the order of the varied keys
+            and of the overrides included).
+        """
         data = self.to_dict()
         # the order of the varied keys is the order of the draws' columns, and the order of
         # the overrides is the order Scenario.replace applies them in: both are kept as
@@ -391,7 +466,22 @@ class Study:
 
     @classmethod
     def from_dict(cls, data) -> Study:
-        """The study of a parsed study file: ``{"study": {...}, "vary": {key: {...}}}``.
+        """Build the study of a parsed study file.
+
+        Parameters
+        ----------
+        data : mapping
+            ``{"study": {...}, "vary": {key: {...}}}``: the ``[study]`` table (``case``,
+            ``laws``, ``design`` and ``n`` required, but ``n`` for a grid, which defaults
+            to the product of its axes; ``seed`` 0, ``overrides`` empty, ``metrics``,
+            ``chunk_size``, ``name`` and ``description`` optional) and one
+            :meth:`Vary.from_table <rrr_analysis.study.Vary.from_table>` table per varied
+            key.
+
+        Returns
+        -------
+        Study
+            The study, checked.
 
         Raises
         ------
@@ -432,13 +522,18 @@ class Study:
 
     @classmethod
     def from_toml(cls, source) -> Study:
-        """The study of a TOML file or text.
+        """Read a study from a TOML file or text.
 
         Parameters
         ----------
         source : str or path-like
             A path to a ``.toml`` file (a ``Path``, or a string without a newline or an
-            ``=``), or the TOML text itself.
+            ``=``), or the TOML text itself (see the module docstring for the tables).
+
+        Returns
+        -------
+        Study
+            The study, checked (:meth:`from_dict` of the parsed tables).
 
         Raises
         ------
