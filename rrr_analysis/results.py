@@ -345,8 +345,8 @@ class SimulationResult:
         inputs on the samples, and no period starts there); states: the motor angles
         ``theta_m1..3`` (rad, the joint angles times the gear ratio), speeds ``omega_m1..3``
         (rad/s) and currents ``i1..3`` (A): the decoupled plant's states, by the names of
-        its :meth:`rrr_analysis.Plant.nlsys` (on the multibody plant, whose state is the platform's, these
-        are the measured motor quantities).
+        its :meth:`rrr_analysis.Plant.nlsys` (on the multibody plant, whose state is the
+        platform's, these are the measured motor quantities).
 
         Returns
         -------
