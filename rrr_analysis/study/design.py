@@ -174,7 +174,11 @@ def _target(key) -> _Target:
 
 @dataclass(frozen=True)
 class Vary:
-    """One varied key: a distribution of its values, or a grid axis.
+    """One varied setting of a study: a distribution of its values, or a grid axis.
+
+    The ``[vary."key"]`` table of a study file (:meth:`from_table` reads one).  Every
+    design but the grid maps its unit samples through :meth:`ppf`, the distribution's
+    inverse CDF; a grid takes the axis' values as they are.  Checked when built.
 
     Parameters
     ----------
@@ -183,15 +187,19 @@ class Vary:
         (``"mismatch.Kb"``, ``"control.smc.K"``, ``"seed"``), or one entry of a list setting
         (``"disturbance.amplitudes_Nm[1]"``).  A list setting without an index takes the
         drawn value in every entry.
-    distribution : str or None
+    distribution : {"uniform", "normal", "lognormal", "truncnormal", "integers"} or None
         One of :data:`DISTRIBUTIONS`; None on a grid axis.
-    params : mapping of str to float
-        The distribution's parameters by name, in the setting's own unit: ``uniform``
-        (low, high), ``normal`` (mean, std), ``lognormal`` (median, sigma: the standard
-        deviation of the log), ``truncnormal`` (mean, std, low, high: the normal cut to
-        [low, high]), ``integers`` (low, high, both inclusive).  Empty on a grid axis.
-    grid : tuple of float or None
-        A grid axis: its values (a linspace already expanded).
+    params : mapping of str to float, optional
+        The distribution's parameters by name, in the setting's own unit [unit of the
+        setting] (a mismatch factor [-], ``dt_s`` [s], ...): ``uniform`` (low, high),
+        ``normal`` (mean, std), ``lognormal`` (median, sigma: the standard deviation of
+        the log [-]), ``truncnormal`` (mean, std, low, high: the normal cut to the
+        interval from low to high), ``integers`` (low, high, both inclusive).  Empty
+        (default) on a grid axis.
+    grid : tuple of float or None, optional
+        A grid axis: its values, in the setting's unit [unit of the setting] (a linspace
+        already expanded; :meth:`from_table` expands ``grid = [start, stop, count]``).
+        None (default) for a distribution.
 
     Raises
     ------
@@ -199,6 +207,21 @@ class Vary:
         For an unknown key, distribution or parameter, a missing parameter, or parameters
         that define no distribution (low >= high, std <= 0, ...); a whole-number setting
         (``seed``, ``smc_substeps``) takes ``integers`` or a grid of whole numbers.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> kb = rrr.Vary("mismatch.Kb", "normal", {"mean": 1.0, "std": 0.02})
+    >>> kb.centre
+    1.0
+    >>> np.round(kb.ppf([0.025, 0.5, 0.975]), 4)  # the central 95 % of the true Kb factors
+    array([0.9608, 1.    , 1.0392])
+
+    A grid axis of a file's table, ``grid = [start, stop, count]``:
+
+    >>> rrr.Vary.from_table("mismatch.J", {"grid": [0.5, 2.0, 4]}).grid
+    (0.5, 1.0, 1.5, 2.0)
     """
 
     key: str
@@ -268,14 +291,21 @@ class Vary:
 
     @property
     def integer(self) -> bool:
-        """The values are whole numbers: an ``integers`` distribution, or any axis of a
-        whole-number setting (which takes nothing else)."""
+        """Whether the values are whole numbers.
+
+        True for an ``integers`` distribution, or any axis of a whole-number setting
+        (which takes nothing else); the runs table then holds the values as integers.
+        """
         return self.distribution == "integers" or _target(self.key).kind == "int"
 
     @property
     def centre(self) -> float:
-        """A typical value: the median of the distribution, or the middle of the grid axis
-        (the value the study's check applies to the base scenario)."""
+        """A typical value, in the setting's unit: the median, or the grid's middle value.
+
+        The median of the distribution, or the middle entry of the grid axis (the upper
+        middle of an even count): the value the study's check applies to the base
+        scenario.
+        """
         if self.grid is not None:
             return self.grid[len(self.grid) // 2]
         return float(self.ppf(np.array([0.5]))[0])
@@ -286,12 +316,13 @@ class Vary:
         Parameters
         ----------
         u : array_like
-            Samples in [0, 1].
+            Samples in the unit interval, from 0 to 1 inclusive [-].
 
         Returns
         -------
-        ndarray of float64, the shape of ``u``
-            Values in the setting's unit (whole numbers for ``integers``).
+        numpy.ndarray
+            Values in the setting's unit, float64 of the shape of ``u`` (whole numbers
+            for ``integers``).
 
         Raises
         ------
@@ -325,15 +356,36 @@ class Vary:
         return np.clip(x, p["low"], p["high"])  # rounding in the far tails
 
     def to_table(self) -> dict:
-        """The ``[vary."key"]`` table of a study file (a grid axis as its ``values``)."""
+        """Return the ``[vary."key"]`` table of a study file for this key.
+
+        Returns
+        -------
+        dict
+            ``{"distribution": name, **params}``, or ``{"values": [...]}`` for a grid axis
+            (expanded): what :meth:`from_table` takes back.
+        """
         if self.grid is not None:
             return {"values": list(self.grid)}
         return {"distribution": self.distribution, **self.params}
 
     @classmethod
     def from_table(cls, key, table) -> Vary:
-        """The varied key of a ``[vary."key"]`` table: ``distribution`` and its parameters,
-        or a grid axis, ``grid = [start, stop, count]`` (numpy.linspace) or ``values``.
+        """Build the varied key of a study file's ``[vary."key"]`` table.
+
+        Parameters
+        ----------
+        key : str
+            The varied key, as the table names it (``"mismatch.Kb"``,
+            ``"disturbance.amplitudes_Nm[1]"``).
+        table : mapping
+            ``distribution`` and its parameters (see :class:`Vary`), or a grid axis:
+            ``grid = [start, stop, count]`` (``numpy.linspace``, each value rounded to 12
+            significant digits) or ``values = [...]``.
+
+        Returns
+        -------
+        Vary
+            The varied key, checked.
 
         Raises
         ------
