@@ -172,8 +172,58 @@ def run_chunk(study, chunk: Chunk, rows: np.ndarray | None = None):
 
 @dataclass
 class StudyResult:
-    """A finished study: its runs table and summary, where they were written, and what
-    this call computed (``chunks_run``) and found done (``chunks_reused``)."""
+    """A finished study, as :func:`run_study` returns it: its runs table and summary.
+
+    Parameters
+    ----------
+    study : Study
+        The study that ran.
+    runs : pandas.DataFrame
+        The runs table, one row per (draw, law), law by law and draw by draw: ``run_id``
+        (the draw's row in :meth:`Study.draws <rrr_analysis.Study.draws>`), ``law``, one
+        column per varied key (its drawn value, in the setting's unit), ``status``
+        (``"ok"``, ``"diverged"`` or ``"error"``), ``error`` (the exception's type and
+        message, empty when ok) and one column per metric, units in the names
+        (``rms_platform_error_mm``, ...; the per-actuator ones as ``name_1`` ..
+        ``name_3``; NaN for a failed run or a metric that was None).
+    summary : dict
+        JSON-ready: ``study`` (:meth:`Study.to_dict <rrr_analysis.Study.to_dict>`),
+        ``n_draws``, ``n_runs``, ``metric_columns`` and ``laws``: per law ``runs``,
+        ``ok``, ``diverged``, ``error``, ``success_rate`` (ok / runs) and ``metrics``, per
+        metric column the mean, std, min, quantiles ``q05`` .. ``q95``, max and count of
+        its ok runs.  A grid study adds ``stability`` (the boundary between ok and failed
+        runs along the last axis) and, with NONSYNC on motor-factor axes,
+        ``analytic_boundary``; a Saltelli study adds ``sobol``, the first-order and total
+        Sobol' indices of every metric.
+    out : pathlib.Path or None
+        The output folder the study was written to, None when kept in memory.
+    chunks_run : int, optional
+        Chunks this call computed.  Default 0.
+    chunks_reused : int, optional
+        Chunks found done in ``out/chunks`` and reused (``resume=True``).  Default 0.
+    elapsed_s : float, optional
+        Wall-clock time of the call [s].  Default 0.
+    files : list of str, optional
+        Names of the outputs written in ``out`` (``runs.parquet``, ``summary.json``,
+        ``figures``, ...); empty when kept in memory (default).
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> study = rrr.Study.from_dict({
+    ...     "study": {"case": "4", "laws": ["SYNC2"], "design": "grid",
+    ...               "overrides": {"duration_s": 1.0}},
+    ...     "vary": {"mismatch.Kb": {"values": [0.98, 1.0, 1.02]}}})
+    >>> res = rrr.run_study(study, workers=0, progress=False)
+    >>> res.chunks_run, res.chunks_reused, res.out
+    (1, 0, None)
+    >>> law = res.summary["laws"]["SYNC2"]
+    >>> law["runs"], law["success_rate"]
+    (3, 1.0)
+    >>> df = res.to_pandas()
+    >>> df[["mismatch.Kb", "status", "rms_platform_error_mm"]].round(3).values.tolist()
+    [[0.98, 'ok', 19.995], [1.0, 'ok', 21.037], [1.02, 'ok', 22.792]]
+    """
 
     study: object
     runs: object  # pandas.DataFrame
@@ -185,8 +235,9 @@ class StudyResult:
     files: list = field(default_factory=list)
 
     def to_pandas(self):
-        """The runs table, one row per (draw, law) run (a copy: changing it leaves this
-        result alone).
+        """Return the runs table, one row per (draw, law) run, as a pandas DataFrame.
+
+        A copy: changing it leaves this result alone.
 
         Returns
         -------
@@ -200,29 +251,42 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
               progress=True) -> StudyResult:
     """Run a study: every (draw, law), in chunks, on Dask or in this process.
 
+    Each chunk of draws of one law goes through :func:`rrr_analysis.simulate_batch`; a run
+    that diverges or fails is a row with its status, never an error of the study.  The
+    draws come from the study seed and every run is computed as
+    :func:`rrr_analysis.simulate` computes it, so serial and Dask runs, on any number of
+    workers, give bitwise the same table.  With ``out``, every finished chunk is saved at
+    once (Parquet, in ``out/chunks``), and the tables, summary, figures and page are
+    written when the study has finished.
+
     Parameters
     ----------
     study : Study, str or Path
-        The study, or its TOML file.
+        The study, or its TOML file (:meth:`Study.from_toml <rrr_analysis.Study.from_toml>`).
     client : dask.distributed.Client, optional
-        Run on this client's cluster.
+        Run on this client's cluster.  At most one of ``client``, ``workers`` and
+        ``scheduler``; with none of them, a ``LocalCluster`` with one worker per core.
     out : str or Path, optional
-        The output folder (see the module docstring); None keeps everything in memory.
+        The output folder (``runs.parquet``, ``runs.csv``, ``summary.json``,
+        ``figures/``, ``study.html``, ``study.toml``, ``chunks/``); None (default) keeps
+        everything in memory.
     workers : int, optional
         Without a client or scheduler: 0 runs every chunk here, one after the other; N
         starts a ``LocalCluster`` of N single-threaded worker processes (default: one per
-        core this process may use).  CasADi's solvers are not thread-safe, hence processes.
+        core this process may use; at most 4 per core).  CasADi's solvers are not
+        thread-safe, hence processes.
     scheduler : str, optional
         The address of a running Dask scheduler (``tcp://host:8786``).
-    resume : bool
+    resume : bool, optional
         Reuse the chunks already in ``out/chunks`` (of this very study: its fingerprint
-        is checked) and compute only the missing ones.
-    progress : bool
-        A progress bar over the runs (tqdm, on standard error).
+        is checked) and compute only the missing ones.  Default False.
+    progress : bool, optional
+        Show a progress bar over the runs (tqdm, on standard error).  Default True.
 
     Returns
     -------
     StudyResult
+        The runs table, the summary, and what was computed, reused and written.
 
     Raises
     ------
@@ -231,6 +295,40 @@ def run_study(study, client=None, out=None, *, workers=None, scheduler=None, res
     OutputError
         When ``out`` cannot be written, holds the chunks of another study (or of this one
         without ``resume``), or holds a file of the user's where an output goes.
+    RunTooLargeError
+        When the study's draws and runs table would not fit in memory (checked before any
+        run).
+
+    Examples
+    --------
+    A tiny Latin-hypercube study of case 4 over the true back-EMF constant, run serially
+    in this process (``workers=0``, no cluster):
+
+    >>> import rrr_analysis as rrr
+    >>> study = rrr.Study.from_toml('''
+    ... [study]
+    ... case = "4"
+    ... laws = ["NONSYNC", "SYNC2"]
+    ... design = "lhs"
+    ... n = 4
+    ... metrics = ["rms_platform_error_mm", "max_voltage_V"]
+    ... [study.overrides]
+    ... duration_s = 1.0
+    ... [vary."mismatch.Kb"]
+    ... distribution = "uniform"
+    ... low = 0.98
+    ... high = 1.02
+    ... ''')
+    >>> res = rrr.run_study(study, workers=0, progress=False)
+    >>> list(res.runs.columns)
+    ['run_id', 'law', 'mismatch.Kb', 'status', 'error', 'rms_platform_error_mm', 'max_voltage_V']
+    >>> res.runs.groupby("law")["rms_platform_error_mm"].median().round(3).to_dict()
+    {'NONSYNC': 21.262, 'SYNC2': 21.093}
+
+    On a cluster, and saved as it goes (resumable after an interruption):
+
+    >>> res = rrr.run_study(study, out="reports/mc")  # doctest: +SKIP
+    >>> res = rrr.run_study(study, out="reports/mc", resume=True)  # doctest: +SKIP
     """
 
     from .spec import Study
