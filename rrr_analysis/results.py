@@ -37,11 +37,12 @@ class SimulationResult:
     A run of n control periods of dt has n + 1 samples t_k = k dt, k = 0 .. n: the sampled
     quantities (poses, angles, speeds, currents) have n + 1 rows; the quantities held over a
     period (voltages, load torques, saturation flags, the law's internals) have n rows, row
-    k the one applied from t_k to t_{k+1}.  Angles are at the joints (the actuated joints
-    A_i of the paper's Fig. 1), in rad, except ``omega_m``, at the motor shaft (joint speed
-    times the gear ratio ``settings["gear_ratio"]``).  A run cut short by a divergence (the
-    ``partial`` of a :class:`~rrr_analysis.errors.SimulationDivergedError`) holds its first
-    k samples and k periods, the last one the voltage applied after its last sample.
+    k the one applied from t_k to t_{k+1}.  Angles and their errors are those of the
+    actuated joints A_i of the paper's Fig. 1, in rad; ``omega_m`` is the motor shaft's
+    speed, the joint's times the gear ratio N = ``settings["gear_ratio"]``.  A run cut
+    short by a divergence (the ``partial`` of a
+    :class:`~rrr_analysis.errors.SimulationDivergedError`) holds its first k samples and k
+    periods, the last one the voltage applied after its last sample.
 
     Parameters
     ----------
@@ -59,15 +60,17 @@ class SimulationResult:
     t : numpy.ndarray
         Sample times, shape (n + 1,) [s].
     pose_ref : numpy.ndarray
-        Reference platform pose (x [m], y [m], phi [rad]) at each sample, shape (n + 1, 3),
-        in the base frame of the paper's Fig. 1.
+        Reference platform pose at each sample, shape (n + 1, 3): the position x [m], y [m]
+        of the platform's centre P and its orientation phi [rad], in the fixed base frame
+        (the paper's Fig. 1).
     pose : numpy.ndarray
-        Platform pose (x [m], y [m], phi [rad]), shape (n + 1, 3): on the decoupled plant
-        the forward kinematics of the measured joint angles in the working mode of the
-        reference; on the multibody plant the plant's own state.
+        Platform pose (x [m], y [m], phi [rad]) as ``pose_ref``, shape (n + 1, 3): on the
+        decoupled plant the forward kinematics of the measured joint angles in the working
+        mode of the reference; on the multibody plant the plant's own state.
     theta_ref : numpy.ndarray
         Reference joint angles, the inverse kinematics (eq. (1)) of ``pose_ref``, shape
-        (n + 1, 3) [rad], shifted by whole turns onto the branch of the measured angles.
+        (n + 1, 3) [rad], shifted by whole turns to the turn of the measured angles at
+        t = 0.
     theta : numpy.ndarray
         Measured joint angles, shape (n + 1, 3) [rad] (the motor shaft angles divided by
         the gear ratio).

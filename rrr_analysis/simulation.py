@@ -89,8 +89,9 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
     speeds and currents and returns the three armature voltages; they are limited to the
     amplifier's +/- ``control.v_max_V``, held over the period together with the load
     torques of the scenario's disturbance, and the plant is propagated (the decoupled
-    motors of eqs. (5)-(6) exactly, the multibody plant by fixed-step RK4).  The run
-    starts at rest at the scenario's initial pose, ``duration_s`` long.
+    motors of eqs. (5)-(6) exactly, by their ZOH discretization; the multibody plant by
+    compiled fixed-step RK4, setting ``integrator``).  The run starts at rest (zero speeds
+    and currents) at the scenario's initial pose and lasts ``duration_s``.
 
     Parameters
     ----------
@@ -135,7 +136,8 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
     ------
     SimulationDivergedError
         When a state becomes non-finite, the law returns a non-finite voltage or the
-        platform leaves the workspace; its ``partial`` holds the run up to there.
+        platform leaves the workspace; its ``partial`` holds the run up to the last
+        sample before (None when it diverged at the first sample).
     ConfigError
         For an unknown case, law, plant or setting, a run shorter than one control period,
         or a law that breaks the protocol (a class instead of an instance, a step that does
