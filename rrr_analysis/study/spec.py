@@ -139,8 +139,9 @@ class Study:
     (('mismatch.Kb',), 4)
     >>> np.round(study.draws()[:, 0], 4)
     array([0.9936, 1.0073, 0.9896, 1.0198])
-    >>> print(f"{study.scenario(study.draws()[0]).mismatch.Kb:.4f}")
-    0.9936
+    >>> sc = study.scenario(study.draws()[0])  # case 4's mismatch, with Kb drawn
+    >>> print(f"Kb {sc.mismatch.Kb:.4f}, J {sc.mismatch.J}")
+    Kb 0.9936, J 1.2
 
     The same study as a file's TOML text:
 
