@@ -15,7 +15,7 @@ from .jsonio import jsonable
 
 __all__ = ["SimulationResult", "METRICS", "LIST_METRICS", "BAND_MM", "TRANSIENT_S"]
 
-#: band of the "time to enter and stay" metric, mm
+#: band of the "time to enter and stay" metric (``time_to_band_s``) [mm]
 BAND_MM = 1.0
 #: the names of :meth:`SimulationResult.metrics`, in its order
 METRICS = ("rms_platform_error_mm", "max_platform_error_mm",
@@ -25,7 +25,7 @@ METRICS = ("rms_platform_error_mm", "max_platform_error_mm",
            "energy_J", "saturated_fraction")
 #: the metrics that are one value per actuator (lists of 3)
 LIST_METRICS = ("rms_tracking_error_rad", "max_tracking_error_rad")
-#: default initial transient excluded from the "after the transient" metrics, s: every run
+#: default initial transient excluded from the "after the transient" metrics [s]: every run
 #: starts 30 mm off the reference, so a maximum over the whole run is that offset
 TRANSIENT_S = 1.0
 
@@ -333,9 +333,13 @@ class SimulationResult:
         cols["platform_error_mm"] = self.platform_error_m * 1e3
         return pd.DataFrame(cols)
 
-    #: the labels of :meth:`to_timeresponse` (the state names are the plants')
+    #: the output labels of :meth:`to_timeresponse`: joint angles [rad], pose x, y [m] and
+    #: phi [rad] (the state names are the plants')
     OUTPUT_LABELS = ("theta1", "theta2", "theta3", "x", "y", "phi")
+    #: the input labels of :meth:`to_timeresponse`: the armature voltages [V]
     INPUT_LABELS = ("V1", "V2", "V3")
+    #: the state labels of :meth:`to_timeresponse`: motor angles [rad], speeds [rad/s] and
+    #: currents [A]
     STATE_LABELS = ("theta_m1", "theta_m2", "theta_m3", "omega_m1", "omega_m2", "omega_m3",
                     "i1", "i2", "i3")
 

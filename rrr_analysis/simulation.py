@@ -61,14 +61,37 @@ _BYTES_PER_SAMPLE, _BYTES_PER_FINE_SAMPLE = 2500, 400
 
 
 def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> int:
-    """The number of control periods of a run, after checking that its arrays fit in
-    memory.
+    """Return the number of control periods of a run, after checking its arrays fit in memory.
+
+    Parameters
+    ----------
+    dt_s : float
+        Control period [s].
+    duration_s : float
+        Length of the run [s].
+    smc_substeps : int, optional
+        Tracking-law updates per control period (setting ``smc_substeps``).  Default 1.
+    available_bytes : int or None, optional
+        The memory to check against [bytes]; None (default): what is available now.
+
+    Returns
+    -------
+    int
+        n = round(duration_s / dt_s), >= 1.
 
     Raises
     ------
+    ConfigError
+        When the run is shorter than one control period.
     RunTooLargeError
         When the run would need more than 80 % of the memory available now, naming
         ``duration_s``, ``dt_s`` and the memory.
+
+    Examples
+    --------
+    >>> from rrr_analysis.simulation import check_run_size
+    >>> check_run_size(0.01, 6.0)
+    600
     """
     n = int(round(duration_s / dt_s))
     if n < 1:
