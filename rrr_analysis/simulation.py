@@ -77,7 +77,7 @@ def check_run_size(dt_s, duration_s, smc_substeps=1, available_bytes=None) -> in
     Returns
     -------
     int
-        n = round(duration_s / dt_s), >= 1.
+        The periods n = round(duration_s / dt_s), at least 1.
 
     Raises
     ------
