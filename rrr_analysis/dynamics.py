@@ -361,11 +361,6 @@ class Plant:
         Whether :meth:`shooting_step` has second derivatives (the multibody one has only a
         compiled Jacobian: a solver approximates the Hessian).
 
-    Other Parameters
-    ----------------
-    _cache : dict, optional
-        Internal cache of derived objects (Jacobians, steppers, integrators); leave it out.
-
     See Also
     --------
     make_plant : Builds a plant by name.
@@ -390,7 +385,7 @@ class Plant:
     state_names: tuple
     input_names: tuple
     output_names: tuple
-    _cache: dict = field(default_factory=dict, repr=False)
+    _cache: dict = field(default_factory=dict, init=False, repr=False)
 
     # The symbolic model is built on first use: a mismatched copy of a plant that is only
     # stepped (by compiled code with the motor parameters as inputs) never builds it.
@@ -802,11 +797,6 @@ class DecoupledPlant(Plant):
     output_names : tuple of str
         Names of the outputs (``OUTPUTS``).
 
-    Other Parameters
-    ----------------
-    _cache : dict, optional
-        Internal cache of derived objects; leave it out.
-
     Examples
     --------
     >>> import numpy as np
@@ -1083,11 +1073,6 @@ class MultibodyPlant(Plant):
     output_names : tuple of str
         Names of the outputs (``OUTPUTS``).
 
-    Other Parameters
-    ----------------
-    _cache : dict, optional
-        Internal cache of derived objects; leave it out.
-
     Examples
     --------
     >>> import numpy as np
@@ -1134,8 +1119,11 @@ class MultibodyPlant(Plant):
     def default_substeps(self, dt_s) -> int:
         """RK4 substeps per period ``dt_s`` when the setting ``substeps`` is null.
 
-        Substeps of at most ``RK4_SUBSTEP_S`` (0.5 ms), inside RK4's stability
-        interval for the plant's fastest (electrical) pole.
+        Substeps of at most ``RK4_SUBSTEP_S`` (0.5 ms) and at most ``2.5 La / Ra``, so that
+        ``h |lambda| <= 2.5`` for the motor's electrical pole (``|lambda| <= Ra / La``),
+        inside RK4's real stability interval (2.785): a faster motor than the paper's gets
+        more substeps instead of a step that diverges. (The paper's motor, and any within
+        25 % of its ``La / Ra``, keeps 0.5 ms: a mismatch draw compiles nothing new.)
 
         Parameters
         ----------
@@ -1145,9 +1133,12 @@ class MultibodyPlant(Plant):
         Returns
         -------
         int
-            The ceiling of dt_s / 0.5 ms, at least 1 (20 for the paper's 10 ms).
+            The ceiling of ``dt_s / h``, at least 1 (20 for the paper's motor at 10 ms, whose
+            ``2.5 La / Ra`` is 0.63 ms).
         """
-        return max(1, int(np.ceil(dt_s / RK4_SUBSTEP_S - 1e-9)))
+        motor = self.params.motor
+        h = min(RK4_SUBSTEP_S, 2.5 * motor.La / motor.Ra)
+        return max(1, int(np.ceil(dt_s / h - 1e-9)))
 
     def _make_stepper(self, dt_s, substeps, integrator):
         return _RK4Stepper(self, dt_s, substeps or self.default_substeps(dt_s), integrator)

@@ -166,11 +166,6 @@ class SampledTrajectory:
     poses : tuple of tuple of float
         The poses as floats, one (x, y, phi) per sample.
 
-    Other Parameters
-    ----------------
-    _spline : None, optional
-        Internal: the interpolant, built from ``t_s`` and ``poses``; leave it out.
-
     Raises
     ------
     TrajectoryError
@@ -195,7 +190,7 @@ class SampledTrajectory:
 
     t_s: tuple
     poses: tuple
-    _spline: object = field(default=None, repr=False, compare=False)
+    _spline: object = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
         from scipy.interpolate import CubicSpline

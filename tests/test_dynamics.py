@@ -271,3 +271,28 @@ def test_mass_matrix_refuses_a_type_I_singular_pose(angle_deg):
     assert np.all(np.isfinite(M)) and np.abs(M).max() > 10 * np.abs(
         dyn.mass_matrix(np.array([0.5, 0.35, 0.0]), p)).max()
     np.testing.assert_allclose(M, M.T, rtol=1e-9)
+
+
+def test_multibody_substeps_follow_a_faster_motor_so_rk4_stays_stable():
+    """The RK4 substep of the multibody plant is at most 2.5 La/Ra (the paper's motor keeps
+    0.5 ms, 20 substeps at 10 ms): a motor twice as fast electrically as the paper's gets
+    more substeps, and its step follows a tight CVODES integration instead of blowing up."""
+    import dataclasses
+
+    paper = dyn.make_plant("multibody")
+    assert paper.default_substeps(0.01) == 20
+    fast_motor = dataclasses.replace(PAPER.motor, Ra=1.2, La=2e-4, Kt=0.05, Kb=0.05)
+    fast = dyn.make_plant("multibody", dataclasses.replace(PAPER, motor=fast_motor))
+    n = fast.default_substeps(0.01)
+    assert 0.01 / n <= 2.5 * 2e-4 / 1.2 + 1e-15
+    x0 = fast.rest_state((0.5, 0.35, 0.0))
+    u = np.array([2.0, -1.0, 0.5, 0.0, 0.0, 0.0])  # voltages [V], load torques [N m]
+    reference = fast.integrator(0.01, abstol=1e-12, reltol=1e-10)
+    for substeps, stable in ((n, True), (20, False)):
+        sym = fast.symbolic_step(0.01, substeps)
+        x, xr = x0, x0
+        for _ in range(5):
+            x = np.asarray(sym.step(x, u, sym.constants)).ravel()
+            xr = np.asarray(reference(x0=xr, u=u)["xf"]).ravel()
+        follows = bool(np.all(np.isfinite(x)) and np.allclose(x, xr, atol=1e-6))
+        assert follows == stable, (substeps, x, xr)
