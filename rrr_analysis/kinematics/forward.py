@@ -32,28 +32,52 @@ def _wrap_np(angle):
 
 
 def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
-    """The assembly (platform pose) nearest ``guess`` for actuated angles ``theta``.
+    """Find the assembly (platform pose) nearest ``guess`` for actuated angles ``theta``.
 
     Newton's method on the loop closure through ``casadi.rootfinder``, started at ``guess``;
-    the solution is accepted only when every residual is below :data:`FK_RESIDUAL_TOL`.
+    the solution is accepted only when every residual is below :data:`FK_RESIDUAL_TOL`
+    (1e-10 m^2).  For every assembly at once, see
+    :func:`rrr_analysis.forward_kinematics_all`.
 
     Parameters
     ----------
-    theta : array_like, shape (3,) or (N, 3)
-        Actuated angles, rad.
-    guess : array_like, shape (3,) or (N, 3)
-        Starting pose(s); Newton converges to the assembly mode whose basin holds it.
-
-    compiled : bool
+    theta : array_like
+        Actuated angles, shape (3,) or (N, 3) [rad].
+    guess : array_like
+        Starting pose(s) ``(x, y, phi)``, shape (3,) or (N, 3) (one row broadcasts to
+        every theta) [m, m, rad]; Newton converges to the assembly mode whose basin holds
+        it.
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
+    compiled : bool, optional
         Use :data:`FK_UNROLLED_ITERATIONS` Newton steps compiled to native code instead
         of ``casadi.rootfinder`` (for long batches with close guesses, such as a simulated
-        run; 20 times faster there).  The same residual check applies (compiled too).
+        run; 20 times faster there, after a compilation of a few seconds on first use).
+        The same residual check applies (compiled too).  Default False.
+
+    Returns
+    -------
+    numpy.ndarray
+        Platform pose(s) ``(x, y, phi)`` with phi wrapped to (-pi, pi], shape (3,) when
+        ``theta`` and ``guess`` are single, else (N, 3) [m, m, rad].
 
     Raises
     ------
     ForwardKinematicsError
         If Newton does not converge (near a type II singularity, or ``theta`` assembles no
         pose near the guess), naming the offending row and its residual.
+    ValueError
+        If ``theta`` or ``guess`` is not of shape (3,) or (N, 3), or not finite.
+
+    Examples
+    --------
+    Back to the pose from its actuated angles and a guess 2 cm and 0.05 rad off:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> theta = rrr.inverse_kinematics([0.5, 0.35, 0.0])
+    >>> np.round(rrr.forward_kinematics(theta, guess=[0.48, 0.37, 0.05]), 6) + 0.0
+    array([0.5 , 0.35, 0.  ])
     """
     params = _params(params)
     th, single_t = _poses("theta", theta)
@@ -177,20 +201,43 @@ def _dedupe(poses: np.ndarray, L: float, tol=1e-7) -> np.ndarray:
 
 
 def forward_kinematics_all(theta, params=None):
-    """Every real assembly (platform pose) of the actuated angles ``theta`` (up to 6).
+    """Find every real assembly (platform pose) of the actuated angles ``theta`` (up to 6).
 
     The forward kinematics is reduced to one trigonometric equation in the platform angle
-    (see :func:`_platform_angle_polynomial`), whose roots are found as the unit-circle
-    roots of a degree-8 polynomial and refined by Newton on the full loop closure.  Each
-    returned pose closes all three loops to :data:`FK_RESIDUAL_TOL` and no two coincide.
+    (``_platform_angle_polynomial``: the classical sextic), whose roots are found as the
+    unit-circle roots of a degree-8 polynomial and refined by Newton on the full loop
+    closure.  Each returned pose closes all three loops to :data:`FK_RESIDUAL_TOL`
+    (1e-10 m^2) and no two coincide.  Assemblies in every working mode are returned; use
+    :func:`rrr_analysis.working_mode` to tell them apart.
 
     Parameters
     ----------
-    theta : array_like, shape (3,) or (N, 3)
+    theta : array_like
+        Actuated angles, shape (3,) or (N, 3) [rad].
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
 
     Returns
     -------
-    ndarray, shape (n, 3), sorted by phi, or a list of them for a batch
+    numpy.ndarray or list of numpy.ndarray
+        For one theta, the poses ``(x, y, phi)`` sorted by phi, shape (n, 3) with n from 0
+        (no assembly) to 6 [m, m, rad]; for a batch, a list of N such arrays.
+
+    Raises
+    ------
+    ValueError
+        If ``theta`` is not of shape (3,) or (N, 3), or not finite.
+
+    Examples
+    --------
+    The actuated angles of the paper's initial pose assemble the robot in two ways:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> theta = rrr.inverse_kinematics([0.5, 0.35, 0.0])
+    >>> np.round(rrr.forward_kinematics_all(theta), 4) + 0.0
+    array([[ 0.4725,  0.3693, -1.0653],
+           [ 0.5   ,  0.35  ,  0.    ]])
     """
     params = _params(params)
     th, single = _poses("theta", theta)
@@ -213,9 +260,33 @@ def forward_kinematics_all(theta, params=None):
 
 
 def working_mode(pose, theta, params=None) -> np.ndarray:
-    """The working mode (+1/-1 per chain) in which ``theta`` assembles ``pose``.
+    """Give the working mode (+1/-1 per chain) in which ``theta`` assembles ``pose``.
 
-    +1 when B_i lies to the left of the directed line A_i -> C_i (see the module docstring).
+    mode_i is +1 when the elbow B_i lies to the left of the directed line A_i -> C_i (the
+    + of eq. (1); see :mod:`rrr_analysis.kinematics`), -1 otherwise.  ``theta`` is assumed
+    to assemble ``pose`` (:func:`rrr_analysis.loop_closure` near zero).
+
+    Parameters
+    ----------
+    pose : array_like
+        Platform pose(s) ``(x, y, phi)``, shape (3,) or (N, 3) [m, m, rad].
+    theta : array_like
+        Actuated angles, shape (3,) or (N, 3) [rad].
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Integers +1 or -1, shape (3,) when both are single, else (N, 3).
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> pose = [0.5, 0.35, 0.0]
+    >>> theta = rrr.inverse_kinematics(pose, mode=(1, -1, 1))
+    >>> rrr.working_mode(pose, theta)
+    array([ 1, -1,  1])
     """
     params = _params(params)
     arr, _ = _poses("pose", pose)
@@ -235,15 +306,42 @@ def working_mode(pose, theta, params=None) -> np.ndarray:
 
 
 def classify_pose(pose, params=None, mode=None, tol=1e-3):
-    """Classify pose(s): ``'unreachable'``, ``'type I'``, ``'type II'``, ``'type III'``
-    (both at once) or ``'regular'``.
+    """Classify pose(s) as unreachable, type I, type II, type III or regular.
 
-    A pose is type I when ``|det_B_normalized| < tol`` and type II when
-    ``|det_A_normalized| < tol`` (both normalized determinants are dimensionless).
+    A pose is ``'type I'`` when ``|det_B_normalized| < tol`` (a stretched or folded chain),
+    ``'type II'`` when ``|det_A_normalized| < tol``, ``'type III'`` when both hold, and
+    ``'unreachable'`` when a chain cannot reach it (see
+    :class:`rrr_analysis.SingularityMeasures` for the normalized determinants).
+
+    Parameters
+    ----------
+    pose : array_like
+        Platform pose(s) ``(x, y, phi)``, shape (3,) or (N, 3) [m, m, rad].
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
+    mode : sequence of 3 int, optional
+        Working mode, +1 or -1 per chain; default ``params.geometry.mode``.
+    tol : float, optional
+        Threshold on both normalized determinants [-] (default 1e-3).
 
     Returns
     -------
-    str, or ndarray of str for a batch
+    str or numpy.ndarray of str
+        One of ``'unreachable'``, ``'type I'``, ``'type II'``, ``'type III'``,
+        ``'regular'``; an array of shape (N,) for a batch.  Never raises for an
+        unreachable pose.
+
+    Examples
+    --------
+    A regular pose, one out of reach, and one with chain 1 stretched:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> rrr.classify_pose([0.5, 0.35, 0.0])
+    'regular'
+    >>> stretched = [np.sqrt(3) / 2 + 0.2 * np.cos(np.pi / 6), 0.6, 0.0]
+    >>> rrr.classify_pose([[0.5, 0.35, 0.0], [1.5, 0.35, 0.0], stretched])
+    array(['regular', 'unreachable', 'type I'], dtype='<U11')
     """
     params = _params(params)
     arr, single = _poses("pose", pose)
