@@ -23,7 +23,7 @@ class ConfigError(ValueError):
     Raised by :class:`rrr_analysis.RobotParams` and its parts for a bad robot
     parameter, by :meth:`rrr_analysis.RobotParams.from_toml`
     for an unreadable file, and by :func:`rrr_analysis.validate_settings` for an
-    unknown run setting or a value out of its range.  A subclass of :class:`ValueError`.
+    unknown run setting or a value out of its range.  A subclass of ``ValueError``.
 
     Examples
     --------
@@ -42,7 +42,7 @@ class UnreachablePoseError(ValueError):
     Raised by the inverse kinematics (:func:`rrr_analysis.inverse_kinematics`,
     :func:`rrr_analysis.singularity_measures`, ...) when the distance
     ``|C_i - A_i|`` of a chain lies outside ``[|l_i1 - l_i2|, l_i1 + l_i2]``, so that
-    eq. (1) of the paper has no real solution.  A subclass of :class:`ValueError`.
+    eq. (1) of the paper has no real solution.  A subclass of ``ValueError``.
 
     Parameters
     ----------
@@ -95,7 +95,7 @@ class ForwardKinematicsError(RuntimeError):
     Raised by :func:`rrr_analysis.forward_kinematics` when the loop-closure
     residual stays above ``FK_RESIDUAL_TOL`` (1e-10 m^2): near a
     type II singularity, or when the actuated angles assemble no pose near the guess.  A
-    subclass of :class:`RuntimeError`.
+    subclass of ``RuntimeError``.
 
     Parameters
     ----------
@@ -130,7 +130,7 @@ class SingularPoseError(ValueError):
 
     Raised by :func:`rrr_analysis.inverse_jacobian` at a type I singularity
     (a stretched or folded chain), where ``J = -B^-1 A`` is unbounded.  A subclass of
-    :class:`ValueError`.
+    ``ValueError``.
 
     Examples
     --------
@@ -154,7 +154,7 @@ class TrajectoryError(ValueError):
     Raised by :func:`rrr_analysis.check_trajectory` and
     :func:`rrr_analysis.load_trajectory_csv` for mismatched shapes, non-finite
     values, times that do not increase, or an unreadable file; the message names the
-    sample (or the file, line and column).  A subclass of :class:`ValueError`.
+    sample (or the file, line and column).  A subclass of ``ValueError``.
 
     Examples
     --------
@@ -172,7 +172,7 @@ class OutputError(ValueError):
 
     Raised by the report writers (``rrr-report --out``,
     ``rrr_analysis.report.output.check_output_folder``) before any work is done, naming the
-    folder and why.  A subclass of :class:`ValueError`.
+    folder and why.  A subclass of ``ValueError``.
 
     Examples
     --------
@@ -190,7 +190,7 @@ class RunTooLargeError(ValueError):
     """A run would need more memory than the machine can give it (names the settings).
 
     Checked before anything is allocated (a map of ``resolution**2`` poses, say), against
-    the memory available now.  A subclass of :class:`ValueError`.
+    the memory available now.  A subclass of ``ValueError``.
 
     Examples
     --------
@@ -209,7 +209,7 @@ class EmptyWorkspaceError(ValueError):
     Raised by :func:`rrr_analysis.fixed_orientation_map` (at one orientation,
     or for a non-finite orientation) and :func:`rrr_analysis.orientation_workspace`
     (at every sampled orientation), before any grid is evaluated.  A subclass of
-    :class:`ValueError`.
+    ``ValueError``.
 
     Parameters
     ----------
@@ -248,7 +248,7 @@ class SimulationDivergedError(RuntimeError):
     Raised by :func:`rrr_analysis.simulate` (and, per run, by
     :func:`rrr_analysis.simulate_batch`) at the first sample where the measured
     joint angles assemble no platform pose near the reference, assemble only in another
-    working mode, or a state is not finite.  A subclass of :class:`RuntimeError`.
+    working mode, or a state is not finite.  A subclass of ``RuntimeError``.
 
     Parameters
     ----------

@@ -101,17 +101,42 @@ def _check_triangle(key, points):
 class Geometry:
     """Geometry of the 3-RRR: base joints A_i, link lengths, platform joints C_i, mode.
 
-    Attributes
+    The defaults are the paper's robot (Table 1: l_i1 = 400 mm, l_i2 = 600 mm) with the
+    geometry the paper leaves out: an equilateral base of 1 m side, and platform joints on
+    a circle of radius 0.2 m about P at 210, 330 and 90 degrees (a triangle of side
+    0.346 m, Table 1's 350 mm platform).  Values are checked and converted to tuples of
+    floats on construction; frozen and hashable.
+
+    Parameters
     ----------
-    base : tuple of 3 (x, y)
-        Actuated joints A_i in the base frame, m.
-    link1, link2 : tuple of 3 float
-        Lengths l_i1 (A_i B_i) and l_i2 (B_i C_i), m.
-    platform : tuple of 3 (x, y)
-        Platform joints C_i in the platform frame (origin P), m.
-    mode : tuple of 3 int
-        Working mode per chain, +1 or -1: mode_i = +1 when
-        theta_i = atan2(C_iy - A_iy, C_ix - A_ix) + acos((l1^2 - l2^2 + d^2) / (2 l1 d)).
+    base : tuple of 3 (x, y), optional
+        Actuated joints A_i in the base frame [m]; not collinear.
+    link1 : tuple of 3 float, optional
+        Lengths l_i1 of the actuated links A_i B_i, positive [m].
+    link2 : tuple of 3 float, optional
+        Lengths l_i2 of the passive links B_i C_i, positive [m].
+    platform : tuple of 3 (x, y), optional
+        Platform joints c_i in the platform frame (origin P, x axis at phi = 0) [m]; not
+        collinear.
+    mode : tuple of 3 int, optional
+        Working mode per chain, +1 or -1 (default all +1): mode_i = +1 when
+        theta_i = atan2(C_iy - A_iy, C_ix - A_ix) + acos((l1^2 - l2^2 + d^2) / (2 l1 d)),
+        the elbow B_i to the left of the line A_i -> C_i.
+
+    Raises
+    ------
+    ConfigError
+        For a value that is not a number, not finite, not positive (lengths), a mode other
+        than +1 or -1, or collinear base or platform joints; the message names the key.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> g = rrr.Geometry(link1=(0.45, 0.45, 0.45))
+    >>> g.link1, g.link2
+    ((0.45, 0.45, 0.45), (0.6, 0.6, 0.6))
+    >>> print(f"{g.characteristic_length_m:.3f}")
+    0.200
     """
 
     base: tuple = ((0.0, 0.0), (1.0, 0.0), (0.5, _SQRT3 / 2.0))
@@ -140,17 +165,17 @@ class Geometry:
 
     @property
     def base_array(self) -> np.ndarray:
-        """A_i as a (3, 2) array, m."""
+        """Actuated joints A_i in the base frame, shape (3, 2) [m]."""
         return np.array(self.base, dtype=float)
 
     @property
     def platform_array(self) -> np.ndarray:
-        """C_i in the platform frame as a (3, 2) array, m."""
+        """Platform joints c_i in the platform frame, shape (3, 2) [m]."""
         return np.array(self.platform, dtype=float)
 
     @property
     def characteristic_length_m(self) -> float:
-        """Mean distance |P C_i|: the length that makes rotations comparable to translations.
+        """Mean distance |P C_i| [m]: the length that makes rotations compare to translations.
 
         It scales the rotational column of the Jacobian in the condition number, and the
         orientation component of pose distances (a rotation of 1 rad moves the platform
@@ -161,7 +186,46 @@ class Geometry:
 
 @dataclass(frozen=True)
 class Motor:
-    """DC motor of eqs. (5)-(6), Table 1.  The same motor drives each of the three chains."""
+    """DC motor of eqs. (5)-(6), Table 1.  The same motor drives each of the three chains.
+
+    ``J theta'' = Kt i_a - b theta'`` (eq. (5)) and ``La i_a' = -Ra i_a - Kb theta' + V_a``
+    (eq. (6)), at the motor shaft.  Defaults are Table 1's; frozen and hashable.
+
+    Parameters
+    ----------
+    Kt : float, optional
+        Torque constant, positive [N m/A].
+    Kb : float, optional
+        Back-EMF constant, positive [V s/rad].
+    b : float, optional
+        Viscous friction at the shaft, non-negative [N m s/rad].
+    J : float, optional
+        Rotor inertia, positive [kg m^2].
+    Ra : float, optional
+        Armature resistance, non-negative [ohm].
+    La : float, optional
+        Armature inductance, positive [H].
+    i_max_A : float, optional
+        Current limit that optimal control respects (default 6 A, the continuous current
+        of such a motor: the paper gives none) [A].
+    omega_max_rad_s : float, optional
+        Shaft speed limit that optimal control respects (default 10,000 rpm) [rad/s].
+
+    Raises
+    ------
+    ConfigError
+        For a value that is not a finite number, or not positive (non-negative for ``b``
+        and ``Ra``), naming the key.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> m = rrr.Motor()
+    >>> m.Kt, m.Kb, m.Ra
+    (0.0302, 0.0946, 0.316)
+    >>> print(f"{m.omega_max_rad_s:.1f}")
+    1047.2
+    """
 
     Kt: float = 0.0302  # N m/A, torque constant
     Kb: float = 0.0946  # V s/rad, back-EMF constant
@@ -193,7 +257,35 @@ class Masses:
     The same links are used in each chain.  An inertia left as ``None`` takes the value of
     the paper's implied shapes: uniform slender bars (m l^2 / 12 about the centre) and a
     uniform triangular plate through the platform joints (m (a^2 + b^2 + c^2) / 36 about
-    its centroid, a, b, c its sides).
+    its centroid, a, b, c its sides); :meth:`RobotParams.inertias` fills them in.
+
+    Parameters
+    ----------
+    link1 : float, optional
+        Mass of each actuated link A_i B_i (default 0.8) [kg].
+    link2 : float, optional
+        Mass of each passive link B_i C_i (default 1.2) [kg].
+    platform : float, optional
+        Mass of the moving platform (default 1.5) [kg].
+    link1_inertia : float or None, optional
+        Centroidal inertia of an actuated link; None (default) for a uniform bar [kg m^2].
+    link2_inertia : float or None, optional
+        Centroidal inertia of a passive link; None (default) for a uniform bar [kg m^2].
+    platform_inertia : float or None, optional
+        Centroidal inertia of the platform; None (default) for a uniform triangular plate
+        [kg m^2].
+
+    Raises
+    ------
+    ConfigError
+        For a value that is not a finite positive number, naming the key.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> rrr.Masses(link2_inertia=0.04)
+    Masses(link1=0.8, link2=1.2, platform=1.5, link1_inertia=None, link2_inertia=0.04,
+           platform_inertia=None)
     """
 
     link1: float = 0.8
@@ -216,7 +308,33 @@ _SECTIONS = {"geometry": Geometry, "motor": Motor, "masses": Masses}
 
 @dataclass(frozen=True)
 class RobotParams:
-    """All parameters of the robot.  Frozen and hashable, so models can be cached on it."""
+    """All parameters of the robot.  Frozen and hashable, so models can be cached on it.
+
+    Every function of the package that takes ``params`` defaults to
+    :meth:`RobotParams.paper`.  Build variants with ``dataclasses.replace``, from a
+    nested mapping (:meth:`from_dict`) or from a TOML file (:meth:`from_toml`; the schema
+    is in the docstring of :mod:`rrr_analysis.params`).
+
+    Parameters
+    ----------
+    geometry : Geometry, optional
+        Joints, link lengths and working mode (default: the paper's).
+    motor : Motor, optional
+        The DC motor of each chain (default: Table 1's).
+    masses : Masses, optional
+        Masses and inertias of the moving bodies (default: Table 1's).
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> import rrr_analysis as rrr
+    >>> paper = rrr.RobotParams.paper()
+    >>> paper.geometry.link1, paper.motor.Kt, paper.masses.platform
+    ((0.4, 0.4, 0.4), 0.0302, 1.5)
+    >>> stronger = dataclasses.replace(paper, motor=rrr.Motor(Kt=0.035))
+    >>> stronger == paper, stronger.geometry == paper.geometry
+    (False, True)
+    """
 
     geometry: Geometry = field(default_factory=Geometry)
     motor: Motor = field(default_factory=Motor)
@@ -224,17 +342,55 @@ class RobotParams:
 
     @classmethod
     def paper(cls) -> RobotParams:
-        """Table 1 of the paper plus the base and platform geometry of the project notes."""
+        """Table 1 of the paper plus the base and platform geometry of the project notes.
+
+        Returns
+        -------
+        RobotParams
+            The defaults of :class:`Geometry`, :class:`Motor` and :class:`Masses`.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> rrr.RobotParams.paper() == rrr.RobotParams()
+        True
+        """
         return cls()
 
     @classmethod
     def from_dict(cls, data: dict, *, source: str = "config") -> RobotParams:
         """Build parameters from a nested mapping; absent keys keep the paper's values.
 
+        Parameters
+        ----------
+        data : dict
+            Sections ``"geometry"``, ``"motor"``, ``"masses"`` (any subset), each a
+            mapping of field names to values in SI units, as in the TOML schema of
+            :mod:`rrr_analysis.params`.
+        source : str, optional
+            Where ``data`` comes from, for the error messages (default ``"config"``).
+
+        Returns
+        -------
+        RobotParams
+            The paper's parameters with the given values replaced.
+
         Raises
         ------
         ConfigError
             For an unknown section or key, or any invalid value.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> p = rrr.RobotParams.from_dict({"geometry": {"link1": [0.45, 0.45, 0.45]},
+        ...                                "motor": {"Kt": 0.035}})
+        >>> p.geometry.link1, p.motor.Kt, p.motor.Kb
+        ((0.45, 0.45, 0.45), 0.035, 0.0946)
+        >>> rrr.RobotParams.from_dict({"motor": {"kt": 0.035}})
+        Traceback (most recent call last):
+        ...
+        rrr_analysis.errors.ConfigError: config: unknown key motor.kt = 0.035 (known: Kt, ...)
         """
         if not isinstance(data, dict):
             raise ConfigError(f"{source}: expected a table of sections, got {data!r}")
@@ -261,10 +417,34 @@ class RobotParams:
     def from_toml(cls, path) -> RobotParams:
         """Read a TOML file in the schema of the module docstring.
 
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The TOML file (UTF-8); any subset of the sections and keys of
+            :meth:`from_dict`.
+
+        Returns
+        -------
+        RobotParams
+            The paper's parameters with the file's values replaced.
+
         Raises
         ------
         ConfigError
             If the file cannot be read or parsed, or any value is invalid.
+
+        Examples
+        --------
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> import rrr_analysis as rrr
+        >>> with tempfile.TemporaryDirectory() as folder:
+        ...     path = Path(folder) / "robot.toml"
+        ...     heavy = rrr.RobotParams.from_dict({"masses": {"platform": 2.0}})
+        ...     _ = heavy.to_toml(path)
+        ...     back = rrr.RobotParams.from_toml(path)
+        >>> back == heavy, back.masses.platform
+        (True, 2.0)
         """
         path = Path(path)
         try:
@@ -282,7 +462,23 @@ class RobotParams:
         return cls.from_dict(data, source=str(path))
 
     def to_dict(self) -> dict:
-        """The nested mapping of the TOML schema (lists, not tuples)."""
+        """Convert to the nested mapping of the TOML schema (lists, not tuples).
+
+        Returns
+        -------
+        dict
+            ``{"geometry": {...}, "motor": {...}, "masses": {...}}`` in SI units; inertias
+            left as None are omitted.  :meth:`from_dict` of it gives back an equal object.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> d = rrr.RobotParams.paper().to_dict()
+        >>> d["geometry"]["link2"], sorted(d["masses"])
+        ([0.6, 0.6, 0.6], ['link1', 'link2', 'platform'])
+        >>> rrr.RobotParams.from_dict(d) == rrr.RobotParams.paper()
+        True
+        """
 
         def plain(value):
             if isinstance(value, tuple):
@@ -301,9 +497,20 @@ class RobotParams:
 
         Returns
         -------
-        link1, link2 : tuple of 3 float
-            Per chain (a uniform bar's inertia depends on that chain's length).
+        link1 : tuple of 3 float
+            Inertia of each chain's actuated link about its centre (a uniform bar's
+            depends on that chain's length) [kg m^2].
+        link2 : tuple of 3 float
+            Inertia of each chain's passive link about its centre [kg m^2].
         platform : float
+            Inertia of the platform about its centroid [kg m^2].
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> link1, link2, platform = rrr.RobotParams.paper().inertias()
+        >>> round(link1[0], 6), round(link2[0], 6), round(platform, 6)
+        (0.010667, 0.036, 0.015)
         """
         g, m = self.geometry, self.masses
 
@@ -316,7 +523,25 @@ class RobotParams:
                 m.platform_inertia if m.platform_inertia is not None else m.platform * sides2 / 36)
 
     def to_toml(self, path=None) -> str:
-        """Return the parameters as TOML text, and write it to ``path`` when given."""
+        """Return the parameters as TOML text, and write it to ``path`` when given.
+
+        Parameters
+        ----------
+        path : str or os.PathLike or None, optional
+            File to write (UTF-8, overwritten); None (default) writes nothing.
+
+        Returns
+        -------
+        str
+            The TOML text of :meth:`to_dict`; :meth:`from_toml` reads it back exactly.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> text = rrr.RobotParams.paper().to_toml()
+        >>> text.splitlines()[0]
+        '[geometry]'
+        """
         text = tomli_w.dumps(self.to_dict())
         if path is not None:
             Path(path).write_text(text, encoding="utf-8")
