@@ -26,26 +26,47 @@ __all__ = ["Setting", "SETTINGS", "validate_settings", "describe_settings", "DIS
 
 @dataclass(frozen=True)
 class Setting:
-    """One setting.
+    """One run setting: its key, type, unit, allowed range and default.
 
-    Attributes
+    The entries of :data:`SETTINGS` (and of ``TRAJECTORY_SETTINGS``); :meth:`check`
+    validates one value, :func:`validate_settings` a whole run's settings.
+
+    Parameters
     ----------
     key : str
         Dotted path (``"control.smc.K"``).
     kind : str
-        ``float``, ``int``, ``bool``, ``str``, ``vector3`` (three floats) or ``group`` (a
-        table of further settings, or ``null`` for none).
+        ``float``, ``int``, ``bool``, ``str``, ``vector3`` (three floats), ``vector2``,
+        ``list`` or ``group`` (a table of further settings, or ``null`` for none).
     unit : str
         SI unit, ``""`` when dimensionless.
     default : object
         The value a case starts from (the paper's, where it gives one).
     doc : str
-    low, high : float or None
-        Allowed closed range; ``low_open`` makes the lower bound strict (> instead of >=).
-    choices : tuple or None
-        Allowed values of a ``str``.
-    optional : bool
-        ``null`` (None) is allowed and means "the documented default behaviour".
+        What the setting means, in a few words (the last column of
+        :func:`describe_settings`).
+    low : float or None, optional
+        Lower bound of the allowed range; None (default) for none [the setting's
+        ``unit``].
+    high : float or None, optional
+        Upper bound of the allowed range (closed); None (default) for none [the
+        setting's ``unit``].
+    low_open : bool, optional
+        Make the lower bound strict (> instead of >=); default False.
+    choices : tuple or None, optional
+        Allowed values of a ``str``; None (default) for any text.
+    optional : bool, optional
+        ``null`` (None) is allowed and means "the documented default behaviour"; default
+        False.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> s = rrr.SETTINGS["dt_s"]
+    >>> s.kind, s.unit, s.default, s.allowed()
+    ('float', 's', 0.01, '(0, 1]')
+    >>> s.check(0.005)
+    0.005
     """
 
     key: str
@@ -60,7 +81,23 @@ class Setting:
     optional: bool = False
 
     def allowed(self) -> str:
-        """The allowed values, in words."""
+        """Describe the allowed values in words.
+
+        Returns
+        -------
+        str
+            The choices (``'rk4' | 'cvodes'``), ``true | false``, or the range in interval
+            notation (``(0, 1]``, ``whole number in [1, inf)``), with ``or null`` when the
+            setting is optional.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> rrr.SETTINGS["gear_ratio"].allowed()
+        '(0, inf) or null'
+        >>> rrr.SETTINGS["plant"].allowed()
+        "'decoupled' | 'multibody'"
+        """
         if self.choices:
             text = " | ".join(repr(c) for c in self.choices)
         elif self.kind == "bool":
@@ -83,8 +120,36 @@ class Setting:
         return text + (" or null" if self.optional else "")
 
     def check(self, value, key=None):
-        """``value`` converted to the setting's type; :class:`ConfigError` naming the key
-        and the value when it does not fit."""
+        """Convert ``value`` to the setting's type, checking its type and range.
+
+        Parameters
+        ----------
+        value : object
+            The value to check (as read from TOML or JSON, or given in Python).
+        key : str or None, optional
+            The key to name in the error message; default the setting's own ``key``.
+
+        Returns
+        -------
+        object
+            The value as a ``float``, ``int``, ``bool``, ``str`` or list of 3 floats (a
+            ``vector3``); None for an optional setting given None.
+
+        Raises
+        ------
+        ConfigError
+            When the value does not fit, naming the key and the value.
+
+        Examples
+        --------
+        >>> import rrr_analysis as rrr
+        >>> rrr.SETTINGS["initial_pose"].check((0.5, 0.35, 0))
+        [0.5, 0.35, 0.0]
+        >>> rrr.SETTINGS["control.smc.K"].check(0)
+        Traceback (most recent call last):
+        ...
+        rrr_analysis.errors.ConfigError: control.smc.K = 0.0: must be > 0
+        """
         key = key or self.key
         if value is None:
             if self.optional:
@@ -301,7 +366,8 @@ def _all():
     return {s.key: s for s in _TOP + _control_settings()}
 
 
-#: every setting by dotted key
+#: every run setting (top level, disturbance, mismatch and controller settings) by dotted
+#: key, such as ``"dt_s"`` or ``"control.smc.K"``: a :class:`Setting` with its unit and range
 SETTINGS: dict[str, Setting] = _all()
 
 
@@ -333,13 +399,43 @@ def _check_group(prefix, data, label):
 
 
 def validate_settings(settings: dict) -> dict:
-    """A checked copy of a run's settings (every key known, every value of its type and in
-    its range, cross-setting rules held).
+    """Check a run's settings and return a checked copy.
+
+    Every key must be known (:data:`SETTINGS`), every value of its type and in its range,
+    and the cross-setting rules of the controllers must hold (``eps_min < eps_max``, ...).
+    A ``disturbance`` table is completed with case 2's values; an empty ``mismatch`` table
+    becomes None.
+
+    Parameters
+    ----------
+    settings : dict
+        The run's settings: every top-level key of :data:`SETTINGS` (``dt_s``,
+        ``duration_s``, ``plant``, ...), with nested tables for ``disturbance``,
+        ``mismatch`` and ``control``; values in the units of :func:`describe_settings`.
+
+    Returns
+    -------
+    dict
+        A new dict of the converted values (floats, ints, lists); the input is not
+        modified.
 
     Raises
     ------
     ConfigError
-        Naming the first offending key and its value.
+        Naming the first offending key and its value: an unknown or missing key, a value
+        of the wrong type or out of range, or a broken cross-setting rule.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> case = rrr.get_case("1")
+    >>> checked = rrr.validate_settings({**case.settings, "dt_s": 0.005})
+    >>> checked["dt_s"], checked["plant"]
+    (0.005, 'decoupled')
+    >>> rrr.validate_settings({**case.settings, "dt": 0.005})
+    Traceback (most recent call last):
+    ...
+    rrr_analysis.errors.ConfigError: unknown setting 'dt' = 0.005 (known: dt_s, ...)
     """
     out = _check_group("", settings, "settings")
     missing = [k for k in _children("") if k not in out]
@@ -386,7 +482,24 @@ TRAJECTORY_SETTINGS = [
 
 
 def describe_settings() -> str:
-    """Every setting as a plain-text table: key, default, type, unit, allowed, meaning."""
+    """Describe every setting as a plain-text table: key, default, type, unit, allowed, meaning.
+
+    What ``rrr-report --list-settings`` prints: one row per setting of :data:`SETTINGS`
+    and of the trajectory table (groups other than ``disturbance`` and ``mismatch`` are
+    left out), units as in the settings (``-`` when dimensionless).
+
+    Returns
+    -------
+    str
+        The table, a header line then one line per setting, columns aligned.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> table = rrr.describe_settings()
+    >>> print(table.splitlines()[1])
+    dt_s  0.01  float  s  (0, 1]  control period
+    """
     rows = [("key", "default", "type", "unit", "allowed", "meaning")]
     for s in [*SETTINGS.values(), *TRAJECTORY_SETTINGS]:
         if s.kind == "group" and s.key not in ("disturbance", "mismatch"):
