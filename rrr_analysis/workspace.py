@@ -171,8 +171,41 @@ def _evaluate(params, poses, mode, progress, desc):
 class WorkspaceMap:
     """Reachable region and singularity measures on an (x, y) grid at a fixed orientation.
 
-    Arrays are indexed ``[iy, ix]``; the measures are NaN where the pose is unreachable
-    (see ``reachable``).
+    Made by :func:`rrr_analysis.fixed_orientation_map`.  The 2-D arrays have shape
+    (len(y_m), len(x_m)) and are indexed ``[iy, ix]`` (rows are y, as ``numpy.meshgrid``
+    and ``matplotlib.pyplot.pcolormesh(x_m, y_m, a)`` expect); the measures are NaN where
+    the pose is unreachable (see ``reachable``).
+
+    Parameters
+    ----------
+    x_m : numpy.ndarray
+        Grid abscissae of the platform centre P, increasing, shape (nx,) [m].
+    y_m : numpy.ndarray
+        Grid ordinates of P, increasing, shape (ny,) [m].
+    phi_rad : float
+        The platform orientation of every pose of the map [rad].
+    mode : tuple of int
+        The working mode, +1 or -1 per chain.
+    reach_margin_m : numpy.ndarray
+        Smallest reach margin over the chains, shape (ny, nx): the distance to the type I
+        locus (the boundary of the reachable set), negative outside it [m].
+    det_A_normalized : numpy.ndarray
+        Normalized det A (type II when 0, :class:`rrr_analysis.SingularityMeasures`),
+        shape (ny, nx) [-].
+    det_B_normalized : numpy.ndarray
+        Normalized det B (type I when 0), shape (ny, nx) [-].
+    condition_number : numpy.ndarray
+        Condition number of the normalized inverse Jacobian, shape (ny, nx) [-].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> wm = rrr.fixed_orientation_map(phi_rad=0.0, resolution=21)
+    >>> wm.reachable.shape, int(wm.reachable.sum())
+    ((21, 21), 208)
+    >>> print(f"{wm.reachable_area_m2:.3f} m^2, max dexterity {np.nanmax(wm.dexterity):.3f}")
+    1.033 m^2, max dexterity 0.849
     """
 
     x_m: np.ndarray
@@ -186,28 +219,54 @@ class WorkspaceMap:
 
     @property
     def reachable(self) -> np.ndarray:
+        """Boolean mask of the reachable grid points (reach margin >= 0), shape (ny, nx)."""
         return self.reach_margin_m >= 0
 
     @property
     def cell_area_m2(self) -> float:
+        """Area of one grid cell, ``dx * dy`` [m^2]."""
         return float((self.x_m[1] - self.x_m[0]) * (self.y_m[1] - self.y_m[0]))
 
     @property
     def reachable_area_m2(self) -> float:
-        """Area of the reachable region: reachable cells times the cell area."""
+        """Area of the reachable region: reachable cells times the cell area [m^2]."""
         return float(np.count_nonzero(self.reachable) * self.cell_area_m2)
 
     @property
     def dexterity(self) -> np.ndarray:
-        """Inverse condition number in [0, 1] (NaN where unreachable)."""
+        """Inverse condition number in [0, 1] [-], shape (ny, nx) (NaN where unreachable)."""
         return 1.0 / self.condition_number
 
     def type_II_fraction(self, tol=1e-2) -> float:
-        """Fraction of the reachable area within ``|det_A_normalized| < tol``."""
+        """Fraction of the reachable area within ``|det_A_normalized| < tol``.
+
+        A measure of how much of the workspace lies close to a type II singularity.
+
+        Parameters
+        ----------
+        tol : float, optional
+            Threshold on the normalized det A [-] (default 1e-2).
+
+        Returns
+        -------
+        float
+            Reachable grid points with ``|det_A_normalized| < tol`` over all reachable
+            grid points, in [0, 1] (0 when none is reachable) [-].
+        """
         r = self.reachable
         return float(np.count_nonzero(np.abs(self.det_A_normalized[r]) < tol) / max(r.sum(), 1))
 
     def summary(self) -> dict:
+        """Summarize the map in a few numbers, as plain JSON types.
+
+        Returns
+        -------
+        dict
+            ``phi_rad`` [rad], ``mode``, ``grid`` ([nx, ny]), ``bounds_m`` ([x_min, x_max,
+            y_min, y_max], m), ``reachable_area_m2`` [m^2], ``type_II_fraction_1e-2``
+            (:meth:`type_II_fraction` at its default tolerance) and ``max_dexterity``
+            (0 when nothing is reachable).
+        """
         r = self.reachable
         return {
             "phi_rad": self.phi_rad,
@@ -221,6 +280,13 @@ class WorkspaceMap:
         }
 
     def to_npz(self, path):
+        """Save the map's fields to a compressed ``.npz`` file (read back by :meth:`from_npz`).
+
+        Parameters
+        ----------
+        path : str or os.PathLike or file-like
+            Where to write; ``numpy.savez_compressed`` appends ``.npz`` to a name without it.
+        """
         np.savez_compressed(path, x_m=self.x_m, y_m=self.y_m, phi_rad=self.phi_rad,
                             mode=np.array(self.mode), reach_margin_m=self.reach_margin_m,
                             det_A_normalized=self.det_A_normalized,
@@ -229,6 +295,18 @@ class WorkspaceMap:
 
     @classmethod
     def from_npz(cls, path) -> WorkspaceMap:
+        """Read a map written by :meth:`to_npz`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike or file-like
+            The ``.npz`` file.
+
+        Returns
+        -------
+        WorkspaceMap
+            The map, its arrays equal to those saved.
+        """
         with np.load(path) as d:
             return cls(d["x_m"], d["y_m"], float(d["phi_rad"]), tuple(int(m) for m in d["mode"]),
                        d["reach_margin_m"], d["det_A_normalized"], d["det_B_normalized"],
@@ -244,30 +322,61 @@ def _grid(params, phi_rad, resolution, bounds):
 
 def fixed_orientation_map(params=None, phi_rad=0.0, mode=None, resolution=400, bounds=None,
                           progress=False) -> WorkspaceMap:
-    """Reachable region, singularity measures and dexterity at a fixed orientation.
+    """Map the reachable region, singularity measures and dexterity at a fixed orientation.
+
+    Every point of a ``resolution`` x ``resolution`` grid of the platform centre P is
+    evaluated at orientation ``phi_rad`` (batched through ``casadi.Function.map``); the
+    memory the map needs is checked first.  In a fixed working mode the type I locus is
+    the boundary of the reachable region; type II singularities are the curves where
+    ``det_A_normalized`` changes sign inside it.
 
     Parameters
     ----------
     params : RobotParams, optional
-    phi_rad : float
-        Platform orientation, rad.
+        The robot; default ``RobotParams.paper()``.
+    phi_rad : float, optional
+        Platform orientation (default 0) [rad].
     mode : sequence of 3 int, optional
-        Working mode; defaults to ``params.geometry.mode``.
-    resolution : int
-        Grid points per axis.
-    bounds : (x_min, x_max, y_min, y_max), optional
-        In m; defaults to :func:`default_bounds`.
-    progress : bool
-        Show a progress bar on the terminal when the map takes longer than a second.
+        Working mode, +1 or -1 per chain; default ``params.geometry.mode``.
+    resolution : int, optional
+        Grid points per axis, at least 2 (default 400: 160,000 poses, about a second).
+    bounds : tuple of 4 float, optional
+        ``(x_min, x_max, y_min, y_max)`` of the grid [m]; default the box that holds the
+        workspace at ``phi_rad`` (``default_bounds``: the reach of every chain, widened
+        by 1 cm).
+    progress : bool, optional
+        Show a progress bar on the terminal when the map takes longer than a second
+        (default False).
+
+    Returns
+    -------
+    WorkspaceMap
+        The grid, the reach margin and the singularity measures (NaN where unreachable).
 
     Raises
     ------
     EmptyWorkspaceError
         If no pose at ``phi_rad`` reaches all three chains (links too short for the base,
         say), or ``phi_rad`` is not finite.
+    RunTooLargeError
+        If the map would need more memory than is available.
     ValueError
         If ``resolution`` is not an integer >= 2, or ``bounds`` are not four finite numbers
         with x_min < x_max and y_min < y_max.
+
+    Examples
+    --------
+    A coarse map of the paper's robot at phi = 0.2 rad, on a box around the centre:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> wm = rrr.fixed_orientation_map(phi_rad=0.2, resolution=11, bounds=(0.3, 0.7, 0.2, 0.5))
+    >>> wm.x_m[:3]
+    array([0.3 , 0.34, 0.38])
+    >>> int(wm.reachable.sum()), round(wm.reachable_area_m2, 3)
+    (111, 0.133)
+    >>> print(f"{np.nanmin(np.abs(wm.det_A_normalized)):.3f}, {wm.type_II_fraction():.3f}")
+    0.249, 0.000
     """
     params = _params(params)
     m = kin._mode(mode, params)
@@ -292,7 +401,36 @@ def fixed_orientation_map(params=None, phi_rad=0.0, mode=None, resolution=400, b
 
 @dataclass(frozen=True)
 class OrientationWorkspace:
-    """Orientations reachable at each (x, y): ``reachable[iy, ix, k]`` for ``phi_rad[k]``."""
+    """Orientations reachable at each (x, y): ``reachable[iy, ix, k]`` for ``phi_rad[k]``.
+
+    Made by :func:`rrr_analysis.orientation_workspace`.  Reachability is that of the
+    three chains (the reach annuli), the same in every working mode.
+
+    Parameters
+    ----------
+    x_m : numpy.ndarray
+        Grid abscissae of the platform centre P, shape (nx,) [m].
+    y_m : numpy.ndarray
+        Grid ordinates of P, shape (ny,) [m].
+    phi_rad : numpy.ndarray
+        The sampled orientations, uniform on [-pi, pi), shape (n_phi,) [rad].
+    mode : tuple of int
+        The working mode, +1 or -1 per chain.
+    reachable : numpy.ndarray
+        Boolean, shape (ny, nx, n_phi): True where the pose (x_m[ix], y_m[iy],
+        phi_rad[k]) can be assembled.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> ow = rrr.orientation_workspace(resolution=21, n_phi=36)
+    >>> ow.reachable.shape
+    (21, 21, 36)
+    >>> s = ow.summary()
+    >>> print(f"{s['any_orientation_area_m2']:.3f} {s['all_orientations_area_m2']:.3f}")
+    1.423 0.145
+    """
 
     x_m: np.ndarray
     y_m: np.ndarray
@@ -302,22 +440,36 @@ class OrientationWorkspace:
 
     @property
     def range_rad(self) -> np.ndarray:
-        """Measure of the reachable orientation set at each (x, y), rad (0 to 2 pi)."""
+        """Measure of the reachable orientation set at each (x, y), 0 to 2 pi [rad].
+
+        An array of shape (ny, nx): the number of reachable sampled orientations times
+        ``2 pi / n_phi``.
+        """
         return self.reachable.sum(axis=2) * (2 * np.pi / len(self.phi_rad))
 
     @property
     def phi_min_rad(self):
-        """Smallest reachable orientation (NaN where none)."""
+        """Smallest reachable orientation at each (x, y) [rad] (NaN where none)."""
         phi = np.where(self.reachable, self.phi_rad, np.inf).min(axis=2)
         return np.where(np.isfinite(phi), phi, np.nan)
 
     @property
     def phi_max_rad(self):
-        """Largest reachable orientation (NaN where none)."""
+        """Largest reachable orientation at each (x, y) [rad] (NaN where none)."""
         phi = np.where(self.reachable, self.phi_rad, -np.inf).max(axis=2)
         return np.where(np.isfinite(phi), phi, np.nan)
 
     def summary(self) -> dict:
+        """Summarize the orientation workspace in a few numbers, as plain JSON types.
+
+        Returns
+        -------
+        dict
+            ``grid`` ([nx, ny, n_phi]), ``any_orientation_area_m2`` (area where some
+            sampled orientation is reachable) [m^2], ``all_orientations_area_m2`` (where
+            every one is: the dexterous workspace) [m^2] and ``max_orientation_range_deg``
+            [deg].
+        """
         cell = (self.x_m[1] - self.x_m[0]) * (self.y_m[1] - self.y_m[0])
         full = self.reachable.all(axis=2)
         return {
@@ -328,24 +480,67 @@ class OrientationWorkspace:
         }
 
     def to_npz(self, path):
+        """Save the fields to a compressed ``.npz`` file (keys as the field names).
+
+        Parameters
+        ----------
+        path : str or os.PathLike or file-like
+            Where to write; ``numpy.savez_compressed`` appends ``.npz`` to a name without it.
+        """
         np.savez_compressed(path, x_m=self.x_m, y_m=self.y_m, phi_rad=self.phi_rad,
                             mode=np.array(self.mode), reachable=self.reachable)
 
 
 def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bounds=None,
                           progress=False) -> OrientationWorkspace:
-    """The set of reachable orientations at each (x, y) of a grid.
+    """Compute the set of reachable orientations at each (x, y) of a grid.
 
     ``n_phi`` orientations are sampled uniformly on [-pi, pi); the default bounds hold every
     orientation's workspace (the box of a chain's reach about A_i, widened by max |c_i|).
+    Only the reach of the chains is evaluated (no Jacobians), so it is cheap:
+    ``resolution**2 * n_phi`` poses.
+
+    Parameters
+    ----------
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
+    mode : sequence of 3 int, optional
+        Working mode recorded in the result; default ``params.geometry.mode``.
+    resolution : int, optional
+        Grid points per axis, at least 2 (default 100).
+    n_phi : int, optional
+        Number of sampled orientations, at least 1 (default 180: every 2 degrees).
+    bounds : tuple of 4 float, optional
+        ``(x_min, x_max, y_min, y_max)`` of the grid [m]; default the box described
+        above.
+    progress : bool, optional
+        Show a progress bar on the terminal when it takes longer than a second (default
+        False).
+
+    Returns
+    -------
+    OrientationWorkspace
+        The grid, the sampled orientations and the reachability cube.
 
     Raises
     ------
     EmptyWorkspaceError
         If no sampled orientation has a pose that reaches all three chains.
+    RunTooLargeError
+        If the cube would need more memory than is available.
     ValueError
         If ``resolution`` is not an integer >= 2, ``n_phi`` not an integer >= 1, or
         ``bounds`` are not four finite numbers with x_min < x_max and y_min < y_max.
+
+    Examples
+    --------
+    Around the paper's initial pose every orientation is reachable:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> ow = rrr.orientation_workspace(resolution=11, n_phi=12, bounds=(0.4, 0.6, 0.25, 0.45))
+    >>> print(ow.x_m[5], ow.y_m[5], np.degrees(ow.range_rad[5, 5]))
+    0.5 0.35 360.0
     """
     params = _params(params)
     m = kin._mode(mode, params)
@@ -389,6 +584,49 @@ class TrajectoryCheck:
     inside the workspace only (outside it they are undefined); they are None when no
     sample is inside.  ``min_distance_type_II_m`` is ``inf`` (``null`` in JSON) when no
     type II pose lies within the search radius of :func:`distance_to_singularity`.
+
+    Parameters
+    ----------
+    samples : int
+        Number of samples checked.
+    inside_workspace : bool
+        Every sample can be assembled in the working mode.
+    crosses_singularity : bool
+        Some sample inside the workspace is singular (a normalized determinant below
+        ``tolerance``), or det A changes sign between two consecutive samples inside it.
+    first_outside_time_s : float or None
+        Time of the first sample outside the workspace; None if none [s].
+    first_singular_time_s : float or None
+        Time of the first singular sample (or of the sample after a sign change of det A);
+        None if none [s].
+    min_abs_det_A_normalized : float or None
+        Smallest ``|det_A_normalized|`` (type II measure) over the samples inside [-].
+    min_abs_det_B_normalized : float or None
+        Smallest ``|det_B_normalized|`` (type I measure) over the samples inside [-].
+    max_condition_number : float or None
+        Largest condition number of the normalized inverse Jacobian [-].
+    min_distance_type_I_m : float or None
+        Smallest distance to a type I pose (the reach margin) [m].
+    min_distance_type_II_m : float or None
+        Smallest distance to a type II pose of the same orientation [m].
+    min_distance_m : float or None
+        Smallest distance to any singular pose [m].
+    min_distance_time_s : float or None
+        Time of the sample where ``min_distance_m`` is reached [s].
+    tolerance : float
+        The ``tol`` of :func:`check_trajectory` [-].
+    mode : tuple of int
+        The working mode, +1 or -1 per chain.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> t = np.linspace(0.0, 1.0, 11)
+    >>> line = np.column_stack([np.linspace(0.5, 1.5, 11), np.full(11, 0.35), np.zeros(11)])
+    >>> check = rrr.check_trajectory(t, line)
+    >>> check.ok, check.first_singular_time_s, round(check.first_outside_time_s, 3)
+    (False, 0.5, 0.7)
     """
 
     samples: int
@@ -408,11 +646,19 @@ class TrajectoryCheck:
 
     @property
     def ok(self) -> bool:
-        """True when the trajectory stays inside the workspace and away from singularities."""
+        """Whether the trajectory stays inside the workspace and away from singularities."""
         return self.inside_workspace and not self.crosses_singularity
 
     def distances_text(self) -> str:
-        """The distances for printing, in mm: ``"86.03 mm (type I 86.03 mm, type II ...)"``."""
+        """Format the distances for printing, in mm.
+
+        Returns
+        -------
+        str
+            ``"86.03 mm (type I 86.03 mm, type II 151.75 mm)"``; ``none near`` for a
+            distance beyond the search radius, and a sentence saying the distance is
+            undefined when no sample is inside the workspace.
+        """
         if self.min_distance_m is None:
             return "undefined (no sample inside the workspace)"
 
@@ -423,7 +669,13 @@ class TrajectoryCheck:
                 f"type II {mm(self.min_distance_type_II_m)})")
 
     def to_dict(self) -> dict:
-        """Plain JSON types; non-finite numbers become None."""
+        """Convert to plain JSON types; non-finite numbers become None.
+
+        Returns
+        -------
+        dict
+            Every field (``mode`` as a list) and ``ok``; lengths in m, times in s.
+        """
         d = asdict(self)
         d["mode"] = list(self.mode)
         d["ok"] = self.ok
@@ -431,7 +683,18 @@ class TrajectoryCheck:
                 for k, v in d.items()}
 
     def to_json(self, path=None) -> str:
-        """Strict JSON (no NaN or Infinity); written to ``path`` when given."""
+        """Write strict JSON (no NaN or Infinity) of :meth:`to_dict`, to ``path`` when given.
+
+        Parameters
+        ----------
+        path : str or os.PathLike or None, optional
+            File to write (UTF-8, with a final newline); None (default) writes nothing.
+
+        Returns
+        -------
+        str
+            The JSON text, indented by 2.
+        """
         text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
         if path is not None:
             Path(path).write_text(text + "\n", encoding="utf-8")
@@ -440,30 +703,66 @@ class TrajectoryCheck:
 
 def check_trajectory(t, poses, params=None, mode=None, tol=1e-3, distance_samples=60,
                      progress=False) -> TrajectoryCheck:
-    """Is the trajectory inside the workspace and clear of singularities?
+    """Check whether a trajectory stays inside the workspace and clear of singularities.
+
+    Every sample is assembled in the working mode and its singularity measures evaluated
+    (:func:`rrr_analysis.singularity_measures`); the distances to the nearest singular
+    poses come from :func:`rrr_analysis.distance_to_singularity`.
 
     Parameters
     ----------
-    t : array_like, shape (N,)
-        Sample times, s, increasing.
-    poses : array_like, shape (N, 3)
-        Platform poses (x m, y m, phi rad).
-    tol : float
-        A sample is singular when ``|det_A_normalized|`` or ``|det_B_normalized|`` is below
-        ``tol``; a sign change of det A between samples is a crossing whatever its size.
-    distance_samples : int
-        The distance to the nearest singular pose (:func:`distance_to_singularity`) is
-        computed at every sample inside the workspace when they have at most this many
-        distinct orientations (its cost is per orientation).  Otherwise it is computed at
+    t : array_like
+        Sample times, strictly increasing, shape (N,) [s].
+    poses : array_like
+        Platform poses ``(x, y, phi)``, shape (N, 3) [m, m, rad].
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
+    mode : sequence of 3 int, optional
+        Working mode, +1 or -1 per chain; default ``params.geometry.mode``.
+    tol : float, optional
+        Threshold on the normalized determinants (default 1e-3) [-]: a sample is
+        singular when ``|det_A_normalized|`` or ``|det_B_normalized|`` is below ``tol``;
+        a sign change of det A between samples is a crossing whatever its size.
+    distance_samples : int, optional
+        (Default 60.)  The distance to the nearest singular pose
+        (:func:`distance_to_singularity`) is computed at every sample inside the
+        workspace when they have at most this many distinct orientations (its cost is per
+        orientation).  Otherwise it is computed at
         this many evenly spaced samples, then at every sample around the closest of them
         (distance is 1-Lipschitz along the path, so the minimum is found when the path
         is finely sampled).  The type I distance is exact at every sample.
+    progress : bool, optional
+        Show a progress bar on the terminal when it takes longer than a second (default
+        False).
+
+    Returns
+    -------
+    TrajectoryCheck
+        Whether the trajectory is inside and clear (``ok``), when it first leaves or
+        meets a singularity, and the worst measures and distances along it.
 
     Raises
     ------
     TrajectoryError
         If the arrays do not have matching shapes, hold non-finite values, or ``t`` does
         not increase.
+    ValueError
+        If ``distance_samples`` is not an integer >= 1 or ``mode`` is not three values
+        +1 or -1.
+
+    Examples
+    --------
+    The paper's reference circle (radius 30 mm about (0.5, 0.35) m, pi/3 rad/s), sampled
+    every 0.1 s:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> t = np.linspace(0.0, 6.0, 61)
+    >>> circle = np.column_stack([0.5 + 0.03 * np.cos(np.pi / 3 * t),
+    ...                           0.35 + 0.03 * np.sin(np.pi / 3 * t), np.zeros_like(t)])
+    >>> check = rrr.check_trajectory(t, circle)
+    >>> check.ok, check.distances_text(), check.min_distance_time_s
+    (True, '86.03 mm (type I 86.03 mm, type II 151.75 mm)', 1.5)
     """
     params = _params(params)
     t = np.asarray(t, dtype=float).ravel()
@@ -541,12 +840,20 @@ def load_trajectory_csv(path):
     """Read a trajectory CSV with columns t, x, y, phi (s, m, m, rad); a header is optional.
 
     The file must be UTF-8 text (a byte-order mark is allowed) with at least two rows of
-    four finite numbers and strictly increasing times.
+    four finite numbers and strictly increasing times.  The result goes straight into
+    :func:`rrr_analysis.check_trajectory`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file; an optional header must read ``t, x, y, phi`` (any case).
 
     Returns
     -------
-    t : ndarray, shape (N,)
-    poses : ndarray, shape (N, 3)
+    t : numpy.ndarray
+        Sample times, strictly increasing, shape (N,) with N >= 2 [s].
+    poses : numpy.ndarray
+        Platform poses ``(x, y, phi)``, shape (N, 3) [m, m, rad].
 
     Raises
     ------
@@ -555,6 +862,22 @@ def load_trajectory_csv(path):
         or is not UTF-8 text, the header is not t, x, y, phi, a row does not hold four
         numbers, a value is NaN or infinite, times do not increase, or there are fewer
         than two rows.
+
+    Examples
+    --------
+    >>> import os
+    >>> import tempfile
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> data = np.array([[0.0, 0.5, 0.35, 0.0], [0.1, 0.51, 0.35, 0.0], [0.2, 0.52, 0.36, 0.05]])
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = os.path.join(folder, "moves.csv")
+    ...     np.savetxt(path, data, delimiter=",", header="t,x,y,phi", comments="")
+    ...     t, poses = rrr.load_trajectory_csv(path)
+    >>> t, poses.shape
+    (array([0. , 0.1, 0.2]), (3, 3))
+    >>> rrr.check_trajectory(t, poses).ok
+    True
     """
     path = Path(path)
     try:
