@@ -363,28 +363,53 @@ def distance_to_singularity(poses, params=None, mode=None, grid_step_m=0.0025,
 
     Parameters
     ----------
-    poses : array_like, shape (N, 3) or (3,)
-        Poses (x m, y m, phi rad).
+    poses : array_like
+        Poses ``(x, y, phi)``, shape (N, 3) or (3,) [m, m, rad].
     params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
     mode : sequence of 3 int, optional
-    grid_step_m, boundary_step_m : float
-        Spacing of the fine grid and of the boundary samples, m.
-    max_radius_m : float
-        Singular poses farther than this are not looked for, m.
-    refinements, subdivision : int
-        Number of finer searches, and cells per side each cell is cut into.
+        Working mode, +1 or -1 per chain; default ``params.geometry.mode``.
+    grid_step_m : float, optional
+        Spacing of the fine grid (default 0.0025) [m].
+    boundary_step_m : float, optional
+        Arc spacing of the samples on the boundary of the reachable set (default 0.0005)
+        [m].
+    max_radius_m : float, optional
+        Singular poses farther than this are not looked for (default 0.6) [m].
+    refinements : int, optional
+        Number of finer searches, at least 0 (default 2).
+    subdivision : int, optional
+        Cells per side each cell is cut into at each refinement, at least 2 (default 8).
 
     Returns
     -------
-    type_I_m, type_II_m : ndarray, shape (N,)
-        Distances in m; 0 at a pose exactly singular; ``inf`` where no singular pose lies
-        within ``max_radius_m``; NaN for a pose outside the workspace, where the distance
-        is undefined.  The cost is per distinct orientation (about 0.1 to 0.5 s each).
+    type_I_m : numpy.ndarray
+        Distance to the nearest type I pose (the reach margin), shape (N,) [m].
+    type_II_m : numpy.ndarray
+        Distance to the nearest type II pose of the same orientation, shape (N,) [m].
 
     Raises
     ------
     ValueError
         If a pose is not finite, or a step, radius or count is not positive.
+
+    Notes
+    -----
+    Both distances are 0 at a pose exactly singular, ``inf`` where no singular pose lies
+    within ``max_radius_m``, and NaN for a pose outside the workspace, where the distance
+    is undefined.  Even a single pose gives arrays of shape (1,).  The cost is per
+    distinct orientation (about 0.1 to 0.5 s each), not per pose.
+
+    Examples
+    --------
+    Two poses of the paper's circle and one out of reach, at phi = 0:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> type_I, type_II = rrr.distance_to_singularity(
+    ...     [[0.5, 0.35, 0.0], [0.53, 0.35, 0.0], [1.5, 0.35, 0.0]])
+    >>> np.round(type_I, 4), np.round(type_II, 4)
+    (array([0.116 , 0.1174,    nan]), array([0.1817, 0.1659,    nan]))
     """
     params = _params(params)
     m = kin._mode(mode, params)
