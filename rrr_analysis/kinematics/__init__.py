@@ -1,10 +1,25 @@
 """Kinematics of the planar 3-RRR: the symbolic model, inverse and forward kinematics.
 
-Conventions
------------
-pose = (x, y, phi): position of the platform centre P (m) and orientation (rad).
-theta = (theta_1, theta_2, theta_3): actuated joint angles at A_i (rad), from the base x axis.
-C_i = P + R(phi) c_i, B_i = A_i + l_i1 (cos theta_i, sin theta_i).
+The public functions are re-exported by :mod:`rrr_analysis` (``rrr.inverse_kinematics``,
+...).  Submodules:
+
+symbolic
+    The CasADi SX model and its named Functions (:class:`KinematicModel`, :func:`model`).
+inverse
+    Inverse kinematics, actuator rates, Jacobians and singularity measures of given poses.
+forward
+    Forward kinematics near a guess and of every assembly; working mode; classify_pose.
+batch
+    Chunked, mapped evaluation of the Functions by output name; compilation to native code.
+
+Notes
+-----
+- ``pose = (x, y, phi)``: position of the platform centre P in the base frame [m] and
+  orientation of the platform frame [rad], counter-clockwise from the base x axis.
+- ``theta = (theta_1, theta_2, theta_3)``: actuated joint angles at A_i [rad], from the
+  base x axis.
+- ``C_i = P + R(phi) c_i`` (platform joint, c_i in the platform frame) and
+  ``B_i = A_i + l_i1 (cos theta_i, sin theta_i)`` (elbow).
 
 The loop-closure residual of chain i is ``|C_i - B_i|^2 - l_i2^2``; its derivatives give the
 Jacobians ``A d(pose)/dt + B d(theta)/dt = 0`` (``A`` direct/type II, ``B`` inverse/type I).
@@ -17,17 +32,6 @@ when B_i lies to the left of the directed line A_i -> C_i; -1 otherwise.
 
 Every public function takes one pose (shape (3,)) or a batch (shape (N, 3)); batches are
 evaluated through ``casadi.Function.map`` in chunks of :data:`CHUNK`.
-
-Modules
--------
-symbolic
-    The CasADi SX model and its named Functions (:class:`KinematicModel`, :func:`model`).
-inverse
-    Inverse kinematics, actuator rates, Jacobians and singularity measures of given poses.
-forward
-    Forward kinematics near a guess and of every assembly; working mode; classify_pose.
-batch
-    Chunked, mapped evaluation of the Functions by output name; compilation to native code.
 """
 
 from .batch import THREADS as THREADS
