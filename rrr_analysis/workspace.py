@@ -144,11 +144,32 @@ def check_map_size(resolution, orientation_resolution=0, n_phi=0, available_byte
 
 
 def default_bounds(params=None, phi_rad=0.0, margin_m=0.01):
-    """A box (x_min, x_max, y_min, y_max) in m that holds the workspace at ``phi_rad``.
+    """Give a box (x_min, x_max, y_min, y_max) in m that holds the workspace at ``phi_rad``.
 
     P must lie within l1 + l2 of A_i - R(phi) c_i for every chain: the intersection of the
     three bounding squares, widened by ``margin_m``.  The box is empty (x_min > x_max or
     y_min > y_max) when the squares do not meet.
+
+    Parameters
+    ----------
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
+    phi_rad : float, optional
+        Platform orientation (default 0) [rad].
+    margin_m : float, optional
+        Widening on every side (default 0.01) [m].
+
+    Returns
+    -------
+    tuple of 4 float
+        ``(x_min, x_max, y_min, y_max)`` [m].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rrr_analysis.workspace import default_bounds
+    >>> np.round(default_bounds(), 4)
+    array([-0.1832,  1.1832, -0.344 ,  1.11  ])
     """
     return reach_box(_params(params).geometry, phi_rad, margin_m)
 

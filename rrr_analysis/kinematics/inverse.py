@@ -224,21 +224,55 @@ def inverse_kinematics(pose, params=None, mode=None) -> np.ndarray:
 
 
 def actuator_trajectory(pose, pose_dot, pose_ddot, params=None, mode=None, compiled=False):
-    """Actuated angles and their first two time derivatives along a platform trajectory.
+    """Compute actuated angles and their first two time derivatives along a trajectory.
 
     theta' = J pose' and theta'' = J pose'' + (dJ/dt) pose', exact by CasADi AD.  The
     angles are unwrapped along the trajectory (continuous, not folded into (-pi, pi]).
-    ``compiled``: evaluate the same expressions as native code (the simulator's use: the
-    same numbers, several times faster on long trajectories).
+    These are the actuator references of the paper's control scheme.
+
+    Parameters
+    ----------
+    pose : array_like
+        Platform poses ``(x, y, phi)`` along the trajectory, shape (N, 3) or (3,)
+        [m, m, rad].
+    pose_dot : array_like
+        Their time derivatives, shape (N, 3) or (3,) [m/s, m/s, rad/s].
+    pose_ddot : array_like
+        Their second time derivatives, shape (N, 3) or (3,) [m/s^2, m/s^2, rad/s^2].
+    params : RobotParams, optional
+        The robot; default ``RobotParams.paper()``.
+    mode : sequence of 3 int, optional
+        Working mode, +1 or -1 per chain; default ``params.geometry.mode``.
+    compiled : bool, optional
+        Evaluate the same expressions as native code (the simulator's use: the same
+        numbers, several times faster on long trajectories, after a compilation of a few
+        seconds on first use).  Default False.
 
     Returns
     -------
-    theta, theta_dot, theta_ddot : ndarray, shape (N, 3)
+    theta : numpy.ndarray
+        Actuated angles, unwrapped along the rows, shape (N, 3) [rad].
+    theta_dot : numpy.ndarray
+        Actuated rates, shape (N, 3) [rad/s].
+    theta_ddot : numpy.ndarray
+        Actuated accelerations, shape (N, 3) [rad/s^2].
 
     Raises
     ------
     UnreachablePoseError
         If a sample cannot be assembled.
+
+    Examples
+    --------
+    The start of the paper's circle (radius 0.03 m, pi/3 rad/s), at t = 0:
+
+    >>> import numpy as np
+    >>> from rrr_analysis import kinematics as kin
+    >>> w = np.pi / 3
+    >>> theta, theta_dot, theta_ddot = kin.actuator_trajectory(
+    ...     [0.53, 0.35, 0.0], [0.0, 0.03 * w, 0.0], [-0.03 * w**2, 0.0, 0.0])
+    >>> np.round(theta_dot, 4)
+    array([[ 0.0128, -0.1216,  0.1361]])
     """
     params = _params(params)
     arr, _ = _poses("pose", pose)
