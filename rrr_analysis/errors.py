@@ -68,12 +68,13 @@ class UnreachablePoseError(ValueError):
 
     Examples
     --------
+    >>> import numpy as np
     >>> import rrr_analysis as rrr
     >>> try:
     ...     rrr.inverse_kinematics([[0.5, 0.35, 0.0], [1.5, 0.35, 0.0]])
     ... except rrr.UnreachablePoseError as exc:
-    ...     print(exc.index, exc.chain, round(exc.distance_m, 4), exc.reach_m)
-    1 1 1.3501 (0.19999999999999996, 1.0)
+    ...     print(exc.index, exc.chain, round(exc.distance_m, 4), np.round(exc.reach_m, 4))
+    1 1 1.3501 [0.2 1. ]
     """
 
     def __init__(self, chain, distance_m, reach_m, index=None):
@@ -163,7 +164,7 @@ class TrajectoryError(ValueError):
     ...     rrr.check_trajectory([0.0, 0.1, 0.1], [[0.5, 0.35, 0.0]] * 3)
     ... except rrr.TrajectoryError as exc:
     ...     print(exc)
-    trajectory: t does not increase at sample 2 (t[1] = np.float64(0.1), t[2] = np.float64(0.1))
+    trajectory: t does not increase at sample 2 (t[1] = ...0.1..., t[2] = ...0.1...)
     """
 
 
