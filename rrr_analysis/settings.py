@@ -122,6 +122,10 @@ class Setting:
     def check(self, value, key=None):
         """Convert ``value`` to the setting's type, checking its type and range.
 
+        Handles the kinds of :data:`SETTINGS` (``float``, ``int``, ``bool``, ``str``,
+        ``vector3``); the ``vector2`` and ``list`` trajectory settings are checked by the
+        trajectory classes instead, and this method rejects their values.
+
         Parameters
         ----------
         value : object
