@@ -25,7 +25,9 @@ IGNORED = {"SA01", "ES01"}
 IGNORED_FOR_MEMBERS = IGNORED | {"EX01"}
 #: a parameter whose type names one of these is a quantity: it needs a unit
 QUANTITY = re.compile(r"\b(float|array|ndarray|array_like|complex)\b")
-UNIT = re.compile(r"\[[^\]]+\]")
+#: a unit in brackets: ``[-]``, ``[%]`` or text with a letter (``[rad/s]``, ``[m, m, rad]``
+#: per component), so that a numeric interval such as ``[0, 1]`` is not taken for a unit
+UNIT = re.compile(r"\[(?:-|%|[^\]]*[A-Za-z][^\]]*)\]")
 
 
 def _public():
@@ -130,7 +132,8 @@ def test_the_checks_catch_an_undocumented_function():
     codes = {code for code, _ in errors}
     assert {"PR01", "RT01", "EX01"} <= codes
     assert _unitless_quantities("tests.test_docstrings._no_unit") == [
-        "dt (float) names no unit in [brackets]"]
+        "dt (float) names no unit in [brackets]", "gain (float) names no unit in [brackets]"]
+    assert _unitless_quantities("tests.test_docstrings._with_units") == []
 
 
 def _bare(x):
@@ -138,11 +141,27 @@ def _bare(x):
     return x
 
 
-def _no_unit(dt):
+def _no_unit(dt, gain):
     """Step once.
 
     Parameters
     ----------
     dt : float
         The sample period.
+    gain : float
+        A factor in [0, 1].
+    """
+
+
+def _with_units(dt, gain, ratio):
+    """Step once.
+
+    Parameters
+    ----------
+    dt : float
+        The sample period [s].
+    gain : float
+        A voltage per angle [V/rad].
+    ratio : float
+        A ratio [-].
     """
