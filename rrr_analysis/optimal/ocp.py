@@ -36,15 +36,75 @@ from ..errors import ConfigError
 __all__ = ["OCPSolveError", "OCPInfeasibleError", "OCPResult", "LIMIT_KEYS", "resolve_limits",
            "ShootingProblem", "SOLVERS", "pose_tie", "tie_pose_to_joints"]
 
-#: the limits a problem may set
+#: The limits a problem may set, keys of ``limits`` (see :func:`resolve_limits`): the
+#: amplifier's voltage |V| <= v_max [V], the motor current |i| <= i_max [A] and the motor
+#: speed |omega_m| <= omega_max [rad/s], at every sample.
 LIMIT_KEYS = ("v_max_V", "i_max_A", "omega_max_rad_s")
-#: the NLP solvers a problem may use
+#: The NLP solvers a problem may use (the ``solver`` argument): ``'ipopt'`` (the default)
+#: and ``'fatrop'`` (structure-exploiting; needs the exact Hessian and stage-ordered
+#: constraints, see the module).
 SOLVERS = ("ipopt", "fatrop")
 
 
 class OCPSolveError(RuntimeError):
-    """The solver did not converge: ``status`` (its return status), ``stats`` (its
-    statistics) and ``active`` (which limits were at their bound at the last iterate)."""
+    """The NLP solver did not converge on an optimal-control problem.
+
+    Every solve of :mod:`rrr_analysis.optimal` raises it (or its subclass
+    :class:`OCPInfeasibleError`) rather than return an unconverged result; it is also
+    raised when the solver refuses the problem before starting (``status='not started'``:
+    e.g. fatrop on a problem without the exact Hessian, or with constraints that couple
+    samples).
+
+    Parameters
+    ----------
+    message : str
+        What failed: the solver, its status, the limits at their bound.
+    status : str or None, optional
+        The solver's return status (IPOPT's ``'Maximum_Iterations_Exceeded'``, ...;
+        ``'not started'`` when it refused the problem).  Default None.
+    stats : dict or None, optional
+        The solver's statistics: ``solver``, ``status``, ``iterations``, ``wall_s`` [s]
+        (:func:`~rrr_analysis.optimal.point_to_point`'s search: ``trials``).  Default None
+        (an empty dict).
+    active : dict or None, optional
+        Per limit (``v_max_V``, ``i_max_A``, ``omega_max_rad_s``, and any margin), the
+        fraction [-] of its constraints at the bound at the last iterate: which limits
+        stopped the solver.  Default None (an empty dict).
+
+    Attributes
+    ----------
+    status : str or None
+        As given.
+    stats : dict
+        As given, ``{}`` for None.
+    active : dict
+        As given, ``{}`` for None.
+
+    See Also
+    --------
+    OCPInfeasibleError : The subclass for a problem without a solution.
+
+    Examples
+    --------
+    A voltage-limited motor cannot move the platform 50 mm in 3 ms:
+
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> from rrr_analysis.optimal import OCPSolveError, ShootingProblem, resolve_limits
+    >>> plant = rrr.make_plant("decoupled")
+    >>> limits = resolve_limits(None, plant.params.motor, 24.0)
+    >>> x0 = plant.rest_state((0.5, 0.35, 0.0))
+    >>> prob = ShootingProblem(plant, 0.001, 3, x0, np.zeros((3, 3)), limits,
+    ...                        pose0=(0.5, 0.35, 0.0))
+    >>> prob.opti.subject_to(prob.pose[:, 3] == ca.DM([0.55, 0.35, 0.0]))
+    >>> prob.opti.minimize(ca.sumsqr(prob.U))
+    >>> try:
+    ...     prob.solve()
+    ... except OCPSolveError as exc:
+    ...     print(type(exc).__name__, exc.status, exc.active["i_max_A"])
+    OCPInfeasibleError Infeasible_Problem_Detected 0.25
+    """
 
     def __init__(self, message, status=None, stats=None, active=None):
         super().__init__(message)
@@ -52,17 +112,81 @@ class OCPSolveError(RuntimeError):
 
 
 class OCPInfeasibleError(OCPSolveError):
-    """The problem has no solution within its limits (as the solver reports it)."""
+    """The problem has no solution within its limits, as the solver reports it.
+
+    A subclass of :class:`OCPSolveError`, raised when the solver's status says
+    infeasible (IPOPT's ``'Infeasible_Problem_Detected'``; for
+    :func:`~rrr_analysis.optimal.point_to_point`'s minimum time, no feasible duration
+    found).  The usual cause is a duration too short for the limits; ``active`` says which
+    limits were at their bound.
+
+    Parameters
+    ----------
+    message : str
+        What failed: the solver, its status, the limits at their bound.
+    status : str or None, optional
+        The solver's return status.  Default None.
+    stats : dict or None, optional
+        The solver's statistics (``solver``, ``status``, ``iterations``, ``wall_s``
+        [s]).  Default None (an empty dict).
+    active : dict or None, optional
+        Per limit, the fraction [-] of its constraints at the bound at the last iterate.
+        Default None (an empty dict).
+
+    Examples
+    --------
+    Catch it before the general :class:`OCPSolveError`: a move of 10 mm in 3 ms at the
+    paper's 24 V is infeasible.
+
+    >>> import rrr_analysis as rrr
+    >>> from rrr_analysis.optimal import OCPInfeasibleError, OCPSolveError, point_to_point
+    >>> try:
+    ...     point_to_point((0.5, 0.35, 0.0), (0.51, 0.35, 0.0), duration_s=0.003,
+    ...                    intervals=3)
+    ... except OCPInfeasibleError as exc:
+    ...     print("too short:", exc.status)
+    ... except OCPSolveError as exc:
+    ...     print("solver failed:", exc.status)
+    too short: Infeasible_Problem_Detected
+    """
 
 
 def resolve_limits(limits, motor, v_max_V) -> dict:
-    """The limits of a problem: ``limits`` over the defaults (the scenario's ``v_max_V``,
-    the motor's ``i_max_A`` and ``omega_max_rad_s``).
+    """Merge a problem's limits over the defaults of the motor and the amplifier.
+
+    The limits bound every sample of a problem: |V| <= ``v_max_V``, |i| <= ``i_max_A``,
+    |omega_m| <= ``omega_max_rad_s`` (motor-side current and speed).
+
+    Parameters
+    ----------
+    limits : dict or None
+        Any of :data:`LIMIT_KEYS` (``v_max_V`` [V], ``i_max_A`` [A], ``omega_max_rad_s``
+        [rad/s]) -> a positive number; None or ``{}`` keeps every default.
+    motor : Motor
+        The motor (:class:`rrr_analysis.Motor`, e.g. ``plant.params.motor``) whose
+        ``i_max_A`` and ``omega_max_rad_s`` are the defaults.
+    v_max_V : float
+        The default voltage limit [V] (a scenario's ``control.v_max_V``, the amplifier's
+        saturation: 24 V in the paper's scenarios).
+
+    Returns
+    -------
+    dict
+        All three keys of :data:`LIMIT_KEYS` -> float, in their units ([V], [A], [rad/s]).
 
     Raises
     ------
     ConfigError
-        For an unknown key or a limit that is not a positive number.
+        For an unknown key or a limit that is not a positive finite number.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> from rrr_analysis.optimal import resolve_limits
+    >>> motor = rrr.RobotParams.paper().motor
+    >>> lim = resolve_limits({"i_max_A": 3}, motor, 24.0)
+    >>> lim["v_max_V"], lim["i_max_A"], round(lim["omega_max_rad_s"], 2)
+    (24.0, 3.0, 1047.2)
     """
     out = {"v_max_V": float(v_max_V), "i_max_A": motor.i_max_A,
            "omega_max_rad_s": motor.omega_max_rad_s}
@@ -78,31 +202,66 @@ def resolve_limits(limits, motor, v_max_V) -> dict:
 
 @dataclass
 class OCPResult:
-    """An optimal open-loop solution.
+    """An optimal open-loop solution: voltages, predicted trajectory, solver statistics.
 
-    Attributes
+    Returned by :func:`~rrr_analysis.optimal.best_tracking`,
+    :func:`~rrr_analysis.optimal.point_to_point` and (as its subclass
+    :class:`~rrr_analysis.optimal.TimeOptimalResult`)
+    :func:`~rrr_analysis.optimal.time_optimal`.  The voltages are held over each of the
+    ``n`` intervals (zero-order hold); :meth:`playback` runs them through
+    :func:`rrr_analysis.simulate` open loop, which reproduces the prediction to the
+    solver's tolerance.
+
+    Parameters
     ----------
-    t : ndarray (n + 1,)
-        Sample times, s.
-    voltage : ndarray (n, 3)
-        Voltages held over each interval, V.
-    state : ndarray (n + 1, nx)
-        Predicted plant states.
-    pose : ndarray (n + 1, 3)
-        Predicted platform poses (m, m, rad).
+    t : numpy.ndarray
+        Sample times, shape (n + 1,) [s], from 0.
+    voltage : numpy.ndarray
+        Motor voltages held over each interval, shape (n, 3) [V].
+    state : numpy.ndarray
+        Predicted plant states, shape (n + 1, nx), in the plant's ``state_names`` order
+        (decoupled: theta_m [rad], omega_m [rad/s], i [A] of the three motors; multibody:
+        x, y [m], phi [rad], their rates [m/s], [rad/s], and the currents [A]).
+    pose : numpy.ndarray
+        Predicted platform poses (x [m], y [m], phi [rad]), shape (n + 1, 3).
     duration_s : float
+        The horizon, n times the sample time [s].
     cost : float
-        The objective at the optimum (its unit is the problem's).
+        The objective at the optimum, in the problem's unit: the mean square platform
+        error [mm^2] for the tracking bound, the copper loss [J] for a minimum-energy move,
+        the duration [s] for a minimum time.
     stats : dict
-        ``solver``, ``status``, ``iterations``, ``wall_s``.
+        The solver's statistics: ``solver``, ``status``, ``iterations``, ``wall_s`` [s]
+        (and what the problem adds: ``energy_J``, the minimum-time search's ``trials``).
     limits : dict
-        The limits the solution respects.
+        The limits the solution respects (:func:`resolve_limits`' keys; a move's
+        singularity margins ``delta_I``, ``delta_II`` too).
     active : dict
-        Per limit, the fraction of its constraints at the bound (within 1e-6 relative).
-    scenario, plant
-        What :meth:`playback` runs.
-    name : str
-        The problem (``'OPTIMAL'`` for the tracking bound).
+        Per limit or margin, the fraction [-] of its constraints at the bound (within 1e-6
+        relative): 0 where the limit never binds.
+    scenario : Scenario
+        The scenario :meth:`playback` runs (its ``dt_s`` the sample time, its
+        ``control.v_max_V`` the voltage limit).
+    plant : Plant
+        The plant the problem was posed on, which :meth:`playback` runs.
+    name : str, optional
+        The problem's name, the law's name in the playback (default ``'OPTIMAL'``, the
+        tracking bound; ``'P2P-ENERGY'``, ``'P2P-TIME'``, ``'TIME-OPTIMAL'``).
+    _playback : SimulationResult or None, optional
+        The cache of :meth:`playback` (internal: leave it at the default None).
+
+    Examples
+    --------
+    The tracking bound on the first half second of the paper's case 2 (the platform starts
+    30 mm off the reference):
+
+    >>> import rrr_analysis as rrr
+    >>> sc = rrr.get_scenario("2").replace(duration_s=0.5)
+    >>> res = rrr.optimal.best_tracking(sc)
+    >>> res.voltage.shape, res.pose.shape, res.stats["status"]
+    ((50, 3), (51, 3), 'Solve_Succeeded')
+    >>> round(res.metrics()["rms_platform_error_mm"], 3)
+    4.201
     """
 
     t: np.ndarray
@@ -120,8 +279,18 @@ class OCPResult:
     _playback: object = field(default=None, repr=False)
 
     def playback(self):
-        """The voltages run through :func:`rrr_analysis.simulate` open loop (cached): the
-        :class:`~rrr_analysis.SimulationResult` of the solution on the plant."""
+        """Run the optimal voltages through :func:`rrr_analysis.simulate` open loop.
+
+        The voltages drive :attr:`plant` on :attr:`scenario` with an
+        :class:`~rrr_analysis.OpenLoopLaw` named :attr:`name`; the run is computed once
+        and cached.
+
+        Returns
+        -------
+        SimulationResult
+            The simulated run (:class:`rrr_analysis.SimulationResult`), which agrees with
+            :attr:`pose` and :attr:`state` to the solver's tolerance.
+        """
         if self._playback is None:
             from ..controllers import OpenLoopLaw
             from ..simulation import simulate
@@ -133,14 +302,29 @@ class OCPResult:
         return self._playback
 
     def metrics(self, transient_s=None) -> dict:
-        """The figures of merit of :meth:`SimulationResult.metrics`, of the played-back
-        run (which agrees with the prediction to the solver's tolerance)."""
+        """Compute the figures of merit of the played-back run.
+
+        Parameters
+        ----------
+        transient_s : float or None, optional
+            The transient excluded from ``max_platform_error_after_transient_mm`` [s];
+            None (default) takes :meth:`rrr_analysis.SimulationResult.metrics`' own
+            default.
+
+        Returns
+        -------
+        dict
+            :meth:`rrr_analysis.SimulationResult.metrics` of :meth:`playback`
+            (``rms_platform_error_mm``, ``energy_J``, ``max_voltage_V``, ...: the units
+            are in the keys).
+        """
         r = self.playback()
         return r.metrics() if transient_s is None else r.metrics(transient_s)
 
     def to_pandas(self):
-        """The predicted solution as a tidy table: one row per sample, units in the column
-        names, in the style of :meth:`SimulationResult.to_pandas`.
+        """Tabulate the predicted solution: one row per sample, units in the column names.
+
+        In the style of :meth:`rrr_analysis.SimulationResult.to_pandas`.
 
         Columns: ``t_s``; the predicted pose ``x_m``, ``y_m``, ``phi_rad``; the voltages
         ``V1_V``, ``V2_V``, ``V3_V`` held from that sample on (NaN on the last sample, from
@@ -182,14 +366,30 @@ class OCPResult:
         return pd.DataFrame(cols)
 
     def to_dict(self) -> dict:
-        """Summary (no arrays): cost, duration, limits, activity, solver statistics."""
+        """Summarize the solution without its arrays, for JSON.
+
+        Returns
+        -------
+        dict
+            ``name``, ``duration_s`` [s], ``cost`` (the problem's unit), ``limits``,
+            ``active`` and ``stats`` (copies of the result's dicts).
+        """
         return {"name": self.name, "duration_s": self.duration_s, "cost": self.cost,
                 "limits": dict(self.limits), "active": dict(self.active),
                 "stats": dict(self.stats)}
 
     def plot(self):
-        """Voltages and currents against their limits, and the pose against the
-        reference: a matplotlib Figure."""
+        """Plot the voltages and currents against their limits, and the platform error.
+
+        Three panels over time: the held voltages [V] with the ``v_max_V`` limit dashed,
+        the played-back currents [A] with ``i_max_A``, and the played-back platform error
+        from the scenario's reference [mm].
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            A figure outside pyplot (save it with ``fig.savefig``).
+        """
         from matplotlib.figure import Figure
 
         r = self.playback()
@@ -267,23 +467,106 @@ def tie_pose_to_joints(opti, plant, pose, theta_m):
 
 
 class ShootingProblem:
-    """Multiple shooting over ``n`` intervals of ``dt_s`` on ``plant`` from ``x0``, with the
-    load torques ``tau`` (n, 3) known.
+    """Multiple-shooting transcription on a plant's own step, for problems of your own.
 
-    Attributes after construction: ``opti`` (the ``casadi.Opti``), ``X`` (nx, n + 1),
-    ``U`` (3, n), ``measurement`` (9, n + 1: theta_m, omega_m, current), ``pose``
-    (3, n + 1: the plant's, or for the decoupled plant, whose pose is not a state,
-    decision variables whose inverse kinematics in the working mode are the joint angles,
-    started at ``pose0``; ``pose=False`` leaves them out, for problems in joint space).
-    ``path(X, U, pose)`` (optional) gives constraints of one's own, a list of
-    ``(lower, expression, upper, first)`` whose expression's columns are samples from
-    ``first`` on, declared with those samples' own (so that fatrop finds the stages;
-    constraints added to ``opti`` afterwards count as the last sample's).
-    ``gauss_newton=True``: the plant's :meth:`~Plant.shooting_step` (for the multibody
-    plant, with its compiled Jacobian) and, for IPOPT, the objective's Hessian for the
-    Lagrangian's (for a tracking objective; fatrop needs the exact one); by default the
-    exact Hessian (for the multibody plant, by CasADi's derivatives of its step, on its
-    virtual machine).
+    ``n`` intervals of ``dt_s`` on ``plant`` from ``x0``, the voltages held over each
+    interval and the load torques ``tau`` known, declared on a ``casadi.Opti`` stage by
+    stage (see the module).  The dynamics are the plant's own discrete step (the decoupled
+    motors' exact ZOH of the paper's eqs. (5)-(6), the multibody plant's RK4 substeps),
+    so a solution played back through :func:`rrr_analysis.simulate` reproduces the
+    prediction to the solver's tolerance.  The constructor adds the dynamics, the start
+    and the limits (|V| <= ``v_max_V``, |i| <= ``i_max_A``, |omega_m| <=
+    ``omega_max_rad_s`` at every sample); add the objective (``prob.opti.minimize``), the
+    end conditions and any constraint of your own, then :meth:`solve`.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (:func:`rrr_analysis.make_plant`): its step is the dynamics.
+    dt_s : float
+        The interval, the sample time of the playback [s].
+    n : int
+        Number of intervals (the horizon is ``n * dt_s``).
+    x0 : array_like
+        The start state, shape (nx,), in the plant's ``state_names`` order and units
+        (``plant.rest_state(pose)`` for a start at rest) [rad, rad/s, A on the decoupled
+        plant].
+    tau : array_like
+        The load torques at the joints over each interval, shape (n, 3) [N m].
+    limits : dict
+        The limits, from :func:`resolve_limits` (all three keys, [V], [A], [rad/s]).
+    substeps : int or None, optional
+        RK4 substeps per interval of the multibody plant (default None: the plant's
+        default for ``dt_s``); ignored by the decoupled plant's exact step.
+    pose : bool, optional
+        For the decoupled plant, whose pose is not a state: True (default) adds pose
+        decision variables tied to the motor angles by the inverse kinematics in the
+        working mode (the paper's eq. (1), which pins the assembly branch); False leaves
+        them out, for problems in joint space (:attr:`pose` is then zeros).
+    pose0 : array_like or None, optional
+        The pose of ``x0`` (x [m], y [m], phi [rad]), shape (3,): the initial guess of
+        the decoupled plant's pose variables, required with ``pose=True`` there (default
+        None).
+    path : callable or None, optional
+        ``path(X, U, pose)`` -> a list of ``(lower, expression, upper, first)``:
+        constraints of your own, the expression's columns being samples from ``first``
+        on; declared with those samples' rows, so that fatrop finds the stages
+        (constraints added to :attr:`opti` later count as the last sample's).  Default
+        None.
+    gauss_newton : bool, optional
+        True: the plant's :meth:`~rrr_analysis.Plant.shooting_step` (the multibody
+        plant's with its compiled Jacobian) and, for IPOPT, the objective's Hessian in
+        place of the Lagrangian's (right for a tracking objective; fatrop then refuses
+        the problem).  False (default): the exact Hessian.
+
+    Attributes
+    ----------
+    opti : casadi.Opti
+        The problem: add the objective and constraints to it.
+    X : casadi.MX
+        The states, shape (nx, n + 1), in the plant's units.
+    U : casadi.MX
+        The voltages, shape (3, n) [V].
+    measurement : casadi.MX
+        Motor angles [rad], speeds [rad/s] and currents [A] at the samples, shape
+        (9, n + 1) (rows 0-2, 3-5, 6-8).
+    pose : casadi.MX or casadi.DM
+        Platform poses (x [m], y [m], phi [rad]), shape (3, n + 1): the multibody plant's
+        states, the decoupled plant's pose variables (zeros with ``pose=False``).
+    symbolic : SymbolicPlant
+        The plant's symbolic step (``plant.symbolic_step(dt_s, substeps)``).
+    plant, dt_s, n, limits
+        As given (``dt_s`` [s] a float, ``n`` an int).
+
+    Raises
+    ------
+    ConfigError
+        With ``pose=True`` on the decoupled plant and no ``pose0``.
+
+    Examples
+    --------
+    The minimum-voltage rest-to-rest move of 10 mm in 0.1 s on the decoupled plant, clear
+    of the singularities:
+
+    >>> import casadi as ca
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> from rrr_analysis.optimal import ShootingProblem, resolve_limits
+    >>> plant = rrr.make_plant("decoupled")
+    >>> limits = resolve_limits(None, plant.params.motor, 24.0)
+    >>> start, n = (0.5, 0.35, 0.0), 10
+    >>> prob = ShootingProblem(plant, 0.01, n, plant.rest_state(start), np.zeros((n, 3)),
+    ...                        limits, pose0=start)
+    >>> prob.opti.subject_to(prob.pose[:, n] == ca.DM([0.51, 0.35, 0.0]))
+    >>> prob.opti.subject_to(prob.measurement[3:9, n] == 0)  # at rest: no speed, no current
+    >>> sorted(prob.add_singularity_margin(0.05, 0.05, at=start))
+    ['delta_I', 'delta_II']
+    >>> prob.opti.minimize(ca.sumsqr(prob.U))
+    >>> states, voltages, poses, cost, stats, active = prob.solve()
+    >>> states.shape, voltages.shape, stats["status"]
+    ((11, 9), (10, 3), 'Solve_Succeeded')
+    >>> np.round(poses[-1], 4).tolist(), round(cost, 4)
+    ([0.51, 0.35, 0.0], 0.0259)
     """
 
     def __init__(self, plant, dt_s, n, x0, tau, limits, substeps=None, pose=True,
@@ -343,18 +626,63 @@ class ShootingProblem:
         opti.subject_to(constraint)
 
     def initial_guess(self, states, voltages, poses=None):
-        """Start the solver from a trajectory (states (n + 1, nx), voltages (n, 3))."""
+        """Start the solver from a trajectory (the initial guess of the variables).
+
+        Parameters
+        ----------
+        states : array_like
+            States at the samples, shape (n + 1, nx), in the plant's units (decoupled:
+            [rad], [rad/s], [A]).
+        voltages : array_like
+            Voltages over the intervals, shape (n, 3) [V].
+        poses : array_like or None, optional
+            Poses (x [m], y [m], phi [rad]) at the samples, shape (n + 1, 3): the guess of
+            the decoupled plant's pose variables (default None keeps ``pose0``; ignored
+            where the pose is a state).
+        """
         self.opti.set_initial(self.X, np.asarray(states).T)
         self.opti.set_initial(self.U, np.asarray(voltages).T)
         if not self.plant.measures_pose and poses is not None:
             self.opti.set_initial(self.pose, np.asarray(poses).T)
 
     def solve(self, solver="ipopt", options=None):
-        """Solve; returns (states, voltages, poses, cost, stats, active).
+        """Solve the problem with IPOPT or fatrop.
+
+        Parameters
+        ----------
+        solver : {"ipopt", "fatrop"}, optional
+            The NLP solver (:data:`SOLVERS`; default ``'ipopt'``, at tolerance 1e-10).
+        options : dict or None, optional
+            Options for ``casadi.Opti.solver`` over the defaults (e.g.
+            ``{"ipopt.max_iter": 100}``).  Default None.
+
+        Returns
+        -------
+        states : numpy.ndarray
+            Shape (n + 1, nx), in the plant's units.
+        voltages : numpy.ndarray
+            Shape (n, 3) [V], held over each interval.
+        poses : numpy.ndarray
+            Shape (n + 1, 3) (x [m], y [m], phi [rad]).
+        cost : float
+            The objective at the optimum (its own unit).
+        stats : dict
+            ``solver``, ``status``, ``iterations``, ``wall_s`` [s].
+        active : dict
+            Per limit (and per floor added by :meth:`add_singularity_margin`,
+            :meth:`keep_in_workspace`), the fraction [-] of its constraints at the bound.
 
         Raises
         ------
-        OCPInfeasibleError, OCPSolveError
+        ConfigError
+            For a solver not in :data:`SOLVERS`.
+        OCPInfeasibleError
+            When the solver reports the problem infeasible.
+        OCPSolveError
+            When it does not converge otherwise, or refuses the problem (fatrop with
+            ``gauss_newton=True`` or constraints that couple samples).
+        KeyboardInterrupt
+            On Ctrl-C (or SIGTERM under the command-line tools) during an IPOPT solve.
         """
         if solver not in SOLVERS:
             raise ConfigError(f"solver = {solver!r}: choose from {', '.join(SOLVERS)}")
@@ -445,9 +773,35 @@ class ShootingProblem:
         return self.pose
 
     def add_singularity_margin(self, delta_I=None, delta_II=None, at=None) -> dict:
-        """Keep every node's pose ``delta_II`` from a type II and ``delta_I`` from a type
-        I singularity, on the side of ``at`` (default: the first node's initial guess);
-        see :func:`.constraints.add_singularity_margin`.  ``active`` reports them."""
+        """Keep every sample's pose away from the type I and type II singularities.
+
+        ``s_II det_A_n >= delta_II`` and ``s_I det_B_n >= delta_I`` at every sample, ``s``
+        the signs of the normalized determinants at ``at``; see
+        :func:`rrr_analysis.optimal.constraints.add_singularity_margin`.  The result's
+        ``active`` reports them as ``'delta_II'`` and ``'delta_I'``.
+
+        Parameters
+        ----------
+        delta_I : float or None, optional
+            Margin on the normalized |det B_n| (type I, the chains' elbow angles) [-];
+            None (default) leaves it out.
+        delta_II : float or None, optional
+            Margin on the normalized |det A_n| (type II) [-]; None (default) leaves it out.
+        at : array_like or None, optional
+            A pose (x [m], y [m], phi [rad]) on the side of both loci that the motion
+            keeps, shape (3,) (default None: the first sample's initial guess).
+
+        Returns
+        -------
+        dict
+            The floors added, ``{'delta_II': (expression, bound), 'delta_I': (...)}``.
+
+        Raises
+        ------
+        ConfigError
+            For a negative margin, an ``at`` on a locus, or a problem built with
+            ``pose=False``.
+        """
         from .constraints import add_singularity_margin
 
         floors = add_singularity_margin(self.opti, self._pose_for("singularity margin"),
@@ -457,11 +811,23 @@ class ShootingProblem:
         return floors
 
     def keep_in_workspace(self) -> dict:
-        """Every chain reaches at every node (reach margin >= 0); ``active`` reports it as
-        ``'workspace'``.  The decoupled plant's pose variables already have it (their
-        inverse kinematics needs it): only the activity is added for them.  Add
-        :func:`.constraints.workspace_guard` to the objective to keep the solver's
-        iterates inside too."""
+        """Keep every sample's pose inside the workspace: each chain's reach margin >= 0.
+
+        The result's ``active`` reports it as ``'workspace'``.  The decoupled plant's pose
+        variables already have it (their inverse kinematics needs it): only the activity
+        is added for them.  Add :func:`rrr_analysis.optimal.constraints.workspace_guard`
+        to the objective to keep the solver's iterates inside too.
+
+        Returns
+        -------
+        dict
+            The floor added, ``{'workspace': (margin (3, n + 1) [m], 0.0)}``.
+
+        Raises
+        ------
+        ConfigError
+            For a problem built with ``pose=False``.
+        """
         from .constraints import _reach, keep_in_workspace
 
         pose = self._pose_for("workspace")
