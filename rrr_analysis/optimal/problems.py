@@ -40,7 +40,7 @@ def _rollout(symp, x0, voltages, tau):
     return np.array(xs)
 
 
-#: how far the platform's orientation may leave the reference's in the tracking bound, rad
+#: How far the platform's orientation may leave the reference's in the tracking bound [rad].
 ORIENTATION_TOL_RAD = 0.05
 
 
@@ -68,9 +68,11 @@ WARM_STARTS = ("joint-space", "NONSYNC")
 def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None,
                   orientation_tol_rad=ORIENTATION_TOL_RAD,
                   warm_start="NONSYNC") -> OCPResult:
-    """The best platform tracking any controller could achieve: the open-loop optimal
-    voltages over the scenario's whole horizon, at its ``dt``, with the disturbance
-    realization known and the model exact (the true plant, mismatch included).
+    """Compute the best platform tracking any controller could achieve on a scenario.
+
+    The open-loop optimal voltages over the scenario's whole horizon, at its ``dt_s``,
+    with the disturbance realization known and the model exact (the true plant, mismatch
+    included): the bound every controller is measured against.
 
     The objective is the mean square platform error over the samples, mm^2 (its square
     root is ``metrics()["rms_platform_error_mm"]``, the figure the controllers report).
@@ -87,23 +89,59 @@ def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None
     Parameters
     ----------
     scenario : Scenario or str or int
+        The scenario (:class:`rrr_analysis.Scenario`) or a case key (``"2"``, ``2``: see
+        :func:`rrr_analysis.get_scenario`); its reference, initial pose, load torques
+        (drawn with its ``seed``), mismatch, ``dt_s`` and ``duration_s`` pose the problem.
     plant : Plant, optional
-        The nominal plant (default: the scenario's, on the paper's robot).
-    solver : {'ipopt', 'fatrop'}
+        The nominal plant (default None: the scenario's ``plant``, on ``params``); the
+        scenario's mismatch is applied to it.
+    solver : {"ipopt", "fatrop"}, optional
+        The NLP solver (default ``'ipopt'``).  fatrop needs the exact Hessian: it refuses
+        the multibody plant's problem (an :class:`OCPSolveError`).
     limits : dict, optional
-        Any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s`` (see :mod:`.ocp`).
-    warm_start : {'joint-space', 'NONSYNC'}
-        Where the solver starts (the optimum is the same; see above).
+        Any of ``v_max_V`` [V], ``i_max_A`` [A], ``omega_max_rad_s`` [rad/s] (default
+        None: the scenario's ``control.v_max_V`` and the motor's; see
+        :func:`resolve_limits`).
+    params : RobotParams, optional
+        The robot of the default plant (default None: :meth:`rrr_analysis.RobotParams.paper`).
+    orientation_tol_rad : float, optional
+        How far the platform's orientation may leave the reference's, at every sample
+        after the first [rad] (default :data:`ORIENTATION_TOL_RAD`, 0.05 rad).
+    warm_start : {"NONSYNC", "joint-space"}, optional
+        Where the solver starts (default ``'NONSYNC'``; the optimum is the same, see
+        above).  ``'joint-space'`` needs the decoupled plant (on the multibody plant it
+        falls back to NONSYNC).
 
     Returns
     -------
     OCPResult
-        ``cost``: the mean square platform error, mm^2.
+        Named ``'OPTIMAL'``; ``cost``: the mean square platform error [mm^2];
+        ``metrics()["rms_platform_error_mm"]`` its square root, from the played-back run.
 
     Raises
     ------
+    ConfigError
+        For an unknown scenario, a bad limit, a non-positive ``orientation_tol_rad`` or an
+        unknown ``warm_start`` (the message names it).
+    RunTooLargeError
+        When the scenario's horizon (duration_s / dt_s samples) would not fit in memory.
     OCPInfeasibleError, OCPSolveError
-        When the solver finds no solution, with its status and the active limits.
+        When the solver finds no solution, with its status and the limits at their bound.
+
+    Examples
+    --------
+    The bound on the first half second of the paper's case 2 (50 intervals of 10 ms: the
+    whole 6 s case takes a few seconds), against the paper's NONSYNC on the same case:
+
+    >>> import rrr_analysis as rrr
+    >>> sc = rrr.get_scenario("2").replace(duration_s=0.5)
+    >>> bound = rrr.optimal.best_tracking(sc)
+    >>> round(bound.metrics()["rms_platform_error_mm"], 3)
+    4.201
+    >>> round(rrr.simulate(sc, "NONSYNC").metrics()["rms_platform_error_mm"], 3)
+    26.937
+    >>> round(bound.cost, 3)  # mm^2: only the start's 30 mm offset is left
+    17.647
     """
     from ..errors import SimulationDivergedError
     from ..simulation import check_run_size, simulate
