@@ -121,58 +121,121 @@ def _motor_matrices(plant, drive):
 
 
 class FreeTimeProblem:
-    """Free final time over ``n`` equal intervals on ``plant``, from ``x0`` (to ``goal``,
-    if given), within ``limits``, no load torques.
+    """Free-final-time transcription: time-optimal and point-to-point problems of your own.
+
+    ``n`` equal intervals of ``dt = T / n`` on ``plant``, the duration ``T`` a decision
+    variable, from ``x0`` (to ``goal``, if given), within ``limits``, no load torques; the
+    inputs are held over each interval, so a solution plays back through
+    :func:`rrr_analysis.simulate` at ``dt_s = T / n``.  The constructor adds the dynamics,
+    the ends, the limits and (with ``path``) the path; add the objective (e.g.
+    ``prob.opti.minimize(prob.T)``) and any constraint of your own, then :meth:`solve`.
+    :func:`~rrr_analysis.optimal.time_optimal` is built on it.
 
     Parameters
     ----------
     plant : Plant
+        The plant (:func:`rrr_analysis.make_plant`): the decoupled plant (exact ZOH of the
+        paper's eqs. (5)-(6) with a symbolic ``dt``) or the multibody plant (RK4).
     n : int
         Intervals (>= 1).
-    x0 : array_like (nx,)
-        The start state (of the drive's model: the plant's state with ``'voltage'``; its
-        first six entries, without the currents, with ``'current'``).
+    x0 : array_like
+        The start state, shape (nx,) (of the drive's model: the plant's state, nx = 9,
+        with ``'voltage'``; its first six entries, without the currents, with
+        ``'current'``), in the plant's units [rad, rad/s, A on the decoupled plant].
     limits : dict
-        From :func:`~rrr_analysis.optimal.resolve_limits`.
-    goal : array_like (nx,), optional
-        The end state; None leaves the end to the caller's constraints.
-    free_start, free_goal : sequence of int
-        State indices left free at the start (their ``x0`` value is the solver's start)
-        and at the end (e.g. a moving start's currents).
-    method : {'shooting', 'collocation'}
-    drive : {'voltage', 'current'}
+        From :func:`~rrr_analysis.optimal.resolve_limits` (``v_max_V`` [V], ``i_max_A``
+        [A], ``omega_max_rad_s`` [rad/s]).
+    goal : array_like, optional
+        The end state, shape (nx,), in the units of ``x0`` [rad, rad/s, A]; None
+        (default) leaves the end to the caller's constraints.
+    free_start : sequence of int, optional
+        State indices left free at the start (their ``x0`` value is the solver's start),
+        e.g. a moving start's currents.  Default ``()``.
+    free_goal : sequence of int, optional
+        State indices left free at the end.  Default ``()``.
+    method : {"shooting", "collocation"}, optional
+        Multiple shooting on the simulator's step (default) or Radau IIA collocation on
+        the continuous right-hand side.
+    drive : {"voltage", "current"}, optional
+        Voltages as inputs with the electrics (default), or ideal current amplifiers (the
+        currents are the inputs, no voltage limit).
     substeps : int, optional
-        RK4 substeps per interval (multibody shooting); default: enough for substeps of at
-        most :data:`~rrr_analysis.dynamics.RK4_SUBSTEP_S` at ``duration_guess_s``.
-    degree : int
-        Radau collocation degree.
-    duration_guess_s : float
-        The start of the duration (and the scaling of the squarings and substeps).
+        RK4 substeps per interval (multibody shooting); default None: enough for
+        substeps of at most ``rrr_analysis.dynamics.RK4_SUBSTEP_S`` at
+        ``duration_guess_s``.
+    degree : int, optional
+        Radau collocation degree (default 3: order 5).
+    duration_guess_s : float, optional
+        The start of the duration [s], and the scaling of the squarings and substeps
+        (default 1.0).  A solution over 4 times longer is refused by :meth:`solve` on the
+        decoupled plant (the exponential's accuracy): give a guess of the right order.
     path : casadi.Function, optional
-        ``path(s) -> pose`` on s in [0, 1]: adds a path-progress state ``S`` (1, n + 1)
-        from 0 to 1, non-decreasing (``S_{k+1} = S_k + W_k``, ``W_k >= 0``), with the pose
-        at every node on the path (the multibody plant's pose state; the decoupled plant's
-        joint angles the path pose's inverse kinematics in the working mode).
-    pose : bool
+        ``path(s) -> pose`` on s in [0, 1] (poses x [m], y [m], phi [rad]): adds a
+        path-progress state ``S`` (1, n + 1) from 0 to 1, non-decreasing
+        (``S_{k+1} = S_k + W_k``, ``W_k >= 0``), with the pose at every node on the path
+        (the multibody plant's pose state; the decoupled plant's joint angles the path
+        pose's inverse kinematics in the working mode).  Default None.
+    pose : bool, optional
         For the decoupled plant: pose variables tied to the joint angles by the inverse
-        kinematics (started at ``pose0``); False leaves the pose out (joint space).  The
-        multibody plant's pose is its state.
+        kinematics (started at ``pose0``; default True); False leaves the pose out (joint
+        space).  The multibody plant's pose is its state.
+    pose0 : array_like, optional
+        The pose of ``x0`` (x [m], y [m], phi [rad]), shape (3,): the start of the
+        decoupled plant's pose variables, required there with ``pose=True`` and no
+        ``path``.  Default None.
 
     Attributes
     ----------
     opti : casadi.Opti
-    X : MX (nx, n + 1)
-    U : MX (nu, n)
-    T : MX
-        The duration, s (the first node's copy; all are equal).
-    dt : MX
-        ``T / n``.
-    measurement : MX (9, n + 1)
-        Motor angles, speeds and currents (with ``'current'``, the current of the interval
-        a node starts, the last interval's at the end).
-    pose : MX (3, n + 1)
-    S, W : MX or None
-        The path progress and its increments (with a ``path``).
+        The problem: add the objective and constraints to it.
+    X : casadi.MX
+        The states at the nodes, shape (nx, n + 1).
+    U : casadi.MX
+        The inputs over the intervals, shape (3, n): voltages [V] or currents [A].
+    T : casadi.MX
+        The duration [s] (the first node's copy; all are equal).
+    dt : casadi.MX
+        The interval ``T / n`` [s].
+    measurement : casadi.MX
+        Motor angles [rad], speeds [rad/s] and currents [A], shape (9, n + 1) (with
+        ``'current'``, the current of the interval a node starts, the last interval's at
+        the end).
+    pose : casadi.MX or casadi.DM
+        Platform poses (x [m], y [m], phi [rad]), shape (3, n + 1) (zeros with
+        ``pose=False``).
+    S, W : casadi.MX or None
+        The path progress (1, n + 1) and its increments (1, n), with a ``path``.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown ``method`` or ``drive``, ``n``, ``degree`` or ``substeps`` not a
+        whole number >= 1, a non-positive ``duration_guess_s``, an ``x0`` or ``goal`` of
+        the wrong size, or no ``pose0`` where the pose variables need it.
+
+    Examples
+    --------
+    The fastest rest-to-rest turn of motor 1 by 1 rad (the others held), in joint space on
+    the decoupled plant, 20 intervals:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> from rrr_analysis.optimal import FreeTimeProblem, resolve_limits
+    >>> plant = rrr.make_plant("decoupled")
+    >>> limits = resolve_limits(None, plant.params.motor, 24.0)
+    >>> x0 = plant.rest_state((0.5, 0.35, 0.0))
+    >>> goal = x0.copy()
+    >>> goal[0] += 1.0  # theta_m1 [rad]
+    >>> prob = FreeTimeProblem(plant, 20, x0, limits, goal=goal, pose=False,
+    ...                        duration_guess_s=0.02)
+    >>> prob.opti.minimize(prob.T)
+    >>> X, U, P, T, cost, stats, active = prob.solve()
+    >>> round(T * 1e3, 2), stats["status"]  # ms
+    (16.84, 'Solve_Succeeded')
+    >>> round(float(prob.value(prob.dt)) * 1e3, 3)  # ms per interval
+    0.842
+    >>> active["i_max_A"] > 0  # the current limit sets the time
+    True
     """
 
     #: what :meth:`ShootingProblem.solve`, which this class solves through, reads: the
@@ -427,9 +490,26 @@ class FreeTimeProblem:
     # -- solving -----------------------------------------------------------------------
 
     def initial_guess(self, states, inputs, duration_s, progress=None, poses=None):
-        """Start the solver from a trajectory: states (n + 1, nx), inputs (n, 3), a
-        duration, and the progress (n + 1,) and poses (n + 1, 3) where the problem has
-        them.  Collocation points start on the straight line between the nodes."""
+        """Start the solver from a trajectory (the initial guess of the variables).
+
+        Collocation points start on the straight line between the nodes.
+
+        Parameters
+        ----------
+        states : array_like
+            States at the nodes, shape (n + 1, nx), in the units of ``x0`` [rad, rad/s,
+            A on the decoupled plant].
+        inputs : array_like
+            Inputs over the intervals, shape (n, 3): voltages [V] or currents [A].
+        duration_s : float
+            The guess of the duration [s].
+        progress : array_like, optional
+            The path progress at the nodes, shape (n + 1,) [-], in [0, 1] (with a
+            ``path``; default None: evenly spaced).
+        poses : array_like, optional
+            Poses (x [m], y [m], phi [rad]) at the nodes, shape (n + 1, 3): the guess of
+            the decoupled plant's pose variables (default None keeps ``pose0``).
+        """
         states, inputs = np.asarray(states, float), np.asarray(inputs, float)
         has_path = self.path is not None
         if has_path:
@@ -452,13 +532,44 @@ class FreeTimeProblem:
             self.opti.set_initial(self.pose, np.asarray(poses, float).T)
 
     def solve(self, solver="ipopt", options=None):
-        """Solve: the transcription is SX throughout, so the NLP is expanded.  Returns
-        (states (n + 1, nx), inputs (n, 3), poses (n + 1, 3), duration_s, cost, stats,
-        active), ``active`` per limit the fraction of its constraints at the bound.
+        """Solve the problem with IPOPT or fatrop.
+
+        The decoupled plant's NLP is expanded into scalar expressions; fatrop runs at
+        ``fatrop.tol`` 1e-6 (it stops short of 1e-8 here).
+
+        Parameters
+        ----------
+        solver : {"ipopt", "fatrop"}, optional
+            The NLP solver (default ``'ipopt'``).
+        options : dict, optional
+            Options for ``casadi.Opti.solver`` over the defaults (default None).
+
+        Returns
+        -------
+        states : numpy.ndarray
+            Shape (n + 1, nx), in the units of ``x0``.
+        inputs : numpy.ndarray
+            Shape (n, 3): voltages [V] or currents [A], held over each interval.
+        poses : numpy.ndarray
+            Shape (n + 1, 3) (x [m], y [m], phi [rad]).
+        duration_s : float
+            The duration found [s].
+        cost : float
+            The objective at the optimum (its own unit).
+        stats : dict
+            ``solver``, ``status``, ``iterations``, ``wall_s`` [s].
+        active : dict
+            Per limit, the fraction [-] of its constraints at the bound.
 
         Raises
         ------
-        OCPInfeasibleError, OCPSolveError
+        ConfigError
+            For a solver not in ``SOLVERS``.
+        OCPInfeasibleError
+            When the solver reports the problem infeasible.
+        OCPSolveError
+            When it does not converge otherwise, or (decoupled shooting) the duration
+            found is over 4 times ``duration_guess_s``: solve again from a longer guess.
         """
         opts = {"expand": self.expand}
         if solver == "fatrop":  # it stops short of 1e-8 here ("1" after 34 iterations on
@@ -476,7 +587,18 @@ class FreeTimeProblem:
         return states, inputs, poses, duration, cost, stats, active
 
     def value(self, expr):
-        """The value of an expression at the last solution."""
+        """Evaluate an expression of the problem's variables at the last iterate.
+
+        Parameters
+        ----------
+        expr : casadi.MX
+            Any expression of the variables (``prob.T``, ``prob.S``, ...).
+
+        Returns
+        -------
+        float or numpy.ndarray
+            Its value at the solution (at the last iterate after a failed solve).
+        """
         return self.opti.debug.value(expr)
 
     _active = ShootingProblem._active
