@@ -63,7 +63,8 @@ TIME_RTOL = 1e-3
 #: relative tolerance of the minimum time behind the default duration of ``'energy'``
 DEFAULT_DURATION_RTOL = 1e-2
 
-#: The demonstration pair (x m, y m, phi rad), working mode (+1, +1, +1), paper's robot.
+#: The start of the demonstration pair (x [m], y [m], phi [rad]), working mode
+#: (+1, +1, +1), paper's robot (the goal: :data:`DEMO_GOAL`).
 #: Found on the fixed-orientation map at phi = 0 (``fixed_orientation_map``, 201 x 201):
 #: 6000 random pairs of grid poses (seed 0) with det_A_n >= 0.1, |det_B_n| >= 0.1 and a
 #: reach margin > 20 mm at both ends, in the same connected region of {det_A_n >= 0.05,
@@ -74,6 +75,9 @@ DEFAULT_DURATION_RTOL = 1e-2
 #: beside the upper unreachable hole: det_A_n goes from 0.21 through 0 to -0.14 and back
 #: through 0 to 0.21 (det_B_n >= 0.18 all along).
 DEMO_START = (0.684, 0.514, 0.0)
+#: The goal of the demonstration pair (x [m], y [m], phi [rad]), working mode (+1, +1, +1),
+#: paper's robot: the straight line from :data:`DEMO_START` (267 mm) crosses the type II
+#: locus twice (det_A_n down to -0.14); see :data:`DEMO_START` for how the pair was found.
 DEMO_GOAL = (0.801, 0.754, 0.0)
 
 
@@ -358,41 +362,50 @@ def _minimum_time(move, first_s, rtol):
 def point_to_point(start, goal, duration_s=None, objective="energy", singularity_margin=None,
                    limits=None, *, plant=None, params=None, intervals=DEFAULT_INTERVALS,
                    solver="ipopt", rtol=TIME_RTOL) -> OCPResult:
-    """Rest-to-rest motion from ``start`` to ``goal`` minimizing energy or time, within the
-    limits and the singularity margins.
+    """Plan the rest-to-rest motion between two poses of least energy or least time.
+
+    From ``start`` to ``goal``, at rest at both (zero motor speeds and currents), within
+    the limits (|V|, |i|, |omega_m|), the singularity margins and the workspace at every
+    sample, on the plant's own exact step (see the module
+    ``rrr_analysis.optimal.point_to_point`` for the objectives and the minimum-time
+    search).
 
     Parameters
     ----------
-    start, goal : array_like (3,)
-        Poses (x m, y m, phi rad), reachable in the plant's working mode and outside the
-        margins.
+    start, goal : array_like
+        Poses (x [m], y [m], phi [rad]), shape (3,), reachable in the plant's working
+        mode and outside the margins.
     duration_s : float, optional
-        ``'energy'``: the duration of the move (default: :data:`DEFAULT_DURATION_FACTOR`
-        times the minimum time).  ``'time'``: where the search starts (default: the
-        motors' bang-coast-bang estimate).
-    objective : {'energy', 'time'}
-        The integral of Ra i^2 over the move (J), or the duration (s); see the module.
+        ``'energy'``: the duration of the move [s] (default None: ``DEFAULT_DURATION_FACTOR``
+        = 2 times the minimum time, found first to 1 %).  ``'time'``: where the search
+        starts [s] (default None: the motors' bang-coast-bang estimate).
+    objective : {"energy", "time"}, optional
+        The copper loss, the integral of Ra i^2 over the move [J] (default), or the
+        duration [s].
     singularity_margin : float or dict, optional
-        The margin on both normalized determinants, or ``{'delta_I': ..., 'delta_II':
-        ...}`` (|det B_n| >= delta_I, |det A_n| >= delta_II; a key left out takes the
-        default :data:`DEFAULT_SINGULARITY_MARGIN`).
+        The margin on both normalized determinants [-], or ``{'delta_I': ...,
+        'delta_II': ...}`` (|det B_n| >= delta_I, |det A_n| >= delta_II; a key left out,
+        or None, takes the default ``DEFAULT_SINGULARITY_MARGIN`` = 0.05).
     limits : dict, optional
-        Any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s`` (defaults: 24 V and the
-        motor's).
+        Any of ``v_max_V`` [V], ``i_max_A`` [A], ``omega_max_rad_s`` [rad/s] (default
+        None: 24 V and the motor's; see :func:`~rrr_analysis.optimal.resolve_limits`).
     plant : Plant, optional
-        Any plant (default: the decoupled plant of ``params``).
+        Any plant (default None: the decoupled plant of ``params``).
     params : RobotParams, optional
-        The robot of the default plant (default: the paper's).
-    intervals : int
-        Intervals of the transcription; the sample time is ``duration / intervals``.
-    solver : {'ipopt', 'fatrop'}
-    rtol : float
-        Relative tolerance of the minimum time.
+        The robot of the default plant (default None: the paper's).
+    intervals : int, optional
+        Intervals of the transcription (default 100, >= 2); the sample time is
+        ``duration / intervals``.
+    solver : {"ipopt", "fatrop"}, optional
+        The NLP solver (default ``'ipopt'``).
+    rtol : float, optional
+        Relative tolerance of the minimum time [-] (default ``TIME_RTOL`` = 1e-3).
 
     Returns
     -------
     OCPResult
-        ``cost``: the energy (J) or the duration (s); ``stats``: the solver's statistics
+        Named ``'P2P-ENERGY'`` or ``'P2P-TIME'``; ``cost``: the energy [J] or the
+        duration [s]; ``stats``: the solver's statistics
         of the final solve, ``energy_J``, ``objective`` and, where a minimum time was
         searched, ``minimum_duration_s``, ``bracket_s`` (lo, hi), ``trials`` (every
         solve: duration, feasible, status, iterations, wall time) and ``wall_s`` of the
@@ -414,15 +427,30 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
     -----
     Every solve starts from the straight line between the poses (a quintic in time) and
     the plant's inverse dynamics along it.  While that guess is inside the workspace the
-    objective carries :func:`.constraints.workspace_guard`, so that no iterate leaves it;
-    where the straight line leaves the workspace, the guard is left out and the solver
-    may stop on the inverse kinematics' undefined derivatives (an OCPSolveError).
+    objective carries ``rrr_analysis.optimal.constraints.workspace_guard``, so that no
+    iterate leaves it; where the straight line leaves the workspace, the guard is left out
+    and the solver may stop on the inverse kinematics' undefined derivatives (an OCPSolveError).
 
     Examples
     --------
-    >>> from rrr_analysis.optimal import point_to_point, DEMO_START, DEMO_GOAL
-    >>> res = point_to_point(DEMO_START, DEMO_GOAL, duration_s=0.2)  # doctest: +SKIP
-    >>> res.cost, res.active["delta_II"]  # doctest: +SKIP
+    The demonstration pair in 0.2 s on 20 intervals (the default 100 take a few seconds):
+    the straight line crosses a type II singularity, the optimal motion goes around it,
+    touching the margin.
+
+    >>> from rrr_analysis.optimal import DEMO_GOAL, DEMO_START, point_to_point
+    >>> res = point_to_point(DEMO_START, DEMO_GOAL, duration_s=0.2, intervals=20)
+    >>> res.name, res.stats["status"], len(res.t)
+    ('P2P-ENERGY', 'Solve_Succeeded', 21)
+    >>> round(res.cost * 1e3, 4)  # copper loss [mJ]
+    0.4016
+    >>> res.active["delta_II"] > 0  # some samples at the type II margin
+    True
+
+    ``objective='time'`` bisects on the duration, a dozen such solves (``# doctest:
+    +SKIP``: several seconds):
+
+    >>> fastest = point_to_point(DEMO_START, DEMO_GOAL, objective="time")  # doctest: +SKIP
+    >>> fastest.stats["bracket_s"]  # (infeasible, feasible) durations [s]  # doctest: +SKIP
     """
     from ..dynamics import make_plant
     from ..params import RobotParams
