@@ -18,17 +18,36 @@ __all__ = ["plot_path", "plot_margins"]
 
 
 def plot_path(result, resolution=200, straight=True):
-    """The platform path of ``result`` over the workspace map with the type I and type II
-    loci, start (``o``) and goal (``x``) marked, and the straight line between them dashed
-    (``straight``): :func:`.figures.path_figure`.
+    """Draw a motion's platform path over the workspace map with the singularity loci.
+
+    The path of ``result`` in the base frame (x [m], y [m]) over the fixed-orientation
+    workspace map with the type I and type II loci, start (``o``) and goal (``x``) marked,
+    and the straight line between them dashed (``straight``).
 
     The map is at the path's median orientation: where the path turns the platform, it
     may cross that orientation's type II locus without coming near a singularity
     (:func:`plot_margins` shows the determinants themselves).
 
+    Parameters
+    ----------
+    result : OCPResult
+        A motion, e.g. of :func:`point_to_point` (its ``pose`` (n + 1, 3) and ``plant``).
+    resolution : int, optional
+        Grid points per axis of the workspace map (default 200; 40 is a quick look).
+    straight : bool, optional
+        Whether to draw the straight line from start to goal, dashed (default True).
+
     Returns
     -------
     matplotlib.figure.Figure
+        A figure outside pyplot (save it with ``fig.savefig``).
+
+    Examples
+    --------
+    >>> from rrr_analysis.optimal import DEMO_GOAL, DEMO_START, plot_path, point_to_point
+    >>> res = point_to_point(DEMO_START, DEMO_GOAL, duration_s=0.2, intervals=20)
+    >>> fig = plot_path(res, resolution=40)
+    >>> fig.savefig("p2p_path.png")  # doctest: +SKIP
     """
     from .point_to_point import straight_line
 
@@ -38,12 +57,33 @@ def plot_path(result, resolution=200, straight=True):
 
 
 def plot_margins(result, straight=True):
-    """det A_n (type II) and det B_n (type I) along the motion of ``result`` against its
-    margins (dashed), and along the straight line from start to goal (dotted).
+    """Plot the normalized singularity determinants along a motion against its margins.
+
+    det A_n (type II, blue) and det B_n (type I, red) [-] over the normalized time
+    t / duration, along the motion of ``result`` (solid) and along the straight line from
+    start to goal at the same times (dotted, ``straight``), with the margins
+    ``result.limits['delta_II']`` and ``['delta_I']`` dashed at +/- their value.
+
+    Parameters
+    ----------
+    result : OCPResult
+        A motion, e.g. of :func:`point_to_point` (its ``t``, ``pose``, ``plant`` and
+        ``limits``).
+    straight : bool, optional
+        Whether to draw the straight line's determinants too, dotted (default True).
 
     Returns
     -------
     matplotlib.figure.Figure
+        A figure outside pyplot, one axes with a legend.
+
+    Examples
+    --------
+    >>> from rrr_analysis.optimal import DEMO_GOAL, DEMO_START, plot_margins, point_to_point
+    >>> res = point_to_point(DEMO_START, DEMO_GOAL, duration_s=0.2, intervals=20)
+    >>> fig = plot_margins(res)
+    >>> [line.get_label() for line in fig.axes[0].get_lines()][:2]
+    ['det A_n (type II), motion', 'det B_n (type I), motion']
     """
     from .. import kinematics as kin
     from .point_to_point import straight_line
