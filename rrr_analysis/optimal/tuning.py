@@ -77,9 +77,13 @@ def default_cost(metrics: dict, sync_weight: float = SYNC_WEIGHT_MM_PER_MRAD,
 
 @dataclass
 class TuningResult:
-    """The outcome of :func:`tune`.
+    """The outcome of :func:`tune`: the best settings found, their costs and metrics.
 
-    Attributes
+    Costs are in the cost function's unit: with the default cost (:func:`default_cost`),
+    mm (RMS platform error plus the weighted sync error and voltage); metrics are those
+    of :func:`rrr_analysis.simulate` runs whatever the search.
+
+    Parameters
     ----------
     law : str
         The registered law tuned.
@@ -89,15 +93,17 @@ class TuningResult:
         Dotted key -> value: the best settings found, ready for
         ``simulate(case, law, **best_settings)``.
     cost_initial : float
-        Mean cost over the scenarios at their own settings (the paper's, for its cases).
+        Mean cost over the scenarios at their own settings (the paper's, for its cases)
+        [mm with the default cost].
     cost_best : float
-        Mean cost at :attr:`best_settings`, from :func:`simulate` runs.
+        Mean cost at ``best_settings``, from :func:`rrr_analysis.simulate` runs [mm with
+        the default cost].
     history : list of dict
         One entry per cost evaluation (derivative-free) or solver iteration (gradient):
         ``{"cost": ..., "settings": {...}}``; the gradient search's costs are the rollout's.
     metrics : list of dict
-        Per scenario, :meth:`SimulationResult.metrics` at :attr:`best_settings`, with its
-        ``"scenario"`` key and ``"cost"``.
+        Per scenario, :meth:`rrr_analysis.SimulationResult.metrics` at ``best_settings``,
+        with its ``"scenario"`` key and ``"cost"``.
     metrics_initial : list of dict
         The same at the scenarios' own settings.
     method : str
@@ -108,7 +114,7 @@ class TuningResult:
         Whether the solver reports convergence (the result is usable either way: the best
         settings found are never worse than the start).
     wall_time_s : float
-        Time of the whole call, s.
+        Time of the whole call [s].
     iterations, evaluations : int
         Solver iterations, and cost evaluations (rollouts or simulate rounds).
     start_settings : dict
@@ -118,10 +124,35 @@ class TuningResult:
         on the unit scale is set to the bound exactly).
     scenarios : list of str
         The scenarios' keys.
-    cost_weights : dict or None
-        The default cost's weights (None for a user's cost).
-    notes : list of str
-        Anything the caller should know (a start clipped into the bounds, ...).
+    cost_weights : dict or None, optional
+        The default cost's weights, ``sync_weight`` [mm/mrad] and ``voltage_weight``
+        [mm/V] (default None: a user's cost).
+    notes : list of str, optional
+        Anything the caller should know (a start clipped into the bounds, ...); default
+        empty.
+
+    Examples
+    --------
+    Tune NONSYNC's sliding-mode gains on the first half second of case 2 (the gradient
+    search, a few IPOPT iterations):
+
+    >>> import rrr_analysis as rrr
+    >>> sc = rrr.get_scenario("2").replace(duration_s=0.5)
+    >>> res = rrr.optimal.tune("NONSYNC", sc, {"control.smc.K": (1.0, 100.0),
+    ...                                         "control.smc.C": (0.1, 50.0)})
+    >>> res.method, res.success, res.scenarios
+    ('gradient', True, ['2'])
+    >>> round(res.cost_initial, 3), round(res.cost_best, 3)  # mm
+    (40.635, 12.041)
+    >>> res.best_settings, res.at_bound
+    ({'control.smc.K': 100.0, 'control.smc.C': 50.0}, ['control.smc.K', 'control.smc.C'])
+    >>> res.overrides()
+    ['control.smc.K=100.0', 'control.smc.C=50.0']
+    >>> print(res.to_toml())
+    [control.smc]
+    K = 100.0
+    C = 50.0
+    <BLANKLINE>
     """
 
     law: str
@@ -145,20 +176,45 @@ class TuningResult:
     notes: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        """Every field as plain JSON types (bounds as lists)."""
+        """Convert every field to plain JSON types (bounds as lists).
+
+        Returns
+        -------
+        dict
+            The fields by name, ready for ``json.dump``.
+        """
         from ..jsonio import jsonable
 
         return jsonable(dataclasses.asdict(self))
 
     def overrides(self) -> list:
-        """The best settings as ``--set KEY=VALUE`` strings (values exact: ``repr``)."""
+        """Write the best settings as command-line overrides.
+
+        Returns
+        -------
+        list of str
+            One ``KEY=VALUE`` string per tuned setting, for the command-line tools'
+            ``--set`` (values exact: ``repr`` of the float).
+        """
         return [f"{k}={float(v)!r}" for k, v in self.best_settings.items()]
 
     def to_toml(self, path=None) -> str:
-        """The best settings as nested TOML tables, the schema of a scenario's settings
-        (:meth:`Scenario.to_toml`, ``[control.smc]`` ``K = ...``): what
-        ``Scenario.from_toml`` and ``Scenario.from_dict`` read, merged over the defaults.
-        Written to ``path`` when given."""
+        """Write the best settings as nested TOML tables, a scenario's settings schema.
+
+        The tables of :meth:`rrr_analysis.Scenario.to_toml` (``[control.smc]``
+        ``K = ...``): what ``Scenario.from_toml`` and ``Scenario.from_dict`` read, merged
+        over the defaults.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path, optional
+            A file to write the text to (UTF-8, overwritten); default None writes nothing.
+
+        Returns
+        -------
+        str
+            The TOML text.
+        """
         import tomli_w
 
         table: dict = {}
@@ -547,15 +603,22 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
     method : {'auto', 'gradient', 'Powell', 'Nelder-Mead'}
         ``auto``: the gradient search where it is available (see :data:`METHODS`,
         :data:`GRADIENT_PARAMETERS`; the decoupled plant, the default cost), else Powell.
-    max_iter : int
-        IPOPT's iteration limit (gradient search).
-    max_evaluations : int
-        Cost evaluations of a derivative-free search (each one simulate run per scenario).
-    tol : float
-        Convergence tolerance (IPOPT's ``tol``; scipy's ``xtol``/``ftol`` on the unit
-        scale).
+    sync_weight : float, optional
+        Weight of the RMS synchronization error in the default cost [mm/mrad] (default
+        ``SYNC_WEIGHT_MM_PER_MRAD`` = 0.1); ignored with a ``cost`` of one's own.
+    voltage_weight : float, optional
+        Weight of the RMS voltage in the default cost [mm/V] (default
+        ``VOLTAGE_WEIGHT_MM_PER_V`` = 1.0); ignored with a ``cost`` of one's own.
+    max_iter : int, optional
+        IPOPT's iteration limit (gradient search; default 100).
+    max_evaluations : int, optional
+        Cost evaluations of a derivative-free search (each one simulate run per scenario;
+        default 200).
+    tol : float, optional
+        Convergence tolerance [-] (IPOPT's ``tol``; scipy's ``xtol``/``ftol`` on the unit
+        scale; default 1e-6).
     params : RobotParams, optional
-        The nominal robot (default: the paper's).
+        The nominal robot (default None: the paper's).
 
     Returns
     -------
@@ -574,9 +637,19 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
 
     Examples
     --------
-    >>> res = tune("NONSYNC", "2", {"control.smc.K": (1.0, 100.0)})  # doctest: +SKIP
-    >>> res.cost_best < res.cost_initial                              # doctest: +SKIP
-    True
+    NONSYNC's K on the first half second of case 2 (the whole 6 s case takes about a
+    second), then the tuned law simulated:
+
+    >>> import rrr_analysis as rrr
+    >>> sc = rrr.get_scenario("2").replace(duration_s=0.5)
+    >>> res = rrr.tune("NONSYNC", sc, {"control.smc.K": (1.0, 100.0)})
+    >>> res.method, res.best_settings
+    ('gradient', {'control.smc.K': 100.0})
+    >>> round(res.cost_initial, 3), round(res.cost_best, 3)  # mm
+    (40.635, 31.323)
+    >>> run = rrr.simulate(sc, "NONSYNC", **res.best_settings)
+    >>> round(run.metrics()["rms_platform_error_mm"], 3)
+    21.278
     """
     start = time.perf_counter()
     law = _check_law(law)
