@@ -89,7 +89,7 @@ def add_singularity_margin(opti, pose, params, mode=None, delta_I=None, delta_II
     mode : sequence of 3 int, optional
         The working mode (default ``params.geometry.mode``).
     delta_I, delta_II : float, optional
-        The margins on the normalized |det B| and |det A| (dimensionless); None leaves
+        The margins on the normalized ``|det B|`` and ``|det A|`` (dimensionless); None leaves
         that margin out.
     at : array_like (3,), optional
         A pose on the side of both loci that the motion keeps (its start).  Default: the
@@ -163,7 +163,7 @@ def workspace_guard(pose, params, mode=None):  # noqa: ARG001 (uniform)
 
 def floor_activity(values, floors, tol=1e-6) -> dict:
     """Per floor, the fraction of its constraints at their bound (within ``tol`` of it,
-    relative to max(1, |bound|)) at a solution; ``values`` evaluates an expression there
+    relative to max(1, ``|bound|``)) at a solution; ``values`` evaluates an expression there
     (``sol.value`` or ``opti.debug.value``)."""
     out = {}
     for key, (expr, bound) in floors.items():

@@ -22,7 +22,7 @@ takes ``dt`` as a number, so the transcription builds its own, with ``dt`` symbo
 ``drive='voltage'`` (default) has the voltages as inputs and the full plant with its
 electrics; ``drive='current'`` drops the electrics (ideal current amplifiers: the currents
 are the inputs, La = 0 and no voltage limit), the torque-limited problem of path
-parametrization (TOPP) methods, |N Kt i| <= N Kt i_max at each joint.
+parametrization (TOPP) methods, ``|N Kt i|`` <= N Kt i_max at each joint.
 
 Variables and constraints are declared in the order fatrop's structure detection reads:
 node k's states (x, the duration T[, the path progress s]) as one variable, interval k's

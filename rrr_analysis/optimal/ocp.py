@@ -17,8 +17,8 @@ bound has it) IPOPT takes the objective's Hessian for the Lagrangian's, and fatr
 needs the exact one, refuses the problem; without it the multibody step is differentiated
 by CasADi on its virtual machine, exactly and slowly.
 
-Limits (``limits``: any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s``): |V| <= v_max,
-|i| <= i_max, |omega_m| <= omega_max at every sample; the defaults are the scenario's
+Limits (``limits``: any of ``v_max_V``, ``i_max_A``, ``omega_max_rad_s``): ``|V|`` <= v_max,
+``|i|`` <= i_max, ``|omega_m|`` <= omega_max at every sample; the defaults are the scenario's
 ``control.v_max_V`` and the motor's ``i_max_A`` and ``omega_max_rad_s``.
 """
 
@@ -37,8 +37,8 @@ __all__ = ["OCPSolveError", "OCPInfeasibleError", "OCPResult", "LIMIT_KEYS", "re
            "ShootingProblem", "SOLVERS", "pose_tie", "tie_pose_to_joints"]
 
 #: The limits a problem may set, keys of ``limits`` (see :func:`resolve_limits`): the
-#: amplifier's voltage |V| <= v_max [V], the motor current |i| <= i_max [A] and the motor
-#: speed |omega_m| <= omega_max [rad/s], at every sample.
+#: amplifier's voltage ``|V|`` <= v_max [V], the motor current ``|i|`` <= i_max [A] and the motor
+#: speed ``|omega_m|`` <= omega_max [rad/s], at every sample.
 LIMIT_KEYS = ("v_max_V", "i_max_A", "omega_max_rad_s")
 #: The NLP solvers a problem may use (the ``solver`` argument): ``'ipopt'`` (the default)
 #: and ``'fatrop'`` (structure-exploiting; needs the exact Hessian and stage-ordered
@@ -154,14 +154,15 @@ class OCPInfeasibleError(OCPSolveError):
 def resolve_limits(limits, motor, v_max_V) -> dict:
     """Merge a problem's limits over the defaults of the motor and the amplifier.
 
-    The limits bound every sample of a problem: |V| <= ``v_max_V``, |i| <= ``i_max_A``,
-    |omega_m| <= ``omega_max_rad_s`` (motor-side current and speed).
+    The limits bound every sample of a problem: ``|V|`` <= ``v_max_V``, ``|i|`` <= ``i_max_A``,
+    ``|omega_m|`` <= ``omega_max_rad_s`` (motor-side current and speed).
 
     Parameters
     ----------
     limits : dict or None
-        Any of :data:`LIMIT_KEYS` (``v_max_V`` [V], ``i_max_A`` [A], ``omega_max_rad_s``
-        [rad/s]) -> a positive number; None or ``{}`` keeps every default.
+        Any of :data:`~rrr_analysis.optimal.ocp.LIMIT_KEYS` (``v_max_V`` [V], ``i_max_A``
+        [A], ``omega_max_rad_s`` [rad/s]) -> a positive number; None or ``{}`` keeps every
+        default.
     motor : Motor
         The motor (:class:`rrr_analysis.Motor`, e.g. ``plant.params.motor``) whose
         ``i_max_A`` and ``omega_max_rad_s`` are the defaults.
@@ -172,7 +173,8 @@ def resolve_limits(limits, motor, v_max_V) -> dict:
     Returns
     -------
     dict
-        All three keys of :data:`LIMIT_KEYS` -> float, in their units ([V], [A], [rad/s]).
+        All three keys of :data:`~rrr_analysis.optimal.ocp.LIMIT_KEYS` -> float, in their
+        units ([V], [A], [rad/s]).
 
     Raises
     ------
@@ -281,15 +283,15 @@ class OCPResult:
     def playback(self):
         """Run the optimal voltages through :func:`rrr_analysis.simulate` open loop.
 
-        The voltages drive :attr:`plant` on :attr:`scenario` with an
-        :class:`~rrr_analysis.OpenLoopLaw` named :attr:`name`; the run is computed once
+        The voltages drive ``plant`` on ``scenario`` with an
+        :class:`~rrr_analysis.OpenLoopLaw` named ``name``; the run is computed once
         and cached.
 
         Returns
         -------
         SimulationResult
             The simulated run (:class:`rrr_analysis.SimulationResult`), which agrees with
-            :attr:`pose` and :attr:`state` to the solver's tolerance.
+            ``pose`` and ``state`` to the solver's tolerance.
         """
         if self._playback is None:
             from ..controllers import OpenLoopLaw
@@ -475,7 +477,7 @@ class ShootingProblem:
     motors' exact ZOH of the paper's eqs. (5)-(6), the multibody plant's RK4 substeps),
     so a solution played back through :func:`rrr_analysis.simulate` reproduces the
     prediction to the solver's tolerance.  The constructor adds the dynamics, the start
-    and the limits (|V| <= ``v_max_V``, |i| <= ``i_max_A``, |omega_m| <=
+    and the limits (``|V|`` <= ``v_max_V``, ``|i|`` <= ``i_max_A``, ``|omega_m|`` <=
     ``omega_max_rad_s`` at every sample); add the objective (``prob.opti.minimize``), the
     end conditions and any constraint of your own, then :meth:`solve`.
 
@@ -502,7 +504,7 @@ class ShootingProblem:
         For the decoupled plant, whose pose is not a state: True (default) adds pose
         decision variables tied to the motor angles by the inverse kinematics in the
         working mode (the paper's eq. (1), which pins the assembly branch); False leaves
-        them out, for problems in joint space (:attr:`pose` is then zeros).
+        them out, for problems in joint space (``pose`` is then zeros).
     pose0 : array_like or None, optional
         The pose of ``x0`` (x [m], y [m], phi [rad]), shape (3,): the initial guess of
         the decoupled plant's pose variables, required with ``pose=True`` there (default
@@ -511,7 +513,7 @@ class ShootingProblem:
         ``path(X, U, pose)`` -> a list of ``(lower, expression, upper, first)``:
         constraints of your own, the expression's columns being samples from ``first``
         on; declared with those samples' rows, so that fatrop finds the stages
-        (constraints added to :attr:`opti` later count as the last sample's).  Default
+        (constraints added to ``opti`` later count as the last sample's).  Default
         None.
     gauss_newton : bool, optional
         True: the plant's :meth:`~rrr_analysis.Plant.shooting_step` (the multibody
@@ -651,7 +653,8 @@ class ShootingProblem:
         Parameters
         ----------
         solver : {"ipopt", "fatrop"}, optional
-            The NLP solver (:data:`SOLVERS`; default ``'ipopt'``, at tolerance 1e-10).
+            The NLP solver (:data:`~rrr_analysis.optimal.ocp.SOLVERS`; default ``'ipopt'``,
+            at tolerance 1e-10).
         options : dict or None, optional
             Options for ``casadi.Opti.solver`` over the defaults (e.g.
             ``{"ipopt.max_iter": 100}``).  Default None.
@@ -675,7 +678,7 @@ class ShootingProblem:
         Raises
         ------
         ConfigError
-            For a solver not in :data:`SOLVERS`.
+            For a solver not in :data:`~rrr_analysis.optimal.ocp.SOLVERS`.
         OCPInfeasibleError
             When the solver reports the problem infeasible.
         OCPSolveError
@@ -777,16 +780,16 @@ class ShootingProblem:
 
         ``s_II det_A_n >= delta_II`` and ``s_I det_B_n >= delta_I`` at every sample, ``s``
         the signs of the normalized determinants at ``at``; see
-        :func:`rrr_analysis.optimal.constraints.add_singularity_margin`.  The result's
+        ``rrr_analysis.optimal.constraints.add_singularity_margin``.  The result's
         ``active`` reports them as ``'delta_II'`` and ``'delta_I'``.
 
         Parameters
         ----------
         delta_I : float or None, optional
-            Margin on the normalized |det B_n| (type I, the chains' elbow angles) [-];
+            Margin on the normalized ``|det B_n|`` (type I, the chains' elbow angles) [-];
             None (default) leaves it out.
         delta_II : float or None, optional
-            Margin on the normalized |det A_n| (type II) [-]; None (default) leaves it out.
+            Margin on the normalized ``|det A_n|`` (type II) [-]; None (default) leaves it out.
         at : array_like or None, optional
             A pose (x [m], y [m], phi [rad]) on the side of both loci that the motion
             keeps, shape (3,) (default None: the first sample's initial guess).
@@ -815,7 +818,7 @@ class ShootingProblem:
 
         The result's ``active`` reports it as ``'workspace'``.  The decoupled plant's pose
         variables already have it (their inverse kinematics needs it): only the activity
-        is added for them.  Add :func:`rrr_analysis.optimal.constraints.workspace_guard`
+        is added for them.  Add ``rrr_analysis.optimal.constraints.workspace_guard``
         to the objective to keep the solver's iterates inside too.
 
         Returns

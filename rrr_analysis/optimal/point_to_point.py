@@ -2,8 +2,8 @@
 
 :func:`point_to_point` moves the platform from ``start`` to ``goal`` (at rest at both: zero
 motor speeds and currents) on a plant's own exact step (:class:`.ShootingProblem`: the
-decoupled motors' ZOH, the multibody plant's RK4), within the limits (|V|, |i|, |omega_m|)
-and keeping the singularity margins (:mod:`.constraints`) and the workspace at every
+decoupled motors' ZOH, the multibody plant's RK4), within the limits (``|V|``, ``|i|``,
+``|omega_m|``) and keeping the singularity margins (:mod:`.constraints`) and the workspace at every
 sample.  The played-back run (:meth:`OCPResult.playback`) reproduces the motion to the
 solver's tolerance.
 
@@ -49,7 +49,7 @@ __all__ = ["point_to_point", "OBJECTIVES", "DEFAULT_SINGULARITY_MARGIN", "DEFAUL
 
 #: the objectives of :func:`point_to_point`
 OBJECTIVES = ("energy", "time")
-#: the default margin on both normalized determinants, |det A_n| and |det B_n|
+#: the default margin on both normalized determinants, ``|det A_n|`` and ``|det B_n|``
 #: (dimensionless: det A_n is the determinant of the chains' unit force lines with the
 #: moments over the characteristic length, about 1 where the robot is well conditioned
 #: (up to 1.7 at phi = 0); det B_n the product of the sines of the elbow angles)
@@ -66,9 +66,9 @@ DEFAULT_DURATION_RTOL = 1e-2
 #: The start of the demonstration pair (x [m], y [m], phi [rad]), working mode
 #: (+1, +1, +1), paper's robot (the goal: :data:`DEMO_GOAL`).
 #: Found on the fixed-orientation map at phi = 0 (``fixed_orientation_map``, 201 x 201):
-#: 6000 random pairs of grid poses (seed 0) with det_A_n >= 0.1, |det_B_n| >= 0.1 and a
+#: 6000 random pairs of grid poses (seed 0) with det_A_n >= 0.1, ``|det_B_n|`` >= 0.1 and a
 #: reach margin > 20 mm at both ends, in the same connected region of {det_A_n >= 0.05,
-#: |det_B_n| >= 0.05} (so a motion keeping the default margin exists even at phi = 0),
+#: ``|det_B_n|`` >= 0.05} (so a motion keeping the default margin exists even at phi = 0),
 #: 50 to 350 mm apart, whose straight line keeps a reach margin > 5 mm and goes below
 #: det_A_n = -0.02; of the 16 found, this one for the depth of its crossing (the shortest,
 #: 198 mm, reaches only -0.036).  The line (267 mm) cuts the thin crescent of det A < 0
@@ -233,7 +233,7 @@ LOSS_REFINEMENT = 4
 
 
 def energy_step(plant, dt_s) -> ca.Function:
-    """``copper_loss(x, u) -> E_J``: the integral of Ra |i|^2 over one interval of
+    """``copper_loss(x, u) -> E_J``: the integral of Ra ``|i|``^2 over one interval of
     ``dt_s`` from the state ``x`` with the input ``u`` (V, tau_L) held, J.
 
     Exact for a linear plant (the decoupled motors: Van Loan's matrix exponential of the
@@ -365,7 +365,7 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
     """Plan the rest-to-rest motion between two poses of least energy or least time.
 
     From ``start`` to ``goal``, at rest at both (zero motor speeds and currents), within
-    the limits (|V|, |i|, |omega_m|), the singularity margins and the workspace at every
+    the limits (``|V|``, ``|i|``, ``|omega_m|``), the singularity margins and the workspace at every
     sample, on the plant's own exact step (see the module
     ``rrr_analysis.optimal.point_to_point`` for the objectives and the minimum-time
     search).
@@ -384,7 +384,7 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
         duration [s].
     singularity_margin : float or dict, optional
         The margin on both normalized determinants [-], or ``{'delta_I': ...,
-        'delta_II': ...}`` (|det B_n| >= delta_I, |det A_n| >= delta_II; a key left out,
+        'delta_II': ...}`` (``|det B_n|`` >= delta_I, ``|det A_n|`` >= delta_II; a key left out,
         or None, takes the default ``DEFAULT_SINGULARITY_MARGIN`` = 0.05).
     limits : dict, optional
         Any of ``v_max_V`` [V], ``i_max_A`` [A], ``omega_max_rad_s`` [rad/s] (default
@@ -446,8 +446,8 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
     >>> res.active["delta_II"] > 0  # some samples at the type II margin
     True
 
-    ``objective='time'`` bisects on the duration, a dozen such solves (``# doctest:
-    +SKIP``: several seconds):
+    ``objective='time'`` bisects on the duration, about ten such solves on the default
+    100 intervals: half a minute, too slow to run here (``+SKIP``; it finds about 15.2 ms):
 
     >>> fastest = point_to_point(DEMO_START, DEMO_GOAL, objective="time")  # doctest: +SKIP
     >>> fastest.stats["bracket_s"]  # (infeasible, feasible) durations [s]  # doctest: +SKIP

@@ -106,7 +106,7 @@ def best_tracking(scenario, plant=None, solver="ipopt", limits=None, params=None
         The robot of the default plant (default None: :meth:`rrr_analysis.RobotParams.paper`).
     orientation_tol_rad : float, optional
         How far the platform's orientation may leave the reference's, at every sample
-        after the first [rad] (default :data:`ORIENTATION_TOL_RAD`, 0.05 rad).
+        after the first [rad] (default ``ORIENTATION_TOL_RAD``, 0.05 rad).
     warm_start : {"NONSYNC", "joint-space"}, optional
         Where the solver starts (default ``'NONSYNC'``; the optimum is the same, see
         above).  ``'joint-space'`` needs the decoupled plant (on the multibody plant it

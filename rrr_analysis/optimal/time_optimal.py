@@ -22,7 +22,7 @@ from .ocp import OCPResult, resolve_limits
 __all__ = ["time_optimal", "path_function", "path_span", "TimeOptimalResult",
            "PAPER_REVOLUTION_S"]
 
-#: the paper's circle: one revolution in 6 s (w = pi/3 rad/s)
+#: The paper's circle: one revolution in 6 s [s] (w = pi/3 rad/s).
 PAPER_REVOLUTION_S = 6.0
 #: samples of a path without a closed form, for its spline
 _PATH_SAMPLES = 2001
@@ -30,15 +30,90 @@ _PATH_SAMPLES = 2001
 
 @dataclass
 class TimeOptimalResult(OCPResult):
-    """An :class:`OCPResult` of :func:`time_optimal`, with the path progress ``progress``
-    (n + 1,) in [0, 1] at the samples and the speeds along the path at the ends, m/s.  A
-    run from a moving start cannot be played back (the simulator starts at rest)."""
+    """The minimum-time traversal of a path: an :class:`OCPResult` with the path progress.
+
+    Returned by :func:`time_optimal`; ``cost`` and ``duration_s`` are the minimum time
+    [s], ``t`` the ``n_intervals + 1`` samples of ``duration_s / n_intervals``.  A run from
+    a moving start cannot be played back (the simulator starts at rest).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times, shape (n + 1,) [s], from 0 to the minimum time.
+    voltage : numpy.ndarray
+        Motor voltages held over each interval, shape (n, 3) [V].
+    state : numpy.ndarray
+        Predicted plant states, shape (n + 1, nx), in the plant's ``state_names`` order
+        and units (decoupled: theta_m [rad], omega_m [rad/s], i [A]).
+    pose : numpy.ndarray
+        Predicted platform poses (x [m], y [m], phi [rad]) on the path, shape (n + 1, 3).
+    duration_s : float
+        The minimum time [s].
+    cost : float
+        The objective at the optimum: the minimum time again [s].
+    stats : dict
+        The solver's statistics: ``solver``, ``status``, ``iterations``, ``wall_s`` [s].
+    limits : dict
+        The limits the motion respects (``v_max_V`` [V], ``i_max_A`` [A],
+        ``omega_max_rad_s`` [rad/s]).
+    active : dict
+        Per limit, the fraction [-] of its constraints at the bound (a minimum time is
+        limited by at least one of them).
+    scenario : Scenario
+        The playback scenario: the optimal poses as the reference, ``dt_s`` the interval.
+    plant : Plant
+        The plant the problem was posed on.
+    name : str, optional
+        ``'TIME-OPTIMAL'`` as :func:`time_optimal` returns it (the field's default is
+        ``'OPTIMAL'``).
+    _playback : SimulationResult or None, optional
+        The cache of :meth:`playback` (internal: leave it at the default None).
+    progress : numpy.ndarray, optional
+        The path progress s at the samples, shape (n + 1,) [-], non-decreasing from 0 to
+        1 (the pose at sample k is ``path(s_k)``).  Default None.
+    start_speed_m_s : float, optional
+        The platform's translational speed along the path at the start [m/s] (default 0:
+        at rest).
+    end_speed_m_s : float, optional
+        The same at the end [m/s] (default 0: at rest).
+
+    Examples
+    --------
+    The fastest 50 mm straight move (a quintic's path, 10 intervals), played back:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> path = rrr.QuinticTrajectory((0.5, 0.35, 0.0), (0.55, 0.35, 0.0), duration_s=1.0)
+    >>> res = rrr.optimal.time_optimal(path, n_intervals=10)
+    >>> round(res.duration_s * 1e3, 2)  # ms
+    7.54
+    >>> len(res.progress), round(float(res.progress[-1]), 6)  # s from 0 to 1
+    (11, 1.0)
+    >>> run = res.playback()
+    >>> bool(np.abs(run.pose - res.pose).max() < 1e-6)  # m
+    True
+    """
 
     progress: np.ndarray = None
     start_speed_m_s: float = 0.0
     end_speed_m_s: float = 0.0
 
     def playback(self):
+        """Run the optimal voltages through :func:`rrr_analysis.simulate` open loop.
+
+        As :meth:`OCPResult.playback`, for a traversal that starts at rest.
+
+        Returns
+        -------
+        SimulationResult
+            The simulated run (cached), which agrees with ``pose`` to the solver's
+            tolerance.
+
+        Raises
+        ------
+        ConfigError
+            When ``start_speed_m_s`` is not zero: the simulator starts at rest.
+        """
         if self.start_speed_m_s != 0.0:
             raise ConfigError(f"start_speed_m_s = {self.start_speed_m_s!r}: the simulator "
                               "starts at rest, so a moving start cannot be played back")
@@ -180,11 +255,13 @@ def _guess_duration(plant, path_f, n, lim, drive):
 def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt", *,
                  start_speed_m_s=0.0, end_speed_m_s=0.0, span_s=None, method="shooting",
                  substeps=None, options=None) -> TimeOptimalResult:
-    """The minimum time to traverse a geometric path, with the motors' electrical dynamics
-    and their voltage, current and speed limits (free final time).
+    """Find the minimum time to traverse a geometric path within the motors' limits.
+
+    A free-final-time problem with the motors' electrical dynamics (the paper's eqs.
+    (5)-(6)) and their voltage, current and speed limits.
 
     The path is the trajectory's pose at ``t0 + s (t1 - t0)``, s in [0, 1] (see
-    :func:`path_span`): the paper's circle as a path is one revolution.  The pose at every
+    ``path_span``): the paper's circle as a path is one revolution.  The pose at every
     sample lies on the path, at a progress s that never goes back.  The motion starts and
     ends at rest (zero velocity and current) unless a speed along the path is given; a
     moving end's currents are free.
@@ -192,37 +269,46 @@ def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt",
     Parameters
     ----------
     path : trajectory object
-        Anything with ``sample(t)``: :class:`~rrr_analysis.trajectories.CircleTrajectory`,
+        Anything with ``sample(t)`` returning poses (x [m], y [m], phi [rad]):
+        :class:`~rrr_analysis.trajectories.CircleTrajectory`,
         :class:`~rrr_analysis.trajectories.QuinticTrajectory`,
-        :class:`~rrr_analysis.trajectories.SampledTrajectory`, ...
+        :class:`~rrr_analysis.trajectories.SampledTrajectory`, ...  Only its geometry
+        counts, not its timing.
     plant : Plant, optional
-        Default: the decoupled plant on the paper's robot (the scenarios' default model).
+        Default None: the decoupled plant on the paper's robot (the scenarios' default
+        model).
     limits : dict, optional
-        Any of ``v_max_V`` (default: the scenarios' 24 V), ``i_max_A``,
-        ``omega_max_rad_s`` (the motor's), see :func:`~.ocp.resolve_limits`.
-    n_intervals : int
-        Equal intervals of the traversal; the voltages are held over each.  Intervals much
-        longer than the electrical time constant La / Ra (0.25 ms) converge poorly: on
-        the decoupled circle (23 ms), 100 and 200 intervals take 20-45 IPOPT iterations,
-        50 took 209 and at ``i_max_A = 3`` did not converge.
-    solver : {'ipopt', 'fatrop'}
-    start_speed_m_s, end_speed_m_s : float
-        The platform's speed along the path (its translational speed) at the ends, m/s.
+        Any of ``v_max_V`` [V] (default: the scenarios' 24 V), ``i_max_A`` [A],
+        ``omega_max_rad_s`` [rad/s] (the motor's), see :func:`~rrr_analysis.optimal.resolve_limits`.
+    n_intervals : int, optional
+        Equal intervals of the traversal (default 200); the voltages are held over each.
+        Intervals much longer than the electrical time constant La / Ra (0.25 ms) converge
+        poorly: on the decoupled circle (23 ms), 100 and 200 intervals take 20-45 IPOPT
+        iterations, 50 took 209 and at ``i_max_A = 3`` did not converge.
+    solver : {"ipopt", "fatrop"}, optional
+        The NLP solver (default ``'ipopt'``; fatrop solves 100 intervals of the decoupled
+        circle but not 200, see ``rrr_analysis.optimal.continuous``).
+    start_speed_m_s, end_speed_m_s : float, optional
+        The platform's speed along the path (its translational speed) at the ends [m/s]
+        (default 0: at rest, zero current).  A moving end's currents are free.
     span_s : (float, float), optional
-        The part of the trajectory taken as the path, s.
-    method : {'shooting', 'collocation'}
-        See :mod:`.continuous`.  Shooting (default) steps exactly as the simulator does, so
-        the playback reproduces the prediction to the solver's tolerance (measured on the
-        decoupled circle: 9e-9 m on 100 intervals, 6e-10 m on 200); collocation solves
-        the ODE to its accuracy (1.5e-8 m there; 9e-8 m for the multibody circle on 200
-        intervals, whose played-back currents at the samples, though, reach 6.54 A
-        against the 6 A limit: the 0.25 ms electrical mode is not resolved by 2 ms
-        intervals).  On the multibody plant shooting needs RK4 substeps of 0.5 ms, about
-        20 right-hand sides per interval: collocation is the practical choice there (6-8 s
-        on 200 intervals with its compiled derivatives, see :mod:`.continuous`).
+        The part ``(t0, t1)`` of the trajectory taken as the path [s] (default None: one
+        revolution of a circle, a quintic's motion, a sampled trajectory's times; see
+        ``path_span``).
+    method : {"shooting", "collocation"}, optional
+        The transcription (default ``'shooting'``), see ``rrr_analysis.optimal.continuous``.
+        Shooting steps exactly as the simulator does, so the playback reproduces the
+        prediction to the solver's tolerance (measured on the decoupled circle: 9e-9 m on
+        100 intervals, 6e-10 m on 200); collocation solves the ODE to its accuracy (1.5e-8 m
+        there; 9e-8 m for the multibody circle on 200 intervals, whose played-back currents
+        at the samples, though, reach 6.54 A against the 6 A limit: the 0.25 ms electrical
+        mode is not resolved by 2 ms intervals). On the multibody plant shooting needs RK4
+        substeps of 0.5 ms, about 20 right-hand sides per interval: collocation is the
+        practical choice there (6-8 s on 200 intervals with its compiled derivatives, see
+        ``rrr_analysis.optimal.continuous``).
     substeps : int, optional
         The multibody plant's RK4 substeps per interval (default: enough for
-        :data:`~rrr_analysis.dynamics.RK4_SUBSTEP_S` at the first guess); the playback runs
+        ``rrr_analysis.dynamics.RK4_SUBSTEP_S`` at the first guess); the playback runs
         with the same.
     options : dict, optional
         Options for the NLP solver (``casadi.Opti.solver``).
@@ -245,9 +331,17 @@ def time_optimal(path, plant=None, limits=None, n_intervals=200, solver="ipopt",
 
     Examples
     --------
+    The paper's circle as a path, on the decoupled plant, with 20 intervals (fast, to a
+    looser tolerance than the default 200: about 0.8 s):
+
     >>> import rrr_analysis as rrr
-    >>> res = rrr.optimal.time_optimal(rrr.CircleTrajectory(), n_intervals=50)  # doctest: +SKIP
-    >>> 6.0 / res.duration_s  # how much faster than the paper's revolution  # doctest: +SKIP
+    >>> res = rrr.optimal.time_optimal(rrr.CircleTrajectory(), n_intervals=20)
+    >>> round(res.duration_s * 1e3, 1)  # ms for one revolution
+    22.7
+    >>> round(6.0 / res.duration_s)  # times faster than the paper's 6 s revolution
+    265
+    >>> res.active["i_max_A"] > 0  # the current limit binds
+    True
     """
     from .. import kinematics as kin
     from ..dynamics import make_plant

@@ -12,7 +12,7 @@ the LQR/MPC weights, ...) within bounds for the lowest mean cost over a list of 
 Two searches:
 
 - ``gradient``: where the closed loop is smooth in the tuned settings (NONSYNC's K and C on
-  the decoupled plant: :data:`GRADIENT_PARAMETERS`), the whole sampled rollout (the law's
+  the decoupled plant: ``GRADIENT_PARAMETERS``), the whole sampled rollout (the law's
   CasADi step of :mod:`rrr_analysis.controllers.symbolic`, the plant's own ZOH step with its
   constants, the scenario's load torques sampled as :func:`~rrr_analysis.simulate` samples
   them, the platform pose by the same unrolled Newton forward kinematics the simulator
@@ -79,7 +79,7 @@ def default_cost(metrics: dict, sync_weight: float = SYNC_WEIGHT_MM_PER_MRAD,
 class TuningResult:
     """The outcome of :func:`tune`: the best settings found, their costs and metrics.
 
-    Costs are in the cost function's unit: with the default cost (:func:`default_cost`),
+    Costs are in the cost function's unit: with the default cost (``default_cost``),
     mm (RMS platform error plus the weighted sync error and voltage); metrics are those
     of :func:`rrr_analysis.simulate` runs whatever the search.
 
@@ -417,14 +417,14 @@ def rollout_function(law, scenario, keys, *, sync_weight=SYNC_WEIGHT_MM_PER_MRAD
                      voltage_weight=VOLTAGE_WEIGHT_MM_PER_V, params=None):
     """The closed loop of ``law`` on ``scenario`` as one CasADi function of the settings
     ``keys``: ``tuning_rollout(settings) -> (cost, rms_platform_error_mm,
-    rms_sync_error_rad, rms_voltage_V)``, the default cost (:func:`default_cost`) and the
+    rms_sync_error_rad, rms_voltage_V)``, the default cost (``default_cost``) and the
     metrics of the same names of :meth:`SimulationResult.metrics`.
 
     The law's own CasADi step, the plant's own step and constants, the load torques as
     :func:`simulate` samples them, the platform pose by the simulator's unrolled Newton
     forward kinematics from the reference: the same arithmetic as the engine's compiled
     loop, so the values equal simulate's to rounding.  Differentiable in the settings
-    (exact derivatives by CasADi), where the law is (:data:`GRADIENT_PARAMETERS`).
+    (exact derivatives by CasADi), where the law is (``GRADIENT_PARAMETERS``).
 
     Raises
     ------
@@ -593,16 +593,16 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
         Dotted float setting -> (low, high), e.g. ``{"control.smc.K": (0.1, 100.0)}``;
         within the setting's allowed range (``rrr-report --list-settings``).  The search
         starts from the first scenario's value; one outside the bounds is clipped into
-        them (and :attr:`TuningResult.notes` says so), while :attr:`cost_initial` stays the
+        them (and ``notes`` says so), while ``cost_initial`` stays the
         cost at the scenarios' own values.
     cost : callable, optional
         ``cost(metrics) -> float`` of one run's :meth:`SimulationResult.metrics` (lower
-        is better).  Default: :func:`default_cost` with ``sync_weight`` (mm/mrad) and
+        is better).  Default: ``default_cost`` with ``sync_weight`` (mm/mrad) and
         ``voltage_weight`` (mm/V): RMS platform error in mm + 0.1 x RMS sync error in mrad
         + 1.0 x RMS voltage in V by default.
     method : {'auto', 'gradient', 'Powell', 'Nelder-Mead'}
-        ``auto``: the gradient search where it is available (see :data:`METHODS`,
-        :data:`GRADIENT_PARAMETERS`; the decoupled plant, the default cost), else Powell.
+        ``auto``: the gradient search where it is available (see ``METHODS``,
+        ``GRADIENT_PARAMETERS``; the decoupled plant, the default cost), else Powell.
     sync_weight : float, optional
         Weight of the RMS synchronization error in the default cost [mm/mrad] (default
         ``SYNC_WEIGHT_MM_PER_MRAD`` = 0.1); ignored with a ``cost`` of one's own.
@@ -623,7 +623,7 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
     Returns
     -------
     TuningResult
-        Costs and metrics from :func:`simulate` runs; :attr:`best_settings` is the better
+        Costs and metrics from :func:`simulate` runs; ``best_settings`` is the better
         of the search's optimum and its start.
 
     Raises
