@@ -494,7 +494,8 @@ class ShootingProblem:
         (``plant.rest_state(pose)`` for a start at rest) [rad, rad/s, A on the decoupled
         plant].
     tau : array_like
-        The load torques at the joints over each interval, shape (n, 3) [N m].
+        The load torques tau_L at the motor shafts over each interval, shape (n, 3) [N m]
+        (the disturbance, known; zeros for none).
     limits : dict
         The limits, from :func:`resolve_limits` (all three keys, [V], [A], [rad/s]).
     substeps : int or None, optional
