@@ -104,7 +104,7 @@ print(f"inside: {check.inside_workspace}, crosses a singularity: {check.crosses_
 
 for plant in ("decoupled", "multibody"):
     for law in rrr.CONTROLLERS:
-        run = rrr.simulate(scenario.replace(plant=plant, substeps=30 if plant == "multibody" else None), law, params=robot)
+        run = rrr.simulate(scenario.replace(plant=plant), law, params=robot)
         m = run.metrics()
         print(f"{plant:9s} {law:8s} RMS platform error {m['rms_platform_error_mm']:7.2f} mm, "
               f"max voltage {m['max_voltage_V']:6.2f} V")

@@ -25,7 +25,7 @@ import rrr_analysis as rrr
 bound = rrr.optimal.best_tracking("2")
 best = bound.metrics()["rms_platform_error_mm"]
 print(f"bound on case 2: RMS platform error {best:.3f} mm "
-      f"({bound.stats['iter_count']} IPOPT iterations)")
+      f"({bound.stats['iterations']} IPOPT iterations, {bound.stats['status']})")
 for law in rrr.CONTROLLERS:
     mm = rrr.simulate("2", law).metrics()["rms_platform_error_mm"]
     print(f"{law:8s} {mm:7.3f} mm = {mm / best:5.2f} x the bound")
@@ -40,7 +40,8 @@ replay = bound.playback()
 print(f"playback through simulate: {replay.metrics()['rms_platform_error_mm']:.3f} mm")
 
 fig, ax = plt.subplots(figsize=(6, 3.5))
-ax.plot(bound.t, bound.voltage)
+ax.step(bound.t[:-1], bound.voltage, where="post", label=["motor 1", "motor 2", "motor 3"])
+ax.legend()
 ax.set(xlabel="t [s]", ylabel="voltage [V]", title="The optimal voltages, case 2")
 
 # %%
@@ -51,10 +52,10 @@ ax.set(xlabel="t [s]", ylabel="voltage [V]", title="The optimal voltages, case 2
 # free-final-time transcription. The decoupled model has no link inertia, so its times are
 # short; the multibody plant's (the README gives them) are the ones to read.
 
-fast = rrr.optimal.time_optimal(rrr.CircleTrajectory(), rrr.make_plant("decoupled"),
-                                n_intervals=60)
+fast = rrr.optimal.time_optimal(rrr.CircleTrajectory(), rrr.make_plant("decoupled"))
+at_bound = {k: f"{v:.0%} of the intervals" for k, v in fast.active.items() if v > 0}
 print(f"one revolution of the paper's circle: {1e3 * fast.duration_s:.2f} ms "
-      f"(the paper takes 6 s); limits at their bound: {fast.active}")
+      f"(the paper takes 6 s); at their bound: {at_bound}")
 
 # %%
 # Rest-to-rest motion clear of singularities
