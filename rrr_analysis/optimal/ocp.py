@@ -249,8 +249,6 @@ class OCPResult:
     name : str, optional
         The problem's name, the law's name in the playback (default ``'OPTIMAL'``, the
         tracking bound; ``'P2P-ENERGY'``, ``'P2P-TIME'``, ``'TIME-OPTIMAL'``).
-    _playback : SimulationResult or None, optional
-        The cache of :meth:`playback` (internal: leave it at the default None).
 
     Examples
     --------
@@ -278,7 +276,7 @@ class OCPResult:
     scenario: object
     plant: object
     name: str = "OPTIMAL"
-    _playback: object = field(default=None, repr=False)
+    _playback: object = field(default=None, init=False, repr=False)
 
     def playback(self):
         """Run the optimal voltages through :func:`rrr_analysis.simulate` open loop.

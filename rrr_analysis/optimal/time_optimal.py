@@ -66,8 +66,6 @@ class TimeOptimalResult(OCPResult):
     name : str, optional
         ``'TIME-OPTIMAL'`` as :func:`time_optimal` returns it (the field's default is
         ``'OPTIMAL'``).
-    _playback : SimulationResult or None, optional
-        The cache of :meth:`playback` (internal: leave it at the default None).
     progress : numpy.ndarray, optional
         The path progress s at the samples, shape (n + 1,) [-], non-decreasing from 0 to
         1 (the pose at sample k is ``path(s_k)``).  Default None.
