@@ -49,6 +49,8 @@ __all__ = ["CONTROLLERS", "Controller", "make_controller", "SMCSettings", "PIDNN
            "PaperLaw", "SymbolicLaw", "LAWS", "make_law", "register_law", "OpenLoopLaw",
            "LQRLaw", "ScheduledLQRLaw", "MPCLaw", "NMPCLaw"]
 
+#: names of the paper's three controllers (:class:`PaperLaw`, :func:`make_controller`):
+#: NONSYNC (SMC of eq. 12), SYNC1 (fuzzy PD + ANFIS), SYNC2 (SMC + PIDNNC, eqs. 13-34)
 CONTROLLERS = ("NONSYNC", "SYNC1", "SYNC2")
 
 SETTINGS_CLASSES = {"smc": SMCSettings, "pidnn": PIDNNSettings, "fuzzy": FuzzySettings,
@@ -57,13 +59,45 @@ SETTINGS_CLASSES = {"smc": SMCSettings, "pidnn": PIDNNSettings, "fuzzy": FuzzySe
 
 
 def default_settings(overrides: dict | None = None) -> dict:
-    """Every controller setting with its default (and ``overrides`` merged in), as a nested
-    dict: what a run actually used.
+    """Every controller setting with its default and ``overrides`` merged in, as a nested dict.
+
+    This is what a run actually used (the ``control`` table of a result's settings): one
+    dict per settings group (``smc``, ``pidnn``, ``fuzzy``, ``anfis``, ``lqr``, ``mpc``,
+    ``nmpc``; fields as in :class:`~rrr_analysis.controllers.smc.SMCSettings`,
+    :class:`LQRSettings`, ...) and the amplifier limit ``v_max_V`` [V].  Each overridden
+    group is checked by its settings class.
+
+    Parameters
+    ----------
+    overrides : dict or None, optional
+        Group name -> dict of the settings to change, and/or ``"v_max_V"`` -> a number
+        (not checked here: :meth:`ControlSettings.from_dict` checks it).  Default None:
+        the paper's defaults.
+
+    Returns
+    -------
+    dict
+        Group name -> {setting: value}, plus ``"v_max_V"`` [V]; a fresh copy (editing it
+        changes no default).
 
     Raises
     ------
     ValueError
-        For an unknown group or setting, or a value its settings class rejects.
+        For an unknown group or setting, a group that is not a dict, or a value its
+        settings class rejects.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> s = rrr.default_settings({"smc": {"K": 20.0}})
+    >>> s["smc"]
+    {'K': 20.0, 'C': 2.0, 'didt': 'neglect', 'switching_gain': 0.0, 'boundary_layer': 0.05}
+    >>> s["v_max_V"], s["pidnn"]["learning"]
+    (24.0, True)
+    >>> rrr.default_settings({"smc": {"Q": 1.0}})
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown smc setting(s) ['Q'] (known: C, K, boundary_layer, didt, switching_gain)
     """
     out = {name: dict(values) for name, values in _defaults().items()}
     out["v_max_V"] = 24.0
@@ -160,14 +194,60 @@ def _build(kind, overrides):
 
 def make_controller(name, motor: Motor, dt_s: float, settings: dict | None = None,
                     gear_ratio: float = 1.0):
-    """Build ``NONSYNC``, ``SYNC1`` or ``SYNC2`` for the nominal ``motor``.
+    """Build ``NONSYNC``, ``SYNC1`` or ``SYNC2`` for the nominal ``motor``, to step by hand.
 
-    References and measurements are at the motor shaft; with a gear ratio N the fuzzy and
-    synchronization laws read joint errors (shaft errors / N) and their voltages are scaled
-    by N, so their settings mean the same on every plant.
+    The paper's controllers one control period at a time, without the engine (the form
+    :class:`PaperLaw` is built on).  References and measurements are at the motor shaft;
+    with a gear ratio N the fuzzy and synchronization laws read joint errors (shaft errors
+    / N) and their voltages are scaled by N, so their settings mean the same on every
+    plant.  The returned controller's ``step(theta_r, dtheta_r, ddtheta_r, theta, omega,
+    current)`` takes six arrays of shape (3,) (reference angle [rad], rate [rad/s] and
+    acceleration [rad/s^2]; measured angle [rad], rate [rad/s], current [A]) and returns
+    the saturated voltages (3,) [V] and a dict of parts (``v_track_V``, ``surface`` (the
+    SMC's sigma of eq. 7 [rad/s]), ``saturated``, and with a sync law ``v_sync_V`` and its
+    ``record``).  It keeps the sync law's state between calls; ``reset()`` clears it.
 
-    ``settings`` is a nested dict overriding :func:`default_settings`, e.g.
-    ``{"smc": {"K": 20.0}, "pidnn": {"eps_max": 0.1}, "v_max_V": 12.0}``.
+    Parameters
+    ----------
+    name : {"NONSYNC", "SYNC1", "SYNC2"}
+        Which controller (:data:`CONTROLLERS`).
+    motor : Motor
+        The nominal motor the law is designed on (e.g. ``RobotParams().motor``).
+    dt_s : float
+        Control period [s] (the SMC's di/dt backward difference uses it).
+    settings : dict or None, optional
+        Nested overrides of :func:`default_settings`, e.g. ``{"smc": {"K": 20.0},
+        "pidnn": {"eps_max": 0.1}, "v_max_V": 12.0}``.  Default None: the paper's values,
+        24 V limit.
+    gear_ratio : float, optional
+        Motor shaft angle per joint angle, N [-].  Default 1.0 (the decoupled plant).
+
+    Returns
+    -------
+    Controller
+        The tracking law (SMC or fuzzy PD), the optional synchronization law (PIDNNC or
+        ANFIS) and the saturation at +/- ``v_max_V``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name or settings group, a non-positive ``dt_s`` or ``v_max_V``, or
+        a setting its settings class rejects.
+
+    Examples
+    --------
+    One period of NONSYNC with a 0.1 rad error on the first motor, at rest:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> motor = rrr.RobotParams().motor
+    >>> ctrl = rrr.make_controller("NONSYNC", motor, dt_s=0.01)
+    >>> z = np.zeros(3)
+    >>> v, parts = ctrl.step(np.array([0.1, 0.0, 0.0]), z, z, z, z, z)
+    >>> print(np.round(v * 1e3, 4))  # mV
+    [0.2804 0.     0.    ]
+    >>> parts["surface"]  # sigma = e' + C e, rad/s
+    array([0.2, 0. , 0. ])
     """
     if name not in CONTROLLERS:
         raise ValueError(f"controller {name!r}: unknown (choose from {', '.join(CONTROLLERS)})")
@@ -193,8 +273,41 @@ def make_controller(name, motor: Motor, dt_s: float, settings: dict | None = Non
 
 @dataclass(frozen=True)
 class ControlSettings:
-    """Every controller setting of a scenario: the amplifier's limit and one settings object
-    per law component (the defaults are the paper's; see ``rrr-report --list-settings``)."""
+    """Every controller setting of a scenario: the amplifier's limit and one object per law part.
+
+    The defaults are the paper's (see ``rrr-report --list-settings``).  Frozen: change a
+    copy with :func:`dataclasses.replace`, or build one from overrides with
+    :meth:`from_dict`.  A scenario's ``control`` table is one of these; every registered
+    law factory takes one (:func:`make_law`).
+
+    Parameters
+    ----------
+    v_max_V : float, optional
+        The amplifier's limit [V]: voltages saturate at +/- this.  Default 24.0.
+    smc : SMCSettings, optional
+        The sliding-mode tracking law of eq. (12) (NONSYNC, SYNC2).
+    pidnn : PIDNNSettings, optional
+        The PIDNN synchronization controller of eqs. (13)-(34) (SYNC2).
+    fuzzy : FuzzySettings, optional
+        The fuzzy PD tracking law (SYNC1).
+    anfis : ANFISSettings, optional
+        The ANFIS synchronization law (SYNC1).
+    lqr : LQRSettings, optional
+        The quadratic cost of LQR, SYNC-LQR, MPC and SYNC-MPC.
+    mpc : MPCSettings, optional
+        The linear MPC (MPC, SYNC-MPC).
+    nmpc : NMPCSettings, optional
+        The nonlinear MPC (NMPC).
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> s = rrr.ControlSettings.from_dict({"smc": {"K": 20.0}, "v_max_V": 12})
+    >>> s.smc.K, s.smc.C, s.v_max_V
+    (20.0, 2.0, 12.0)
+    >>> rrr.ControlSettings.from_dict(s.to_dict()) == s
+    True
+    """
 
     v_max_V: float = 24.0
     smc: SMCSettings = field(default_factory=SMCSettings)
@@ -206,7 +319,14 @@ class ControlSettings:
     nmpc: NMPCSettings = field(default_factory=NMPCSettings)
 
     def to_dict(self) -> dict:
-        """Every setting as a nested dict (the form of :func:`default_settings`)."""
+        """Every setting as a nested dict (the form of :func:`default_settings`).
+
+        Returns
+        -------
+        dict
+            ``"v_max_V"`` [V] and one {setting: value} dict per group; :meth:`from_dict`
+            of it gives back an equal object.
+        """
         out = {name: _fields(getattr(self, name)) for name in SETTINGS_CLASSES}
         return {"v_max_V": self.v_max_V, **out}
 
@@ -214,10 +334,23 @@ class ControlSettings:
     def from_dict(cls, data: dict | None) -> ControlSettings:
         """From a nested dict of overrides of the defaults (checked by the settings classes).
 
+        Parameters
+        ----------
+        data : dict or None
+            Group name -> {setting: value}, and/or ``"v_max_V"`` [V] (the form of
+            :func:`default_settings`; missing entries keep their defaults).  None: all
+            defaults.
+
+        Returns
+        -------
+        ControlSettings
+            The defaults with ``data`` applied.
+
         Raises
         ------
         ValueError
-            For an unknown group or setting, or a value its settings class rejects.
+            For an unknown group or setting, a value its settings class rejects, or a
+            ``v_max_V`` that is not a positive number.
         """
         full = default_settings(data)
         v_max = full["v_max_V"]
@@ -236,7 +369,48 @@ class PaperLaw:
     tracking law runs every law period (multirate, ``smc_substeps`` > 1).  Records per
     control period: ``v_track_V``, ``v_sync_V``, ``saturated``, and the synchronization
     law's internals (for SYNC2 the PIDNNC's eta, p, q, S, V2, ... and the realized
-    dV2 = V2(t+1) - V2(t); for SYNC1 the ANFIS's eps and u_sync_V).
+    dV2 = V2(t+1) - V2(t); for SYNC1 the ANFIS's eps and u_sync_V).  With
+    ``engine="auto"`` :func:`rrr_analysis.simulate` runs it as one compiled loop
+    (:meth:`symbolic`), bitwise equal to the step-by-step run.
+
+    Parameters
+    ----------
+    name : {"NONSYNC", "SYNC1", "SYNC2"}
+        Which of the paper's controllers (:data:`CONTROLLERS`).
+    settings : ControlSettings or None, optional
+        Its settings (the amplifier limit comes from the run's context instead).  Default
+        None: the paper's values.
+
+    Attributes
+    ----------
+    preview : int
+        0: the law reads no reference samples ahead.
+    name : str
+        The controller's name.
+    settings : ControlSettings
+        The settings it is built with at every :meth:`reset`.
+    controller : Controller or None
+        The controller of the current run (:func:`make_controller`), None before the first
+        :meth:`reset`.
+
+    Raises
+    ------
+    ValueError
+        For a name not in :data:`CONTROLLERS`.
+
+    Examples
+    --------
+    SYNC2 on case 1 for 0.5 s, and the guards of its learning rate that fired:
+
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.PaperLaw("SYNC2")
+    >>> result = rrr.simulate(1, law, duration_s=0.5)
+    >>> print(f"{result.metrics()['final_platform_error_mm']:.2f} mm")
+    21.24 mm
+    >>> result.internals["eta"].shape  # (control periods, actuators)
+    (50, 3)
+    >>> sorted(law.guard_hits)
+    ['du_small', 'eta_clipped', 'q_small', 'w_small']
     """
 
     preview = 0
@@ -254,6 +428,14 @@ class PaperLaw:
         return f"PaperLaw({self.name!r})"
 
     def reset(self, context: LawContext):
+        """Build a fresh controller for the run (all learning state cleared).
+
+        Parameters
+        ----------
+        context : LawContext
+            The run: nominal motor, law period ``dt_s`` [s], amplifier limit ``v_max_V``
+            [V], gear ratio and ``substeps``.
+        """
         overrides = {**self.settings.to_dict(), "v_max_V": context.v_max_V}
         self.controller = make_controller(self.name, context.motor, context.dt_s, overrides,
                                           gear_ratio=context.gear_ratio)
@@ -263,11 +445,39 @@ class PaperLaw:
 
     @property
     def guard_hits(self) -> dict:
+        """How often each guard of the synchronization law's learning rate fired in the run.
+
+        For SYNC2 the PIDNNC's counts (``w_small``: a weight replaced by +/- w_min,
+        ``q_small``, ``du_small``, ``eta_clipped``; per step and actuator), from the
+        compiled loop or the Python steps alike; empty for NONSYNC, SYNC1 and before a run.
+        """
         if self._compiled_guard_hits is not None:
             return dict(self._compiled_guard_hits)
         return self.controller.guard_hits if self.controller is not None else {}
 
     def step(self, k, t, reference, measurement):
+        """One law period: the sync voltage is updated every control period, then held.
+
+        Parameters
+        ----------
+        k : int
+            Index of the law period (the sync law runs when ``k % substeps == 0``).
+        t : float
+            Time of the step [s] (not used: the laws are time-invariant).
+        reference : Reference
+            The reference at this step (``theta_m`` [rad], ``dtheta_m`` [rad/s],
+            ``ddtheta_m`` [rad/s^2] are read).
+        measurement : Measurement
+            The measured ``theta_m`` [rad], ``omega_m`` [rad/s] and ``current`` [A].
+
+        Returns
+        -------
+        voltage : numpy.ndarray
+            Saturated motor voltages, shape (3,) [V].
+        record : dict
+            ``v_track_V``, ``saturated`` and, with a sync law, ``v_sync_V`` and its
+            internals (the PIDNNC's packed row ``pidnn_row``, unpacked by :meth:`finish`).
+        """
         ctrl = self.controller
         if k % self._substeps == 0:  # the sync law once per control period, then held
             self._sync = ctrl.sync_voltage(reference.theta_m, measurement.theta_m)
@@ -286,11 +496,23 @@ class PaperLaw:
     def symbolic(self, context: LawContext):
         """The law as one CasADi step for the engine's compiled loop, or None.
 
-        NONSYNC and SYNC2 (every SMC and PIDNNC setting; see :mod:`.symbolic`): the same
-        arithmetic in the same order as the Python law, so the compiled loop gives the
-        Python steps' results.  SYNC1 (every fuzzy and ANFIS setting; see
-        :mod:`.symbolic_anfis`) likewise, numpy's summation order and numpy's exp included.
-        Multirate runs: None (step by step).
+        NONSYNC and SYNC2 (every SMC and PIDNNC setting; see
+        :mod:`rrr_analysis.controllers.symbolic`): the same arithmetic in the same order as
+        the Python law, so the compiled loop gives the Python steps' results.  SYNC1
+        (every fuzzy and ANFIS setting; see :mod:`rrr_analysis.controllers.symbolic_anfis`)
+        likewise, numpy's summation order and numpy's exp included.
+
+        Parameters
+        ----------
+        context : LawContext
+            The run (nominal motor, ``dt_s`` [s], ``v_max_V`` [V], gear ratio,
+            ``substeps``).
+
+        Returns
+        -------
+        SymbolicLaw or None
+            The step's builder, structure key, initial state, constants and record
+            layout; None for a multirate run (``substeps`` > 1, run step by step).
         """
         from . import symbolic
 
@@ -331,8 +553,23 @@ class PaperLaw:
                            records=sa.SYNC1_RECORDS)
 
     def finish(self, internals: dict) -> dict:
-        """The collected records, with the PIDNNC's rows unpacked into named arrays (and
-        the guard counts of a compiled run summed into :attr:`guard_hits`)."""
+        """The collected records, with the PIDNNC's rows unpacked into named arrays.
+
+        Called by the engine once after the run; the guard counts of a compiled run are
+        summed into :attr:`guard_hits` (and removed from the records), and SYNC1's
+        compiled ``eps`` is reshaped to (steps, 3, 2).
+
+        Parameters
+        ----------
+        internals : dict
+            Record name -> array stacked over the control periods (edited in place).
+
+        Returns
+        -------
+        dict
+            ``internals``, for SYNC2 with the PIDNNC's named arrays (``eta``, ``S``,
+            ``V2``, ...) and ``realized_dV2`` = diff of ``V2``, shape (steps - 1, 3).
+        """
         counts = {key[6:]: int(round(internals.pop(key).sum())) for key in list(internals)
                   if key.startswith("guard_")}
         if counts:
@@ -384,10 +621,49 @@ def _register_tuned():
 def register_law(name: str, factory, *, replace: bool = False):
     """Register ``factory(settings: ControlSettings) -> ControlLaw`` under ``name``.
 
+    A registered name works wherever a controller is named: :func:`make_law`,
+    :func:`rrr_analysis.simulate`, scenarios, studies and the command line's
+    ``--controllers`` (in this process).
+
+    Parameters
+    ----------
+    name : str
+        The law's name: non-empty, without commas, whitespace or ``=``.
+    factory : callable
+        ``factory(settings)`` -> a new :class:`ControlLaw`, given the scenario's
+        :class:`ControlSettings` (a class whose constructor takes the settings works).
+    replace : bool, optional
+        Replace a law registered under ``name`` already.  Default False.
+
     Raises
     ------
     ValueError
-        When ``name`` is taken (pass ``replace=True`` to replace it) or empty.
+        When ``name`` is taken (pass ``replace=True`` to replace it), empty or contains a
+        comma, whitespace or ``=``, or ``factory`` is not callable.
+
+    Examples
+    --------
+    A law that holds the motors at zero volts, by name:
+
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> class ZeroLaw:
+    ...     preview = 0
+    ...     def __init__(self, settings):
+    ...         self.settings = settings
+    ...     def reset(self, context):
+    ...         pass
+    ...     def step(self, k, t, reference, measurement):
+    ...         return np.zeros(3), None
+    >>> rrr.register_law("ZERO", ZeroLaw)
+    >>> result = rrr.simulate(1, "ZERO", duration_s=0.1)
+    >>> float(abs(result.voltage).max())
+    0.0
+    >>> rrr.register_law("ZERO", ZeroLaw)
+    Traceback (most recent call last):
+    ...
+    ValueError: law 'ZERO' is registered already (replace=True replaces it)
+    >>> del rrr.LAWS["ZERO"]  # unregister
     """
     if not isinstance(name, str) or not name or any(c in name for c in ", \t\n="):
         raise ValueError(f"law name {name!r}: must be a non-empty string without commas, "
@@ -400,13 +676,39 @@ def register_law(name: str, factory, *, replace: bool = False):
 
 
 def make_law(name: str, settings=None):
-    """The registered law ``name`` built with ``settings`` (a :class:`ControlSettings`, a
-    nested dict of overrides such as ``{"smc": {"K": 20.0}}``, or None for the defaults).
+    """The registered law ``name`` (:data:`LAWS`) built with ``settings``.
+
+    Parameters
+    ----------
+    name : str
+        A registered law: ``NONSYNC``, ``SYNC1``, ``SYNC2``, ``LQR``, ``SYNC-LQR``,
+        ``MPC``, ``SYNC-MPC``, ``NMPC``, the ``-TUNED`` variants, or one added by
+        :func:`register_law`.
+    settings : ControlSettings, dict or None, optional
+        A :class:`ControlSettings`, a nested dict of overrides of the defaults such as
+        ``{"smc": {"K": 20.0}}`` (:meth:`ControlSettings.from_dict`), or None (the
+        default) for the paper's values.
+
+    Returns
+    -------
+    ControlLaw
+        A new law object (one per run or per thread: laws keep state).
 
     Raises
     ------
     ConfigError
         For an unknown name or a bad setting.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("SYNC2", {"smc": {"K": 20.0}})
+    >>> law, law.settings.smc.K
+    (PaperLaw('SYNC2'), 20.0)
+    >>> rrr.make_law("PID")
+    Traceback (most recent call last):
+    ...
+    rrr_analysis.errors.ConfigError: controller 'PID': unknown (choose from ...)
     """
     from ..errors import ConfigError
 
