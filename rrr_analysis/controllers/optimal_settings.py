@@ -50,25 +50,35 @@ def _non_negative(cls, **values):
 class LQRSettings:
     """The quadratic cost of the LQR, SYNC-LQR, MPC and SYNC-MPC laws (per control period).
 
-    Attributes
+    The stage cost is the sum of each weight times its error squared, per actuator, at the
+    joints (so the weights mean the same on both plants).  Frozen; the group ``lqr`` of
+    :class:`ControlSettings` (``control.lqr`` of a scenario).
+
+    Parameters
     ----------
-    q_angle : float
-        Weight on the joint angle error squared, 1/rad^2.
-    q_rate : float
-        Weight on the joint rate error squared, 1/(rad/s)^2.
-    q_current : float
-        Weight on the motor current error squared, 1/A^2.
-    q_integral : float
-        Weight on the integral of the joint angle error squared, 1/(rad s)^2 (integral
-        action: 0 leaves a disturbance's steady error).
-    r_voltage : float
-        Weight on the voltage (about its feedforward) squared, 1/V^2.
-    sync_weight : float
-        Weight on each pairwise synchronization error (e_i - e_j)^2 at the joints, 1/rad^2
-        (SYNC-LQR and SYNC-MPC only; at 0 they are LQR and MPC).
-    anti_windup : bool
+    q_angle : float, optional
+        Weight on the joint angle error squared [1/rad^2], > 0.  Default 1e6.
+    q_rate : float, optional
+        Weight on the joint rate error squared [1/(rad/s)^2], >= 0.  Default 1.0.
+    q_current : float, optional
+        Weight on the motor current error squared [1/A^2], >= 0.  Default 0.0.
+    q_integral : float, optional
+        Weight on the integral of the joint angle error squared [1/(rad s)^2], >= 0
+        (integral action: 0 leaves a disturbance's steady error).  Default 1e8.
+    r_voltage : float, optional
+        Weight on the voltage (about its feedforward) squared [1/V^2], > 0.  Default 1e-2.
+    sync_weight : float, optional
+        Weight on each pairwise synchronization error (e_i - e_j)^2 at the joints
+        [1/rad^2], >= 0 (SYNC-LQR and SYNC-MPC only; at 0 they are LQR and MPC).  Default
+        1e6.
+    anti_windup : bool, optional
         Stop integrating an actuator's error while its voltage is saturated in the
-        direction the integral pushes.
+        direction the integral pushes.  Default True.
+
+    Raises
+    ------
+    ValueError
+        For a negative weight, or a ``q_angle`` or ``r_voltage`` that is not positive.
 
     Notes
     -----
@@ -89,6 +99,23 @@ class LQRSettings:
     angles only it slows the integral of the differential modes: 1e7 leaves a 0.1 mm tail
     after the offset, 1e6 one of 0.01 mm.  With softer loops (q_angle 1e4,
     q_integral 1e2) sync_weight 1e7 halves the sync error under case 2's disturbance.
+
+    Examples
+    --------
+    An LQR with a slower integral (time constant about sqrt(1e6 / 1e6) = 1 s), through
+    :func:`rrr_analysis.make_law`, on case 1 for 0.3 s:
+
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("LQR", {"lqr": {"q_integral": 1e6}})
+    >>> law.settings.lqr.q_integral, law.settings.lqr.q_angle
+    (1000000.0, 1000000.0)
+    >>> result = rrr.simulate(1, law, duration_s=0.3)
+    >>> print(f"{result.metrics()['rms_platform_error_mm']:.2f} mm")
+    5.40 mm
+    >>> rrr.LQRSettings(q_angle=0.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: LQR q_angle = 0.0: must be positive
     """
 
     q_angle: float = 1e6
@@ -109,26 +136,40 @@ class LQRSettings:
 class MPCSettings:
     """The linear MPC (MPC, SYNC-MPC) on the ZOH motor model.
 
-    Attributes
+    The cost is :class:`LQRSettings`' (group ``lqr``); these are the horizon, the
+    constraints and the QP.  Frozen; the group ``mpc`` of :class:`ControlSettings`.
+
+    Parameters
     ----------
-    horizon : int
-        Prediction horizon, control periods.
-    solver : str
-        QP solver of CasADi's conic interface (one of :data:`QP_SOLVERS`).
-    terminal : {'riccati', 'none'}
+    horizon : int, optional
+        Prediction horizon, in control periods (>= 1).  Default 20 (0.2 s at 10 ms).
+    solver : str, optional
+        QP solver of CasADi's conic interface (one of
+        :data:`~rrr_analysis.controllers.optimal_settings.QP_SOLVERS`).  Default
+        ``'daqp'``.
+    terminal : {'riccati', 'none'}, optional
         Terminal cost: the LQR's Riccati solution (the MPC equals the LQR where no
-        constraint is active), or none.
-    current_limit : bool
-        Constrain the predicted motor currents to +/- the motor's ``i_max_A``.
-    max_iter : int
-        Iteration limit of the QP solver.
-    condensed : bool
+        constraint is active), or none.  Default ``'riccati'``.
+    current_limit : bool, optional
+        Constrain the predicted motor currents to +/- the motor's ``i_max_A``.  Default
+        True.
+    max_iter : int, optional
+        Iteration limit of the QP solver (>= 1).  Default 200.
+    condensed : bool, optional
         Build the QP in the inputs alone (3 x horizon variables, dense) rather than in
-        states and inputs with the dynamics as equality rows (sparse).
-    model_defect : bool
+        states and inputs with the dynamics as equality rows (sparse).  Default True.
+    model_defect : bool, optional
         Predict the reference's defect d = x_r[k+1] - Ad x_r[k] - Bd V_ff[k] from the
         preview (the MPC then predicts the reference's actual motion); False assumes the
-        reference is one the model follows exactly (the LQR's assumption).
+        reference is one the model follows exactly (the LQR's assumption).  Default True.
+
+    Raises
+    ------
+    ValueError
+        For a horizon or ``max_iter`` that is not a whole number >= 1, an unknown solver
+        or terminal cost, a flag that is not a bool, or a solver that cannot take the
+        chosen QP form (hpipm needs ``condensed=False``; daqp, qpOASES and qrqp need
+        ``condensed=True``).
 
     Notes
     -----
@@ -141,6 +182,20 @@ class MPCSettings:
     0.73-0.93 ms with a 30 ms tail and 2-50 failed solves, OSQP 1-2.4 ms and failing in
     case 3, daqp fails every solve.  daqp, qpOASES and qrqp are exact active-set solvers:
     with no active constraint they give the LQR's voltage to 1e-13.
+
+    Examples
+    --------
+    SYNC-MPC with a 10-period (0.1 s) horizon on case 1 for 0.3 s:
+
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("SYNC-MPC", {"mpc": {"horizon": 10}})
+    >>> result = rrr.simulate(1, law, duration_s=0.3)
+    >>> print(f"{result.metrics()['rms_platform_error_mm']:.2f} mm")
+    5.46 mm
+    >>> rrr.MPCSettings(solver="hpipm")
+    Traceback (most recent call last):
+    ...
+    ValueError: MPC solver = 'hpipm' with condensed = true: hpipm takes the sparse QP ...
     """
 
     horizon: int = 20
@@ -172,31 +227,35 @@ class MPCSettings:
 
 @dataclass(frozen=True)
 class NMPCSettings:
-    """The nonlinear MPC (NMPC) on the law's nominal plant (see
-    :mod:`rrr_analysis.controllers.nmpc`).
+    """The nonlinear MPC (NMPC) on the law's nominal plant.
 
-    Attributes
+    See :mod:`rrr_analysis.controllers.nmpc`; the cost is :class:`LQRSettings`' (group
+    ``lqr``).  Frozen; the group ``nmpc`` of :class:`ControlSettings`.
+
+    Parameters
     ----------
-    horizon : int
-        Prediction horizon, control periods.  5 (50 ms at the paper's 10 ms): on case 3
-        10 tracks no better (the same RMS platform error to 4 digits over 6 s, voltages
-        within 2 mV) at over twice the time per step (median 8-11 ms, over the budget).
-    solver : str
+    horizon : int, optional
+        Prediction horizon, in control periods (>= 1).  Default 5 (50 ms at the paper's
+        10 ms): on case 3 10 tracks no better (the same RMS platform error to 4 digits
+        over 6 s, voltages within 2 mV) at over twice the time per step (median 8-11 ms,
+        over the budget).
+    solver : str, optional
         NLP solver of the full solve (``rti`` false; one of :data:`NLP_SOLVERS`: IPOPT,
         fatrop on the decoupled plant only, or CasADi's sqpmethod).  The real-time
         iteration is an SQP iteration of the law's own and needs ``'sqpmethod'``.
-    rti : bool
+        Default ``'sqpmethod'``.
+    rti : bool, optional
         Real-time iteration: one Gauss-Newton SQP iteration per sample (one QP),
         warm-started from the shifted previous plan (False: the NLP solved to convergence
-        by ``solver`` every sample).
-    max_iter : int
-        Iteration limit of the NLP solver when ``rti`` is false (50: IPOPT needs some 25
-        iterations in the first samples of case 3, where the voltages saturate).
-    qp_solver : str
+        by ``solver`` every sample).  Default True.
+    max_iter : int, optional
+        Iteration limit of the NLP solver when ``rti`` is false (default 50: IPOPT needs
+        some 25 iterations in the first samples of case 3, where the voltages saturate).
+    qp_solver : str, optional
         The QP solver of the real-time iteration's condensed, dense QP (CasADi's conic
         interface; one of :attr:`QP_SOLVERS`), and of the full solve's sqpmethod where it
-        is a sparse one (``qrqp``, ``osqp``; else ``qrqp``).
-    model_substeps : int or None
+        is a sparse one (``qrqp``, ``osqp``; else ``qrqp``).  Default ``'daqp'``.
+    model_substeps : int or None, optional
         RK4 substeps per period of the multibody prediction model (None: the simulator's
         own, 20 at 10 ms, so the prediction is the simulator's arithmetic).  Fewer is
         faster (the step's Jacobian costs about 0.04 ms a substep) and less accurate:
@@ -205,7 +264,32 @@ class NMPCSettings:
         14, where the electrical mode (|lambda h| = 2.6) is barely resolved; below 14
         at 10 ms RK4 is unstable.  The law refuses a count with h Ra/La at or above
         RK4's real stability limit 2.785 (15 at 10 ms).  The decoupled plant's ZOH is exact
-        and ignores it.
+        and ignores it.  Default None.
+
+    Attributes
+    ----------
+    QP_SOLVERS : tuple of str
+        The QP solvers ``qp_solver`` may name (a class attribute, not a setting).
+
+    Raises
+    ------
+    ValueError
+        For a horizon or ``max_iter`` that is not a whole number >= 1, an unknown solver
+        or QP solver, or a ``model_substeps`` that is neither None nor a whole number
+        >= 1.
+
+    Examples
+    --------
+    The real-time-iteration NMPC with a 3-period horizon on case 1 (decoupled plant,
+    exact ZOH model) for 0.3 s:
+
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("NMPC", {"nmpc": {"horizon": 3}})
+    >>> law.settings.nmpc.rti, law.settings.nmpc.qp_solver
+    (True, 'daqp')
+    >>> result = rrr.simulate(1, law, duration_s=0.3)
+    >>> print(f"{result.metrics()['rms_platform_error_mm']:.2f} mm")
+    5.39 mm
     """
 
     #: the QP solvers of ``qp_solver`` (a class attribute, not a setting)
