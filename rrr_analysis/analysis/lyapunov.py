@@ -195,23 +195,70 @@ class LyapunovReport:
 
 def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, baselines=True,
                    **overrides):
-    """Run ``case`` and check the learning-rate condition per step and actuator.
+    """Run ``case`` and check the learning-rate condition of eq. (34) per step and actuator.
 
-    With ``baselines`` the same case also runs as NONSYNC and as SYNC2 with
-    ``learning = False`` (:data:`BASELINES`), with the same ``overrides``.
+    Simulates SYNC2 and hands the run to :func:`lyapunov_report`: the predicted dV2 of
+    eq. (25) with eq. (34) (an identity, see the module docstring), the realized
+    dV2(k) = V2(k+2) - V2(k+1) of eq. (24) from the tracking errors, and where eta lies in
+    the interval [0, 2 eta*] that makes the predicted dV2 non-positive.  With
+    ``baselines`` the same case also runs as NONSYNC and as SYNC2 with ``learning =
+    False`` (:data:`BASELINES`), with the same ``overrides``: only a difference from those
+    says anything about eq. (34).  Three runs: the compiled engine (the default) compiles
+    each of their three loops on first use, about a second each, and then takes
+    milliseconds; step by step (``engine="python"``) the three 6 s cases take some 0.15 s.
+
+    Parameters
+    ----------
+    case : Scenario, str or int
+        The scenario, or the key of one of the paper's cases
+        (:func:`rrr_analysis.get_scenario`).
+    controller : str, optional
+        Must be ``"SYNC2"`` (the default), the only controller with a PIDNNC.
+    params : RobotParams or None, optional
+        The nominal robot (the ``plant`` of :func:`rrr_analysis.simulate`).  Default None:
+        the paper's.
+    transient_s : float, optional
+        Steps with t_k >= this count as after the transient [s], >= 0.  Default 1.0.
+    baselines : bool, optional
+        Also run the baselines of :data:`BASELINES`.  Default True.
+    **overrides
+        Passed to every run's :func:`rrr_analysis.simulate`: scenario settings
+        (``duration_s=0.5``, dotted paths as a dict, ``**{"control.pidnn.eps_max":
+        0.1}``) and its keywords (``engine="python"``).
 
     Returns
     -------
     report : LyapunovReport
+        The fractions of steps and actuators at which each condition holds, for the run
+        and the baselines (:meth:`LyapunovReport.verdict` words them).
     result : SimulationResult
-        The SYNC2 run, with ``internals['eta_interval']`` (steps, 3, 2) added.
+        The SYNC2 run, with ``internals['eta_interval']``, shape (steps, 3, 2), the bounds
+        [lo, hi] of the eta that make the predicted dV2 <= 0, added.
 
     Raises
     ------
     ValueError
-        If ``controller`` has no PIDNNC (only SYNC2 has), or for bad case settings.
+        If ``controller`` has no PIDNNC (only SYNC2 has), or ``transient_s`` < 0.
+    ConfigError
+        For an unknown case or a bad setting.
     SimulationDivergedError
         When a run (SYNC2 or a baseline) diverges.
+
+    Examples
+    --------
+    Case 1 cut to 0.5 s (50 steps) and run step by step (no compiling for three short
+    runs), the transient taken as the first 0.2 s:
+
+    >>> import rrr_analysis as rrr
+    >>> report, result = rrr.lyapunov_check(1, transient_s=0.2, duration_s=0.5,
+    ...                                     engine="python")
+    >>> report.ok, report.steps, result.internals["eta_interval"].shape
+    (True, 50, (50, 3, 2))
+    >>> print(f"{report.realized_nonpositive_fraction_after_transient:.3f}")
+    0.989
+    >>> {name: round(b["realized_nonpositive_fraction_after_transient"], 3)
+    ...  for name, b in report.baselines.items()}
+    {'NONSYNC': 0.989, 'SYNC2_no_learning': 1.0}
     """
     if controller != "SYNC2":
         raise ValueError(f"controller {controller!r}: the Lyapunov learning rate belongs to "
@@ -228,9 +275,50 @@ def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, basel
 
 def lyapunov_report(result: SimulationResult, transient_s=1.0, baselines=None) \
         -> LyapunovReport:
-    """The check of :func:`lyapunov_check` on an existing SYNC2 run (adds
-    ``internals['eta_interval']``); ``baselines`` maps names (see :data:`BASELINES`) to runs
-    of the same case."""
+    """The check of :func:`lyapunov_check` on an existing SYNC2 run, without running anything.
+
+    Reads the PIDNNC's records (``eps``, ``S``, ``q``, ``eta``, ``pred_dV2``, ``V2``, and
+    the guard records where present) and the run's joint tracking errors; see the module
+    docstring for the predicted and realized checks and their timing.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A SYNC2 run (its ``internals`` gain ``eta_interval``, shape (steps, 3, 2): the
+        bounds [lo, hi] of the eta that make the predicted dV2 of eq. (25) <= 0).
+    transient_s : float, optional
+        Steps with t_k >= this count as after the transient [s], >= 0.  Default 1.0.
+    baselines : dict or None, optional
+        Name (see :data:`BASELINES`) -> a :class:`~rrr_analysis.SimulationResult` of the
+        same case with another controller, whose realized fractions are reported beside.
+        Default None: none.
+
+    Returns
+    -------
+    LyapunovReport
+        The fractions of steps and actuators at which each condition holds.
+
+    Raises
+    ------
+    ValueError
+        If ``result`` is not a SYNC2 run with the PIDNNC's records, or ``transient_s``
+        < 0.
+
+    Examples
+    --------
+    One SYNC2 run of case 1 cut to 0.5 s, and a NONSYNC baseline:
+
+    >>> import rrr_analysis as rrr
+    >>> run = rrr.simulate(1, "SYNC2", duration_s=0.5, engine="python")
+    >>> base = rrr.simulate(1, "NONSYNC", duration_s=0.5, engine="python")
+    >>> report = rrr.lyapunov_report(run, transient_s=0.2, baselines={"NONSYNC": base})
+    >>> report.predicted_nonpositive_fraction  # the identity of eq. (34)
+    1.0
+    >>> print(f"{report.realized_nonpositive_fraction:.3f}")
+    0.782
+    >>> print(report.verdict().splitlines()[2])
+      baseline NONSYNC (no sync law): 77.6% (98.9% after)
+    """
     if result.controller != "SYNC2" or "pred_dV2" not in result.internals:
         raise ValueError(f"run of {result.controller!r}: the Lyapunov check needs a SYNC2 run")
     if not transient_s >= 0:

@@ -543,7 +543,57 @@ def coupling_along_trajectory(params: RobotParams, n_points=12, freqs_hz=None):
 def full_analysis(params: RobotParams, settings=None, dt=PAPER_DT_S, tracking=True) -> dict:
     """Every SMC analysis of this module, as one JSON-ready dict.
 
-    ``tracking=False`` skips the closed-loop simulations of the dt sweep (the slow part).
+    The SMC of eq. (12) designed on ``params.motor``: its loop analysis (poles against the
+    design -C, -K; classical and disk margins; step responses), the sample-time sweep,
+    the motor-parameter mismatch sweep and the multibody plant's cross-coupling along the
+    paper's circle.  Takes seconds (the mismatch sweep's 4 x 41 loops and bisections, 12
+    linearizations of the multibody plant, and with ``tracking`` five 6 s simulations of
+    case 1 at dt down to 0.1 ms).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot: its motor is both the design and the true motor of the loop analyses.
+    settings : SMCSettings or None, optional
+        The SMC's settings (gains K, C [1/s], di/dt handling).  Default None: the paper's.
+    dt : float, optional
+        Sample time of the sampled loop and the mismatch sweep [s].  Default the paper's
+        0.01.
+    tracking : bool, optional
+        Simulate case 1 with NONSYNC at five sample times for the dt sweep's ``tracking``
+        table (the slow part; it runs the paper's robot, not ``params``).  Default True;
+        False leaves the table empty.
+
+    Returns
+    -------
+    dict
+        ``loop``: :func:`loop_analysis` at ``dt``; ``dt_sweep``: :func:`dt_sweep` (poles
+        against dt from 0.1 to 10 ms, where the design intent is lost, and the tracking
+        table, RMS and final platform error in mm); ``mismatch``: :func:`mismatch_sweep`
+        (stability limits in the true/nominal factor of J, Kt, Ra, Kb); ``coupling``:
+        :func:`coupling_along_trajectory` (largest off-diagonal |G_ij| / |G_ii| [-] per
+        frequency [Hz]).  Poles are [Re, Im] pairs in 1/s.
+
+    Examples
+    --------
+    The whole analysis takes seconds, so it is not run here:
+
+    >>> import rrr_analysis as rrr
+    >>> out = rrr.full_analysis(rrr.RobotParams(), tracking=False)  # doctest: +SKIP
+    >>> sorted(out)  # doctest: +SKIP
+    ['coupling', 'dt_sweep', 'loop', 'mismatch']
+
+    Its ``loop`` part alone is fast: at the paper's 10 ms the sampled loop's slow poles
+    (s-equivalents ln(z)/dt) are far from the design's -C = -2 and -K = -10 per second:
+
+    >>> import numpy as np
+    >>> from rrr_analysis.analysis import loop_analysis, smc_loop
+    >>> loop = loop_analysis(smc_loop(rrr.RobotParams().motor), dt=0.01)
+    >>> loop["design_poles_per_s"]
+    [-2.0, -10.0]
+    >>> print(np.round(loop["sampled_poles_s_equivalent_per_s"][:2], 3))
+    [[-0.894  1.479]
+     [-0.894 -1.479]]
     """
     loop = smc_loop(params.motor, settings=settings)
     sims = None if tracking else ()
