@@ -400,11 +400,13 @@ class PaperLaw:
 
     Examples
     --------
-    SYNC2 on case 1 for 0.5 s, and the guards of its learning rate that fired:
+    SYNC2 on case 1 for 0.5 s, and the guards of its learning rate that fired (step by
+    step here; the default ``engine="auto"`` first compiles the loop, about a second, and
+    gives bitwise the same result):
 
     >>> import rrr_analysis as rrr
     >>> law = rrr.PaperLaw("SYNC2")
-    >>> result = rrr.simulate(1, law, duration_s=0.5)
+    >>> result = rrr.simulate(1, law, duration_s=0.5, engine="python")
     >>> print(f"{result.metrics()['final_platform_error_mm']:.2f} mm")
     21.24 mm
     >>> result.internals["eta"].shape  # (control periods, actuators)

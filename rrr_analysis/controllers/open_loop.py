@@ -45,7 +45,7 @@ class OpenLoopLaw:
 
     >>> import numpy as np
     >>> import rrr_analysis as rrr
-    >>> closed = rrr.simulate(1, "SYNC2", duration_s=0.5)
+    >>> closed = rrr.simulate(1, "SYNC2", duration_s=0.5, engine="python")
     >>> law = rrr.OpenLoopLaw(closed.voltage)
     >>> replay = rrr.simulate(1, law, duration_s=0.5)
     >>> replay.controller, law.voltages.shape
