@@ -112,17 +112,71 @@ def _finite_or_none(o):
 
 @dataclass(frozen=True)
 class LyapunovReport:
-    """Summary of the check; ``ok`` when the predicted condition holds at every step
-    (an identity of eq. (34): a failure is a coding error).
+    """Summary of the Lyapunov learning-rate check of :func:`lyapunov_check`.
 
-    Fractions are over (step, actuator) pairs.  ``baselines`` maps a name of
-    :data:`BASELINES` to ``{"realized_nonpositive_fraction", "..._after_transient"}``
-    (empty without baseline runs).  ``guarded_fraction``: share of steps and actuators whose
-    eta is not eq. (34) of the network's own weights (a w_ij replaced by +/- w_min in S_j,
-    the q guard, or the eta_max clip); ``S_pinned_fraction``: share of the S_j with a
-    pinned weight; ``all_guarded_from_s``: the time from which every actuator's eta is
-    guarded to the end of the run (None: not at the end).  NaN values become None in
-    :meth:`to_dict`.
+    ``ok`` when the predicted condition holds at every step (an identity of eq. (34): a
+    failure is a coding error).  Fractions are over (step, actuator) pairs, in [0, 1].
+    NaN values become None in :meth:`to_dict`.
+
+    Parameters
+    ----------
+    case : str
+        The run's case.
+    controller : str
+        The run's controller (SYNC2).
+    steps : int
+        Control periods checked.
+    predicted_dV2_max : float
+        Largest predicted dV2 of eq. (25) with eq. (34) [rad^2] (V2 is in rad^2).
+    predicted_nonpositive_fraction : float
+        Share with the predicted dV2 <= rounding [-].
+    predicted_check : str
+        Why the predicted check is an identity (:data:`PREDICTED_IS_IDENTITY`).
+    realized_nonpositive_fraction : float
+        Share with the realized dV2(k) = V2(k+2) - V2(k+1) <= rounding [-].
+    realized_nonpositive_fraction_after_transient : float
+        The same over the steps with t_k >= ``transient_s`` [-] (NaN when none).
+    realized_alignment : str
+        The timing argument for the realized difference.
+    baselines : dict
+        Name of :data:`BASELINES` -> ``{"controller", "realized_nonpositive_fraction",
+        "realized_nonpositive_fraction_after_transient"}`` (empty without baseline runs).
+    transient_s : float
+        Start of the after-transient steps [s].
+    eta_min : float
+        Smallest learning rate eta of the run [-].
+    eta_max : float
+        Largest learning rate eta of the run [-].
+    eta_in_interval_fraction : float
+        Share with eta in [0, 2 eta*], where the predicted dV2 <= 0 [-].
+    eta_interval_position_mean : float
+        Mean position of eta in that interval, 0 at its lower end and 1 at its upper [-]
+        (0.5 is eq. (34) exactly; NaN when the interval is empty throughout).
+    guard_hits : dict
+        The PIDNNC's guard counts (:attr:`PaperLaw.guard_hits`).
+    guarded_fraction : float or None
+        Share whose eta is not eq. (34) of the network's own weights (a w_ij replaced by
+        +/- w_min in S_j, the q guard, or the eta_max clip) [-]; None for runs recorded
+        without the guard records.
+    guarded_fraction_after_transient : float or None
+        The same after the transient [-].
+    S_pinned_fraction : float or None
+        Share of the S_j with a pinned weight [-].
+    all_guarded_from_s : float or None
+        The time from which every actuator's eta is guarded to the end of the run [s]
+        (None: not at the end).
+    realized_positive_steps : int
+        Number of (step, actuator) pairs with the realized dV2 above rounding.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> report, _ = rrr.lyapunov_check(1, transient_s=0.2, duration_s=0.5,
+    ...                                baselines=False, engine="python")
+    >>> report.ok, report.predicted_nonpositive_fraction
+    (True, 1.0)
+    >>> print(f"{report.guarded_fraction:.3f} {report.all_guarded_from_s:.2f} s")
+    0.553 0.33 s
     """
 
     case: str
@@ -149,16 +203,32 @@ class LyapunovReport:
 
     @property
     def ok(self) -> bool:
+        """Whether the predicted dV2 <= 0 held at every step (False only for a coding error)."""
         return self.predicted_nonpositive_fraction == 1.0
 
     def to_dict(self) -> dict:
-        """Plain JSON data: no NaN or infinity (those become None)."""
+        """Plain JSON data: no NaN or infinity (those become None).
+
+        Returns
+        -------
+        dict
+            Every field, plus ``ok`` and ``predicted_is_identity`` (True).
+        """
         d = asdict(self)
         d["ok"] = self.ok
         d["predicted_is_identity"] = True
         return _finite_or_none(d)
 
     def verdict(self) -> str:
+        """The report in words, one finding a line (percentages of steps and actuators).
+
+        Returns
+        -------
+        str
+            The predicted and realized checks, the baselines, the guards' share and, when
+            the realized dV2 is positive at over 10 % of the steps after the transient, a
+            line saying that eq. (34) does not make V2 decrease in the closed loop.
+        """
         pct = lambda v: "n/a" if v is None or not math.isfinite(v) else f"{v:.1%}"  # noqa: E731
         lines = [f"predicted dV2 (eq. 25 with eq. 34) <= 0 at "
                  f"{pct(self.predicted_nonpositive_fraction)} of steps (max "

@@ -134,34 +134,97 @@ def _defaults() -> dict:
 
 
 class Controller:
-    """A tracking law plus an optional synchronization law, with voltage saturation."""
+    """A tracking law plus an optional synchronization law, with voltage saturation.
+
+    Built by :func:`make_controller` (see there for an example); :class:`PaperLaw` wraps
+    one for the engine.
+
+    Parameters
+    ----------
+    name : str
+        The controller's name (:data:`CONTROLLERS`).
+    tracking : object
+        The tracking law (SMC of eq. (12), or the fuzzy PD of SYNC1): its
+        ``voltage(theta_r, dtheta_r, ddtheta_r, theta, omega, current)`` gives the
+        tracking voltages (3,) [V] and the sliding surface (3,) [rad/s].
+    sync : object or None
+        The synchronization law (PIDNNC or ANFIS), or None (NONSYNC).
+    v_max_V : float
+        The saturation limit [V]: voltages are clipped to +/- this.
+    gear_ratio : float, optional
+        Motor shaft angle per joint angle, N [-].  Default 1.0.
+    """
 
     def __init__(self, name, tracking, sync, v_max_V, gear_ratio=1.0):
         self.name, self.tracking, self.sync, self.v_max = name, tracking, sync, v_max_V
         self.gear_ratio = gear_ratio
 
     def reset(self):
+        """Clear the laws' state (the SMC's last current, the network's weights)."""
         self.tracking.reset()
         if self.sync is not None:
             self.sync.reset()
 
     @property
     def guard_hits(self) -> dict:
+        """Counts of the synchronization law's guards so far (empty without one)."""
         return dict(self.sync.guard_hits) if self.sync is not None else {}
 
     def sync_voltage(self, theta_r, theta):
-        """The synchronization law's voltage and record for one control period, or
-        (zeros, None) without one.  Synchronization is between the joints: it reads joint
-        errors (motor shaft errors / N) and its voltage is scaled by N."""
+        """The synchronization law's voltage and record for one control period.
+
+        Synchronization is between the joints: it reads joint errors (motor shaft errors /
+        N) and its voltage is scaled by N.  Advances the sync law's state.
+
+        Parameters
+        ----------
+        theta_r : numpy.ndarray
+            Reference motor shaft angles, shape (3,) [rad].
+        theta : numpy.ndarray
+            Measured motor shaft angles, shape (3,) [rad].
+
+        Returns
+        -------
+        v_sync : numpy.ndarray
+            Synchronization voltages, shape (3,) [V] (zeros without a sync law).
+        record : dict, list or None
+            The sync law's record of this period (None without a sync law).
+        """
         if self.sync is None:
             return np.zeros(3), None
         v_sync, record = self.sync.step((theta_r - theta) / self.gear_ratio)
         return v_sync * self.gear_ratio, record
 
     def step(self, theta_r, dtheta_r, ddtheta_r, theta, omega, current, sync=None):
-        """One control period, or one tracking update with ``sync`` = (v_sync, record) held
-        from :meth:`sync_voltage` (multirate).  Returns (saturated voltage (3,), parts dict
-        with the tracking and sync voltages and the sync law's record)."""
+        """One control period, or one tracking update with a held sync voltage (multirate).
+
+        Parameters
+        ----------
+        theta_r : numpy.ndarray
+            Reference motor shaft angles, shape (3,) [rad].
+        dtheta_r : numpy.ndarray
+            Reference motor shaft rates, shape (3,) [rad/s].
+        ddtheta_r : numpy.ndarray
+            Reference motor shaft accelerations, shape (3,) [rad/s^2].
+        theta : numpy.ndarray
+            Measured motor shaft angles, shape (3,) [rad].
+        omega : numpy.ndarray
+            Measured motor shaft rates, shape (3,) [rad/s].
+        current : numpy.ndarray
+            Measured motor currents, shape (3,) [A].
+        sync : tuple or None, optional
+            ``(v_sync, record)`` from :meth:`sync_voltage`, held over the tracking
+            updates of one control period; None (the default) runs the sync law now.
+
+        Returns
+        -------
+        voltage : numpy.ndarray
+            The tracking plus sync voltages clipped to +/- ``v_max_V``, shape (3,) [V].
+        parts : dict
+            ``v_track_V`` (3,) [V], ``surface`` (the sliding surface, (3,) [rad/s]),
+            ``saturated`` (3,) bool, and with a sync law ``v_sync_V`` (3,) [V] and its
+            ``record``.
+        """
         v_track, surface = self.tracking.voltage(theta_r, dtheta_r, ddtheta_r, theta, omega,
                                                  current)
         parts = {"v_track_V": v_track, "surface": surface}
