@@ -146,7 +146,8 @@ class Controller:
     tracking : object
         The tracking law (SMC of eq. (12), or the fuzzy PD of SYNC1): its
         ``voltage(theta_r, dtheta_r, ddtheta_r, theta, omega, current)`` gives the
-        tracking voltages (3,) [V] and the sliding surface (3,) [rad/s].
+        tracking voltages (3,) [V] and the SMC's sliding surface (3,) [rad/s] (the
+        fuzzy PD: the shaft angle error [rad]).
     sync : object or None
         The synchronization law (PIDNNC or ANFIS), or None (NONSYNC).
     v_max_V : float
@@ -221,7 +222,8 @@ class Controller:
         voltage : numpy.ndarray
             The tracking plus sync voltages clipped to +/- ``v_max_V``, shape (3,) [V].
         parts : dict
-            ``v_track_V`` (3,) [V], ``surface`` (the sliding surface, (3,) [rad/s]),
+            ``v_track_V`` (3,) [V], ``surface`` (the SMC's sliding surface (3,)
+            [rad/s]; the fuzzy PD's shaft angle error [rad]),
             ``saturated`` (3,) bool, and with a sync law ``v_sync_V`` (3,) [V] and its
             ``record``.
         """
@@ -267,8 +269,9 @@ def make_controller(name, motor: Motor, dt_s: float, settings: dict | None = Non
     current)`` takes six arrays of shape (3,) (reference angle [rad], rate [rad/s] and
     acceleration [rad/s^2]; measured angle [rad], rate [rad/s], current [A]) and returns
     the saturated voltages (3,) [V] and a dict of parts (``v_track_V``, ``surface`` (the
-    SMC's sigma of eq. 7 [rad/s]), ``saturated``, and with a sync law ``v_sync_V`` and its
-    ``record``).  It keeps the sync law's state between calls; ``reset()`` clears it.
+    SMC's sigma of eq. 7 [rad/s]; for SYNC1 the shaft angle error [rad]), ``saturated``,
+    and with a sync law ``v_sync_V`` and its ``record``).  It keeps the sync law's state
+    between calls; ``reset()`` clears it.
 
     Parameters
     ----------

@@ -41,7 +41,37 @@ __all__ = ["FuzzySettings", "FuzzyPD", "ANFISSettings", "ANFIS"]
 
 @dataclass(frozen=True)
 class FuzzySettings:
-    """Fuzzy PD tracking controller (see the module docstring)."""
+    """Settings of the fuzzy PD tracking controller of SYNC1 (see the module docstring).
+
+    The group ``fuzzy`` of :class:`~rrr_analysis.controllers.ControlSettings`.
+
+    Parameters
+    ----------
+    e_scale : float, optional
+        Joint angle error that saturates the rule base's first input [rad], > 0.
+        Default 0.05.
+    de_scale : float, optional
+        Joint rate error that saturates its second input [rad/s], > 0.  Default 0.5.
+    bandwidth : float, optional
+        The loop's rate lambda near zero error [1/s], > 0 (sets the default gain).
+        Default 1.5.
+    gain_V : float or None, optional
+        Volts per unit of rule-base output [V] (at the joint; times N at the motor).
+        Default None: 2 lambda e_scale Kb.
+    feedforward : bool, optional
+        Add the back-EMF feedforward Kb theta_r'.  Default True.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive ``e_scale``, ``de_scale`` or ``bandwidth``.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> rrr.make_law("SYNC1", {"fuzzy": {"bandwidth": 3.0}}).settings.fuzzy.bandwidth
+    3.0
+    """
 
     e_scale: float = 0.05  # rad at the joint
     de_scale: float = 0.5  # rad/s
@@ -91,7 +121,36 @@ class FuzzyPD:
 
 @dataclass(frozen=True)
 class ANFISSettings:
-    """ANFIS synchronization compensator (see the module docstring)."""
+    """Settings of the ANFIS synchronization compensator of SYNC1 (see the module docstring).
+
+    The group ``anfis`` of :class:`~rrr_analysis.controllers.ControlSettings`.
+
+    Parameters
+    ----------
+    eps_scale : float, optional
+        Joint synchronization error that maps to the input 1 [rad], > 0.  Default 0.05.
+    sigma : float, optional
+        Initial width of the Gaussian membership functions, in normalized input units
+        [-], > 0.  Default 1.0.
+    gain_V : float, optional
+        Volts per unit of the network's output [V].  Default 0.01.
+    lr_consequent : float, optional
+        Gradient-descent rate of the rule consequents [-], >= 0.  Default 0.05.
+    lr_premise : float, optional
+        Gradient-descent rate of the membership centres and widths [-], >= 0 (0: fixed).
+        Default 0.005.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive ``eps_scale`` or ``sigma``, or a negative learning rate.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> rrr.make_law("SYNC1", {"anfis": {"lr_premise": 0.0}}).settings.anfis.lr_premise
+    0.0
+    """
 
     eps_scale: float = 0.05  # rad at the joints
     sigma: float = 1.0  # initial membership width (normalized)

@@ -47,32 +47,61 @@ OTHERS = np.array([[1, 2], [2, 0], [0, 1]])
 class PIDNNSettings:
     """Settings of the PIDNNC (paper: w_i = 1, w_ij = 0.1).
 
-    Attributes
+    The group ``pidnn`` of :class:`~rrr_analysis.controllers.ControlSettings`.
+
+    Parameters
     ----------
-    eps_min, eps_max : float
-        Range of the synchronization errors mapped onto [-1, 1] by eq. (16), rad at the
-        joints (the controllers pass joint errors, motor shaft errors / N, to the sync law).
-    w_hidden0, w_out0 : float
-        Initial hidden (w_ij) and output (w_i) weights.
-    output_gain_V : float
-        Volts per unit of network output u_k.  The paper adds u_k to the SMC voltage without
+    eps_min : float, optional
+        Lower end of the range of the synchronization errors mapped onto [-1, 1] by
+        eq. (16) [rad] at the joints (the controllers pass joint errors, motor shaft errors
+        / N, to the sync law).  Default -0.05.
+    eps_max : float, optional
+        Upper end of that range [rad], > ``eps_min``.  Default 0.05.
+    w_hidden0 : float, optional
+        Initial hidden weights w_ij [-].  Default 0.1.
+    w_out0 : float, optional
+        Initial (and fixed) output weights w_i [-].  Default 1.0.
+    output_gain_V : float, optional
+        Volts per unit of network output u_k [V].  The paper adds u_k to the SMC voltage without
         a unit.  The SMC's whole voltage on the paper's trajectory is about 0.02 V (its gain
         Ra J / Kt is 1.4e-4 V s^2/rad), and the network's integral neuron sums once per
         sample, so a volt per unit makes the loop diverge within 0.2 s.  The default,
         1e-5 V, keeps the initial network's output below 0.1 % of the SMC's voltage; 1e-4 V
         already diverges in case 2 (see the README).
-    clip_inputs : bool
-        Clip in_j to [-1, 1].
-    w_min, q_min, du_min : float
-        Guard thresholds (see the module docstring).
-    sign0 : int
-        Initial value of sgn(dy/du), +1 or -1.
-    eta_max : float or None
-        Optional bound on |eta| (None: eq. (34) as printed).
-    learning : bool
-        Update the hidden weights (eqs. (22), (34)).  False fixes eta = 0: the network keeps
-        its initial weights and acts as a fixed PID on the sync errors, the baseline against
-        which the learning rate's effect on V2 is judged.
+    clip_inputs : bool, optional
+        Clip in_j to [-1, 1].  Default True.
+    w_min : float, optional
+        Guard: a |w_ij| below this is replaced by sign(w_ij) w_min in S_j [-], > 0
+        (see the module docstring).  Default 1e-6.
+    q_min : float, optional
+        Guard: eta = 0 when |q| is below this [-], > 0.  Default 1e-12.
+    du_min : float, optional
+        Guard: the last sign of dy/du is kept when |du_k| is below this [V], > 0.
+        Default 1e-9.
+    sign0 : int, optional
+        Initial value of sgn(dy/du), +1 (the default) or -1.
+    eta_max : float or None, optional
+        Optional bound on |eta| [-] (None, the default: eq. (34) as printed).
+    learning : bool, optional
+        Update the hidden weights (eqs. (22), (34)); default True.  False fixes eta = 0:
+        the network keeps its initial weights and acts as a fixed PID on the sync errors,
+        the baseline against which the learning rate's effect on V2 is judged.
+
+    Raises
+    ------
+    ValueError
+        For ``eps_min`` >= ``eps_max``, a ``sign0`` other than +/-1, or a non-positive
+        guard threshold.
+
+    Examples
+    --------
+    SYNC2 with a wider error range and the learning switched off:
+
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("SYNC2", {"pidnn": {"eps_min": -0.1, "eps_max": 0.1,
+    ...                                        "learning": False}})
+    >>> law.settings.pidnn.eps_max, law.settings.pidnn.learning
+    (0.1, False)
     """
 
     eps_min: float = -0.05

@@ -36,19 +36,35 @@ __all__ = ["SMCSettings", "SMC"]
 class SMCSettings:
     """Settings of the SMC (the paper's values: K = 10, C = 2).
 
-    Attributes
+    The group ``smc`` of :class:`~rrr_analysis.controllers.ControlSettings`; the design
+    error dynamics are e'' + (C + K) e' + C K e = 0, poles -C and -K.
+
+    Parameters
     ----------
-    K : float
-        Reaching gain of eq. (8), 1/s.
-    C : float
-        Slope of the sliding surface, eq. (7), 1/s.
-    didt : {'neglect', 'measured'}
-        The di/dt term of eq. (12): dropped, or the backward difference of the measured
-        current over the control period.
-    switching_gain : float
-        Gain of the optional discontinuous term, rad/s^2 (0: off).
-    boundary_layer : float
-        Width of its boundary layer in sigma, rad/s.
+    K : float, optional
+        Reaching gain of eq. (8) [1/s], > 0.  Default 10.0.
+    C : float, optional
+        Slope of the sliding surface sigma = e' + C e, eq. (7) [1/s], > 0.  Default 2.0.
+    didt : {'neglect', 'measured'}, optional
+        The di/dt term of eq. (12): dropped (the default), or the backward difference of
+        the measured current over the control period.
+    switching_gain : float, optional
+        Gain of the optional discontinuous term [rad/s^2], >= 0.  Default 0.0 (off).
+    boundary_layer : float, optional
+        Width of its boundary layer in sigma [rad/s], > 0.  Default 0.05.
+
+    Raises
+    ------
+    ValueError
+        For a non-positive K, C or boundary layer, a negative switching gain, or an
+        unknown ``didt``.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("NONSYNC", {"smc": {"K": 20.0, "C": 4.0}})
+    >>> law.settings.smc
+    SMCSettings(K=20.0, C=4.0, didt='neglect', switching_gain=0.0, boundary_layer=0.05)
     """
 
     K: float = 10.0
