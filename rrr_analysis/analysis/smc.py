@@ -72,7 +72,43 @@ class SMCLoop:
 
 def smc_loop(nominal: Motor, true: Motor | None = None,
              settings: SMCSettings | None = None) -> SMCLoop:
-    """The loop of the SMC designed on ``nominal`` acting on the motor ``true``."""
+    """The loop of the SMC designed on ``nominal`` acting on the motor ``true``.
+
+    The voltage law of eq. (12) with di/dt neglected as the state feedback V = F x + G r
+    on x = (theta [rad], w [rad/s], i [A]) (see the module docstring).
+
+    Parameters
+    ----------
+    nominal : Motor
+        The motor the gains are designed on.
+    true : Motor or None, optional
+        The motor the law acts on (A, B).  Default None: ``nominal`` itself.
+    settings : SMCSettings or None, optional
+        The SMC's gains K, C [1/s].  Default None: the paper's K = 10, C = 2.
+
+    Returns
+    -------
+    SMCLoop
+        ``A`` (3, 3) and ``B`` (3, 1) of the true motor, the feedback ``F`` (1, 3) [V per
+        state unit], the feedforward gain ``G`` [V s^2/rad], ``beta`` and the settings.
+
+    Examples
+    --------
+    The continuous loop has the design poles -C, -K and the fast electrical pole; a true
+    back-EMF constant 10 % below the nominal one makes the loop sampled at 10 ms unstable:
+
+    >>> import dataclasses
+    >>> import numpy as np
+    >>> import rrr_analysis as rrr
+    >>> from rrr_analysis.analysis import closed_loop_poles, smc_loop
+    >>> motor = rrr.RobotParams().motor
+    >>> [round(float(p.real), 2) for p in closed_loop_poles(smc_loop(motor))]  # 1/s
+    [-2.0, -10.03, -3938.97]
+    >>> low_kb = dataclasses.replace(motor, Kb=0.9 * motor.Kb)
+    >>> poles = closed_loop_poles(smc_loop(motor, low_kb), dt=0.01)  # ln(z)/dt, 1/s
+    >>> bool(np.any(poles.real > 0))
+    True
+    """
     s = settings or SMCSettings()
     true = true or nominal
     A, B = motor_matrices(true)
@@ -144,6 +180,13 @@ def loop_analysis(loop: SMCLoop, dt=PAPER_DT_S) -> dict:
 
     The loop is broken at the plant input: L(s) = -F (sI - A)^-1 B (sampled: the ZOH
     plant at ``dt`` s), unity negative feedback.
+
+    Parameters
+    ----------
+    loop : SMCLoop
+        From :func:`smc_loop`.
+    dt : float, optional
+        Sample time of the sampled loop [s].  Default the paper's 0.01.
 
     Returns
     -------
@@ -291,6 +334,21 @@ def dt_sweep(nominal: Motor, settings=None, dts=None, simulate_dts=None, progres
     """Closed-loop poles against the sample time, and the tracking error of the paper's
     trajectory (case 1, NONSYNC) at a few of them.
 
+    Parameters
+    ----------
+    nominal : Motor
+        The motor (design and truth).
+    settings : SMCSettings or None, optional
+        The SMC's settings (also those of the simulations).  Default None: the paper's.
+    dts : array_like or None, optional
+        Sample times to sweep [s].  Default None: 41 log-spaced from 0.1 ms to 10 ms.
+    simulate_dts : array_like or None, optional
+        Sample times at which case 1 is simulated for ``tracking`` [s] (each a 6 s run of
+        the paper's robot).  Default None: 0.1, 0.3, 1, 3 and 10 ms; an empty sequence
+        simulates nothing.
+    progress : bool, optional
+        Not used.  Default False.
+
     Returns
     -------
     dict with ``dt_s``, ``poles_per_s`` (s-equivalents ln(z)/dt, [Re, Im] in 1/s),
@@ -365,6 +423,17 @@ def mismatch_sweep(params: RobotParams, dt=PAPER_DT_S, settings=None, n=41):
     J from 0.2 up to the reflected inertia of the multibody plant (default gear ratio),
     Kt and Ra from 0.2 to 5, and Kb from 0.5 to 2 (the law cancels the back-EMF with the
     nominal Kb, so the loop is most sensitive to it), ``n`` factors log-spaced.
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot: its motor is the design (nominal) motor.
+    dt : float, optional
+        Sample time of the sampled loop [s].  Default the paper's 0.01.
+    settings : SMCSettings or None, optional
+        The SMC's settings.  Default None: the paper's.
+    n : int, optional
+        Factors per parameter.  Default 41.
 
     Returns
     -------
@@ -517,6 +586,22 @@ def coupling_along_trajectory(params: RobotParams, n_points=12, freqs_hz=None):
     Below about 1 Hz the ratio is dominated by the terms that linearizing about a *moving*
     point brings in (the pose-dependence of J, a slow drift independent of the masses);
     above it the coupling is inertial and scales with the mechanism's mass (tested).
+
+    Parameters
+    ----------
+    params : RobotParams
+        The robot (its multibody plant, default gear ratio).
+    n_points : int, optional
+        Operating points, equally spaced over the circle's 6 s.  Default 12.
+    freqs_hz : array_like or None, optional
+        Frequencies [Hz].  Default None: 31 log-spaced from 0.1 to 100 Hz.
+
+    Returns
+    -------
+    dict
+        ``freqs_hz``, ``t_s`` (the operating points' times [s]),
+        ``max_offdiagonal_ratio`` (per frequency [-]), ``ratio`` (point, output, input,
+        frequency) [-] and ``gear_ratio``.
     """
     plant = make_plant("multibody", params)
     freqs = np.logspace(-1, 2, 31) if freqs_hz is None else np.asarray(freqs_hz, float)
