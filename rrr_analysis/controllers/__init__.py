@@ -689,9 +689,12 @@ def _register_tuned():
 def register_law(name: str, factory, *, replace: bool = False):
     """Register ``factory(settings: ControlSettings) -> ControlLaw`` under ``name``.
 
-    A registered name works wherever a controller is named: :func:`make_law`,
-    :func:`rrr_analysis.simulate`, scenarios, studies and the command line's
-    ``--controllers`` (in this process).
+    A registered name works wherever a controller is named in this Python process:
+    :func:`make_law`, :func:`rrr_analysis.simulate`, batches, studies run here and reports
+    (whose worker processes are forked from this one).  Other processes (the command line,
+    a study's Dask workers) know only what they register themselves, e.g. on importing the
+    module that defines the law.  The name must not contain the separators of a list of
+    names such as ``--controllers``.
 
     Parameters
     ----------
@@ -760,7 +763,8 @@ def make_law(name: str, settings=None):
     Returns
     -------
     ControlLaw
-        A new law object (one per run or per thread: laws keep state).
+        A new law object.  Laws keep state between steps: one object serves many runs
+        one after another (each starts with ``reset``), not two at once.
 
     Raises
     ------

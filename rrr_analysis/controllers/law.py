@@ -65,7 +65,7 @@ class ControlLaw(Protocol):
     See Also
     --------
     rrr_analysis.make_law : A registered law by name.
-    rrr_analysis.register_law : Make a law available by name (CLI, scenarios, studies).
+    rrr_analysis.register_law : Make a law available by name (scenarios, studies).
 
     Examples
     --------
