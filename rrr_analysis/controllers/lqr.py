@@ -134,8 +134,13 @@ def dlqr(A, B, Q, R):
 
 
 class LQRLaw:
-    """``LQR`` (``sync=False``: one 4-state LQR per actuator) or ``SYNC-LQR`` (``sync=True``:
-    one 12-state LQR with the pairwise synchronization cost), see the module docstring.
+    """``LQR`` (one 4-state LQR per actuator) or ``SYNC-LQR`` (one 12-state LQR, sync cost).
+
+    ``sync=False``: one 4-state LQR per actuator; ``sync=True``: one 12-state LQR with the
+    pairwise synchronization cost; see the module docstring.  Built by name with
+    :func:`~rrr_analysis.controllers.make_law` (``"LQR"``; ``"SYNC-LQR"`` is
+    :class:`~rrr_analysis.controllers.tvlqr.ScheduledLQRLaw`, this law on the decoupled
+    plant).
 
     Records per step: ``v_track_V`` (V_ff minus the per-actuator LQR's feedback),
     ``v_sync_V`` (SYNC-LQR: what its gain adds to that; zero for LQR), ``saturated``,
@@ -144,6 +149,25 @@ class LQRLaw:
     Attributes after :meth:`reset`: ``K`` (3, 12) the gain on the stacked state
     (:func:`stacked_model`), ``P`` the Riccati solution, ``K_track`` the per-actuator gain
     (block diagonal), ``A``, ``B``, ``Q``, ``R``.
+
+    Parameters
+    ----------
+    settings : ControlSettings or None, optional
+        Reads the weights of ``lqr`` (:class:`~rrr_analysis.LQRSettings`).  Default None:
+        the defaults.
+    sync : bool, optional
+        Add the pairwise synchronization cost (SYNC-LQR).  Default False.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> from rrr_analysis.controllers import LQRLaw
+    >>> law = LQRLaw(sync=True)
+    >>> result = rrr.simulate(1, law, duration_s=0.3)
+    >>> law.name, law.K.shape
+    ('SYNC-LQR', (3, 12))
+    >>> print(f"{result.metrics()['rms_platform_error_mm']:.2f} mm")
+    5.46 mm
     """
 
     preview = 0
@@ -167,6 +191,14 @@ class LQRLaw:
         return dlqr(A, B, Q, R)
 
     def reset(self, context: LawContext):
+        """Build the model and the gains for the run and clear the integrals.
+
+        Parameters
+        ----------
+        context : LawContext
+            The run: nominal motor and plant, law period ``dt_s`` [s], gear ratio, amplifier
+            limit ``v_max_V`` [V].
+        """
         s = self.settings.lqr
         self.motor, self.dt, self.N = context.motor, context.dt_s, context.gear_ratio
         self.v_max = context.v_max_V
@@ -223,6 +255,26 @@ class LQRLaw:
         return np.clip(v, -self.v_max, self.v_max), record
 
     def step(self, k, t, reference, measurement):
+        """The voltages for this step, and the step's record.
+
+        Parameters
+        ----------
+        k : int
+            Index of the law period.
+        t : float
+            Time of the step [s].
+        reference : Reference
+            The reference at this step.
+        measurement : Measurement
+            The measured motor angles [rad], rates [rad/s] and currents [A].
+
+        Returns
+        -------
+        voltage : numpy.ndarray
+            Motor voltages, shape (3,) [V], within +/- ``v_max_V``.
+        record : dict
+            This step's record (see the class docstring).
+        """
         xe, v_ff = self.error_state(reference, measurement)
         return self.feedback(k, xe, v_ff, xe[::NX])
 

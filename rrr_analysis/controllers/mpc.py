@@ -155,6 +155,9 @@ class _Sparse:
 class MPCLaw(LQRLaw):
     """``MPC`` (``sync=False``) or ``SYNC-MPC`` (``sync=True``), see the module docstring.
 
+    A QP over the horizon of :class:`~rrr_analysis.MPCSettings` with the cost of
+    :class:`~rrr_analysis.LQRSettings`; ``preview`` is the horizon.
+
     :attr:`prediction` holds the last successful solve's data: the error state ``x0``
     (12,), the ``defects`` (H, 12), the reference ``x_r`` (H + 1, 3, 3) and ``v_ff``
     (H + 1, 3), and the planned ``voltages`` (H, 3) as the solver returned them.
@@ -166,6 +169,23 @@ class MPCLaw(LQRLaw):
     clock's tail is the scheduler's), ``step_time_s`` (the whole step), ``solver_status``
     (the plugin's status text), ``iterations`` (-1 where the plugin reports none), and
     ``fallback`` (the solve failed and the previous plan's next voltage was applied).
+
+    Parameters
+    ----------
+    settings : ControlSettings or None, optional
+        Reads ``mpc`` and the weights of ``lqr``.  Default None: the defaults.
+    sync : bool, optional
+        Add the pairwise synchronization cost (SYNC-MPC).  Default False.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("SYNC-MPC")
+    >>> result = rrr.simulate(1, law, duration_s=0.3)
+    >>> law.preview, law.prediction["voltages"].shape  # horizon 20 periods, (H, 3) V
+    (20, (20, 3))
+    >>> int(result.internals["fallback"].sum())  # failed solves
+    0
     """
 
     def __init__(self, settings=None, sync: bool = False):
@@ -178,6 +198,14 @@ class MPCLaw(LQRLaw):
         return f"MPCLaw(sync={self.sync})"
 
     def reset(self, context):
+        """Build the gains and the QP solver for the run.
+
+        Parameters
+        ----------
+        context : LawContext
+            The run: nominal motor and plant, law period ``dt_s`` [s], gear ratio, amplifier
+            limit ``v_max_V`` [V].
+        """
         super().reset(context)
         ms = self.settings.mpc
         H = ms.horizon
@@ -225,6 +253,26 @@ class MPCLaw(LQRLaw):
         return x_r, v_ff, D.reshape(H, 3 * NX)
 
     def step(self, k, t, reference, measurement):
+        """The voltages for this step, and the step's record.
+
+        Parameters
+        ----------
+        k : int
+            Index of the law period.
+        t : float
+            Time of the step [s].
+        reference : Reference
+            The reference at this step (its ``preview_*`` rows over the horizon are read).
+        measurement : Measurement
+            The measured motor angles [rad], rates [rad/s] and currents [A].
+
+        Returns
+        -------
+        voltage : numpy.ndarray
+            Motor voltages, shape (3,) [V], within +/- ``v_max_V``.
+        record : dict
+            This step's record (see the class docstring).
+        """
         start = time.perf_counter()
         H, vmax = self.settings.mpc.horizon, self.v_max
         xe, _ = self.error_state(reference, measurement)

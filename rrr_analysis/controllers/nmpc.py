@@ -235,6 +235,14 @@ class NMPCLaw:
     ConfigError
         For a real-time iteration with a solver other than ``sqpmethod`` (here), or fatrop
         on a plant without second derivatives (at :meth:`reset`).
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("NMPC")
+    >>> result = rrr.simulate(1, law, duration_s=0.3)
+    >>> law.preview, law.model_substeps  # horizon 5; the decoupled plant's exact ZOH
+    (5, 1)
     """
 
     def __init__(self, settings=None):
@@ -258,6 +266,14 @@ class NMPCLaw:
 
     # -- building ------------------------------------------------------------------------
     def reset(self, context):
+        """Build the prediction model and the solver for the run's nominal plant.
+
+        Parameters
+        ----------
+        context : LawContext
+            The run: nominal motor and plant, law period ``dt_s`` [s], gear ratio, amplifier
+            limit ``v_max_V`` [V].
+        """
         from .._compile import compiled
 
         s, w = self.settings.nmpc, self.settings.lqr
@@ -402,6 +418,27 @@ class NMPCLaw:
         return unpack(w), cost, 0, iters
 
     def step(self, k, t, reference, measurement):
+        """The voltages for this step, and the step's record.
+
+        Parameters
+        ----------
+        k : int
+            Index of the law period.
+        t : float
+            Time of the step [s].
+        reference : Reference
+            The reference at this step (its ``preview_*`` rows over the horizon are read).
+        measurement : Measurement
+            The measured motor angles [rad], rates [rad/s] and currents [A] (and the
+            pose on the multibody plant).
+
+        Returns
+        -------
+        voltage : numpy.ndarray
+            Motor voltages, shape (3,) [V], within +/- ``v_max_V``.
+        record : dict
+            This step's record (see the class docstring).
+        """
         start, cpu = time.perf_counter(), time.thread_time()
         n = self._n
         x = self.state(measurement)

@@ -97,12 +97,29 @@ def riccati_backward(A, B, Q, R, P_final):
 
 
 class ScheduledLQRLaw(LQRLaw):
-    """``SYNC-LQR``: the 12-state LQR of :class:`.lqr.LQRLaw` on the decoupled plant, the
-    time-varying LQR of this module's docstring on the multibody plant.
+    """``SYNC-LQR``: a 12-state LQR, time-varying along the trajectory on the multibody plant.
+
+    The 12-state LQR of :class:`~rrr_analysis.controllers.lqr.LQRLaw` on the decoupled
+    plant, the time-varying LQR of this module's docstring on the multibody plant.
 
     Records per step (multibody): ``v_track_V`` (the feedforward and the feedback of the
     errors without the synchronization weight's part), ``v_sync_V`` (what the sync weight
     adds), ``saturated``, ``v_ff_V``, ``integral``.
+
+    Parameters
+    ----------
+    settings : ControlSettings or None, optional
+        Reads the weights of ``lqr``.  Default None: the defaults.
+    sync : bool, optional
+        Include the pairwise synchronization cost.  Default True.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> law = rrr.make_law("SYNC-LQR")
+    >>> result = rrr.simulate(1, law, duration_s=0.3)  # decoupled: the constant LQR
+    >>> law.scheduled
+    False
     """
 
     def __init__(self, settings=None, sync: bool = True):
@@ -112,6 +129,19 @@ class ScheduledLQRLaw(LQRLaw):
         return f"ScheduledLQRLaw(sync={self.sync})"
 
     def reset(self, context):
+        """Design the gains for the run (along the trajectory on the multibody plant).
+
+        Parameters
+        ----------
+        context : LawContext
+            The run: nominal motor and plant, law period ``dt_s`` [s], gear ratio, amplifier
+            limit ``v_max_V`` [V], and ``n_steps`` (the length of the schedule).
+
+        Returns
+        -------
+        None
+            The law is ready to step.
+        """
         self.scheduled = context.plant_name == "multibody"
         if not self.scheduled:
             return super().reset(context)
@@ -171,6 +201,27 @@ class ScheduledLQRLaw(LQRLaw):
         return self.K_track[k], self.K[k], self._kz[k]
 
     def step(self, k, t, reference, measurement):
+        """The voltages for this step, and the step's record.
+
+        Parameters
+        ----------
+        k : int
+            Index of the law period.
+        t : float
+            Time of the step [s].
+        reference : Reference
+            The reference at this step.
+        measurement : Measurement
+            The measured motor angles [rad], rates [rad/s] and currents [A] (and the
+            pose on the multibody plant).
+
+        Returns
+        -------
+        voltage : numpy.ndarray
+            Motor voltages, shape (3,) [V], within +/- ``v_max_V``.
+        record : dict
+            This step's record (see the class docstring).
+        """
         if not self.scheduled:
             return super().step(k, t, reference, measurement)
         j = min(k, len(self.K) - 1)
