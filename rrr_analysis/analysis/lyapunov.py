@@ -153,7 +153,7 @@ class LyapunovReport:
         Mean position of eta in that interval, 0 at its lower end and 1 at its upper [-]
         (0.5 is eq. (34) exactly; NaN when the interval is empty throughout).
     guard_hits : dict
-        The PIDNNC's guard counts (:attr:`PaperLaw.guard_hits`).
+        The PIDNNC's guard counts (:attr:`rrr_analysis.PaperLaw.guard_hits`).
     guarded_fraction : float or None
         Share whose eta is not eq. (34) of the network's own weights (a w_ij replaced by
         +/- w_min in S_j, the q guard, or the eta_max clip) [-]; None for runs recorded
