@@ -112,17 +112,71 @@ def _finite_or_none(o):
 
 @dataclass(frozen=True)
 class LyapunovReport:
-    """Summary of the check; ``ok`` when the predicted condition holds at every step
-    (an identity of eq. (34): a failure is a coding error).
+    """Summary of the Lyapunov learning-rate check of :func:`lyapunov_check`.
 
-    Fractions are over (step, actuator) pairs.  ``baselines`` maps a name of
-    :data:`BASELINES` to ``{"realized_nonpositive_fraction", "..._after_transient"}``
-    (empty without baseline runs).  ``guarded_fraction``: share of steps and actuators whose
-    eta is not eq. (34) of the network's own weights (a w_ij replaced by +/- w_min in S_j,
-    the q guard, or the eta_max clip); ``S_pinned_fraction``: share of the S_j with a
-    pinned weight; ``all_guarded_from_s``: the time from which every actuator's eta is
-    guarded to the end of the run (None: not at the end).  NaN values become None in
-    :meth:`to_dict`.
+    ``ok`` when the predicted condition holds at every step (an identity of eq. (34): a
+    failure is a coding error).  Fractions are over (step, actuator) pairs, in [0, 1].
+    NaN values become None in :meth:`to_dict`.
+
+    Parameters
+    ----------
+    case : str
+        The run's case.
+    controller : str
+        The run's controller (SYNC2).
+    steps : int
+        Control periods checked.
+    predicted_dV2_max : float
+        Largest predicted dV2 of eq. (25) with eq. (34) [rad^2] (V2 is in rad^2).
+    predicted_nonpositive_fraction : float
+        Share with the predicted dV2 <= rounding [-].
+    predicted_check : str
+        Why the predicted check is an identity (:data:`PREDICTED_IS_IDENTITY`).
+    realized_nonpositive_fraction : float
+        Share with the realized dV2(k) = V2(k+2) - V2(k+1) <= rounding [-].
+    realized_nonpositive_fraction_after_transient : float
+        The same over the steps with t_k >= ``transient_s`` [-] (NaN when none).
+    realized_alignment : str
+        The timing argument for the realized difference.
+    baselines : dict
+        Name of :data:`BASELINES` -> ``{"controller", "realized_nonpositive_fraction",
+        "realized_nonpositive_fraction_after_transient"}`` (empty without baseline runs).
+    transient_s : float
+        Start of the after-transient steps [s].
+    eta_min : float
+        Smallest learning rate eta of the run [-].
+    eta_max : float
+        Largest learning rate eta of the run [-].
+    eta_in_interval_fraction : float
+        Share with eta in [0, 2 eta*], where the predicted dV2 <= 0 [-].
+    eta_interval_position_mean : float
+        Mean position of eta in that interval, 0 at its lower end and 1 at its upper [-]
+        (0.5 is eq. (34) exactly; NaN when the interval is empty throughout).
+    guard_hits : dict
+        The PIDNNC's guard counts (:attr:`rrr_analysis.PaperLaw.guard_hits`).
+    guarded_fraction : float or None
+        Share whose eta is not eq. (34) of the network's own weights (a w_ij replaced by
+        +/- w_min in S_j, the q guard, or the eta_max clip) [-]; None for runs recorded
+        without the guard records.
+    guarded_fraction_after_transient : float or None
+        The same after the transient [-].
+    S_pinned_fraction : float or None
+        Share of the S_j with a pinned weight [-].
+    all_guarded_from_s : float or None
+        The time from which every actuator's eta is guarded to the end of the run [s]
+        (None: not at the end).
+    realized_positive_steps : int
+        Number of (step, actuator) pairs with the realized dV2 above rounding.
+
+    Examples
+    --------
+    >>> import rrr_analysis as rrr
+    >>> report, _ = rrr.lyapunov_check(1, transient_s=0.2, duration_s=0.5,
+    ...                                baselines=False, engine="python")
+    >>> report.ok, report.predicted_nonpositive_fraction
+    (True, 1.0)
+    >>> print(f"{report.guarded_fraction:.3f} {report.all_guarded_from_s:.2f} s")
+    0.553 0.33 s
     """
 
     case: str
@@ -149,16 +203,32 @@ class LyapunovReport:
 
     @property
     def ok(self) -> bool:
+        """Whether the predicted dV2 <= 0 held at every step (False only for a coding error)."""
         return self.predicted_nonpositive_fraction == 1.0
 
     def to_dict(self) -> dict:
-        """Plain JSON data: no NaN or infinity (those become None)."""
+        """Plain JSON data: no NaN or infinity (those become None).
+
+        Returns
+        -------
+        dict
+            Every field, plus ``ok`` and ``predicted_is_identity`` (True).
+        """
         d = asdict(self)
         d["ok"] = self.ok
         d["predicted_is_identity"] = True
         return _finite_or_none(d)
 
     def verdict(self) -> str:
+        """The report in words, one finding a line (percentages of steps and actuators).
+
+        Returns
+        -------
+        str
+            The predicted and realized checks, the baselines, the guards' share and, when
+            the realized dV2 is positive at over 10 % of the steps after the transient, a
+            line saying that eq. (34) does not make V2 decrease in the closed loop.
+        """
         pct = lambda v: "n/a" if v is None or not math.isfinite(v) else f"{v:.1%}"  # noqa: E731
         lines = [f"predicted dV2 (eq. 25 with eq. 34) <= 0 at "
                  f"{pct(self.predicted_nonpositive_fraction)} of steps (max "
@@ -195,23 +265,70 @@ class LyapunovReport:
 
 def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, baselines=True,
                    **overrides):
-    """Run ``case`` and check the learning-rate condition per step and actuator.
+    """Run ``case`` and check the learning-rate condition of eq. (34) per step and actuator.
 
-    With ``baselines`` the same case also runs as NONSYNC and as SYNC2 with
-    ``learning = False`` (:data:`BASELINES`), with the same ``overrides``.
+    Simulates SYNC2 and hands the run to :func:`lyapunov_report`: the predicted dV2 of
+    eq. (25) with eq. (34) (an identity, see the module docstring), the realized
+    dV2(k) = V2(k+2) - V2(k+1) of eq. (24) from the tracking errors, and where eta lies in
+    the interval [0, 2 eta*] that makes the predicted dV2 non-positive.  With
+    ``baselines`` the same case also runs as NONSYNC and as SYNC2 with ``learning =
+    False`` (:data:`BASELINES`), with the same ``overrides``: only a difference from those
+    says anything about eq. (34).  Three runs: the compiled engine (the default) compiles
+    each of their three loops on first use, about a second each, and then takes
+    milliseconds; step by step (``engine="python"``) the three 6 s cases take some 0.15 s.
+
+    Parameters
+    ----------
+    case : Scenario, str or int
+        The scenario, or the key of one of the paper's cases
+        (:func:`rrr_analysis.get_scenario`).
+    controller : str, optional
+        Must be ``"SYNC2"`` (the default), the only controller with a PIDNNC.
+    params : RobotParams or None, optional
+        The nominal robot (the ``plant`` of :func:`rrr_analysis.simulate`).  Default None:
+        the paper's.
+    transient_s : float, optional
+        Steps with t_k >= this count as after the transient [s], >= 0.  Default 1.0.
+    baselines : bool, optional
+        Also run the baselines of :data:`BASELINES`.  Default True.
+    **overrides
+        Passed to every run's :func:`rrr_analysis.simulate`: scenario settings
+        (``duration_s=0.5``, dotted paths as a dict, ``**{"control.pidnn.eps_max":
+        0.1}``) and its keywords (``engine="python"``).
 
     Returns
     -------
     report : LyapunovReport
+        The fractions of steps and actuators at which each condition holds, for the run
+        and the baselines (:meth:`LyapunovReport.verdict` words them).
     result : SimulationResult
-        The SYNC2 run, with ``internals['eta_interval']`` (steps, 3, 2) added.
+        The SYNC2 run, with ``internals['eta_interval']``, shape (steps, 3, 2), the bounds
+        [lo, hi] of the eta that make the predicted dV2 <= 0, added.
 
     Raises
     ------
     ValueError
-        If ``controller`` has no PIDNNC (only SYNC2 has), or for bad case settings.
+        If ``controller`` has no PIDNNC (only SYNC2 has), or ``transient_s`` < 0.
+    ConfigError
+        For an unknown case or a bad setting.
     SimulationDivergedError
         When a run (SYNC2 or a baseline) diverges.
+
+    Examples
+    --------
+    Case 1 cut to 0.5 s (50 steps) and run step by step (no compiling for three short
+    runs), the transient taken as the first 0.2 s:
+
+    >>> import rrr_analysis as rrr
+    >>> report, result = rrr.lyapunov_check(1, transient_s=0.2, duration_s=0.5,
+    ...                                     engine="python")
+    >>> report.ok, report.steps, result.internals["eta_interval"].shape
+    (True, 50, (50, 3, 2))
+    >>> print(f"{report.realized_nonpositive_fraction_after_transient:.3f}")
+    0.989
+    >>> {name: round(b["realized_nonpositive_fraction_after_transient"], 3)
+    ...  for name, b in report.baselines.items()}
+    {'NONSYNC': 0.989, 'SYNC2_no_learning': 1.0}
     """
     if controller != "SYNC2":
         raise ValueError(f"controller {controller!r}: the Lyapunov learning rate belongs to "
@@ -228,9 +345,50 @@ def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, basel
 
 def lyapunov_report(result: SimulationResult, transient_s=1.0, baselines=None) \
         -> LyapunovReport:
-    """The check of :func:`lyapunov_check` on an existing SYNC2 run (adds
-    ``internals['eta_interval']``); ``baselines`` maps names (see :data:`BASELINES`) to runs
-    of the same case."""
+    """The check of :func:`lyapunov_check` on an existing SYNC2 run, without running anything.
+
+    Reads the PIDNNC's records (``eps``, ``S``, ``q``, ``eta``, ``pred_dV2``, ``V2``, and
+    the guard records where present) and the run's joint tracking errors; see the module
+    docstring for the predicted and realized checks and their timing.
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A SYNC2 run (its ``internals`` gain ``eta_interval``, shape (steps, 3, 2): the
+        bounds [lo, hi] of the eta that make the predicted dV2 of eq. (25) <= 0).
+    transient_s : float, optional
+        Steps with t_k >= this count as after the transient [s], >= 0.  Default 1.0.
+    baselines : dict or None, optional
+        Name (see :data:`BASELINES`) -> a :class:`~rrr_analysis.SimulationResult` of the
+        same case with another controller, whose realized fractions are reported beside.
+        Default None: none.
+
+    Returns
+    -------
+    LyapunovReport
+        The fractions of steps and actuators at which each condition holds.
+
+    Raises
+    ------
+    ValueError
+        If ``result`` is not a SYNC2 run with the PIDNNC's records, or ``transient_s``
+        < 0.
+
+    Examples
+    --------
+    One SYNC2 run of case 1 cut to 0.5 s, and a NONSYNC baseline:
+
+    >>> import rrr_analysis as rrr
+    >>> run = rrr.simulate(1, "SYNC2", duration_s=0.5, engine="python")
+    >>> base = rrr.simulate(1, "NONSYNC", duration_s=0.5, engine="python")
+    >>> report = rrr.lyapunov_report(run, transient_s=0.2, baselines={"NONSYNC": base})
+    >>> report.predicted_nonpositive_fraction  # the identity of eq. (34)
+    1.0
+    >>> print(f"{report.realized_nonpositive_fraction:.3f}")
+    0.782
+    >>> print(report.verdict().splitlines()[2])
+      baseline NONSYNC (no sync law): 77.6% (98.9% after)
+    """
     if result.controller != "SYNC2" or "pred_dV2" not in result.internals:
         raise ValueError(f"run of {result.controller!r}: the Lyapunov check needs a SYNC2 run")
     if not transient_s >= 0:
