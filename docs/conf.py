@@ -114,13 +114,38 @@ def _public_paths():
 _PUBLIC = {}
 
 
+def _data_paths():
+    """Each public constant is documented where it is assigned (its ``#:`` comment is
+    there): ``LAWS``, ``rrr_analysis.LAWS`` -> ``rrr_analysis.controllers.LAWS``."""
+    import importlib
+    import inspect
+
+    paths = {}
+    homes = [(module, names) for module, names in rrr_analysis._EXPORTS.items()]
+    homes += [(".optimal.ocp", rrr_analysis.optimal.__all__),
+              (".optimal.point_to_point", rrr_analysis.optimal.__all__)]
+    for module, names in homes:
+        mod = importlib.import_module(module, "rrr_analysis")
+        for name in names:
+            value = vars(mod).get(name)
+            if value is None or inspect.isclass(value) or inspect.isfunction(value):
+                continue
+            home = f"{mod.__name__}.{name}"
+            for alias in (name, f"rrr_analysis.{name}", f"rrr_analysis.optimal.{name}"):
+                paths.setdefault(alias, home)
+    return paths
+
+
 def _candidates(node):
     """Public targets a reference may mean: its own, the public path of where the object
-    is defined, or a short name (``SimulationResult``, ``Plant.rhs``, or a member of the
-    class being documented)."""
+    is defined, a constant's home, or a short name (``SimulationResult``, ``Plant.rhs``, or
+    a member of the class being documented)."""
     if not _PUBLIC:
         _PUBLIC.update(_public_paths())
+        _DATA.update(_data_paths())
     target = node["reftarget"].lstrip("~.")
+    if target in _DATA:
+        yield _DATA[target]
     for private in sorted(_PUBLIC, key=len, reverse=True):
         if target == private or target.startswith(private + "."):
             yield _PUBLIC[private] + target[len(private):]
@@ -136,6 +161,65 @@ def _candidates(node):
 
 _SHORT = {"rrr_analysis": set(rrr_analysis.__all__),
           "rrr_analysis.optimal": set(rrr_analysis.optimal.__all__)}
+_DATA = {}
+
+
+def _lookup(path):
+    """The object at a dotted path, or a missing sentinel (modules imported on the way)."""
+    import importlib
+
+    parts = path.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for part in parts[i:]:
+            fields = getattr(obj, "__dataclass_fields__", {})
+            if part in fields:
+                obj = fields[part]
+                continue
+            try:
+                obj = getattr(obj, part)
+            except AttributeError:
+                return _MISSING
+        return obj
+    return _MISSING
+
+
+_MISSING = object()
+
+
+def _exists_in_package(node):
+    """Does the reference name a real module, function, constant, attribute or field of the
+    package (one without a page of its own)?  Looked up where the documented object lives:
+    its module and its class."""
+    import importlib
+
+    target = node["reftarget"].lstrip("~.")
+    if target.startswith("rrr_analysis"):
+        return _lookup(target) is not _MISSING
+    homes = []
+    doc = node.get("refdoc", "").rsplit("/", 1)[-1]
+    documented = _lookup(doc) if doc.startswith("rrr_analysis") else _MISSING
+    for obj in (documented, getattr(documented, "fget", None)):
+        if obj is _MISSING or obj is None:
+            continue
+        if hasattr(obj, "__module__"):
+            homes.append(obj.__module__)
+            qualname = getattr(obj, "__qualname__", "")
+            parts = qualname.split(".")
+            for i in range(len(parts), 0, -1):
+                homes.append(f"{obj.__module__}." + ".".join(parts[:i]))
+    cls = node.get("py:class")
+    if cls:
+        homes.append(f"{node.get('py:module') or 'rrr_analysis'}.{cls}")
+    try:
+        importlib.import_module(f"rrr_analysis.{target.split('.')[0]}")
+        homes.append("rrr_analysis")
+    except ImportError:
+        pass
+    return any(_lookup(f"{home}.{target}") is not _MISSING for home in homes)
 
 
 def _resolve_to_public(app, env, node, contnode):
@@ -147,6 +231,8 @@ def _resolve_to_public(app, env, node, contnode):
                                     node, contnode)
         if found is not None:
             return found
+    if _exists_in_package(node):
+        return contnode  # real, but no page of its own: shown as code, without a link
     return None
 
 

@@ -175,7 +175,7 @@ class Geometry:
 
     @property
     def characteristic_length_m(self) -> float:
-        """Mean distance |P C_i| [m]: the length that makes rotations compare to translations.
+        """Mean distance ``|P C_i|`` [m]: the length that makes rotations compare to translations.
 
         It scales the rotational column of the Jacobian in the condition number, and the
         orientation component of pose distances (a rotation of 1 rad moves the platform

@@ -517,7 +517,7 @@ def orientation_workspace(params=None, mode=None, resolution=100, n_phi=180, bou
     """Compute the set of reachable orientations at each (x, y) of a grid.
 
     ``n_phi`` orientations are sampled uniformly on [-pi, pi); the default bounds hold every
-    orientation's workspace (the box of a chain's reach about A_i, widened by max |c_i|).
+    orientation's workspace (the box of a chain's reach about A_i, widened by max ``|c_i|``).
     Only the reach of the chains is evaluated (no Jacobians), so it is cheap:
     ``resolution**2 * n_phi`` poses.
 

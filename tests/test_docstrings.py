@@ -78,9 +78,16 @@ def _unitless_quantities(path):
     return bad
 
 
+def _is_protocol(obj):
+    return inspect.isclass(obj) and getattr(obj, "_is_protocol", False)
+
+
 @pytest.mark.parametrize("name,obj", CALLABLES, ids=[n for n, _ in CALLABLES])
 def test_public_name_passes_numpydoc_validation(name, obj):
-    assert _errors(_path(obj), IGNORED) == []
+    # a typing.Protocol has no constructor of its own (its signature is *args, **kwargs):
+    # it documents the methods it asks for instead of parameters
+    ignored = IGNORED | ({"PR01", "PR02"} if _is_protocol(obj) else set())
+    assert _errors(_path(obj), ignored) == []
 
 
 @pytest.mark.parametrize("path", _members())

@@ -44,7 +44,7 @@ def draw_robot(ax, pose, params, **style):
     elbow = base + np.c_[np.cos(sol.theta), np.sin(sol.theta)] * np.asarray(geo.link1)[:, None]
     c, s = np.cos(pose[2]), np.sin(pose[2])
     tip = pose[:2] + np.asarray(geo.platform) @ np.array([[c, s], [-s, c]])
-    for a, b, p in zip(base, elbow, tip):
+    for a, b, p in zip(base, elbow, tip, strict=True):
         ax.plot(*np.c_[a, b, p], "-o", ms=3, **style)
     ax.fill(*tip.T, alpha=0.3, **style)
     return sol

@@ -72,7 +72,8 @@ print(f"share of the reachable area near type II (|det A_n| < 0.05): "
       f"paper {paper_map.type_II_fraction():.3f}, this robot {robot_map.type_II_fraction():.3f}")
 
 fig, axes = plt.subplots(1, 2, figsize=(9, 4), sharey=True)
-for ax, grid, name in zip(axes, (paper_map, robot_map), ("the paper's robot", "your robot")):
+maps = {"the paper's robot": paper_map, "your robot": robot_map}
+for ax, (name, grid) in zip(axes, maps.items(), strict=True):
     detA = np.where(grid.reachable, np.abs(grid.det_A_normalized), np.nan)
     mesh = ax.pcolormesh(grid.x_m, grid.y_m, detA.T, shading="auto", vmin=0, vmax=2)
     ax.contour(grid.x_m, grid.y_m, np.where(grid.reachable, grid.det_A_normalized, np.nan).T,

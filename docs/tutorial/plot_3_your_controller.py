@@ -89,7 +89,7 @@ ax.plot(gains, [r["rms_platform_error_mm"] for r in rows], "s-", label="platform
 ax.set_xscale("symlog", linthresh=0.3)
 ax.set(xlabel="sync gain [-]", ylabel="RMS error", title="Case 2: what cross-coupling buys")
 ax.legend()
-for s, r in zip(gains, rows):
+for s, r in zip(gains, rows, strict=True):
     print(f"sync {s:3.1f}: sync error {1e3 * r['rms_sync_error_rad']:.3f} mrad, "
           f"platform error {r['rms_platform_error_mm']:.3f} mm")
 

@@ -18,9 +18,8 @@ same study as TOML runs from the command line: ``rrr-sweep study.toml --out DIR`
 # The TOML form and the :class:`rrr_analysis.Study` object are the same thing; every key,
 # distribution and law is checked before anything runs.
 
-import tomllib
-
 import matplotlib.pyplot as plt
+import tomllib
 from dask.distributed import Client, LocalCluster
 
 import rrr_analysis as rrr
@@ -82,7 +81,7 @@ for law, s in result.summary["laws"].items():
 # Plotting each run against the two drawn factors shows the boundary.
 
 fig, axes = plt.subplots(1, len(study.laws), figsize=(11, 3.5), sharey=True)
-for ax, law in zip(axes, study.laws):
+for ax, law in zip(axes, study.laws, strict=True):
     rows = runs[runs["law"] == law]
     ok = (rows["status"] == "ok").to_numpy()
     ax.scatter(rows["mismatch.Kb"][ok], rows["mismatch.J"][ok], s=10, label="ran")

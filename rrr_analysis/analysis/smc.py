@@ -579,7 +579,7 @@ def coupling_along_trajectory(params: RobotParams, n_points=12, freqs_hz=None):
     """How strongly each actuator's voltage drives the other actuators' motor angles.
 
     The multibody plant is linearized exactly at ``n_points`` operating points of the
-    paper's circle; at each frequency the ratio |G_ij| / |G_ii| (V_j -> theta_m,i) is the
+    paper's circle; at each frequency the ratio ``|G_ij| / |G_ii|`` (V_j -> theta_m,i) is the
     coupling.  Returns the largest off-diagonal ratio over the trajectory per frequency,
     and the full ratio matrices at each point.
 
@@ -656,7 +656,7 @@ def full_analysis(params: RobotParams, settings=None, dt=PAPER_DT_S, tracking=Tr
         against dt from 0.1 to 10 ms, where the design intent is lost, and the tracking
         table, RMS and final platform error in mm); ``mismatch``: :func:`mismatch_sweep`
         (stability limits in the true/nominal factor of J, Kt, Ra, Kb); ``coupling``:
-        :func:`coupling_along_trajectory` (largest off-diagonal |G_ij| / |G_ii| [-] per
+        :func:`coupling_along_trajectory` (largest off-diagonal ``|G_ij| / |G_ii|`` [-] per
         frequency [Hz]).  Poles are [Re, Im] pairs in 1/s.
 
     Examples

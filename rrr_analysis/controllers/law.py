@@ -48,13 +48,6 @@ class ControlLaw(Protocol):
     period and applies the amplifier's limit +/- ``context.v_max_V`` (see the module
     docstring for the records).  Angles, rates and voltages are at the motor shafts.
 
-    Parameters
-    ----------
-    *args
-        Not used: a protocol describes laws, it is not instantiated itself.
-    **kwargs
-        Not used (see ``*args``).
-
     Attributes
     ----------
     preview : int
@@ -123,7 +116,7 @@ class ControlLaw(Protocol):
             Time of the step, ``k * context.dt_s`` [s].
         reference : Reference
             The reference at this step (motor shaft angles, rates, accelerations and the
-            platform pose; the preview rows when :attr:`preview` > 0).
+            platform pose; the preview rows when ``preview`` > 0).
         measurement : Measurement
             What the sensors give at this step (motor shaft angles [rad], rates [rad/s],
             currents [A], and the platform pose on the multibody plant).

@@ -261,7 +261,7 @@ class NMPCSettings:
         faster (the step's Jacobian costs about 0.04 ms a substep) and less accurate:
         over 5 periods of +/-2 V voltage steps on case 3's circle the currents are off
         the simulator's by 5e-6 A with 18, 5e-5 A with 16 and 0.27 A (of 0.6 A) with
-        14, where the electrical mode (|lambda h| = 2.6) is barely resolved; below 14
+        14, where the electrical mode (``|lambda h|`` = 2.6) is barely resolved; below 14
         at 10 ms RK4 is unstable.  The law refuses a count with h Ra/La at or above
         RK4's real stability limit 2.785 (15 at 10 ms).  The decoupled plant's ZOH is exact
         and ignores it.  Default None.

@@ -50,7 +50,8 @@ def forward_kinematics(theta, guess, params=None, compiled=False) -> np.ndarray:
     params : RobotParams, optional
         The robot; default ``RobotParams.paper()``.
     compiled : bool, optional
-        Use :data:`FK_UNROLLED_ITERATIONS` Newton steps compiled to native code instead
+        Use ``FK_UNROLLED_ITERATIONS`` (:mod:`rrr_analysis.kinematics`) Newton steps
+        compiled to native code instead
         of ``casadi.rootfinder`` (for long batches with close guesses, such as a simulated
         run; 20 times faster there, after a compilation of a few seconds on first use).
         The same residual check applies (compiled too).  Default False.
