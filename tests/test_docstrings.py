@@ -172,3 +172,15 @@ def _with_units(dt, gain, ratio):
     ratio : float
         A ratio [-].
     """
+
+
+def test_the_api_reference_lists_every_public_name():
+    """docs/api.rst names every public callable (its page) and constant (its home)."""
+    from pathlib import Path
+
+    api = (Path(__file__).resolve().parents[1] / "docs" / "api.rst").read_text()
+    listed = set(re.findall(r"^   (\w+)$", api, re.M))
+    listed |= set(re.findall(r"^\.\. autodata:: [\w.]+\.(\w+)$", api, re.M))
+    public = {name.rsplit(".", 1)[1] for name, _ in PUBLIC}
+    assert public - listed == set()
+    assert listed - public == set()
