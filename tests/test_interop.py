@@ -221,3 +221,38 @@ def test_timeresponse_motor_angles_carry_the_gear_ratio():
     assert r.settings["gear_ratio"] == 130.0 and tr.sysname == "multibody"
     np.testing.assert_allclose(tr.states[:3], 130.0 * r.theta.T, rtol=1e-15)
     np.testing.assert_array_equal(tr.outputs[:3], r.theta.T)
+
+
+def test_ocp_result_has_the_shape_of_a_simulation_result():
+    """OCPResult: plot(kind) and to_timeresponse() as SimulationResult has them, through
+    the playback (which reproduces the prediction)."""
+    from rrr_analysis.optimal import best_tracking
+
+    sol = best_tracking(rrr.get_scenario(1).replace(duration_s=0.3))
+    resp = sol.to_timeresponse()
+    np.testing.assert_allclose(resp.time, sol.t)
+    # the played-back voltages are the solution's, held over each interval
+    np.testing.assert_allclose(resp.inputs[:3, :-1], sol.voltage.T, atol=1e-12)
+    assert list(resp.input_labels[:3]) == ["V1", "V2", "V3"]
+    fig = sol.plot("errors")
+    assert [line.get_label() for line in fig.axes[0].lines] == ["e1", "e2", "e3"]
+    assert len(sol.plot().axes) == 3  # the solution against its limits
+    with pytest.raises(ValueError, match="plot kind 'bode'"):
+        sol.plot("bode")
+
+
+def test_study_result_plots_its_figures_and_names_what_it_cannot_draw():
+    pytest.importorskip("pandas")
+    from rrr_analysis.study import Study, run_study
+
+    res = run_study(Study.from_toml(SMALL_STUDY), workers=0, progress=False)
+    fig = res.plot()
+    # the study's metric (the only one it records) per law, and the success rates
+    assert [ax.get_ylabel() for ax in fig.axes] == ["RMS platform error (mm)",
+                                                    "success rate (%)"]
+    with pytest.raises(ValueError, match="needs a grid design"):
+        res.plot("stability")
+    with pytest.raises(ValueError, match="law 'SYNC9'"):
+        res.plot("stability", law="SYNC9")
+    with pytest.raises(ValueError, match="plot kind 'map'"):
+        res.plot("map")

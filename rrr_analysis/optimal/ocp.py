@@ -378,18 +378,57 @@ class OCPResult:
                 "limits": dict(self.limits), "active": dict(self.active),
                 "stats": dict(self.stats)}
 
-    def plot(self):
-        """Plot the voltages and currents against their limits, and the platform error.
+    #: what :meth:`plot` draws: the solution against its limits, or a view of the playback
+    PLOT_KINDS = ("solution", "tracking", "errors", "voltages", "currents")
 
-        Three panels over time: the held voltages [V] with the ``v_max_V`` limit dashed,
-        the played-back currents [A] with ``i_max_A``, and the played-back platform error
-        from the scenario's reference [mm].
+    def to_timeresponse(self):
+        """Return the played-back run as a python-control ``TimeResponseData``.
+
+        The prediction and its playback through :func:`rrr_analysis.simulate` agree (the
+        problem is posed on the simulator's own step); this is
+        :meth:`rrr_analysis.SimulationResult.to_timeresponse` of :meth:`playback`, with the
+        same trace and signal labels as a controller's run.
+
+        Returns
+        -------
+        control.TimeResponseData
+            Outputs, inputs and states of the playback, labelled.
+        """
+        return self.playback().to_timeresponse()
+
+    def plot(self, kind="solution", ax=None):
+        """Plot the solution against its limits, or one view of its playback.
+
+        Parameters
+        ----------
+        kind : {"solution", "tracking", "errors", "voltages", "currents"}, optional
+            ``"solution"`` (default): three panels over time, the held voltages [V] with
+            the ``v_max_V`` limit dashed, the played-back currents [A] with ``i_max_A``,
+            and the played-back platform error from the scenario's reference [mm]. The
+            other kinds are :meth:`rrr_analysis.SimulationResult.plot` of
+            :meth:`playback`.
+        ax : matplotlib.axes.Axes, optional
+            For the playback's kinds: draw on these axes (``"solution"`` draws a figure of
+            its own and refuses ``ax``).
 
         Returns
         -------
         matplotlib.figure.Figure
             A figure outside pyplot (save it with ``fig.savefig``).
+
+        Raises
+        ------
+        ValueError
+            For a kind not in :attr:`PLOT_KINDS`, or ``ax`` with ``"solution"``.
         """
+        if kind not in self.PLOT_KINDS:
+            raise ValueError(f"plot kind {kind!r}: must be one of "
+                             f"{', '.join(map(repr, self.PLOT_KINDS))}")
+        if kind != "solution":
+            return self.playback().plot(kind, ax=ax)
+        if ax is not None:
+            raise ValueError("plot kind 'solution' draws three panels of its own: ax must "
+                             "be None")
         from matplotlib.figure import Figure
 
         r = self.playback()

@@ -246,6 +246,54 @@ class StudyResult:
         """
         return self.runs.copy()
 
+    #: what :meth:`plot` draws (the study's own figures, as ``rrr-sweep`` writes them)
+    PLOT_KINDS = ("distributions", "stability", "sobol")
+
+    def plot(self, kind="distributions", law=None):
+        """Draw one of the study's figures.
+
+        Parameters
+        ----------
+        kind : {"distributions", "stability", "sobol"}, optional
+            ``"distributions"`` (default): the distributions of the key metrics per law;
+            ``"stability"``: a grid study's status map and boundary of ``law``;
+            ``"sobol"``: a Saltelli study's first-order and total Sobol indices of ``law``.
+        law : str, optional
+            The law of ``"stability"`` and ``"sobol"`` (default: the study's first).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            A figure outside pyplot (save it with ``fig.savefig``).
+
+        Raises
+        ------
+        ValueError
+            For an unknown kind or law, or a kind the study has nothing to draw for (a
+            stability map of a study that is not a grid, Sobol indices of one that is not
+            a Saltelli design).
+        """
+        from .figures import fig_distributions, fig_sobol, fig_stability
+
+        if kind not in self.PLOT_KINDS:
+            raise ValueError(f"plot kind {kind!r}: must be one of "
+                             f"{', '.join(map(repr, self.PLOT_KINDS))}")
+        law = self.study.laws[0] if law is None else law
+        if law not in self.study.laws:
+            raise ValueError(f"law {law!r}: not a law of this study "
+                             f"({', '.join(self.study.laws)})")
+        if kind == "distributions":
+            fig = fig_distributions(self.study, self.runs, self.summary)
+        elif kind == "stability":
+            fig = fig_stability(self.study, self.runs, self.summary, law)
+        else:
+            fig = fig_sobol(self.study, self.summary, law)
+        if fig is None:
+            need = {"stability": "a grid design", "sobol": "a saltelli design"}.get(kind, "runs")
+            raise ValueError(f"plot kind {kind!r}: this study ({self.study.design} design) "
+                             f"has nothing to draw; it needs {need}")
+        return fig
+
 
 def run_study(study, client=None, out=None, *, workers=None, scheduler=None, resume=False,
               progress=True) -> StudyResult:
