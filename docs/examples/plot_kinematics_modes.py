@@ -55,7 +55,7 @@ pose = np.array([0.5, 0.35, 0.0])
 modes = list(itertools.product((1, -1), repeat=3))
 fig, axes = plt.subplots(2, 4, figsize=(12, 6), sharex=True, sharey=True,
                          constrained_layout=True)
-for ax, mode in zip(axes.flat, modes):
+for ax, mode in zip(axes.flat, modes, strict=True):
     ik = rrr.inverse_kinematics_full(pose, params, mode=mode)
     m = rrr.singularity_measures(pose, params, mode=mode)
     draw(ax, pose, ik.theta, color="C3" if mode == (1, 1, 1) else "C0")
@@ -114,7 +114,7 @@ print(f"{len(sample)} of {n} poses reachable in mode (+1, +1, +1)")
 thetas = rrr.inverse_kinematics(sample, params)
 counts = np.array([len(s) for s in rrr.forward_kinematics_all(thetas, params)])
 values, freq = np.unique(counts, return_counts=True)
-for v, f in zip(values, freq):
+for v, f in zip(values, freq, strict=True):
     print(f"{v} assemblies: {f} of {len(counts)} poses")
 assert counts.min() >= 1 and counts.max() <= 6
 fig, ax = plt.subplots(figsize=(6, 3), constrained_layout=True)

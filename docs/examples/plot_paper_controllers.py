@@ -38,7 +38,7 @@ print(f"lowest RMS platform error: {best}")
 # :meth:`~rrr_analysis.SimulationResult.plot` draws one kind of signal on given axes:
 # here the joint tracking errors of each law, on a shared scale.
 fig, axes = plt.subplots(1, 3, figsize=(12, 3.5), sharey=True, constrained_layout=True)
-for ax, (law, r) in zip(axes, runs.items()):
+for ax, (law, r) in zip(axes, runs.items(), strict=True):
     r.plot("errors", ax=ax)
     ax.set_title(law)
 fig.suptitle("Case 2: joint tracking errors e_i = theta_ref,i - theta_i")
@@ -66,13 +66,15 @@ plt.show()
 # Each law's RMS errors against NONSYNC's.  Under the paper's gains the PID network of
 # SYNC2 does not shrink the synchronization error of the SMC it rides on, while SYNC1's
 # fuzzy PD does; the gains, not the coupling, are the difference (the tuned laws,
-# ``NONSYNC-TUNED`` and ``SYNC2-TUNED`` in :data:`rrr_analysis.LAWS`, are compared in
+# ``NONSYNC-TUNED`` and ``SYNC2-TUNED`` in
+# :data:`rrr_analysis.LAWS <rrr_analysis.controllers.LAWS>`, are compared in
 # :doc:`plot_tracking_bound`).
 ref = runs["NONSYNC"].metrics()
 for law in ("SYNC1", "SYNC2"):
     m = runs[law].metrics()
-    print(f"{law}: RMS platform error x{m['rms_platform_error_mm'] / ref['rms_platform_error_mm']:.2f}, "
-          f"RMS sync error x{m['rms_sync_error_rad'] / ref['rms_sync_error_rad']:.2f} "
+    platform = m["rms_platform_error_mm"] / ref["rms_platform_error_mm"]
+    sync = m["rms_sync_error_rad"] / ref["rms_sync_error_rad"]
+    print(f"{law}: RMS platform error x{platform:.2f}, RMS sync error x{sync:.2f} "
           f"of NONSYNC's")
 assert runs["SYNC1"].metrics()["rms_sync_error_rad"] < ref["rms_sync_error_rad"]
 assert runs["SYNC2"].metrics()["rms_sync_error_rad"] >= ref["rms_sync_error_rad"]

@@ -7,7 +7,8 @@ platform gains a degree of freedom the motors cannot hold, and a trajectory plan
 must go around.  :func:`rrr_analysis.optimal.point_to_point` moves the platform from
 rest to rest with the least copper loss (or in the least time), with both normalized
 determinants held above a margin.  This example takes the library's demonstration pair
-:data:`~rrr_analysis.optimal.DEMO_START` -> :data:`~rrr_analysis.optimal.DEMO_GOAL`,
+:data:`~rrr_analysis.optimal.point_to_point.DEMO_START` ->
+:data:`~rrr_analysis.optimal.point_to_point.DEMO_GOAL`,
 whose straight line crosses the type II locus, plans minimum-energy moves of two
 durations on the decoupled plant, and checks the margins along their playback.
 """
@@ -31,7 +32,7 @@ print(f"straight line {start} -> {goal}: det A_n from {det_line.min():+.3f} to "
 # %%
 # Two minimum-energy moves
 # ------------------------
-# The default margin holds |det A_n| and |det B_n| above 0.05.
+# The default margin holds ``|det A_n|`` and ``|det B_n|`` above 0.05.
 moves = {T: optimal.point_to_point(start, goal, duration_s=T) for T in (0.1, 0.2)}
 for T, mv in moves.items():
     played = mv.playback()  # through rrr.simulate

@@ -8,9 +8,9 @@ Broken at the plant input, the loop L = -F (sI - A)^-1 B is an ordinary LTI syst
 python-control answers the questions a control researcher asks of it: where are the
 closed-loop poles of the loop sampled at the paper's 10 ms, and how much gain can the
 loop lose or gain before it goes unstable?  This example builds the loop with
-:func:`rrr_analysis.analysis.smc.smc_loop`, samples it with python-control's own
+``rrr_analysis.analysis.smc.smc_loop``, samples it with python-control's own
 ``sample_system``, draws its Bode and Nyquist plots, and checks the margins against
-:func:`rrr_analysis.analysis.smc.loop_analysis` (what ``rrr-smc-analysis`` and
+``rrr_analysis.analysis.smc.loop_analysis`` (what ``rrr-smc-analysis`` and
 :func:`rrr_analysis.full_analysis` report).
 """
 
@@ -79,7 +79,7 @@ print(f"least distance of the sampled loop from -1: "
 # What the thin margin means: motor mismatch
 # ------------------------------------------
 # The law cancels the back-EMF with the nominal Kb.  A true motor whose Kb is a few per
-# cent lower loses the loop: :func:`~rrr_analysis.analysis.smc.mismatch_loop` builds the
+# cent lower loses the loop: ``smc.mismatch_loop`` builds the
 # loop on the true motor, and the sampled spectral radius crosses 1.
 factors = np.linspace(0.95, 1.05, 201)
 radius = np.array([smc.sampled_spectral_radius(smc.mismatch_loop(params, "Kb", f), dt)

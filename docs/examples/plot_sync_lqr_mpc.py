@@ -3,11 +3,12 @@ LQR, SYNC-LQR and SYNC-MPC against NONSYNC
 ==========================================
 
 Does coupling the actuators through their synchronization errors help, once each
-actuator already has a good loop?  The registered laws of :data:`rrr_analysis.LAWS`
-include optimal-feedback answers to the paper's question: ``LQR`` (a discrete LQR with
-integral action per motor), ``SYNC-LQR`` (one LQR on the three motors whose cost adds
-``lqr.sync_weight`` times each pairwise error (e_i - e_j)^2) and their constrained MPC
-twins ``MPC`` and ``SYNC-MPC``.  This example runs them through
+actuator already has a good loop?  The registered laws of
+:data:`rrr_analysis.LAWS <rrr_analysis.controllers.LAWS>` include optimal-feedback
+answers to the paper's question: ``LQR`` (a discrete LQR with integral action per
+motor), ``SYNC-LQR`` (one LQR on the three motors whose cost adds ``lqr.sync_weight``
+times each pairwise error (e_i - e_j)^2) and their constrained MPC twins ``MPC`` and
+``SYNC-MPC``.  This example runs them through
 :func:`rrr_analysis.simulate` on the paper's case 2, beside NONSYNC, then sweeps the
 synchronization weight with softer tracking weights, where the coupling has room to act.
 """

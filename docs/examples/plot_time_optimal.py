@@ -65,7 +65,7 @@ fig, axes = plt.subplots(3, 1, figsize=(8, 7), sharex=True, constrained_layout=T
 series = [(fast.voltage, fast.limits["v_max_V"], "V / v_max", True),
           (x[:, 6:9], fast.limits["i_max_A"], "i / i_max", False),
           (x[:, 3:6], fast.limits["omega_max_rad_s"], "omega_m / omega_max", False)]
-for ax, (values, limit, label, held) in zip(axes, series):
+for ax, (values, limit, label, held) in zip(axes, series, strict=True):
     for j in range(3):
         if held:
             ax.step(1e3 * fast.t[:-1], values[:, j] / limit, where="post", label=f"motor {j + 1}")
@@ -78,7 +78,7 @@ axes[0].legend(ncol=3, fontsize=8)
 axes[0].set_title("Inputs and states against their limits")
 axes[-1].set_xlabel("t (ms)")
 plt.show()
-for name, (values, limit, _, _) in zip(("voltage", "current", "speed"), series):
+for name, (values, limit, _, _) in zip(("voltage", "current", "speed"), series, strict=True):
     print(f"max |{name}| / limit: {np.abs(values).max() / limit:.3f}")
 assert np.abs(fast.voltage).max() < fast.limits["v_max_V"]
 assert np.abs(x[:, 3:6]).max() < fast.limits["omega_max_rad_s"]

@@ -57,7 +57,7 @@ base = np.array(params.geometry.base)
 fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), constrained_layout=True)
 panels = [(grid.det_A_normalized, "normalized det A (type II at 0)", "RdBu"),
           (grid.dexterity, "dexterity 1 / cond(J)", "viridis")]
-for ax, (field, label, cmap) in zip(axes, panels):
+for ax, (field, label, cmap) in zip(axes, panels, strict=True):
     if cmap == "RdBu":
         lim = np.nanmax(np.abs(field))
         mesh = ax.pcolormesh(X, Y, field, cmap=cmap, vmin=-lim, vmax=lim, shading="auto")
