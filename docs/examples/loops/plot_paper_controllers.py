@@ -68,7 +68,7 @@ plt.show()
 # fuzzy PD does; the gains, not the coupling, are the difference (the tuned laws,
 # ``NONSYNC-TUNED`` and ``SYNC2-TUNED`` in
 # :data:`rrr_analysis.LAWS <rrr_analysis.controllers.LAWS>`, are compared in
-# :doc:`plot_tracking_bound`).
+# :doc:`../optimal/plot_tracking_bound`).
 ref = runs["NONSYNC"].metrics()
 for law in ("SYNC1", "SYNC2"):
     m = runs[law].metrics()

@@ -44,6 +44,12 @@ for T, mv in moves.items():
     assert np.abs(m.det_A_normalized).min() >= mv.limits["delta_II"] * (1 - 1e-6)
 ratio = moves[0.1].stats["energy_J"] / moves[0.2].stats["energy_J"]
 print(f"halving the duration costs {ratio:.1f} x the energy")
+# the two paths, compared at the same fraction of their motion
+frac = np.linspace(0, 1, 101)
+paths = [np.c_[[np.interp(frac, mv.t / mv.t[-1], mv.pose[:, i]) for i in range(2)]].T
+         for mv in moves.values()]
+print(f"the two paths differ by at most {1e3 * np.abs(paths[0] - paths[1]).max():.2f} mm "
+      f"at the same fraction of the motion")
 
 # %%
 # The paths over the type II map
@@ -58,8 +64,10 @@ mesh = ax.pcolormesh(X, Y, grid.det_A_normalized, cmap="RdBu", vmin=-0.5, vmax=0
 fig.colorbar(mesh, ax=ax, label="normalized det A (-)")
 ax.contour(X, Y, grid.det_A_normalized, levels=[0.0], colors="k", linewidths=1.5)
 ax.plot(1e3 * line[:, 0], 1e3 * line[:, 1], "k--", label="straight line")
-for T, mv in moves.items():
-    ax.plot(1e3 * mv.pose[:, 0], 1e3 * mv.pose[:, 1], lw=2, label=f"min energy, {1e3 * T:.0f} ms")
+for (T, mv), style in zip(moves.items(), [dict(lw=5, alpha=0.5), dict(lw=1.5)],
+                         strict=True):
+    ax.plot(1e3 * mv.pose[:, 0], 1e3 * mv.pose[:, 1], **style,
+            label=f"min energy, {1e3 * T:.0f} ms")
 ax.plot(1e3 * start[0], 1e3 * start[1], "ko", label="start")
 ax.plot(1e3 * goal[0], 1e3 * goal[1], "kx", ms=10, label="goal")
 ax.set(xlabel="x (mm)", ylabel="y (mm)", aspect="equal",

@@ -29,6 +29,8 @@ print("share of samples at each limit:", bound.active)
 replay = bound.playback()  # the optimal voltages through rrr.simulate (an OpenLoopLaw)
 assert np.isclose(replay.metrics()["rms_platform_error_mm"], b_rms, rtol=1e-6)
 e0 = 1e3 * np.linalg.norm(replay.pose[0, :2] - replay.pose_ref[0, :2])
+after = 1e3 * replay.platform_error_m[1:].max()
+print(f"the bound's platform error after the first sample: at most {after:.2e} mm")
 print(f"initial offset {e0:.2f} mm; that sample alone gives an RMS of "
       f"{e0 / np.sqrt(len(replay.t)):.4f} mm over {len(replay.t)} samples")
 
@@ -47,8 +49,9 @@ fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4), constrained_layout=True,
                                gridspec_kw={"width_ratios": [2, 1]})
 for law in ("NONSYNC", "SYNC1", "NONSYNC-TUNED"):
     ax1.semilogy(runs[law].t, 1e3 * runs[law].platform_error_m, label=law)
-ax1.semilogy(replay.t, np.maximum(1e3 * replay.platform_error_m, 1e-6), "k", lw=2,
-             label="bound (OPTIMAL)")
+floor = 1e-6  # mm: the bound's error is drawn clipped at this floor
+ax1.semilogy(replay.t, np.maximum(1e3 * replay.platform_error_m, floor), "k", lw=2,
+             label=f"bound (OPTIMAL), clipped at {floor:g} mm")
 ax1.set(xlabel="t (s)", ylabel="|p - p_ref| (mm)", ylim=(1e-6, 100),
         title="Case 2: platform error against the bound")
 ax1.legend(fontsize=8)

@@ -82,8 +82,9 @@ print(df[["t_s", "theta1_rad", "theta1_ref_rad", "e1_rad", "V1_V"]].head())
 # %%
 # Continuous against sampled
 # --------------------------
-# Joint 1's angle and voltage from both, on the same axes: python-control's continuous
-# loop, and the engine's 10 ms loop read from its ``TimeResponseData``.
+# The joint errors and joint 1's voltage from both over the first 0.1 s (the rest is
+# the steady lag of a PD): python-control's continuous loop, and the engine's 10 ms
+# loop read from its ``TimeResponseData``.
 err_cont = theta_ref - cont.outputs[:3].T
 err_samp = theta_ref - tr.outputs[:3].T
 rms = lambda e: np.sqrt(np.mean(e[t >= 0.25] ** 2))  # noqa: E731, after the transient
@@ -103,6 +104,6 @@ ax1.set(ylabel="tracking error (mrad)", title="PD loop: python-control vs rrr.si
 ax1.legend(ncol=3, fontsize=7)
 ax2.plot(t, cont.outputs[3], label="V1, continuous")
 ax2.step(tr.time, tr.inputs[0], where="post", label="V1, held over 10 ms")
-ax2.set(xlabel="t (s)", ylabel="voltage (V)")
+ax2.set(xlabel="t (s)", ylabel="voltage (V)", xlim=(0, 0.1))
 ax2.legend()
 plt.show()

@@ -49,8 +49,7 @@ print(f"loop_analysis agrees: gain margin {report['sampled_margins']['gain_margi
 omega = np.logspace(-3, np.log10(np.pi / dt) - 1e-3, 600)
 fig = plt.figure(figsize=(9, 5.5))
 control.bode_plot([L, Ld], omega, label=["continuous", f"ZOH, dt = {dt * 1e3:.0f} ms"],
-                  display_margins=False)
-fig.axes[0].set_title("Open SMC loop broken at the motor voltage")
+                  display_margins=False, title="Open SMC loop broken at the motor voltage")
 fig.axes[0].set_ylabel("|L| (-)")
 fig.axes[1].set_ylabel("phase of L (deg)")
 fig.axes[1].set_xlabel("frequency (rad/s)")
@@ -58,19 +57,22 @@ plt.show()
 
 # %%
 # The gain margin is barely above 1: the Nyquist curve passes within
-# ``stability_margin`` of the critical point -1.  (python-control draws the curve for
-# positive and negative frequencies.)
-fig, ax = plt.subplots(figsize=(6, 5), constrained_layout=True)
-w_ny = np.logspace(-3, np.log10(np.pi / dt) - 1e-3, 2000)
-resp = control.frequency_response(Ld, w_ny)
-Lj = np.squeeze(resp.complex)
-ax.plot(Lj.real, Lj.imag, label="L(e^{jw dt})")
-ax.plot(Lj.real, -Lj.imag, ls="--", color="C0", alpha=0.5)
-ax.plot([-1], [0], "r+", ms=12, mew=2, label="-1")
-ax.plot([-1 / gm], [0], "kx", ms=8, label=f"phase crossover, -1/{gm:.4f}")
-ax.set(xlim=(-1.6, 0.4), ylim=(-1.0, 1.0), xlabel="Re L (-)", ylabel="Im L (-)",
-       title="Nyquist plot of the sampled SMC loop", aspect="equal")
-ax.legend(loc="lower left")
+# ``stability_margin`` of the critical point -1.  The curve is drawn for positive
+# frequencies up to pi / dt (solid) and mirrored for negative ones (dashed); the right
+# panel zooms on the critical point.
+w_ny = np.logspace(-3, np.log10(np.pi / dt) - 1e-3, 4000)
+Lj = np.squeeze(control.frequency_response(Ld, w_ny).complex)
+fig, axes = plt.subplots(1, 2, figsize=(11, 5), constrained_layout=True)
+for ax, (xlim, ylim) in zip(axes, [((-1.6, 0.4), (-1.0, 1.0)),
+                                   ((-1.08, -0.92), (-0.08, 0.08))], strict=True):
+    ax.plot(Lj.real, Lj.imag, color="C0", label="L(exp(j w dt)), w > 0")
+    ax.plot(Lj.real, -Lj.imag, ls="--", color="C0", alpha=0.5, label="w < 0")
+    ax.plot([-1], [0], "r+", ms=12, mew=2, label="-1")
+    ax.plot([-1 / gm], [0], "kx", ms=8, label=f"phase crossover, -1/{gm:.4f}")
+    ax.set(xlim=xlim, ylim=ylim, xlabel="Re L (-)", ylabel="Im L (-)", aspect="equal")
+axes[0].set_title("Nyquist plot of the sampled SMC loop")
+axes[1].set_title("Close to the critical point")
+axes[1].legend(loc="lower left", fontsize=8)
 plt.show()
 print(f"least distance of the sampled loop from -1: "
       f"{report['sampled_margins']['stability_margin']:.4f}")
