@@ -52,7 +52,7 @@ plt.show()
 # the smallest distance of each kind over the circle and the worst condition number.  A
 # pose outside the workspace has no distance (NaN), and the whole orientation counts as
 # infeasible.
-phis = np.linspace(-0.8, 0.8, 9)
+phis = np.linspace(-0.8, 0.8, 17)
 rows = []
 for phi in phis:
     q = poses.copy()
@@ -68,6 +68,18 @@ rows = np.array(rows)
 for phi, a, b, c in rows:
     print(f"phi = {phi:+.2f} rad: type I {1e3 * a:6.1f} mm, type II {1e3 * b:6.1f} mm, "
           f"max cond {c:5.2f}")
+worst = rows[np.nanargmax(rows[:, 3])]
+q = poses.copy()
+q[:, 2] = worst[0]
+det_A_worst = rrr.singularity_measures(q, params).det_A_normalized
+det_worst = np.abs(det_A_worst).min()
+print(f"det A_n along the circle at that orientation: {det_A_worst.min():+.3f} to "
+      f"{det_A_worst.max():+.3f}")
+print(f"worst conditioning at phi = {worst[0]:+.2f} rad: cond(J) up to {worst[3]:.1f} and "
+      f"|det A_n| down to {det_worst:.3f}, yet the nearest type II pose at that "
+      f"orientation is {1e3 * worst[2]:.0f} mm away")
+assert worst[3] > 10 and worst[2] > 0.1
+assert det_A_worst.max() < 0 or det_A_worst.min() > 0  # no sign change: no type II pose
 best = rows[np.nanargmax(np.fmin(rows[:, 1], rows[:, 2]))]
 print(f"largest clearance within the sweep at phi = {best[0]:+.2f} rad: "
       f"{1e3 * min(best[1], best[2]):.1f} mm")
@@ -81,6 +93,12 @@ ax.set(xlabel="platform orientation phi (rad)", ylabel="min distance on the circ
        title="Clearance of the paper's circle against its orientation")
 ax.legend(loc="upper left")
 ax_c = ax.twinx()
-ax_c.plot(rows[:, 0], rows[:, 3], "k--", lw=1.0)
+ax_c.semilogy(rows[:, 0], rows[:, 3], "k--", lw=1.0)
 ax_c.set_ylabel("max cond(J) (-), dashed")
 plt.show()
+
+# %%
+# A distance at fixed orientation measures only that orientation: near phi = -0.5 rad,
+# det A keeps one sign along the circle but comes close to 0, the exact type II poses of
+# that orientation stay far, and the Jacobian is nonetheless ill-conditioned.  Read the
+# distances beside the condition number, not alone.

@@ -65,9 +65,10 @@ for k, law in enumerate(study.laws):
     ok = rows.status == "ok"
     ax.semilogy(rows["mismatch.Kb"][ok], rows["rms_platform_error_mm"][ok], "o",
                 color=f"C{k}", label=f"{law}, held")
-    top = np.full((~ok).sum(), 200.0)
-    ax.semilogy(rows["mismatch.Kb"][~ok], top, "x", color=f"C{k}", ms=8,
-                label=f"{law}, diverged (drawn at 200 mm)")
+    if (~ok).any():
+        top = np.full((~ok).sum(), 200.0)
+        ax.semilogy(rows["mismatch.Kb"][~ok], top, "x", color=f"C{k}", ms=8,
+                    label=f"{law}, diverged (drawn at 200 mm)")
 ax.set(xlabel="true Kb / nominal Kb (-)", ylabel="RMS platform error (mm)",
        title="Case 2 under back-EMF mismatch: 100 runs")
 ax.legend(fontsize=8)
