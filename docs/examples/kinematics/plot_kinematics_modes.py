@@ -90,6 +90,7 @@ for k, q in enumerate(assemblies):
           f"phi = {np.degrees(q[2]):+.2f} deg, mode {mode}, "
           f"{rrr.classify_pose(q, params)}, {1e3 * gap:.1f} mm from the start pose")
     draw(ax, q, theta, color=f"C{k}", label=f"assembly {k}: phi = {np.degrees(q[2]):+.1f} deg")
+assert len(assemblies) == 2
 working = np.argmin(np.linalg.norm(assemblies - pose, axis=1))
 assert np.allclose(assemblies[working], newton, atol=1e-9)
 print(f"Newton from the guess lands on assembly {working}")
@@ -101,7 +102,7 @@ plt.show()
 # %%
 # How many assemblies, over the workspace
 # ---------------------------------------
-# Near the circle the answer is two.  Over the whole workspace it is not: 600 poses are
+# For the start pose the answer is two.  Over the whole workspace it is not always: 600 poses are
 # drawn at random in the base's box with any orientation; the reachable ones
 # (:func:`~rrr_analysis.classify_pose`) are taken to their mode (+1, +1, +1) angles and
 # back through the forward kinematics (one batched call).

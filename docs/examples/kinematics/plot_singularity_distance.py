@@ -78,7 +78,7 @@ print(f"det A_n along the circle at that orientation: {det_A_worst.min():+.3f} t
 print(f"worst conditioning at phi = {worst[0]:+.2f} rad: cond(J) up to {worst[3]:.1f} and "
       f"|det A_n| down to {det_worst:.3f}, yet the nearest type II pose at that "
       f"orientation is {1e3 * worst[2]:.0f} mm away")
-assert worst[3] > 10 and worst[2] > 0.1
+assert np.isclose(worst[0], -0.5) and worst[3] > 10 and worst[2] > 0.1
 assert det_A_worst.max() < 0 or det_A_worst.min() > 0  # no sign change: no type II pose
 best = rows[np.nanargmax(np.fmin(rows[:, 1], rows[:, 2]))]
 print(f"largest clearance within the sweep at phi = {best[0]:+.2f} rad: "

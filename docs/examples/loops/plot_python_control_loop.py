@@ -27,7 +27,7 @@ import rrr_analysis as rrr
 params = rrr.RobotParams.paper()
 plant = rrr.make_plant("decoupled", params)
 N = plant.gear_ratio
-Kp, Kd = 10.0, 0.01  # V/rad, V s/rad (the 10 ms loop is unstable for Kd > ~0.05)
+Kp, Kd = 10.0, 0.01  # V/rad, V s/rad
 I3 = np.eye(3)
 pd = control.ss(np.zeros((0, 0)), np.zeros((0, 9)), np.zeros((3, 0)),
                 np.hstack([Kp * I3, -Kp * I3, -Kd / N * I3]),
@@ -43,7 +43,7 @@ print(loop)
 # %%
 # The paper's reference, in joint space, over 0.5 s from the paper's start pose (30 mm
 # off the circle), without disturbance.
-duration = 0.5  # s: python-control integrates the 0.25 ms electrical mode, ~7 s per simulated s
+duration = 0.5  # s: python-control integrates the fast electrical mode, which costs time
 t, poses = rrr.paper_trajectory(duration_s=duration)
 theta_ref = rrr.inverse_kinematics(poses, params)
 start = rrr.get_scenario("1").initial_pose

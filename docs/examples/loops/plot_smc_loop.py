@@ -36,6 +36,7 @@ print("sampled closed-loop poles (s-equivalents ln z / dt): "
       + ", ".join(f"{p.real:.2f}{p.imag:+.2f}j" for p in poles) + " 1/s")
 print(f"sampled loop: gain margin {gm:.4f} ({20 * np.log10(gm):.3f} dB) at "
       f"{w_pc:.3f} rad/s, phase margin {pm:.2f} deg at {w_gc:.4f} rad/s")
+assert 1 < gm < 1.05  # barely above 1
 report = smc.loop_analysis(loop, dt)
 assert np.isclose(gm, report["sampled_margins"]["gain_margin"], rtol=1e-6)
 print(f"loop_analysis agrees: gain margin {report['sampled_margins']['gain_margin']:.4f}; "
@@ -89,6 +90,7 @@ radius = np.array([smc.sampled_spectral_radius(smc.mismatch_loop(params, "Kb", f
 limit = factors[np.argmax(radius < 1)]
 print(f"the sampled loop is stable for a true Kb from {limit:.4f} x nominal on "
       f"(grid of 0.0005)")
+assert 0.95 < limit < 1  # a few per cent
 fig, ax = plt.subplots(figsize=(7, 3.5), constrained_layout=True)
 ax.plot(factors, radius)
 ax.axhline(1.0, color="r", lw=0.8)

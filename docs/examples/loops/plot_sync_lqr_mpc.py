@@ -42,8 +42,8 @@ ax.legend(ncol=3, fontsize=8)
 plt.show()
 
 # %%
-# With the default weights the per-motor loops already settle within a sample or two, so
-# the coupling cost has little left to do.
+# With the default weights the coupling changes little: the per-motor loops are already
+# tight.
 
 r_lqr, r_sync = runs["LQR"].metrics(), runs["SYNC-LQR"].metrics()
 print(f"SYNC-LQR / LQR, default weights: RMS sync error x"

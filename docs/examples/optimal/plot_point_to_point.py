@@ -34,6 +34,7 @@ print(f"straight line {start} -> {goal}: det A_n from {det_line.min():+.3f} to "
 # ------------------------
 # The default margin holds ``|det A_n|`` and ``|det B_n|`` above 0.05.
 moves = {T: optimal.point_to_point(start, goal, duration_s=T) for T in (0.1, 0.2)}
+assert moves[0.1].limits["delta_II"] == moves[0.1].limits["delta_I"] == 0.05
 for T, mv in moves.items():
     played = mv.playback()  # through rrr.simulate
     m = rrr.singularity_measures(played.pose)

@@ -64,8 +64,12 @@ plt.show()
 # %%
 # What the optimum does
 # ---------------------
-# The bound's voltages beside the tuned SMC's: both kill the initial offset within a
-# sample or two, the optimum with the disturbance known in advance.
+# The bound's voltages beside the tuned SMC's: both remove the initial offset within a
+# few samples, the optimum with the disturbance known in advance.
+for name, r in (("bound", replay), ("NONSYNC-TUNED", runs["NONSYNC-TUNED"])):
+    k = int(np.argmax(1e3 * r.platform_error_m < 0.1))
+    print(f"{name}: platform error first below 0.1 mm at sample {k} (t = {r.t[k]:.2f} s)")
+    assert k <= 5
 fig, ax = plt.subplots(figsize=(8, 3.5), constrained_layout=True)
 ax.step(bound.t[:-1], bound.voltage[:, 0], where="post", label="V1, bound")
 ax.step(runs["NONSYNC-TUNED"].t[:-1], runs["NONSYNC-TUNED"].voltage[:, 0], where="post",
