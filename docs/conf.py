@@ -37,6 +37,9 @@ extensions = [
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 exclude_patterns = ["_build", "**.ipynb_checkpoints", "examples/README.txt"]
 templates_path = ["_templates"]
+# the gallery's scraper is a function: Sphinx cannot pickle it into its cache (it rebuilds
+# the pages instead), which is no fault of the docs
+suppress_warnings = ["config.cache"]
 myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
 myst_heading_anchors = 3
 
@@ -67,7 +70,30 @@ nitpick_ignore_regex = [
 ]
 
 # -- Gallery -------------------------------------------------------------------------------
+_SHOWN = {}
+
+
+def _figures_outside_pyplot(block, block_vars, gallery_conf):
+    """Scrape the figures that the toolkit's ``plot`` methods return (matplotlib figures
+    outside pyplot, which sphinx-gallery's own scraper does not see): every such figure
+    bound to a name of the example after a block, once."""
+    from matplotlib.figure import Figure
+    from sphinx_gallery.scrapers import figure_rst
+
+    shown = _SHOWN.setdefault(block_vars["src_file"], set())
+    paths = []
+    for value in list(block_vars["example_globals"].values()):
+        if (isinstance(value, Figure) and value.canvas.manager is None
+                and id(value) not in shown):
+            shown.add(id(value))
+            path = next(block_vars["image_path_iterator"])
+            value.savefig(path, dpi=100, bbox_inches="tight")
+            paths.append(path)
+    return figure_rst(paths, gallery_conf["src_dir"])
+
+
 sphinx_gallery_conf = {
+    "image_scrapers": ("matplotlib", _figures_outside_pyplot),
     "examples_dirs": ["tutorial", "examples"],
     "gallery_dirs": ["auto_tutorial", "auto_examples"],
     "filename_pattern": r"/",  # run every example during the build

@@ -72,5 +72,5 @@ print(f"straight line: det A_n from {min(det_straight):.3f} to {max(det_straight
       "(crosses zero)")
 print(f"optimal move: min |det A_n| = {np.min(np.abs(det_move)):.3f}, "
       f"energy {move.stats['energy_J']:.2e} J")
-fig = rrr.optimal.plot_path(move)
-fig = rrr.optimal.plot_margins(move)
+path_figure = rrr.optimal.plot_path(move)  # figures outside pyplot: save with savefig
+margin_figure = rrr.optimal.plot_margins(move)

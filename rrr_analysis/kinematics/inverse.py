@@ -86,16 +86,16 @@ class SingularityMeasures:
     Parameters
     ----------
     det_A : numpy.ndarray
-        Determinant of the direct Jacobian ``A`` (type II when 0) [m^5].
+        Determinant of the direct Jacobian ``A`` (type II when 0) [m^4/rad].
     det_B : numpy.ndarray
-        Determinant of the inverse Jacobian ``B`` (type I when 0) [m^6].
+        Determinant of the inverse Jacobian ``B`` (type I when 0) [m^6/rad^3].
     det_A_normalized : numpy.ndarray
         Determinant of A with each row divided by 2 l_i2 and the rotational column by the
         characteristic length: the determinant of the unit link-2 directions with their
         moments; 0 at a type II singularity [-].
     det_B_normalized : numpy.ndarray
-        Determinant of B divided by prod_i 2 l_i1 l_i2, that is prod_i sin(varphi_i)
-        (the sine of each elbow angle): 0 at a type I singularity (a stretched or folded
+        Determinant of B divided by prod_i 2 l_i1 l_i2, that is prod_i -sin(varphi_i)
+        (``B_ii = -2 l_i1 l_i2 sin(varphi_i)``, varphi_i each elbow angle): 0 at a type I singularity (a stretched or folded
         chain); in [-1, 1] [-].
     condition_number : numpy.ndarray
         2-norm condition number of ``J diag(1, 1, 1/L)`` with ``J = -B^-1 A`` and L the
