@@ -80,12 +80,13 @@ def _figures_outside_pyplot(block, block_vars, gallery_conf):
     from matplotlib.figure import Figure
     from sphinx_gallery.scrapers import figure_rst
 
-    shown = _SHOWN.setdefault(block_vars["src_file"], set())
+    shown = _SHOWN.setdefault(block_vars["src_file"], {})  # id -> figure, kept alive
     paths = []
     for value in list(block_vars["example_globals"].values()):
-        if (isinstance(value, Figure) and value.canvas.manager is None
-                and id(value) not in shown):
-            shown.add(id(value))
+        if not isinstance(value, Figure) or id(value) in shown:
+            continue
+        shown[id(value)] = value  # a pyplot figure too: sphinx-gallery's scraper shows it
+        if value.canvas.manager is None:
             path = next(block_vars["image_path_iterator"])
             value.savefig(path, dpi=100, bbox_inches="tight")
             paths.append(path)
@@ -93,7 +94,8 @@ def _figures_outside_pyplot(block, block_vars, gallery_conf):
 
 
 sphinx_gallery_conf = {
-    "image_scrapers": ("matplotlib", _figures_outside_pyplot),
+    # ours first: the matplotlib scraper closes pyplot's figures, which then look unmanaged
+    "image_scrapers": (_figures_outside_pyplot, "matplotlib"),
     "examples_dirs": ["tutorial", "examples"],
     "gallery_dirs": ["auto_tutorial", "auto_examples"],
     "filename_pattern": r"/",  # run every example during the build
