@@ -105,6 +105,8 @@ sphinx_gallery_conf = {
     "download_all_examples": False,
     "matplotlib_animations": False,
     "reset_modules": ("matplotlib",),
+    # a block that ends in ax.legend() or ax.set(...) shows no "<matplotlib... at 0x...>"
+    "ignore_repr_types": r"matplotlib[.]|<class 'list'>",
 }
 
 # -- HTML ----------------------------------------------------------------------------------
@@ -239,9 +241,12 @@ def _exists_in_package(node):
             parts = qualname.split(".")
             for i in range(len(parts), 0, -1):
                 homes.append(f"{obj.__module__}." + ".".join(parts[:i]))
+    module = node.get("py:module")
+    if module:  # a module's own text (docs/modules.rst), and its package's siblings
+        homes += [module, module.rpartition(".")[0]]
     cls = node.get("py:class")
     if cls:
-        homes.append(f"{node.get('py:module') or 'rrr_analysis'}.{cls}")
+        homes.append(f"{module or 'rrr_analysis'}.{cls}")
     try:
         importlib.import_module(f"rrr_analysis.{target.split('.')[0]}")
         homes.append("rrr_analysis")

@@ -242,8 +242,8 @@ def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
     The kinetic energy of the mechanism is T = 1/2 X'^T M(X) X' in the platform pose
     X = (x, y, phi), M = sum over bodies of m Jg^T Jg + I Jw^T Jw (Jg the Jacobian of the
     body's centre of mass, Jw of its angle), built by CasADi AD through the closed-form
-    inverse kinematics (see the module text).  The motors' rotor inertia is excluded: the
-    multibody plant of :func:`make_plant` adds N^2 J_rotor J^T J.
+    inverse kinematics (see :mod:`rrr_analysis.dynamics`).  The motors' rotor inertia is
+    excluded: the multibody plant of :func:`make_plant` adds N^2 J_rotor J^T J.
 
     Parameters
     ----------

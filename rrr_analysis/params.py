@@ -415,7 +415,7 @@ class RobotParams:
 
     @classmethod
     def from_toml(cls, path) -> RobotParams:
-        """Read a TOML file in the schema of the module docstring.
+        """Read a TOML file in the schema of :mod:`rrr_analysis.params`.
 
         Parameters
         ----------

@@ -51,7 +51,7 @@ def draw_robot(ax, pose, params, **style):
 
 
 pose = np.array([0.5, 0.35, 0.0])
-fig, ax = plt.subplots(figsize=(5, 4.5))
+fig, ax = plt.subplots(figsize=(5, 4.5), layout="constrained")
 sol = draw_robot(ax, pose, params, color="C0")
 ax.set(xlabel="x [m]", ylabel="y [m]", title="The paper's robot at (0.5 m, 0.35 m, 0 rad)",
        aspect="equal")
@@ -96,20 +96,23 @@ print(f"reachable area {grid.reachable_area_m2:.3f} m^2; circle inside: "
       f"{check.inside_workspace}, crosses a singularity: {check.crosses_singularity}, "
       f"nearest singularity {1e3 * check.min_distance_m:.1f} mm away")
 
-fig, ax = plt.subplots(figsize=(5.5, 4.5))
+fig, ax = plt.subplots(figsize=(5.5, 4.5), layout="constrained")
 detA = np.where(grid.reachable, grid.det_A_normalized, np.nan)
-mesh = ax.pcolormesh(grid.x_m, grid.y_m, np.abs(detA).T, shading="auto", cmap="viridis")
+mesh = ax.pcolormesh(grid.x_m, grid.y_m, np.abs(detA), shading="auto", cmap="viridis")  # [iy, ix]
 fig.colorbar(mesh, label="|det A_n| [-] (0: type II singular)")
-ax.plot(poses[:, 0], poses[:, 1], "w-", lw=2, label="the paper's circle")
+ax.plot(poses[:, 0], poses[:, 1], "r-", lw=2, label="the paper's circle")
 ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title="Workspace at phi = 0")
-ax.legend(loc="lower left")
+ax.legend(loc="upper right", fontsize=8)
 
 # %%
 # The plants
 # ----------
 # The paper controls each motor as an independent DC motor with a load torque, eqs. (5)-(6):
-# the *decoupled* plant. The toolkit also has the closed-chain *multibody* plant, the links'
-# and platform's inertia coupled through the constraints. The motor's exact zero-order-hold
+# the *decoupled* plant, driving the joint directly (gear ratio 1, as in the paper). The
+# toolkit also has the closed-chain *multibody* plant, the links' and platform's inertia
+# coupled through the constraints; its motors drive the joints through a gear (ratio 130
+# by default, the inertia match on the trajectory; ``gear_ratio`` sets it), which is why its
+# voltages are much larger than the decoupled plant's. The motor's exact zero-order-hold
 # discretization is what the sampled controllers see.
 
 A_motor = rrr.motor_matrices(params.motor)[0]
@@ -124,7 +127,7 @@ print("eigenvalues of its 10 ms ZOH step:", np.round(np.sort(np.linalg.eigvals(A
 # near 0). This is why the SMC, designed in continuous time, does a fraction of what it was
 # designed for (see the loop analysis below).
 
-print("task-space inertia of the closed chain at the pose [kg, kg m]:")
+print("task-space inertia of the closed chain at the pose [kg; kg m; kg m^2 for phi-phi]:")
 print(np.round(rrr.mass_matrix(pose), 3))
 
 # %%
@@ -132,8 +135,13 @@ print(np.round(rrr.mass_matrix(pose), 3))
 # ---------------------
 # NONSYNC is the sliding-mode controller of eq. (12) per motor; SYNC1 adds a fuzzy (ANFIS)
 # synchronization term, SYNC2 a PID neural network whose learning rate follows eq. (34).
-# Case 2 adds sinusoidal load torques and noise. :func:`rrr_analysis.simulate` runs a law
-# through a scenario on the scenario's plant.
+# :func:`rrr_analysis.simulate` runs a law through a scenario on the scenario's plant. The
+# paper has two test cases, an ideal one and one with load torques; the toolkit adds two of
+# its own, the same disturbance on the multibody plant (case 3) and with the motors
+# differing from the model the laws are designed on (case 4):
+
+for key in rrr.CASES:
+    print(f"case {key}: {rrr.get_scenario(key).title}")
 
 runs = {law: rrr.simulate("2", law) for law in rrr.CONTROLLERS}
 for law, run in runs.items():
@@ -141,7 +149,7 @@ for law, run in runs.items():
     print(f"{law:8s} RMS platform error {mt['rms_platform_error_mm']:6.2f} mm, "
           f"RMS sync error {1e3 * mt['rms_sync_error_rad']:6.1f} mrad")
 
-fig, ax = plt.subplots(figsize=(6, 3.5))
+fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
 for law, run in runs.items():
     ax.plot(run.t, 1e3 * run.platform_error_m, label=law)
 ax.set(xlabel="t [s]", ylabel="platform error [mm]", yscale="log",
@@ -164,6 +172,11 @@ print("sampled closed-loop poles, s-equivalent [1/s]:",
       np.round([complex(*p) for p in loop["sampled_poles_s_equivalent_per_s"]], 2))
 
 # %%
+# So the paper's SMC, designed in continuous time, is at 10 ms a different and nearly
+# unstable loop. This, more than any missing synchronization, is what the comparison of the
+# controllers measures: the next pages show a law designed on the sampled motor, and the
+# optimal-feedback laws, tracking an order of magnitude better than NONSYNC.
+#
 # The learning-rate condition of eq. (34)
 # ---------------------------------------
 # Eq. (34) picks SYNC2's learning rate so that the Lyapunov function V2 cannot increase. Its
@@ -178,7 +191,10 @@ print(f"realized dV2 <= 0 on {report.realized_nonpositive_fraction:.1%} of the s
 # ------------------
 # The comparison report judges the paper's claims of section 4 from the metrics of the
 # runs, each against the case without its cause. ``rrr-report --case all`` writes the same
-# report from the command line.
+# report from the command line; :func:`rrr_analysis.report.build.build_report` is the
+# function behind it. Most claims fail: SYNC2 tracks worse than NONSYNC because eq. (34)
+# drives the PIDNN's hidden weights to their guard (see "Theory"), and at the paper's sample
+# time none of the three laws settles within the 1 mm band.
 
 import json  # noqa: E402
 import tempfile  # noqa: E402
@@ -191,3 +207,5 @@ with tempfile.TemporaryDirectory() as out:
 for claim in claims:
     verdict = {True: "HOLDS", False: "FAILS", None: "not judged"}[claim["verdict"]]
     print(f"{verdict:10s} {claim['claim']}\n{'':10s} ({claim['evidence']})")
+
+plt.show()  # when run as a script (the figures made with pyplot)

@@ -68,15 +68,15 @@ paper_map = rrr.fixed_orientation_map(phi_rad=0.0, resolution=120)
 robot_map = rrr.fixed_orientation_map(robot, phi_rad=0.0, resolution=120)
 print(f"reachable area at phi = 0: paper {paper_map.reachable_area_m2:.3f} m^2, "
       f"this robot {robot_map.reachable_area_m2:.3f} m^2")
-print(f"share of the reachable area near type II (|det A_n| < 0.05): "
+print(f"share of the reachable area near type II (|det A_n| < 0.01): "
       f"paper {paper_map.type_II_fraction():.3f}, this robot {robot_map.type_II_fraction():.3f}")
 
-fig, axes = plt.subplots(1, 2, figsize=(9, 4), sharey=True)
+fig, axes = plt.subplots(1, 2, figsize=(9, 4), sharey=True, layout="constrained")
 maps = {"the paper's robot": paper_map, "your robot": robot_map}
 for ax, (name, grid) in zip(axes, maps.items(), strict=True):
     detA = np.where(grid.reachable, np.abs(grid.det_A_normalized), np.nan)
-    mesh = ax.pcolormesh(grid.x_m, grid.y_m, detA.T, shading="auto", vmin=0, vmax=2)
-    ax.contour(grid.x_m, grid.y_m, np.where(grid.reachable, grid.det_A_normalized, np.nan).T,
+    mesh = ax.pcolormesh(grid.x_m, grid.y_m, detA, shading="auto", vmin=0, vmax=2)  # [iy, ix]
+    ax.contour(grid.x_m, grid.y_m, np.where(grid.reachable, grid.det_A_normalized, np.nan),
                levels=[0.0], colors="r")
     ax.set(title=name, xlabel="x [m]", aspect="equal")
 axes[0].set_ylabel("y [m]")
@@ -110,8 +110,10 @@ for plant in ("decoupled", "multibody"):
         print(f"{plant:9s} {law:8s} RMS platform error {m['rms_platform_error_mm']:7.2f} mm, "
               f"max voltage {m['max_voltage_V']:6.2f} V")
 
-fig, ax = plt.subplots(figsize=(5, 4.5))
+fig, ax = plt.subplots(figsize=(5, 4.5), layout="constrained")
 ax.plot(*run.pose_ref[:, :2].T, "k--", label="reference")
 ax.plot(*run.pose[:, :2].T, label=f"{run.controller}, multibody plant")
 ax.set(xlabel="x [m]", ylabel="y [m]", aspect="equal", title="Your robot on its circle")
 ax.legend()
+
+plt.show()  # when run as a script: pyplot's figures; the toolkit's own are saved with savefig

@@ -57,8 +57,9 @@ class SampledPD:
 # Running it
 # ----------
 # :func:`rrr_analysis.simulate` takes the law object itself. Compare it with NONSYNC on the
-# four cases (case 2 and 4 add load torques; case 3 is on the multibody plant, whose links
-# and platform load the motors through the closed chain).
+# four cases: case 1 ideal; cases 2 to 4 add the load torques; case 3 runs on the multibody
+# plant, whose links and platform load the motors through the closed chain; case 4's motors
+# differ from the nominal ones the laws are designed on (J x 1.2, Kt x 0.8, Ra x 1.2).
 
 print("case  NONSYNC [mm]  SampledPD [mm]  (RMS platform error)")
 for case in rrr.CASES:
@@ -83,7 +84,7 @@ fig = run.plot("errors")
 
 gains = [0.0, 0.3, 1.0, 3.0]
 rows = [rrr.simulate("2", SampledPD(sync=s)).metrics() for s in gains]
-fig, ax = plt.subplots(figsize=(5, 3.5))
+fig, ax = plt.subplots(figsize=(5, 3.5), layout="constrained")
 ax.plot(gains, [1e3 * r["rms_sync_error_rad"] for r in rows], "o-", label="sync error [mrad]")
 ax.plot(gains, [r["rms_platform_error_mm"] for r in rows], "s-", label="platform error [mm]")
 ax.set_xscale("symlog", linthresh=0.3)
@@ -103,3 +104,5 @@ for s, r in zip(gains, rows, strict=True):
 rrr.register_law("SAMPLED-PD", lambda settings: SampledPD())
 multibody = rrr.simulate("2", "SAMPLED-PD", rrr.make_plant("multibody"))
 print(f"on the multibody plant: {multibody.metrics()['rms_platform_error_mm']:.3f} mm")
+
+plt.show()  # when run as a script: pyplot's figures; the toolkit's own are saved with savefig

@@ -33,13 +33,13 @@ for law in rrr.CONTROLLERS:
 # %%
 # On the decoupled plant the bound is the 30 mm offset of the first sample alone
 # (``30 / sqrt(601)`` mm): the motors reach the reference within one sample and stay on it.
-# The paper's controllers are an order of magnitude away from it.
+# NONSYNC and SYNC2 are an order of magnitude away from it, SYNC1 about twice.
 
 print(f"30 / sqrt(601) = {30 / np.sqrt(601):.3f} mm")
 replay = bound.playback()
 print(f"playback through simulate: {replay.metrics()['rms_platform_error_mm']:.3f} mm")
 
-fig, ax = plt.subplots(figsize=(6, 3.5))
+fig, ax = plt.subplots(figsize=(6, 3.5), layout="constrained")
 ax.step(bound.t[:-1], bound.voltage, where="post", label=["motor 1", "motor 2", "motor 3"])
 ax.legend()
 ax.set(xlabel="t [s]", ylabel="voltage [V]", title="The optimal voltages, case 2")
@@ -74,3 +74,5 @@ print(f"optimal move: min |det A_n| = {np.min(np.abs(det_move)):.3f}, "
       f"energy {move.stats['energy_J']:.2e} J")
 path_figure = rrr.optimal.plot_path(move)  # figures outside pyplot: save with savefig
 margin_figure = rrr.optimal.plot_margins(move)
+
+plt.show()  # when run as a script: pyplot's figures; the toolkit's own are saved with savefig

@@ -9,7 +9,8 @@ runs. It runs serially, on a local Dask cluster (one process per core, the defau
 a real cluster by address; the table of runs is the same in every case.
 
 This page runs a small Monte-Carlo of motor mismatch on a local cluster of two workers. The
-same study as TOML runs from the command line: ``rrr-sweep study.toml --out DIR``.
+same study as TOML runs from the command line: ``rrr-sweep study.toml --out DIR``. Studies
+need the ``study`` extra (Dask, pandas, pyarrow, SALib): ``pip install ".[study]"``.
 """
 
 # %%
@@ -19,7 +20,6 @@ same study as TOML runs from the command line: ``rrr-sweep study.toml --out DIR`
 # distribution and law is checked before anything runs.
 
 import matplotlib.pyplot as plt
-import tomllib
 from dask.distributed import Client, LocalCluster
 
 import rrr_analysis as rrr
@@ -45,7 +45,7 @@ low = 0.7
 high = 1.3
 """
 
-study = rrr.Study.from_dict(tomllib.loads(STUDY))
+study = rrr.Study.from_toml(STUDY)  # a file's path, or its text
 print(f"{study.name}: {study.n_draws} draws x {len(study.laws)} laws")
 
 # %%
@@ -80,17 +80,26 @@ for law, s in result.summary["laws"].items():
 # ----------------------
 # Plotting each run against the two drawn factors shows the boundary.
 
-fig, axes = plt.subplots(1, len(study.laws), figsize=(11, 3.5), sharey=True)
+# the sampled SMC loop's stability limit in Kb, by bisection (see the first page)
+kb_limit = rrr.full_analysis(rrr.RobotParams.paper(), tracking=False)["mismatch"]["Kb"][
+    "sampled_stable_limits"][0]
+print(f"the sampled SMC loop is stable for Kb / Kb nominal > {kb_limit:.4f}")
+fig, axes = plt.subplots(1, len(study.laws), figsize=(11, 3.5), sharey=True, layout="constrained")
 for ax, law in zip(axes, study.laws, strict=True):
     rows = runs[runs["law"] == law]
     ok = (rows["status"] == "ok").to_numpy()
     ax.scatter(rows["mismatch.Kb"][ok], rows["mismatch.J"][ok], s=10, label="ran")
     ax.scatter(rows["mismatch.Kb"][~ok], rows["mismatch.J"][~ok], s=14, marker="x",
                color="C3", label="diverged")
-    ax.axvline(0.982, color="k", lw=0.8, ls=":")
+    ax.axvline(kb_limit, color="k", lw=0.8, ls=":", label="sampled SMC's limit")
     ax.set(title=law, xlabel="Kb / Kb nominal [-]")
 axes[0].set_ylabel("J / J nominal [-]")
-axes[0].legend(loc="upper left")
+fig.legend(*axes[0].get_legend_handles_labels(), loc="outside lower center", ncols=3)
+
+# %%
+# NONSYNC and SYNC2 fail to the left of the sampled SMC loop's stability limit (dotted),
+# whatever J is: their loops are that SMC. SYNC-LQR, designed on the sampled model with
+# integral action, holds everywhere in this range.
 
 # %%
 # The same table, serially
@@ -100,3 +109,5 @@ axes[0].legend(loc="upper left")
 
 serial = rrr.run_study(study, workers=0, progress=False).to_pandas()
 print("serial table equals the cluster's:", serial.equals(runs))
+
+plt.show()  # when run as a script

@@ -68,7 +68,7 @@ def sync_lyapunov(tracking_error) -> np.ndarray:
 
 def aligned_dV2(V2) -> np.ndarray:
     """dV2(k) = V2(k+2) - V2(k+1), (n - 1, 3) from V2 at n + 1 samples: the first difference
-    eta(k) can change (see the module docstring)."""
+    eta(k) can change (see :mod:`rrr_analysis.analysis.lyapunov`)."""
     V2 = np.asarray(V2, dtype=float)
     return V2[2:] - V2[1:-1]
 
@@ -268,7 +268,7 @@ def lyapunov_check(case, controller="SYNC2", params=None, transient_s=1.0, basel
     """Run ``case`` and check the learning-rate condition of eq. (34) per step and actuator.
 
     Simulates SYNC2 and hands the run to :func:`lyapunov_report`: the predicted dV2 of
-    eq. (25) with eq. (34) (an identity, see the module docstring), the realized
+    eq. (25) with eq. (34) (an identity, see :mod:`rrr_analysis.analysis.lyapunov`), the realized
     dV2(k) = V2(k+2) - V2(k+1) of eq. (24) from the tracking errors, and where eta lies in
     the interval [0, 2 eta*] that makes the predicted dV2 non-positive.  With
     ``baselines`` the same case also runs as NONSYNC and as SYNC2 with ``learning =

@@ -13,7 +13,7 @@ errors at the joints::
                  + q_current |i_r,k - i_k|^2
   + sum_{k=0..N-1} r_voltage |U_k - V_ff,k|^2
 
-subject to |U_k| <= ``context.v_max_V`` and |i_k| <= the motor's ``i_max_A`` (k = 1..N).
+subject to ``|U_k| <= context.v_max_V`` and ``|i_k| <=`` the motor's ``i_max_A`` (k = 1..N).
 On the multibody plant theta(X) is the exact inverse kinematics of the predicted pose in
 the plant's working mode (its error wrapped to (-pi, pi]) and theta'(X) = J(pose) pose_dot
 with J = d theta / d pose; on the decoupled plant theta = theta_m / N.  The references

@@ -6,7 +6,7 @@ Eq. (6) solved for the current, i = (V - Kb w - La di/dt) / Ra, put into eq. (5)
 
     theta'' = Kt/(Ra J) V - (Ra b + Kb Kt)/(Ra J) w - La Kt/(Ra J) di/dt.
 
-The reaching law (8), sigma' = -K |sigma| sign(sigma) = -K sigma, then gives eq. (12):
+The reaching law (8), ``sigma' = -K |sigma| sign(sigma) = -K sigma``, then gives eq. (12):
 
     V = (Ra J / Kt) [theta_r'' + C theta_r' + ((Ra b + Kb Kt)/(Ra J) - C) w
                      + (La Kt/(Ra J)) di/dt + K sigma].

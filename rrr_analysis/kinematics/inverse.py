@@ -95,8 +95,8 @@ class SingularityMeasures:
         moments; 0 at a type II singularity [-].
     det_B_normalized : numpy.ndarray
         Determinant of B divided by prod_i 2 l_i1 l_i2, that is prod_i -sin(varphi_i)
-        (``B_ii = -2 l_i1 l_i2 sin(varphi_i)``, varphi_i each elbow angle): 0 at a type I singularity (a stretched or folded
-        chain); in [-1, 1] [-].
+        (``B_ii = -2 l_i1 l_i2 sin(varphi_i)``, varphi_i each elbow angle): 0 at a type I
+        singularity (a stretched or folded chain); in [-1, 1] [-].
     condition_number : numpy.ndarray
         2-norm condition number of ``J diag(1, 1, 1/L)`` with ``J = -B^-1 A`` and L the
         characteristic length; 1 at an isotropic pose, inf at a singularity [-].

@@ -529,7 +529,7 @@ class Study:
         ----------
         source : str or path-like
             A path to a ``.toml`` file (a ``Path``, or a string without a newline or an
-            ``=``), or the TOML text itself (see the module docstring for the tables).
+            ``=``), or the TOML text itself (see :mod:`rrr_analysis.study.spec` for the tables).
 
         Returns
         -------
