@@ -34,6 +34,7 @@ from ..optimal.problems import OPTIMAL
 from ..params import RobotParams
 from ..scenarios import CASES, _trajectory_to_dict, get_case, get_scenario
 from ..simulation import SimulationDivergedError, check_run_size, simulate
+from . import _cache
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
 from .content import METRIC_COLUMNS, PDF_INFO, front_lines, report_sections, report_title
@@ -326,7 +327,8 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                 _interrupt.check()
             if bound:
                 bar.set_postfix_str(f"case {key} bound")
-                optimum = _bound(key, params, overrides, metrics["cases"][key])
+                optimum = _bound(key, params, overrides, metrics["cases"][key],
+                                 resolved[key])
                 if optimum is not None:
                     results[OPTIMAL] = optimum
                     optimum.to_npz(tmp / "results" / f"case{key}_{OPTIMAL}.npz")
@@ -350,10 +352,14 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
             case_data.append((key, runs, lyap))
 
         bar.set_postfix_str("workspace check")
-        check = get_scenario(cases[0]).replace(**overrides).check_workspace(params=params)
+        first = get_scenario(cases[0]).replace(**overrides)
+        check = _cache.cached("workspace_check", _inputs(params, first, resolved[cases[0]]),
+                              lambda: first.check_workspace(params=params))
         bar.update(1)
         bar.set_postfix_str("SMC loop analysis")
-        smc = full_analysis(params, dt=float(resolved[cases[0]]["dt_s"]))
+        dt = float(resolved[cases[0]]["dt_s"])
+        smc = _cache.cached("smc_analysis", {**_inputs(params), "dt_s": dt},
+                            lambda: full_analysis(params, dt=dt))
         bar.update(1)
 
         claims = judge_claims(metrics)
@@ -417,21 +423,37 @@ def _tuned_records(controllers) -> dict:
             if n.endswith(TUNED_SUFFIX) and n.removesuffix(TUNED_SUFFIX) in TUNED}
 
 
-def _bound(key, params, overrides, case_metrics):
+def _inputs(params, scenario=None, settings=None) -> dict:
+    """What a cached section depends on besides the package's source: the robot, and the
+    scenario (its every setting, and its repr, which names any object of a user's)."""
+    out = {"params": params.to_dict(), "params_repr": repr(params)}
+    if scenario is not None:
+        out.update(scenario=repr(scenario), settings=settings)
+    return out
+
+
+def _bound(key, params, overrides, case_metrics, settings=None):
     """The case's tracking bound into ``case_metrics[OPTIMAL]`` (its metrics and solver
     record, or the failure) and each controller's RMS ratio to it; returns the bound's
-    played-back run, or None if it failed."""
-    from ..optimal import OCPSolveError, best_tracking
+    played-back run, or None if it failed.  Kept in the section cache by its inputs."""
+    sc = get_scenario(key).replace(**overrides)
 
-    try:
-        result = best_tracking(get_scenario(key).replace(**overrides), params=params)
-    except OCPSolveError as exc:
-        case_metrics[OPTIMAL] = {"failed": str(exc), "status": exc.status}
-        return None
-    run = result.playback()
-    m = run.metrics()
-    m["bound"] = result.to_dict()
+    def solve():
+        from ..optimal import OCPSolveError, best_tracking
+
+        try:
+            result = best_tracking(sc, params=params)
+        except OCPSolveError as exc:
+            return {"failed": str(exc), "status": exc.status}, None
+        run = result.playback()
+        m = run.metrics()
+        m["bound"] = result.to_dict()
+        return m, run
+
+    m, run = _cache.cached("bound", _inputs(params, sc, settings), solve)
     case_metrics[OPTIMAL] = m
+    if run is None:
+        return None
     rms = m["rms_platform_error_mm"]
     for name, cm in case_metrics.items():
         if name != OPTIMAL and "diverged" not in cm:
