@@ -15,11 +15,13 @@ import importlib.metadata
 import io
 import multiprocessing
 import re
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
 import matplotlib
 import numpy as np
+from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from tqdm import tqdm
 
 from .. import _interrupt
@@ -35,13 +37,14 @@ from ..params import RobotParams
 from ..scenarios import CASES, _trajectory_to_dict, get_case, get_scenario
 from ..simulation import SimulationDivergedError, check_run_size, simulate
 from . import _cache
+from ._mplcache import shared_text_caches
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
 from .content import METRIC_COLUMNS, PDF_INFO, front_lines, report_sections, report_title
 from .figures import case_figures, workspace_figures
 from .html import write_html
 from .output import atomic_output
-from .pdf import write_pdf
+from .pdf import PDFFigure, figure_size, write_pdf
 from .sections import FigureRef
 
 __all__ = ["build_report", "check_cases", "check_controllers", "check_formats",
@@ -402,9 +405,10 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         title = report_title(metrics)
         pdf_job = None
         if "pdf" in formats:
-            def pdf_job():
-                write_pdf(tmp / "report.pdf", sections, figures, title=title, front=front,
-                          info=PDF_INFO)
+            def pdf_job(drawn):
+                with shared_text_caches():
+                    write_pdf(tmp / "report.pdf", sections, drawn, title=title, front=front,
+                              info=PDF_INFO)
         svgs = _save_figures(tmp / "figures", figures, "html" in formats, pdf_job)
         if "html" in formats:
             write_html(tmp / "report.html", sections, svgs, title=title, front=front)
@@ -485,10 +489,34 @@ def _smc_summary(smc):
     }
 
 
-def _render(jobs):
-    for fig, stem in jobs:
-        fig.savefig(f"{stem}.png", dpi=90)
+def _render_one(fig, stem, pdf_path=None):
+    """``stem``.png and ``stem``.svg of ``fig`` (and ``pdf_path``, the figure as the PDF
+    report shows it), laid out once: the layout found for the PNG is kept for the SVG and
+    the PDF, unless the PDF shows the figure at another size (:func:`.pdf.figure_size`)."""
+    fig.savefig(f"{stem}.png", dpi=90)
+    engine = fig.get_layout_engine()
+    laid_out = engine is not None and not isinstance(engine, PlaceHolderLayoutEngine)
+    own = tuple(fig.get_size_inches())
+    if laid_out:
+        fig.set_layout_engine("none")  # the axes stay where the PNG's layout put them
+    try:
         Path(f"{stem}.svg").write_text(_svg(fig), encoding="utf-8")
+        if pdf_path is not None:
+            size = figure_size(own, laid_out)
+            if size != own:
+                fig.set_layout_engine(engine)
+                fig.set_size_inches(size)
+            fig.savefig(pdf_path, format="pdf")
+    finally:
+        fig.set_size_inches(own)
+        if laid_out:
+            fig.set_layout_engine(engine)
+
+
+def _render(jobs):
+    with shared_text_caches():
+        for job in jobs:
+            _render_one(*job)
 
 
 def _render_child(jobs):
@@ -501,42 +529,78 @@ def _render_child(jobs):
     _render(jobs)
 
 
-def _save_figures(folder, figures, want_svg, pdf_job=None):
-    """Write every figure (``{stem: Figure}``) as PNG and SVG, and run ``pdf_job``
-    meanwhile; returns ``{stem: SVG text}`` when ``want_svg``.
+def _cost(fig) -> float:
+    """A figure's rendering time, roughly, for sharing the figures between processes: its
+    axes and lines."""
+    return sum(4 + len(ax.lines) + len(ax.texts) for ax in fig.axes)
 
-    On a POSIX system a forked child renders two thirds of the PNG/SVG files while this
-    process writes the PDF and the rest: the machine has two cores, and the figures are
-    most of the report's time.  Without fork, everything runs here in turn.
+
+#: the share of the figures' rendering the parent takes besides the PDF's pages
+PARENT_SHARE = 0.3
+
+
+def _save_figures(folder, figures, want_svg, pdf_job=None):
+    """Write every figure (``{stem: Figure}``) as PNG and SVG (and, with ``pdf_job``, as
+    the PDF report shows it), then run ``pdf_job(pdf_figures)`` with
+    ``{stem: PDFFigure}``; returns ``{stem: SVG text}`` when ``want_svg``.
+
+    Each figure is drawn once per output, and laid out once.  On a POSIX system a forked
+    child renders most of the figures while this process draws the PDF's pages and the
+    rest (the machine has two cores, and the figures are most of the report's time);
+    the PDF waits for the child only when it places the figures.  Without fork,
+    everything runs here in turn.
     """
-    named = [(f, folder / stem) for stem, f in figures.items()]
-    child_jobs, own_jobs = [j for k, j in enumerate(named) if k % 3], named[::3]
-    try:
-        ctx = multiprocessing.get_context("fork")
-    except ValueError:
-        ctx = None
-    if ctx is None:
-        _render(named)
-        if pdf_job:
-            pdf_job()
-    else:
-        proc = ctx.Process(target=_render_child, args=(child_jobs,))
-        proc.start()
+    with contextlib.ExitStack() as stack:
+        parts = None
+        if pdf_job is not None:
+            parts = Path(stack.enter_context(tempfile.TemporaryDirectory(
+                prefix="rrr_analysis_pdf_")))
+        named = [(f, folder / stem, parts / f"{stem}.pdf" if parts else None)
+                 for stem, f in figures.items()]
+        total = sum(_cost(f) for f, _, _ in named)
+        own_jobs, child_jobs, acc = [], [], 0.0
+        for job in sorted(named, key=lambda j: -_cost(j[0])):
+            share = own_jobs if acc + _cost(job[0]) <= PARENT_SHARE * total else child_jobs
+            if share is own_jobs:
+                acc += _cost(job[0])
+            share.append(job)
         try:
-            if pdf_job:
-                pdf_job()
-            _render(own_jobs)
+            ctx = multiprocessing.get_context("fork")
+        except ValueError:
+            ctx = None
+        if ctx is None:
+            _render(named)
+            finish = None
+        else:
+            proc = ctx.Process(target=_render_child, args=(child_jobs,))
+            proc.start()
+            stack.callback(proc.join)
+            done = []
+
+            def finish():
+                if done:
+                    return
+                done.append(True)
+                _render(own_jobs)
+                proc.join()
+                if proc.exitcode != 0:
+                    raise RuntimeError(f"rendering the figures failed (exit code "
+                                       f"{proc.exitcode})")
+        try:
+            if pdf_job is not None:
+                pdf_job({Path(stem).name: PDFFigure(path, figure_size(
+                    f.get_size_inches(), f.get_layout_engine() is not None), finish)
+                    for f, stem, path in named})
+            if finish is not None:
+                finish()
         except BaseException:
-            proc.terminate()  # Ctrl-C, SIGTERM or a failure here: stop the child at once
+            if ctx is not None:
+                proc.terminate()  # Ctrl-C, SIGTERM or a failure here: stop the child at once
             raise
-        finally:
-            proc.join()
-        if proc.exitcode != 0:
-            raise RuntimeError(f"rendering the figures failed (exit code {proc.exitcode})")
     if not want_svg:
         return {}
     return {Path(stem).name: Path(f"{stem}.svg").read_text(encoding="utf-8")
-            for _, stem in named}
+            for _, stem, _ in named}
 
 
 def diverged_times(case_metrics) -> dict:

@@ -33,7 +33,7 @@ from pypdf.generic import (
 
 from .sections import figure_stems
 
-__all__ = ["write_pdf", "A4"]
+__all__ = ["write_pdf", "A4", "PDFFigure", "figure_size"]
 
 A4 = (8.27, 11.69)  # in, portrait
 MARGIN = (0.5, 0.55, 0.5, 0.75)  # left, top, right, bottom, in
@@ -41,6 +41,36 @@ TEXT_W = A4[0] - MARGIN[0] - MARGIN[2]
 #: the colours of the verdict and warning styles of a paragraph
 TONES = {"good": "#1a7f37", "bad": "#c62828", "muted": "#777777"}
 INDENT_IN = 0.25
+#: a figure wider than the text by at most this fraction is shrunk to it, not laid out
+#: again (the report's figures are 7.3 in wide, the text 7.27 in)
+SHRINK_TOL = 0.01
+
+
+def figure_size(size_in, laid_out=True) -> tuple:
+    """The size (in) at which the PDF draws a figure of ``size_in``: its own, except that a
+    figure with a layout engine (``laid_out``) much wider than the text is laid out again
+    narrower and a little taller, so that shrinking it to the text width shrinks its fonts
+    less."""
+    w, h = (float(v) for v in size_in)
+    if w > TEXT_W * (1 + SHRINK_TOL) and laid_out:
+        narrow = max(TEXT_W, 0.8 * w)
+        w, h = narrow, h * (narrow / w) ** 0.5
+    return w, h
+
+
+class PDFFigure:
+    """A figure already drawn as a one-page PDF of ``size_in`` (:func:`figure_size`) at
+    ``path``; ``ready`` (if given) is called before the file is first read, to wait for
+    the process that draws it."""
+
+    def __init__(self, path, size_in, ready=None):
+        self.path, self.size_in, self.ready = path, tuple(float(v) for v in size_in), ready
+
+    def read(self) -> bytes:
+        if self.ready is not None:
+            self.ready()
+        with open(self.path, "rb") as f:
+            return f.read()
 
 
 @functools.lru_cache(maxsize=8192)
@@ -231,12 +261,10 @@ class _Doc:
         text = f"Figure {self.n_figures}: {caption}"
         cap = _wrap(text, TEXT_W, 8.5)
         cap_h = len(cap) * 8.5 * 1.4 / 72 + 0.1
-        w, h = fig.get_size_inches()
-        if w > TEXT_W and fig.get_layout_engine() is not None:
-            # a wide figure is laid out again, narrower and a little taller, so that
-            # shrinking it to the text width shrinks its fonts less
-            narrow = max(TEXT_W, 0.8 * w)
-            w, h = narrow, h * (narrow / w) ** 0.5
+        if isinstance(fig, PDFFigure):
+            w, h = fig.size_in
+        else:
+            w, h = figure_size(fig.get_size_inches(), fig.get_layout_engine() is not None)
         full = A4[1] - MARGIN[1] - MARGIN[3]
         scale = min(1.0, TEXT_W / w, (full - cap_h) / h)
         self._ensure(h * scale + cap_h + 0.05)
@@ -309,9 +337,9 @@ def write_pdf(path, sections, figures, *, title, front=(), info=None):
     ----------
     path : path-like
     sections : list of Section
-    figures : mapping of str to matplotlib.figure.Figure
+    figures : mapping of str to matplotlib.figure.Figure or PDFFigure
         Every figure the sections show, by file stem; drawn as vector graphics at the
-        text width.
+        text width (a :class:`PDFFigure` is placed as it was drawn).
     title : str
         The title page's heading.
     front : sequence of str
@@ -360,13 +388,16 @@ def write_pdf(path, sections, figures, *, title, front=(), info=None):
     doc.close()
     writer = pypdf.PdfWriter(clone_from=pypdf.PdfReader(buf))
     for k, (page, x, y, scale, fig, size) in enumerate(doc.boxes):
-        fbuf = io.BytesIO()
-        own = tuple(fig.get_size_inches())
-        fig.set_size_inches(size)
-        try:
-            fig.savefig(fbuf, format="pdf")
-        finally:  # the PNG and SVG files keep the figure's own size
-            fig.set_size_inches(own)
+        if isinstance(fig, PDFFigure):
+            fbuf = io.BytesIO(fig.read())
+        else:
+            fbuf = io.BytesIO()
+            own = tuple(fig.get_size_inches())
+            fig.set_size_inches(size)
+            try:
+                fig.savefig(fbuf, format="pdf")
+            finally:  # the PNG and SVG files keep the figure's own size
+                fig.set_size_inches(own)
         _place(writer, writer.pages[n_front + page], pypdf.PdfReader(fbuf).pages[0],
                f"/RrrFigure{k}", scale, x * 72, y * 72)
     writer.add_outline_item(title="Contents", page_number=contents_at)
