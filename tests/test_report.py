@@ -264,6 +264,7 @@ def test_a_failed_run_leaves_the_previous_report_intact(tmp_path, monkeypatch):
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(B, "full_analysis", broken)  # fails after the simulations
+    monkeypatch.setenv("RRR_ANALYSIS_SECTION_CACHE", "0")  # computed, not kept from above
     assert report_main(args) == 1
     assert _snapshot(tmp_path) == before  # every byte of every entry, and no new entry
 
@@ -675,6 +676,7 @@ def test_each_case_has_its_tracking_bound_beside_the_controllers(tmp_path, monke
         raise OCPSolveError("ipopt: Maximum_Iterations_Exceeded", "Maximum_Iterations_Exceeded")
 
     monkeypatch.setattr("rrr_analysis.optimal.best_tracking", failing)
+    monkeypatch.setenv("RRR_ANALYSIS_SECTION_CACHE", "0")  # solved, not kept from above
     m = B.build_report(tmp_path / "f", ["2"], ["NONSYNC"], ("html",), progress=False,
                        overrides=over)
     assert m["cases"]["2"]["OPTIMAL"]["status"] == "Maximum_Iterations_Exceeded"

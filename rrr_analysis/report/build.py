@@ -21,7 +21,6 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
-from matplotlib.layout_engine import PlaceHolderLayoutEngine
 from tqdm import tqdm
 
 from .. import _interrupt
@@ -495,10 +494,12 @@ def _render_one(fig, stem, pdf_path=None):
     the PDF, unless the PDF shows the figure at another size (:func:`.pdf.figure_size`)."""
     fig.savefig(f"{stem}.png", dpi=90)
     engine = fig.get_layout_engine()
-    laid_out = engine is not None and not isinstance(engine, PlaceHolderLayoutEngine)
+    laid_out = engine is not None
     own = tuple(fig.get_size_inches())
     if laid_out:
-        fig.set_layout_engine("none")  # the axes stay where the PNG's layout put them
+        # no engine at all: the axes stay where the PNG's layout put them, and savefig
+        # skips the extra draw it makes for any engine, even a placeholder
+        fig.set_layout_engine(None)
     try:
         Path(f"{stem}.svg").write_text(_svg(fig), encoding="utf-8")
         if pdf_path is not None:
