@@ -4,6 +4,7 @@ per output, with and without the forked renderer) and the trajectory check it ca
 import dataclasses
 import json
 import multiprocessing
+import struct
 
 import numpy as np
 import pytest
@@ -71,13 +72,15 @@ def test_a_changed_input_misses_the_cache(cache, monkeypatch):
     assert len(keys) == 4
 
 
-@pytest.mark.parametrize("damage", ["truncate", "flip", "garbage", "empty"])
+@pytest.mark.parametrize("damage", ["truncate", "flip", "number", "garbage", "empty"])
 def test_a_damaged_entry_is_computed_again_and_replaced(cache, damage):
     calls, compute = _counting([1.0, 2.0])
     _cache.cached("demo", {}, compute)
     path = _cache.entry_path("demo", {})
     data = path.read_bytes()
+    k = data.index(struct.pack(">d", 2.0)) + 7  # a bit of a number: still a pickle
     path.write_bytes({"truncate": data[:-7], "flip": data[:5] + bytes([data[5] ^ 1]) + data[6:],
+                      "number": data[:k] + bytes([data[k] ^ 1]) + data[k + 1:],
                       "garbage": b"not a pickle at all" * 10, "empty": b""}[damage])
     assert _cache.cached("demo", {}, compute) == [1.0, 2.0]
     assert len(calls) == 2
