@@ -4,6 +4,7 @@ per output, with and without the forked renderer) and the trajectory check it ca
 import dataclasses
 import json
 import multiprocessing
+import pickle
 import struct
 
 import numpy as np
@@ -189,14 +190,22 @@ def test_each_figure_is_laid_out_once_and_drawn_once_per_output(tmp_path, monkey
     pdfs = {}
     B._save_figures(folder, _figures(), True,
                     lambda d: pdfs.update({s: f.read() for s, f in d.items()}))
-    # three figures, three outputs each; one layout each, and one more for the wide one's
-    # PDF (laid out again at the text width); the 7.3 in ones are shrunk, not laid out.
-    # savefig lays a figure out in a draw of its own (drawing nothing)
+    # three figures, three outputs each; one layout each, in the PNG's draw, and one more
+    # for the wide one's PDF (laid out again at the text width, which savefig does in a
+    # draw of its own); the 7.3 in ones are shrunk, not laid out again
     assert sorted(layouts) == pytest.approx([7.3, 7.3, 8.8, 11.0])
-    assert len(draws) == 9 + len(layouts)
+    assert len(draws) == 9 + 1
     assert sorted(p.name for p in folder.iterdir()) == sorted(
         f"fig{k}.{e}" for k in range(3) for e in ("png", "svg"))
     assert all(d.startswith(b"%PDF") for d in pdfs.values()) and len(pdfs) == 3
+
+
+def test_a_png_in_one_draw_is_the_png_savefig_writes(tmp_path):
+    for fig in _figures().values():
+        twin = pickle.loads(pickle.dumps(fig))  # the same figure, not yet drawn
+        B._png(fig, tmp_path / "one.png")
+        twin.savefig(tmp_path / "savefig.png", dpi=B.PNG_DPI)
+        assert (tmp_path / "one.png").read_bytes() == (tmp_path / "savefig.png").read_bytes()
 
 
 def test_the_forked_renderer_and_the_fallback_write_the_same_files(tmp_path, monkeypatch):

@@ -20,7 +20,9 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import matplotlib
+import matplotlib.image
 import numpy as np
+from matplotlib import cbook
 from tqdm import tqdm
 
 from .. import _interrupt
@@ -488,11 +490,25 @@ def _smc_summary(smc):
     }
 
 
+#: the PNG files' resolution, dots per inch
+PNG_DPI = 90
+
+
+def _png(fig, path):
+    """``fig.savefig(path, dpi=PNG_DPI)`` in one draw: savefig lays a figure with a layout
+    engine out in a draw of its own before the one it saves; the Agg canvas's draw lays it
+    out and renders it in the same pass, and its buffer is written as savefig writes it."""
+    with cbook._setattr_cm(fig, dpi=PNG_DPI):
+        fig.canvas.draw()
+        matplotlib.image.imsave(path, fig.canvas.buffer_rgba(), format="png", origin="upper",
+                                dpi=PNG_DPI)
+
+
 def _render_one(fig, stem, pdf_path=None):
     """``stem``.png and ``stem``.svg of ``fig`` (and ``pdf_path``, the figure as the PDF
     report shows it), laid out once: the layout found for the PNG is kept for the SVG and
     the PDF, unless the PDF shows the figure at another size (:func:`.pdf.figure_size`)."""
-    fig.savefig(f"{stem}.png", dpi=90)
+    _png(fig, f"{stem}.png")
     engine = fig.get_layout_engine()
     laid_out = engine is not None
     own = tuple(fig.get_size_inches())
