@@ -552,9 +552,9 @@ def _cost(fig) -> float:
     return sum(4 + len(ax.lines) + len(ax.texts) for ax in fig.axes)
 
 
-#: the share of the figures' rendering the parent takes besides the PDF's pages (about 2 s of
-#: the 15 s the pages and figures take): the two processes end together
-PARENT_SHARE = 0.42
+#: the share of the figures' rendering (by :func:`_cost`) the parent takes besides the PDF's
+#: pages: measured, the two processes then end at about the same time
+PARENT_SHARE = 0.5
 
 
 def _save_figures(folder, figures, want_svg, pdf_job=None):
