@@ -15,11 +15,14 @@ import importlib.metadata
 import io
 import multiprocessing
 import re
+import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
 import matplotlib
+import matplotlib.image
 import numpy as np
+from matplotlib import cbook
 from tqdm import tqdm
 
 from .. import _interrupt
@@ -34,13 +37,15 @@ from ..optimal.problems import OPTIMAL
 from ..params import RobotParams
 from ..scenarios import CASES, _trajectory_to_dict, get_case, get_scenario
 from ..simulation import SimulationDivergedError, check_run_size, simulate
+from . import _cache
+from ._mplcache import shared_text_caches
 from .analysis_figures import plot_dt_sweep, plot_loop_bode_nyquist, plot_mismatch, plot_pole_map
 from .claims import judge_claims
 from .content import METRIC_COLUMNS, PDF_INFO, front_lines, report_sections, report_title
 from .figures import case_figures, workspace_figures
 from .html import write_html
 from .output import atomic_output
-from .pdf import write_pdf
+from .pdf import PDFFigure, figure_size, write_pdf
 from .sections import FigureRef
 
 __all__ = ["build_report", "check_cases", "check_controllers", "check_formats",
@@ -326,7 +331,8 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
                 _interrupt.check()
             if bound:
                 bar.set_postfix_str(f"case {key} bound")
-                optimum = _bound(key, params, overrides, metrics["cases"][key])
+                optimum = _bound(key, params, overrides, metrics["cases"][key],
+                                 resolved[key])
                 if optimum is not None:
                     results[OPTIMAL] = optimum
                     optimum.to_npz(tmp / "results" / f"case{key}_{OPTIMAL}.npz")
@@ -350,10 +356,14 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
             case_data.append((key, runs, lyap))
 
         bar.set_postfix_str("workspace check")
-        check = get_scenario(cases[0]).replace(**overrides).check_workspace(params=params)
+        first = get_scenario(cases[0]).replace(**overrides)
+        check = _cache.cached("workspace_check", _inputs(params, first, resolved[cases[0]]),
+                              lambda: first.check_workspace(params=params))
         bar.update(1)
         bar.set_postfix_str("SMC loop analysis")
-        smc = full_analysis(params, dt=float(resolved[cases[0]]["dt_s"]))
+        dt = float(resolved[cases[0]]["dt_s"])
+        smc = _cache.cached("smc_analysis", {**_inputs(params), "dt_s": dt},
+                            lambda: full_analysis(params, dt=dt))
         bar.update(1)
 
         claims = judge_claims(metrics)
@@ -396,9 +406,10 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         title = report_title(metrics)
         pdf_job = None
         if "pdf" in formats:
-            def pdf_job():
-                write_pdf(tmp / "report.pdf", sections, figures, title=title, front=front,
-                          info=PDF_INFO)
+            def pdf_job(drawn):
+                with shared_text_caches():
+                    write_pdf(tmp / "report.pdf", sections, drawn, title=title, front=front,
+                              info=PDF_INFO)
         svgs = _save_figures(tmp / "figures", figures, "html" in formats, pdf_job)
         if "html" in formats:
             write_html(tmp / "report.html", sections, svgs, title=title, front=front)
@@ -417,21 +428,37 @@ def _tuned_records(controllers) -> dict:
             if n.endswith(TUNED_SUFFIX) and n.removesuffix(TUNED_SUFFIX) in TUNED}
 
 
-def _bound(key, params, overrides, case_metrics):
+def _inputs(params, scenario=None, settings=None) -> dict:
+    """What a cached section depends on besides the package's source: the robot, and the
+    scenario (its every setting, and its repr, which names any object of a user's)."""
+    out = {"params": params.to_dict(), "params_repr": repr(params)}
+    if scenario is not None:
+        out.update(scenario=repr(scenario), settings=settings)
+    return out
+
+
+def _bound(key, params, overrides, case_metrics, settings=None):
     """The case's tracking bound into ``case_metrics[OPTIMAL]`` (its metrics and solver
     record, or the failure) and each controller's RMS ratio to it; returns the bound's
-    played-back run, or None if it failed."""
-    from ..optimal import OCPSolveError, best_tracking
+    played-back run, or None if it failed.  Kept in the section cache by its inputs."""
+    sc = get_scenario(key).replace(**overrides)
 
-    try:
-        result = best_tracking(get_scenario(key).replace(**overrides), params=params)
-    except OCPSolveError as exc:
-        case_metrics[OPTIMAL] = {"failed": str(exc), "status": exc.status}
-        return None
-    run = result.playback()
-    m = run.metrics()
-    m["bound"] = result.to_dict()
+    def solve():
+        from ..optimal import OCPSolveError, best_tracking
+
+        try:
+            result = best_tracking(sc, params=params)
+        except OCPSolveError as exc:
+            return {"failed": str(exc), "status": exc.status}, None
+        run = result.playback()
+        m = run.metrics()
+        m["bound"] = result.to_dict()
+        return m, run
+
+    m, run = _cache.cached("bound", _inputs(params, sc, settings), solve)
     case_metrics[OPTIMAL] = m
+    if run is None:
+        return None
     rms = m["rms_platform_error_mm"]
     for name, cm in case_metrics.items():
         if name != OPTIMAL and "diverged" not in cm:
@@ -463,10 +490,50 @@ def _smc_summary(smc):
     }
 
 
-def _render(jobs):
-    for fig, stem in jobs:
-        fig.savefig(f"{stem}.png", dpi=90)
+#: the PNG files' resolution, dots per inch
+PNG_DPI = 90
+
+
+def _png(fig, path):
+    """``fig.savefig(path, dpi=PNG_DPI)`` in one draw: savefig lays a figure with a layout
+    engine out in a draw of its own before the one it saves; the Agg canvas's draw lays it
+    out and renders it in the same pass, and its buffer is written as savefig writes it."""
+    with cbook._setattr_cm(fig, dpi=PNG_DPI):
+        fig.canvas.draw()
+        matplotlib.image.imsave(path, fig.canvas.buffer_rgba(), format="png", origin="upper",
+                                dpi=PNG_DPI)
+
+
+def _render_one(fig, stem, pdf_path=None):
+    """``stem``.png and ``stem``.svg of ``fig`` (and ``pdf_path``, the figure as the PDF
+    report shows it), laid out once: the layout found for the PNG is kept for the SVG and
+    the PDF, unless the PDF shows the figure at another size (:func:`.pdf.figure_size`)."""
+    _png(fig, f"{stem}.png")
+    engine = fig.get_layout_engine()
+    laid_out = engine is not None
+    own = tuple(fig.get_size_inches())
+    if laid_out:
+        # no engine at all: the axes stay where the PNG's layout put them, and savefig
+        # skips the extra draw it makes for any engine, even a placeholder
+        fig.set_layout_engine(None)
+    try:
         Path(f"{stem}.svg").write_text(_svg(fig), encoding="utf-8")
+        if pdf_path is not None:
+            size = figure_size(own, laid_out)
+            if size != own:
+                fig.set_layout_engine(engine)
+                fig.set_size_inches(size)
+            fig.savefig(pdf_path, format="pdf")
+    finally:
+        fig.set_size_inches(own)
+        if laid_out:
+            fig.set_layout_engine(engine)
+
+
+def _render(jobs):
+    with shared_text_caches():
+        for job in jobs:
+            _render_one(*job)
 
 
 def _render_child(jobs):
@@ -479,42 +546,79 @@ def _render_child(jobs):
     _render(jobs)
 
 
-def _save_figures(folder, figures, want_svg, pdf_job=None):
-    """Write every figure (``{stem: Figure}``) as PNG and SVG, and run ``pdf_job``
-    meanwhile; returns ``{stem: SVG text}`` when ``want_svg``.
+def _cost(fig) -> float:
+    """A figure's rendering time, roughly, for sharing the figures between processes: its
+    axes and lines."""
+    return sum(4 + len(ax.lines) + len(ax.texts) for ax in fig.axes)
 
-    On a POSIX system a forked child renders two thirds of the PNG/SVG files while this
-    process writes the PDF and the rest: the machine has two cores, and the figures are
-    most of the report's time.  Without fork, everything runs here in turn.
+
+#: the share of the figures' rendering (by :func:`_cost`) the parent takes besides the PDF's
+#: pages: measured, the two processes then end at about the same time
+PARENT_SHARE = 0.5
+
+
+def _save_figures(folder, figures, want_svg, pdf_job=None):
+    """Write every figure (``{stem: Figure}``) as PNG and SVG (and, with ``pdf_job``, as
+    the PDF report shows it), then run ``pdf_job(pdf_figures)`` with
+    ``{stem: PDFFigure}``; returns ``{stem: SVG text}`` when ``want_svg``.
+
+    Each figure is drawn once per output, and laid out once.  On a POSIX system a forked
+    child renders most of the figures while this process draws the PDF's pages and the
+    rest (the machine has two cores, and the figures are most of the report's time);
+    the PDF waits for the child only when it places the figures.  Without fork,
+    everything runs here in turn.
     """
-    named = [(f, folder / stem) for stem, f in figures.items()]
-    child_jobs, own_jobs = [j for k, j in enumerate(named) if k % 3], named[::3]
-    try:
-        ctx = multiprocessing.get_context("fork")
-    except ValueError:
-        ctx = None
-    if ctx is None:
-        _render(named)
-        if pdf_job:
-            pdf_job()
-    else:
-        proc = ctx.Process(target=_render_child, args=(child_jobs,))
-        proc.start()
+    with contextlib.ExitStack() as stack:
+        parts = None
+        if pdf_job is not None:
+            parts = Path(stack.enter_context(tempfile.TemporaryDirectory(
+                prefix="rrr_analysis_pdf_")))
+        named = [(f, folder / stem, parts / f"{stem}.pdf" if parts else None)
+                 for stem, f in figures.items()]
+        total = sum(_cost(f) for f, _, _ in named)
+        own_jobs, child_jobs, acc = [], [], 0.0
+        for job in sorted(named, key=lambda j: -_cost(j[0])):
+            share = own_jobs if acc + _cost(job[0]) <= PARENT_SHARE * total else child_jobs
+            if share is own_jobs:
+                acc += _cost(job[0])
+            share.append(job)
         try:
-            if pdf_job:
-                pdf_job()
-            _render(own_jobs)
+            ctx = multiprocessing.get_context("fork")
+        except ValueError:
+            ctx = None
+        if ctx is None:
+            _render(named)
+            finish = None
+        else:
+            proc = ctx.Process(target=_render_child, args=(child_jobs,))
+            proc.start()
+            stack.callback(proc.join)
+            done = []
+
+            def finish():
+                if done:
+                    return
+                done.append(True)
+                _render(own_jobs)
+                proc.join()
+                if proc.exitcode != 0:
+                    raise RuntimeError(f"rendering the figures failed (exit code "
+                                       f"{proc.exitcode})")
+        try:
+            if pdf_job is not None:
+                pdf_job({Path(stem).name: PDFFigure(path, figure_size(
+                    f.get_size_inches(), f.get_layout_engine() is not None), finish)
+                    for f, stem, path in named})
+            if finish is not None:
+                finish()
         except BaseException:
-            proc.terminate()  # Ctrl-C, SIGTERM or a failure here: stop the child at once
+            if ctx is not None:
+                proc.terminate()  # Ctrl-C, SIGTERM or a failure here: stop the child at once
             raise
-        finally:
-            proc.join()
-        if proc.exitcode != 0:
-            raise RuntimeError(f"rendering the figures failed (exit code {proc.exitcode})")
     if not want_svg:
         return {}
     return {Path(stem).name: Path(f"{stem}.svg").read_text(encoding="utf-8")
-            for _, stem in named}
+            for _, stem, _ in named}
 
 
 def diverged_times(case_metrics) -> dict:
