@@ -199,10 +199,12 @@ def _lookup(path):
     import importlib
 
     parts = path.split(".")
+    if not all(parts):  # "", ".x", "x..y": no such path
+        return _MISSING
     for i in range(len(parts), 0, -1):
         try:
             obj = importlib.import_module(".".join(parts[:i]))
-        except ImportError:
+        except (ImportError, TypeError, ValueError):
             continue
         for part in parts[i:]:
             fields = getattr(obj, "__dataclass_fields__", {})
@@ -252,7 +254,7 @@ def _exists_in_package(node):
         homes.append("rrr_analysis")
     except ImportError:
         pass
-    return any(_lookup(f"{home}.{target}") is not _MISSING for home in homes)
+    return any(_lookup(f"{home}.{target}") is not _MISSING for home in homes if home)
 
 
 def _resolve_to_public(app, env, node, contnode):

@@ -23,7 +23,7 @@ equality rows, the structure hpipm reads); each step only updates the linear ter
 bounds, warm-started from the previous plan shifted by one step.  A failed solve applies
 the previous plan's next voltage (the LQR's voltage when there is no plan yet, or the last
 one is used up after H failed steps), counted in the record ``fallback`` and in
-:attr:`MPCLaw.fallbacks`.
+``MPCLaw.fallbacks``.
 
 Timing (``benchmarks/bench_mpc.py``, see :class:`~.optimal_settings.MPCSettings`): at
 horizon 20 a step takes about 0.4 ms, of which the daqp solve is 0.1 ms and the rest the
