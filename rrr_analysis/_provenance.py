@@ -8,12 +8,13 @@ folder instead.
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import subprocess
 from importlib import resources
 from pathlib import Path
 
-__all__ = ["build_info", "BUILD_INFO_NAME"]
+__all__ = ["build_info", "package_versions", "BUILD_INFO_NAME"]
 
 BUILD_INFO_NAME = "_build_info.json"
 
@@ -65,3 +66,15 @@ def build_info() -> dict:
     if info is not None:
         return {**info, "source": "git"}
     return {"commit": None, "dirty": None, "source": "unknown"}
+
+
+def package_versions(names) -> dict:
+    """``{name: version}`` of the installed distributions ``names`` (None where one is not
+    installed)."""
+    out = {}
+    for name in names:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out

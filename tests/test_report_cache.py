@@ -60,7 +60,7 @@ def test_a_changed_input_misses_the_cache(cache, monkeypatch):
     monkeypatch.setattr(_cache, "_SOURCE_HASH", "an edited package")
     _cache.cached("demo", {"x": 1}, compute)  # another source
     assert len(calls) == 4
-    monkeypatch.setattr(_cache, "_versions", lambda: {"numpy": "0.0"})
+    monkeypatch.setattr(_cache, "package_versions", lambda names: {"numpy": "0.0"})
     _cache.cached("demo", {"x": 1}, compute)  # other numerical packages
     assert len(calls) == 5
     # the report's own inputs: the robot, the scenario and its settings

@@ -19,12 +19,13 @@ Where the folder cannot be written, the value is computed and simply not kept.
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import json
 import os
 import pickle
 import tempfile
 from pathlib import Path
+
+from .._provenance import package_versions
 
 __all__ = ["cached", "entry_path", "source_hash"]
 
@@ -55,19 +56,9 @@ def source_hash() -> str:
     return _SOURCE_HASH
 
 
-def _versions() -> dict:
-    out = {}
-    for name in PACKAGES:
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = None
-    return out
-
-
 def _key(section: str, inputs) -> str:
     text = json.dumps({"version": CACHE_VERSION, "section": section, "inputs": inputs,
-                       "packages": _versions(), "source": source_hash()},
+                       "packages": package_versions(PACKAGES), "source": source_hash()},
                       sort_keys=True, default=repr, allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest()
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import datetime as _dt
-import importlib.metadata
 import io
 import multiprocessing
 import re
@@ -26,7 +25,7 @@ from matplotlib import cbook
 from tqdm import tqdm
 
 from .. import _interrupt
-from .._provenance import build_info
+from .._provenance import build_info, package_versions
 from ..analysis.lyapunov import BASELINES, lyapunov_report
 from ..analysis.smc import full_analysis, smc_loop
 from ..controllers import CONTROLLERS, LAWS, make_law
@@ -227,16 +226,6 @@ def _git_commit():
     return build_info()["commit"]
 
 
-def _versions():
-    out = {}
-    for name in PACKAGES:
-        try:
-            out[name] = importlib.metadata.version(name)
-        except importlib.metadata.PackageNotFoundError:
-            out[name] = None
-    return out
-
-
 def _svg(fig) -> str:
     buf = io.StringIO()
     # text as text: small and fast; a fixed salt for the element ids: the same figure is
@@ -370,7 +359,7 @@ def build_report(out="reports", cases=None, controllers=None, formats=FORMATS, p
         metrics["claims"] = claims
         metrics["workspace_check"] = check.to_dict()
         metrics["smc_analysis"] = _smc_summary(smc)
-        metrics["meta"] = {"command": command, "versions": _versions(),
+        metrics["meta"] = {"command": command, "versions": package_versions(PACKAGES),
                            "git_commit": _git_commit(), "build": build_info(),
                            "parameters": params.to_dict(),
                            "settings": resolved, "overrides": overrides,
