@@ -30,6 +30,12 @@ LIST_METRICS = ("rms_tracking_error_rad", "max_tracking_error_rad")
 TRANSIENT_S = 1.0
 
 
+def check_plot_kind(kind, kinds) -> None:
+    """Raise the ``ValueError`` of every result's ``plot`` for a ``kind`` not in ``kinds``."""
+    if kind not in kinds:
+        raise ValueError(f"plot kind {kind!r}: must be one of {', '.join(map(repr, kinds))}")
+
+
 @dataclass
 class SimulationResult:
     """Arrays over time of one closed-loop run, as :func:`rrr_analysis.simulate` returns it.
@@ -419,9 +425,7 @@ class SimulationResult:
         ['e1', 'e2', 'e3']
         >>> fig.savefig("errors.png")  # doctest: +SKIP
         """
-        if kind not in self.PLOT_KINDS:
-            raise ValueError(f"plot kind {kind!r}: must be one of "
-                             f"{', '.join(map(repr, self.PLOT_KINDS))}")
+        check_plot_kind(kind, self.PLOT_KINDS)
         if ax is None:
             from matplotlib.figure import Figure
 

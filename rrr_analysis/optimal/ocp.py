@@ -32,6 +32,7 @@ import numpy as np
 
 from .. import _interrupt
 from ..errors import ConfigError
+from ..results import check_plot_kind
 
 __all__ = ["OCPSolveError", "OCPInfeasibleError", "OCPResult", "LIMIT_KEYS", "resolve_limits",
            "ShootingProblem", "SOLVERS", "pose_tie", "tie_pose_to_joints"]
@@ -421,9 +422,7 @@ class OCPResult:
         ValueError
             For a kind not in :attr:`PLOT_KINDS`, or ``ax`` with ``"solution"``.
         """
-        if kind not in self.PLOT_KINDS:
-            raise ValueError(f"plot kind {kind!r}: must be one of "
-                             f"{', '.join(map(repr, self.PLOT_KINDS))}")
+        check_plot_kind(kind, self.PLOT_KINDS)
         if kind != "solution":
             return self.playback().plot(kind, ax=ax)
         if ax is not None:

@@ -39,6 +39,7 @@ import numpy as np
 
 from .. import _interrupt
 from ..errors import ConfigError, OutputError, SimulationDivergedError
+from ..results import check_plot_kind
 from ..simulation import LIST_METRICS, METRICS
 
 __all__ = ["run_study", "run_chunk", "StudyResult", "Chunk", "chunks", "metric_columns",
@@ -275,9 +276,7 @@ class StudyResult:
         """
         from .figures import fig_distributions, fig_sobol, fig_stability
 
-        if kind not in self.PLOT_KINDS:
-            raise ValueError(f"plot kind {kind!r}: must be one of "
-                             f"{', '.join(map(repr, self.PLOT_KINDS))}")
+        check_plot_kind(kind, self.PLOT_KINDS)
         law = self.study.laws[0] if law is None else law
         if law not in self.study.laws:
             raise ValueError(f"law {law!r}: not a law of this study "
