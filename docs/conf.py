@@ -125,15 +125,12 @@ html_static_path = []
 # while docstrings may refer to it where it is defined (``rrr_analysis.simulation.simulate``):
 # such a reference resolves to the public page.
 def _public_paths():
-    import inspect
+    from rrr_analysis._api import is_constant, public_objects
 
     paths = {}
-    for space in (rrr_analysis, rrr_analysis.optimal):
-        for name in space.__all__:
-            obj = getattr(space, name)
-            if inspect.isclass(obj) or inspect.isfunction(obj):
-                public = f"{space.__name__}.{name}"
-                paths.setdefault(f"{obj.__module__}.{obj.__qualname__}", public)
+    for public, obj in public_objects():
+        if not is_constant(obj):
+            paths.setdefault(f"{obj.__module__}.{obj.__qualname__}", public)
     # a name in both namespaces is documented under rrr_analysis
     for name in rrr_analysis.optimal.__all__:
         if name in rrr_analysis.__all__:
@@ -147,21 +144,13 @@ _PUBLIC = {}
 def _data_paths():
     """Each public constant is documented where it is assigned (its ``#:`` comment is
     there): ``LAWS``, ``rrr_analysis.LAWS`` -> ``rrr_analysis.controllers.LAWS``."""
-    import importlib
-    import inspect
+    from rrr_analysis._api import constant_home, is_constant, public_objects
 
     paths = {}
-    homes = [(module, names) for module, names in rrr_analysis._EXPORTS.items()]
-    homes += [(".optimal.ocp", rrr_analysis.optimal.__all__),
-              (".optimal.point_to_point", rrr_analysis.optimal.__all__)]
-    for module, names in homes:
-        mod = importlib.import_module(module, "rrr_analysis")
-        for name in names:
-            value = vars(mod).get(name)
-            if value is None or inspect.isclass(value) or inspect.isfunction(value):
-                continue
-            home = f"{mod.__name__}.{name}"
-            for alias in (name, f"rrr_analysis.{name}", f"rrr_analysis.optimal.{name}"):
+    for public, obj in public_objects():
+        if is_constant(obj):
+            home, name = constant_home(public), public.rpartition(".")[2]
+            for alias in (name, public):
                 paths.setdefault(alias, home)
     return paths
 

@@ -16,8 +16,7 @@ import pytest
 
 numpydoc_validate = pytest.importorskip("numpydoc.validate")
 
-import rrr_analysis as rrr  # noqa: E402
-import rrr_analysis.optimal as optimal  # noqa: E402
+from rrr_analysis._api import constant_home, is_constant, public_objects  # noqa: E402
 
 #: numpydoc checks that are optional here: See Also, an extended summary
 IGNORED = {"SA01", "ES01"}
@@ -30,18 +29,9 @@ QUANTITY = re.compile(r"\b(float|array|ndarray|array_like|complex)\b")
 UNIT = re.compile(r"\[(?:-|%|[^\]]*[A-Za-z][^\]]*)\]")
 
 
-def _public():
-    seen = {}
-    for space, names in ((rrr, rrr.__all__), (optimal, optimal.__all__)):
-        for name in names:
-            obj = getattr(space, name)
-            seen.setdefault(id(obj), (f"{space.__name__}.{name}", obj))
-    return list(seen.values())
-
-
-PUBLIC = _public()
-CALLABLES = [(n, o) for n, o in PUBLIC if inspect.isclass(o) or inspect.isfunction(o)]
-DATA = [(n, o) for n, o in PUBLIC if not (inspect.isclass(o) or inspect.isfunction(o))]
+PUBLIC = public_objects()
+CALLABLES = [(n, o) for n, o in PUBLIC if not is_constant(o)]
+DATA = [(n, o) for n, o in PUBLIC if is_constant(o)]
 
 
 def _members():
@@ -109,28 +99,10 @@ def test_every_quantity_parameter_of_a_member_names_its_unit(path):
 def test_public_constant_is_documented(name, obj):
     from sphinx.pycode import ModuleAnalyzer
 
-    short = name.rsplit(".", 1)[1]
-    module = next(m for m, names in _defining_modules() if short in names)
+    module, _, short = constant_home(name).rpartition(".")
     docs = ModuleAnalyzer.for_module(module).find_attr_docs()
     assert any(attr == short and "".join(lines).strip() for (_, attr), lines in docs.items()), (
         f"{name} has no '#:' comment in {module}")
-
-
-def _defining_modules():
-    """Where each constant is assigned (the module whose source holds its ``#:`` comment)."""
-    import importlib
-
-    found = []
-    for module, names in rrr._EXPORTS.items():
-        found.append((importlib.import_module(module, "rrr_analysis").__name__, names))
-    for name in optimal.__all__:
-        obj = getattr(optimal, name)
-        if not (inspect.isclass(obj) or inspect.isfunction(obj)):
-            for sub in ("ocp", "point_to_point"):
-                mod = importlib.import_module(f"rrr_analysis.optimal.{sub}")
-                if name in vars(mod):
-                    found.append((mod.__name__, (name,)))
-    return found
 
 
 def test_the_checks_catch_an_undocumented_function():
@@ -180,7 +152,7 @@ def test_the_api_reference_lists_every_public_name():
 
     api = (Path(__file__).resolve().parents[1] / "docs" / "api.rst").read_text()
     listed = set(re.findall(r"^   (\w+)$", api, re.M))
-    listed |= set(re.findall(r"^\.\. autodata:: [\w.]+\.(\w+)$", api, re.M))
-    public = {name.rsplit(".", 1)[1] for name, _ in PUBLIC}
-    assert public - listed == set()
-    assert listed - public == set()
+    homes = set(re.findall(r"^\.\. autodata:: ([\w.]+)$", api, re.M))
+    callables = {name.rsplit(".", 1)[1] for name, _ in CALLABLES}
+    assert listed == callables
+    assert homes == {constant_home(name) for name, _ in DATA}  # where their '#:' is
