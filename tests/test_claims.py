@@ -67,7 +67,9 @@ def test_every_claim_holds_on_the_good_metrics():
 FAILING = {
     "tracks_ideal": [{("1", "SYNC1", "final_platform_error_mm"): 4.0}],
     "sync1_slower": [{("1", "SYNC1", "time_to_band_s"): 0.9},  # before NONSYNC
-                     {("1", "SYNC1", "time_to_band_s"): 0.5}],
+                     {("1", "SYNC1", "time_to_band_s"): 0.5},
+                     # after NONSYNC but before SYNC2, the later of the two
+                     {("1", "SYNC2", "time_to_band_s"): 1.6}],
     "nonsync_sync2_similar": [{("1", "SYNC2", "rms_platform_error_mm"): 9.0},
                               {("1", "NONSYNC", "rms_platform_error_mm"): 9.0}],
     "sync2_fastest": [{("1", "NONSYNC", "time_to_band_s"): 0.5},
@@ -180,8 +182,8 @@ def test_not_evaluated_without_the_runs_a_claim_needs():
     m = _metrics()
     del m["cases"]["2"]["SYNC2"]["lyapunov"]["baselines"]
     assert verdicts(m)["lyapunov_stable"] is None
-    m = _metrics(_lyap("1", value=None))
-    m["cases"]["1"]["SYNC2"]["lyapunov"]["realized_nonpositive_fraction"] = None  # NaN
+    m = _metrics()  # a fraction that could not be computed (NaN in metrics.json: None)
+    m["cases"]["1"]["SYNC2"]["lyapunov"]["realized_nonpositive_fraction"] = None
     assert verdicts(m)["lyapunov_stable"] is None
     no_sync2 = _metrics()
     for case in no_sync2["cases"].values():
