@@ -4,6 +4,7 @@ the disturbance each of the paper's cases carries (Table 2 and NOTES.md), and th
 simulator applies (the right joint, the right sign, held over each sample) on the decoupled
 motors, whose response is computed here independently by the matrix exponential."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -242,3 +243,52 @@ def test_simulated_case_2_records_its_disturbance_with_the_scenarios_seed(seed):
     assert_allclose(r.disturbance,
                     by_hand(t, CASE2_AMP, CASE2_FREQ, CASE2_PHASE) + z * np.array(CASE2_NOISE),
                     rtol=1e-12, atol=1e-20)
+
+
+def _joint_response_to_shaft_torques(params, gear_ratio, pose):
+    """R[j, k]: the joint acceleration theta_j'' [rad/s^2] per N m of load torque on motor
+    shaft k, the multibody plant at rest at ``pose`` (zero voltage, speed and current).
+    At rest theta'' = J_theta X'' (no velocity term); J_theta = d theta / d X by central
+    differences of the inverse kinematics."""
+    from rrr_analysis import kinematics as kin
+    from rrr_analysis.dynamics import make_plant
+
+    plant = make_plant("multibody", params, gear_ratio=gear_ratio)
+    pose = np.asarray(pose, dtype=float)
+    x = plant.rest_state(pose)
+    h = 1e-7
+    jac = np.column_stack([(kin.inverse_kinematics(pose + h * e, params)
+                            - kin.inverse_kinematics(pose - h * e, params)) / (2 * h)
+                           for e in np.eye(3)])
+    tau = 1e-3  # N m
+    R = np.zeros((3, 3))
+    for k in range(3):
+        u = np.zeros(6)
+        u[3 + k] = tau
+        R[:, k] = jac @ plant.evaluate_rhs(x, u)[3:6] / tau
+    return R
+
+
+def test_multibody_load_torque_on_massless_links_decelerates_only_its_own_rotor():
+    """With (nearly) massless links and platform only the rotors have inertia: a load
+    torque tau on shaft k gives theta_m,k'' = -tau / J at that shaft, theta_k'' =
+    -tau / (N J) at its joint, and nothing at the other two joints."""
+    tiny = rrr.Masses(link1=1e-9, link2=1e-9, platform=1e-9)
+    params = dataclasses.replace(rrr.RobotParams.paper(), masses=tiny)
+    N = 130.0
+    R = _joint_response_to_shaft_torques(params, N, (0.5, 0.35, 0.0))
+    assert_allclose(R * N * params.motor.J, -np.eye(3), atol=1e-6)
+
+
+def test_multibody_load_torque_response_is_reciprocal_and_opposes_the_torque():
+    """The paper's masses: R = -N J_theta M^-1 J_theta^T is symmetric (Maxwell
+    reciprocity) and negative definite (each torque slows its shaft), and the links only
+    add inertia, so no eigenvalue of -R exceeds the bare rotor's 1 / (N J)."""
+    params = rrr.RobotParams.paper()
+    N = 130.0
+    R = _joint_response_to_shaft_torques(params, N, (0.51, 0.36, 0.02))
+    assert_allclose(R, R.T, rtol=0, atol=1e-6 * np.abs(R).max())
+    lam = np.linalg.eigvalsh(-(R + R.T) / 2)
+    bound = 1.0 / (N * params.motor.J)
+    assert lam.min() > 0.05 * bound and lam.max() <= bound * (1 + 1e-9), lam / bound
+    assert not np.allclose(R, np.diag(np.diag(R)), atol=0.01 * bound)  # coupled: not trivial
