@@ -384,11 +384,35 @@ def study_sobol() -> str:
     return "\n".join(rows)
 
 
+def mutation() -> str:
+    """mutation/results.json, as ``python scripts/mutation.py score`` wrote it: per core
+    module run in full, its mutants, the equivalent ones and the surviving share."""
+    import json
+
+    res = json.loads((ROOT / "mutation" / "results.json").read_text(encoding="utf-8"))
+    rows = ["| module | mutants | killed | equivalent | surviving | surviving share |",
+            "| --- | --- | --- | --- | --- | --- |"]
+    for path, m in res["modules"].items():
+        if m["complete"]:
+            rows.append(f"| `{path}` | {m['total']} | {m['killed']} | {m['equivalent']} | "
+                        f"{m['survived']} | {m['surviving_pct']:.1f} % |")
+    rows.append(f"| **{res['complete_modules']} of {res['core_modules']} core modules** | "
+                f"{res['mutants']} | {res['mutants'] - res['equivalent'] - res['survived']} | "
+                f"{res['equivalent']} | {res['survived']} | {res['surviving_pct']:.1f} % |")
+    left = [p for p, m in res["modules"].items() if not m["complete"]]
+    rows.append("")
+    rows.append(f"Measured at commit `{res['commit']}` with mutmut {res['mutmut']}. "
+                f"Not run in full yet ({len(left)} modules, "
+                f"{sum(res['modules'][p]['total'] for p in left)} mutants): "
+                + ", ".join(f"`{p}`" for p in left) + ".")
+    return "\n".join(rows)
+
+
 BLOCKS = {"claims": claims, "cases": cases, "multirate": multirate, "nonsync_dt": nonsync_dt,
           "smc_analysis": smc_analysis, "coupling": coupling, "lyapunov": lyapunov,
           "workspace": workspace, "bound": bound, "motion": motion, "feedback": feedback,
           "tuned": tuned, "study_grid": study_grid, "study_montecarlo": study_montecarlo,
-          "study_sobol": study_sobol}
+          "study_sobol": study_sobol, "mutation": mutation}
 #: blocks too slow for the default test run (checked with ``pytest -m slow``)
 SLOW = ("multirate", "bound", "motion", "feedback", "study_grid", "study_montecarlo",
         "study_sobol")
