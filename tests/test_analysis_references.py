@@ -210,21 +210,32 @@ def test_sampled_step_info_from_the_difference_equation(dt):
     assert info["overshoot_percent"] == pytest.approx(overshoot, rel=1e-6, abs=1e-9)
 
 
-def test_sampled_step_info_in_closed_form_matches_the_difference_equation(monkeypatch):
-    # beyond _STEP_SAMPLES_MAX samples the response is evaluated in closed form on that many
-    # samples of the horizon (ten slow time constants): times to a few of its steps
+def _slowest_rate(loop, dt):
+    """Slowest decay rate of the sampled closed loop, -ln|z| / dt [1/s]."""
+    Ad, Bd = _zoh(loop.A, loop.B, dt)
+    return np.min(-np.log(np.abs(np.linalg.eigvals(Ad + Bd @ loop.F))) / dt)
+
+
+@pytest.mark.parametrize("dt, samples_max", [(0.01, "n - 1"), (0.002, 500)])
+def test_sampled_step_info_in_closed_form_matches_the_difference_equation(
+        monkeypatch, dt, samples_max):
+    # a horizon (ten slow time constants) of more than _STEP_SAMPLES_MAX samples is evaluated
+    # in closed form on that many samples of it: just past the limit on the very samples
+    # up to half the horizon (one in n is skipped after it), far past it on a coarse grid
     loop = S.smc_loop(PAPER.motor)
-    dt = 0.002
-    monkeypatch.setattr(S, "_STEP_SAMPLES_MAX", 500)
+    n = int(np.ceil(10.0 / _slowest_rate(loop, dt) / dt))
+    limit = n - 1 if samples_max == "n - 1" else samples_max
+    monkeypatch.setattr(S, "_STEP_SAMPLES_MAX", limit)
     info = S.loop_analysis(loop, dt)["step_info_sampled"]
     t, y, y_final = _step_by_hand(loop, dt, 20.0)
-    rise, settle, _ = _metrics(t, y, y_final)
-    slow = np.min(-np.log(np.abs(np.linalg.eigvals(
-        _zoh(loop.A, loop.B, dt)[0] + _zoh(loop.A, loop.B, dt)[1] @ loop.F))) / dt)
-    resolution = 10.0 / slow / 500
-    assert info["rise_time_s"] == pytest.approx(rise, abs=2 * resolution)
-    assert info["settling_time_s"] == pytest.approx(settle, abs=2 * resolution)
+    rise, settle, overshoot = _metrics(t, y, y_final)
+    tol = 0.25 * dt if samples_max == "n - 1" else 2 * n * dt / limit
+    assert info["rise_time_s"] == pytest.approx(rise, abs=tol)
+    assert info["settling_time_s"] == pytest.approx(settle, abs=tol)
     assert info["steady_state_value_rad"] == pytest.approx(y_final, rel=1e-9)
+    if samples_max == "n - 1":  # the response is settled before the skipped sample
+        assert settle < 0.5 * n * dt
+        assert info["overshoot_percent"] == pytest.approx(overshoot, rel=1e-6)
 
 
 # -- design poles and the closed loop that is built ----------------------------------------
@@ -313,6 +324,9 @@ def test_mismatch_stability_limits_of_an_unstable_nominal_and_a_stable_range():
     out = S.mismatch_stability_limits(PAPER, "J", {"Kb": 0.9}, dt=dt, lo=0.5, hi=2.0, n=5)
     assert _sampled_radius("J", 1.0, dt, {"Kb": 0.9}) > 1
     assert out["stable_range"] is None and not out["all_stable"]
+    fine = S.mismatch_stability_limits(PAPER, "J", {"Kb": 0.9}, dt=dt, lo=0.5, hi=2.0, n=5,
+                                       rtol=1e-8)
+    assert fine["stable_range"] is None and not fine["all_stable"]
     out = S.mismatch_stability_limits(PAPER, "Kb", dt=dt, lo=1.0, hi=2.0, n=5)
     assert out["all_stable"] and out["boundaries"] == [] and out["stable_range"] == [1.0, 2.0]
 
