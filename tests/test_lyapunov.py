@@ -1,5 +1,6 @@
 """The Lyapunov check of eq. (34): timing of eta against V2, baselines, guards, strict JSON."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -180,3 +181,51 @@ def test_cli_json_is_strict(tmp_path, capsys):
     assert data["realized_nonpositive_fraction_after_transient"] is None
     assert data["baselines"] == {}
     _strict_json((tmp_path / "l" / "lyapunov_case1.json").read_text())
+
+
+def _times(n, dt, how):
+    """n + 1 sample times k dt: exact products, or accumulated (t_k a rounding below k dt
+    at some k, e.g. t_10 = 0.9999999999999999 for dt = 0.1)."""
+    return np.arange(n + 1) * dt if how == "product" else np.cumsum(np.full(n + 1, dt)) - dt
+
+
+@pytest.mark.parametrize("how", ["product", "accumulated"])
+@pytest.mark.parametrize("transient_s, first", [(0.0, 0), (0.3, 3), (1.0, 10), (1.05, 11),
+                                                (2.0, 20)])
+def test_after_transient_fraction_counts_the_steps_from_the_first_t_k_at_the_transient(
+        how, transient_s, first):
+    """On a series whose fraction differs inside, outside and one step either side of the
+    window: the after fraction is over steps k >= first (t_k = k dt >= transient_s, counted
+    in integers), whatever the rounding of t_k."""
+    n, dt = 30, 0.1
+    rng = np.random.default_rng(3)
+    step = rng.choice([-1.0, 1.0], size=(n + 1, 3)) * rng.uniform(1, 2, (n + 1, 3))
+    # and at a few steps dV2 = V2(k+2) - V2(k+1) is 0, a rounding (< 1e-10 V2(k+1), still
+    # non-positive) or just above it (positive)
+    step[[7, 16, 25]] = [0.0, 5e-11 * 100, 1e-9 * 100]
+    V2 = 100.0 + np.cumsum(step, axis=0)
+    nonpos = np.array([[V2[k + 2, j] - V2[k + 1, j] <= 1e-10 * V2[k + 1, j] for j in range(3)]
+                       for k in range(n - 1)])
+    windows = {s: nonpos[s:].mean() for s in (first - 1, first, first + 1) if 0 <= s < n - 1}
+    assert len(set(windows.values())) == len(windows)  # an off-by-one changes the value
+    if first:
+        assert nonpos[:first].mean() != windows[first]  # so does inverting the window
+    r_all, r_after, positive = realized_fractions(V2, _times(n, dt, how), transient_s)
+    assert r_after == pytest.approx(windows[first], rel=1e-12)
+    assert r_all == pytest.approx(nonpos.mean(), rel=1e-12)
+    assert positive == np.count_nonzero(~nonpos)
+
+
+@pytest.mark.parametrize("how", ["product", "accumulated"])
+def test_guarded_fraction_after_transient_counts_the_steps_from_the_transient(how):
+    e = _rise_then_fall()
+    rec = _sync2_record(e)
+    rec["eta_source"][:, 0] = np.arange(30) % 3 == 0  # actuator 1 guarded at k = 0, 3, ...
+    rec["eta_source"][10, 1] = 2  # actuator 2 once, on the first step after 1 s
+    r = dataclasses.replace(_synthetic(e, internals=rec), t=_times(30, 0.1, how))
+    rep = lyapunov_report(r, transient_s=1.0)
+    g = rec["eta_source"] != 0
+    assert rep.guarded_fraction == pytest.approx(g.mean())
+    # steps 10 ... 29: actuator 1 at 12, 15, ..., 27 (6), actuator 2 at 10 (1), of 60
+    assert rep.guarded_fraction_after_transient == pytest.approx(7 / 60)
+    assert g[10:].mean() != g[9:].mean() and g[10:].mean() != g[11:].mean()
