@@ -288,17 +288,31 @@ def test_reflected_inertia_factor_definition():
     assert 2.0 < f < 2.5
 
 
-def test_coupling_ratios():
-    c = S.coupling_along_trajectory(PAPER, n_points=3, freqs_hz=[0.1, 1.0, 10.0])
-    r = np.array(c["ratio"])
+def test_coupling_ratio_is_the_off_diagonal_over_the_diagonal_response_at_f_hertz():
+    from rrr_analysis.dynamics import linearize, make_plant, trajectory_operating_point
+
+    freqs = [0.1, 1.0, 10.0]
+    c = S.coupling_along_trajectory(PAPER, n_points=3, freqs_hz=freqs)
+    r = np.array(c["ratio"])  # (point, output i, input j, frequency)
     assert r.shape == (3, 3, 3, 3)
+    assert_allclose(c["t_s"], [0.0, 2.0, 4.0])
+    # recomputed at the second point: |G_ij(j 2 pi f)| / |G_ii(j 2 pi f)|, V_j -> theta_m,i
+    plant = make_plant("multibody", PAPER)
+    lin = linearize(plant, *trajectory_operating_point(plant, 2.0))
+    outs = [plant.output_index(f"theta_m{k + 1}") for k in range(3)]
+    A, B, C = lin.A, lin.B[:, :3], lin.C[outs, :]
+    for f, w in zip(range(3), 2 * np.pi * np.array(freqs), strict=True):
+        G = np.abs(C @ np.linalg.solve(1j * w * np.eye(len(A)) - A, B))
+        assert_allclose(r[1, :, :, f], G / np.diag(G)[:, None], rtol=1e-6)
+    off = r.copy()
     for i in range(3):
-        assert_allclose(r[:, i, i, :], 1.0)
-    assert np.all(np.array(c["max_offdiagonal_ratio"]) > 0)
+        off[:, i, i, :] = 0.0
+    assert_allclose(c["max_offdiagonal_ratio"], off.max(axis=(0, 1, 2)), rtol=1e-12)
+    assert np.all(off.max(axis=(0, 1, 2)) < 1.0)  # each motor drives its own angle most
     # above the drift terms, the coupling is inertial: a lighter mechanism couples less
     light = dataclasses.replace(PAPER, masses=dataclasses.replace(PAPER.masses, link1=0.08,
                                                                   link2=0.12, platform=0.15))
-    c2 = S.coupling_along_trajectory(light, n_points=3, freqs_hz=[0.1, 1.0, 10.0])
+    c2 = S.coupling_along_trajectory(light, n_points=3, freqs_hz=freqs)
     assert c2["max_offdiagonal_ratio"][2] < 0.5 * c["max_offdiagonal_ratio"][2]
 
 
@@ -321,11 +335,14 @@ def test_lyapunov_report_against_its_definition():
     # eq. (34) sits in the middle of its admissible interval
     assert report.eta_interval_position_mean == pytest.approx(0.5)
     assert report.guard_hits["w_small"] > 0
+    # the JSON form holds these values, not just the keys
     d = report.to_dict()
-    for key in ("case", "controller", "steps", "predicted_dV2_max",
-                "predicted_nonpositive_fraction", "realized_nonpositive_fraction", "eta_min",
-                "eta_max", "guard_hits"):
-        assert key in d
+    assert (d["case"], d["controller"], d["steps"]) == ("2", "SYNC2", 600)
+    assert d["eta_min"] == pytest.approx(np.min(I["eta"]))
+    assert d["eta_max"] == pytest.approx(np.max(I["eta"]))
+    assert d["predicted_dV2_max"] == pytest.approx(np.max(I["pred_dV2"]))
+    assert d["realized_nonpositive_fraction"] == report.realized_nonpositive_fraction
+    assert d["guard_hits"] == dict(r.guard_hits) and d["ok"] is True
 
 
 def test_lyapunov_only_for_sync2():
@@ -338,7 +355,7 @@ def test_lyapunov_cli(tmp_path, capsys):
     assert rc == 0
     data = json.loads(capsys.readouterr().out)
     assert data["case"] == "1" and data["predicted_nonpositive_fraction"] == 1.0
-    assert (tmp_path / "l" / "lyapunov_case1.png").stat().st_size > 0
+    assert _is_a_drawn_png(tmp_path / "l" / "lyapunov_case1.png")
     assert lyapunov_main(["--case", "7", "--out", str(tmp_path / "m")]) == 2
     with pytest.raises(SystemExit) as bad:  # argparse: one line, exit status 2
         lyapunov_main(["--case", "1", "--controller", "NONSYNC", "--out", str(tmp_path / "m")])
@@ -353,13 +370,32 @@ def test_lyapunov_cli_reports_a_failed_prediction(tmp_path, monkeypatch, capsys)
     assert lyapunov_main(["--case", "1", "--out", str(tmp_path / "l")]) == 1
 
 
+def _is_a_drawn_png(path):
+    import matplotlib.image
+
+    img = matplotlib.image.imread(path)
+    return img.ndim == 3 and min(img.shape[:2]) > 100 and np.ptp(img[..., :3]) > 0.5
+
+
 def test_smc_analysis_cli(tmp_path, capsys):
     out = tmp_path / "a"
-    assert smc_analysis_main(["--no-tracking", "--out", str(out)]) == 0
-    summary = json.loads((out / "smc_summary.json").read_text())
-    assert summary["loop"]["design_poles_per_s"] == [-2.0, -10.0]
+    dt = 0.005
+    assert smc_analysis_main(["--no-tracking", "--dt", str(dt), "--out", str(out)]) == 0
+    loop = json.loads((out / "smc_summary.json").read_text())["loop"]
+    # the summary's loop is the paper's motor under the SMC, sampled at --dt
+    ref = S.smc_loop(PAPER.motor)
+    eig = np.linalg.eigvals(ref.A + ref.B @ ref.F)
+    got = np.array([complex(*p) for p in loop["continuous_poles_per_s"]])
+    assert_allclose(np.sort_complex(got), np.sort_complex(eig), rtol=1e-9)
+    assert_allclose(np.sort(loop["design_poles_per_s"]),
+                    np.sort(eig[np.argsort(np.abs(eig))[:2]].real), rtol=5e-3)
+    Ad, Bd = motor_zoh(PAPER.motor, dt)
+    z = np.array([complex(*p) for p in loop["sampled_poles_z"]])
+    assert loop["sampled_dt_s"] == dt
+    assert_allclose(np.sort_complex(z), np.sort_complex(np.linalg.eigvals(Ad + Bd[:, :1] @ ref.F)),
+                    rtol=1e-9)
     for name in ("poles", "loop_bode_nyquist", "dt_sweep", "mismatch", "coupling"):
-        assert (out / f"{name}.png").stat().st_size > 0
+        assert _is_a_drawn_png(out / f"{name}.png"), name
     assert "design intent lost beyond" in capsys.readouterr().out
     assert smc_analysis_main(["--dt", "0", "--out", str(tmp_path / "b")]) == 2
 
