@@ -1,6 +1,7 @@
 import dataclasses
 import json
 
+import matplotlib.image as plt_image
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
@@ -207,13 +208,27 @@ def test_cli_check_trajectory(tmp_path, capsys):
     rc = workspace_main(["--check-trajectory", "--resolution", "80",
                          "--orientation-resolution", "20", "--n-phi", "36", "--out", str(out)])
     assert rc == 0
-    for name in ("workspace.png", "workspace.pdf", "dexterity.png", "dexterity.pdf",
-                 "orientation_workspace.png", "workspace_map.npz", "workspace_summary.json",
-                 "trajectory_check.json"):
-        assert (out / name).stat().st_size > 0, name
+    for name in ("workspace", "dexterity", "orientation_workspace"):
+        img = plt_image.imread(out / f"{name}.png")
+        assert min(img.shape[:2]) > 100 and np.ptp(img[..., :3]) > 0.5, name  # a drawing
+    for name in ("workspace.pdf", "dexterity.pdf"):
+        assert (out / name).read_bytes().startswith(b"%PDF"), name
     summary = json.loads((out / "workspace_summary.json").read_text())
-    assert summary["trajectory_check"]["ok"] is True
-    assert summary["workspace"]["reachable_area_m2"] > 0.5
+    # the check is that of the paper's trajectory, in the summary and in its own file
+    expected = ws.check_trajectory(*paper_trajectory()).to_dict()
+    for got in (summary["trajectory_check"],
+                json.loads((out / "trajectory_check.json").read_text())):
+        assert got.keys() == expected.keys()
+        for key, value in expected.items():
+            assert got[key] == (pytest.approx(value) if isinstance(value, float) else value), key
+    assert expected["ok"] is True
+    # the reachable area: the map's grid points inside all three annuli times the cell area
+    m = np.load(out / "workspace_map.npz")
+    x, y = m["x_m"], m["y_m"]
+    assert (len(x), len(y)) == (80, 80)
+    inside = sum(_annulus_distance(np.array([xi, yi, 0.0])) >= 0 for xi in x for yi in y)
+    cell = (x[1] - x[0]) * (y[1] - y[0])
+    assert summary["workspace"]["reachable_area_m2"] == pytest.approx(inside * cell, rel=1e-9)
     assert "distance to nearest singular pose" in capsys.readouterr().out
 
 
