@@ -42,22 +42,23 @@ def _open_loop(loop, omega, dt=None):
     return -(loop.F @ np.linalg.solve(M, np.broadcast_to(B, (len(pts), *B.shape))))[:, 0, 0]
 
 
-def _instability(loop, k, dt=None):
+def _instability(loop, k, dt=None, zoh=None):
     """< 0 when the closed loop of the open loop scaled by k is stable: the spectral
     abscissa of A + k B F, or the spectral radius - 1 of Ad + k Bd F."""
     if dt is None:
         return np.max(np.linalg.eigvals(loop.A + k * loop.B @ loop.F).real)
-    Ad, Bd = _zoh(loop.A, loop.B, dt)
+    Ad, Bd = zoh or _zoh(loop.A, loop.B, dt)
     return np.max(np.abs(np.linalg.eigvals(Ad + k * Bd @ loop.F))) - 1.0
 
 
 def _first_unstable_gain(loop, dt=None, k_max=100.0):
     """The smallest factor k > 1 that makes the closed loop of k L unstable, bisected."""
+    zoh = None if dt is None else _zoh(loop.A, loop.B, dt)
     ks = np.geomspace(1.0, k_max, 400)
-    bad = np.array([_instability(loop, k, dt) for k in ks]) >= 0
+    bad = np.array([_instability(loop, k, dt, zoh) for k in ks]) >= 0
     assert not bad[0] and bad.any()
     j = int(np.argmax(bad))
-    return brentq(lambda k: _instability(loop, k, dt), ks[j - 1], ks[j], xtol=1e-14,
+    return brentq(lambda k: _instability(loop, k, dt, zoh), ks[j - 1], ks[j], xtol=1e-14,
                   rtol=1e-13)
 
 
