@@ -52,6 +52,14 @@ def _smc(state_smc, ref, meas, q, measured_didt, switching):
     return gain * bracket, state_next  # eq. (12)
 
 
+def _saturate(v, v_max):
+    """clip(v, -v_max, v_max) with numpy's NaN: a NaN stays NaN (``fmin`` and ``fmax``, C's,
+    return the other operand: the compiled loop would go on with -v_max where the Python
+    steps stop at the law's NaN voltage)."""
+    low = ca.if_else(v < -v_max, -v_max, v)
+    return ca.if_else(low > v_max, v_max, low)
+
+
 def _names():
     return ["state", "reference", "measurement", "constants"], \
         ["voltage", "state_next", "record"]
@@ -63,7 +71,7 @@ def smc_step(measured_didt: bool, switching: bool) -> ca.Function:
     meas, q = ca.SX.sym("measurement", 9), ca.SX.sym("constants", len(SMC_CONSTANTS))
     v_track, state_next = _smc(state, ref, meas, q, measured_didt, switching)
     v_max = q[8]
-    v = ca.fmin(ca.fmax(v_track, -v_max), v_max)
+    v = _saturate(v_track, v_max)
     return ca.Function("nonsync_step", [state, ref, meas, q],
                        [v, state_next, ca.vertcat(v_track, ca.fabs(v_track) > v_max)],
                        *_names())
@@ -182,4 +190,4 @@ def sync2_step(measured_didt: bool, switching: bool, clip_inputs: bool, clip_eta
     record = ca.vertcat(v_track, saturated, v_sync, *row,
                         *(hits[g] for g in PIDNN.GUARDS))
     return ca.Function("sync2_step", [state, ref, meas, q],
-                       [ca.fmin(ca.fmax(v, -v_max), v_max), state_next, record], *_names())
+                       [_saturate(v, v_max), state_next, record], *_names())
