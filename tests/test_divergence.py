@@ -56,9 +56,17 @@ def _check_truncated(err, scenario, k):
                          engine="python")
     for name in ("t", "theta", "omega_m", "current", "pose"):
         assert_array_equal(getattr(part, name), getattr(short, name), err_msg=name)
-    for name in ("voltage", "disturbance"):
+    for name in ("voltage", "voltage_track", "saturated", "disturbance"):
         assert_array_equal(getattr(part, name)[:k - 1], getattr(short, name), err_msg=name)
     assert np.all(np.isfinite(part.theta)) and np.all(np.isfinite(part.pose))
+
+
+def _same_partials(errors):
+    """The compiled loop's error is the Python steps': words, time and the partial run."""
+    a, b = errors
+    assert str(a) == str(b)
+    for name in a.partial._ARRAYS:
+        assert_array_equal(getattr(a.partial, name), getattr(b.partial, name), err_msg=name)
 
 
 def _motor_zoh_by_hand(dt):
@@ -92,7 +100,7 @@ def test_a_non_finite_state_is_named_at_the_first_sample_it_appears(motor):
     for err in errors:
         assert err.where == want
         _check_truncated(err, sc, K0 + 1)
-    assert str(errors[0]) == str(errors[1])
+    _same_partials(errors)
 
 
 def test_a_nan_voltage_of_the_law_stops_the_run_in_both_loops_alike():
@@ -106,7 +114,7 @@ def test_a_nan_voltage_of_the_law_stops_the_run_in_both_loops_alike():
         assert re.fullmatch(r"the law 'NONSYNC' returned the voltage \[[-+0-9.e]+, "
                             r"[-+0-9.e]+, nan\] V", err.where), err.where
         _check_truncated(err, sc, K0 + 1)
-    assert str(errors[0]) == str(errors[1])
+    _same_partials(errors)
 
 
 # -- leaving the workspace (the multibody plant) --------------------------------------------
@@ -146,8 +154,7 @@ def test_a_platform_that_leaves_the_workspace_is_named_with_its_chain():
         assert len(part.t) == 4 and len(part.voltage) == 4
         assert all(_margins_by_hand(p).min() > 0 for p in part.pose)  # inside until then
         assert_array_equal(part.pose[:4], np.tile(part.pose[0], (4, 1)))  # at rest: kick last
-    assert str(errors[0]) == str(errors[1])
-    assert_array_equal(errors[0].partial.pose, errors[1].partial.pose)
+    _same_partials(errors)
 
 
 # -- another working mode (the decoupled plant) ----------------------------------------------
@@ -200,7 +207,7 @@ def test_joint_angles_that_assemble_only_in_another_working_mode_are_named():
         for p, th in zip(part.pose, part.theta, strict=True):
             assert_array_equal(_modes_by_hand(p, th), [1, 1, 1])
             assert np.max(np.abs(kin.loop_closure(p, th))) < 1e-12
-    assert str(errors[0]) == str(errors[1])
+    _same_partials(errors)
     # the angles of sample 4, and the assembly near the reference they give
     spy = _Spy()
     with pytest.raises(rrr.SimulationDivergedError):
