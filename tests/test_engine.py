@@ -62,13 +62,18 @@ def test_records_are_stacked_whatever_the_law():
             self.dt = context.dt_s
 
         def step(self, k, t, reference, measurement):
-            return np.zeros(3), {"k": k, "t": t, "pose_given": measurement.pose is not None}
+            v = 1e-3 * (k + 1) * np.array([1.0, -1.0, 0.5])
+            return v, {"k": k, "t": t, "pose_given": measurement.pose is not None}
 
     r = rrr.simulate(1, Counter(), duration_s=0.2)
     assert_array_equal(r.internals["k"], np.arange(20))
     assert_allclose(r.internals["t"], r.t[:-1], atol=1e-15)
     assert not r.internals["pose_given"].any()
-    assert_array_equal(r.voltage_track, r.voltage)  # no tracking part named: the voltage
+    want = 1e-3 * (np.arange(20)[:, None] + 1) * np.array([1.0, -1.0, 0.5])
+    assert_array_equal(r.voltage, want)
+    assert_array_equal(r.voltage_track, want)  # no tracking part named: the voltage
+    assert_array_equal(r.voltage_sync, 0.0)
+    assert not r.saturated.any()
 
 
 def test_a_preview_law_sees_the_next_samples_even_past_the_end():
@@ -232,6 +237,22 @@ def test_user_objects_in_a_scenario():
     r = rrr.simulate(sc, "NONSYNC")
     assert_array_equal(r.disturbance[:11], 0.0)
     assert_array_equal(r.disturbance[11:], 1e-5)
+    # the torque loads the motors from period 11 on: the run is the undisturbed one through
+    # sample 11, and at sample 12 it lags by the motor's ZOH response to 1e-5 N m (by hand)
+    from scipy.linalg import expm
+
+    m = rrr.RobotParams.paper().motor
+    A = np.array([[0, 1, 0], [0, -m.b / m.J, m.Kt / m.J], [0, -m.Kb / m.La, -m.Ra / m.La]])
+    B = np.array([[0.0], [-1 / m.J], [0.0]])  # the load torque's column
+    Bd = expm(np.block([[A, B], [np.zeros((1, 4))]]) * 0.01)[:3, 3]
+    assert Bd[0] < 0  # a positive load torque holds the shaft back
+    for engine in ("auto", "python"):
+        kicked = rrr.simulate(sc, "NONSYNC", engine=engine)
+        free = rrr.simulate(sc.replace(disturbance=None), "NONSYNC", engine=engine)
+        assert_array_equal(kicked.theta[:12], free.theta[:12])
+        assert_allclose(kicked.theta[12] - free.theta[12], np.full(3, Bd[0] * 1e-5), rtol=1e-6)
+        assert_allclose(kicked.omega_m[12] - free.omega_m[12], np.full(3, Bd[1] * 1e-5),
+                        rtol=1e-6)
     with pytest.raises(ConfigError, match="no dict form"):
         sc.to_dict()
     assert sc.replace(dt_s=0.005).disturbance is sc.disturbance

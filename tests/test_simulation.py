@@ -168,10 +168,24 @@ def test_bad_arguments_are_named(kwargs, fragment):
 
 
 def test_divergence_is_a_named_error_with_time():
+    """A volt per unit of network output diverges (the README): the error names the sample
+    time and the reason, and its partial run is the run stopped one sample before."""
+    over = {"control.pidnn.output_gain_V": 1.0}
     with pytest.raises(SimulationDivergedError) as err:
-        simulate(2, "SYNC2", **{"control.pidnn.output_gain_V": 1.0})
-    assert 0 < err.value.time_s < 6.0
-    assert "diverged at t =" in str(err.value)
+        simulate(2, "SYNC2", **over)
+    e = err.value
+    k = int(round(e.time_s / 0.01))
+    assert 0 < k < 600 and e.time_s == pytest.approx(k * 0.01, abs=1e-12)
+    assert str(e).startswith(f"simulation diverged at t = {e.time_s:g} s: ")
+    assert "assemble no platform pose near the reference" in e.where
+    short = simulate(2, "SYNC2", duration_s=(k - 1) * 0.01, **over)
+    assert len(e.partial.t) == k
+    for name in ("t", "theta", "pose", "current"):
+        assert_allclose(getattr(e.partial, name), getattr(short, name), rtol=0, atol=0)
+    assert_allclose(e.partial.voltage[:k - 1], short.voltage, rtol=0, atol=0)
+    # diverging: the error at the last good sample is far beyond the initial 30 mm
+    err_mm = np.linalg.norm(e.partial.pose[:, :2] - e.partial.pose_ref[:, :2], axis=1) * 1e3
+    assert err_mm[-1] > 3 * err_mm[0]
 
 
 def test_result_files_round_trip(tmp_path):
@@ -287,7 +301,13 @@ def test_multirate_recovers_the_design_at_the_papers_period():
     assert single["time_to_band_s"] is None
     assert multi["time_to_band_s"] == pytest.approx(1.76, abs=0.1)  # e^-2t from 30 mm
     sync2 = simulate(2, "SYNC2", smc_substeps=10, duration_s=1.0)
-    assert sync2.internals["eta"].shape == (100, 3)  # the PIDNNC still runs every 10 ms
+    # the PIDNNC still runs once per 10 ms, on the joint errors of the control samples: a
+    # network stepped by hand on those errors learns the same etas
+    net = PIDNN(PIDNNSettings())
+    e = sync2.theta_ref - sync2.theta
+    eta = np.array([PIDNN.unpack([net.step(e[k])[1]])["eta"][0] for k in range(100)])
+    assert np.count_nonzero(eta) > 100
+    assert_allclose(sync2.internals["eta"], eta, rtol=1e-9, atol=0)
     with pytest.raises(ValueError, match="smc_substeps"):
         simulate(1, "NONSYNC", smc_substeps=0)
 
