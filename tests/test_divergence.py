@@ -92,7 +92,8 @@ def test_a_non_finite_state_is_named_at_the_first_sample_it_appears(motor):
     _, Bd = _motor_zoh_by_hand(DT)
     tau = np.zeros(3)
     tau[motor - 1] = 1e307
-    jump = Bd[:, 1] * 1e307  # theta, omega, i of that motor after the period (from rest)
+    with np.errstate(over="ignore"):
+        jump = Bd[:, 1] * 1e307  # theta, omega, i of that motor after the period (from rest)
     assert np.isfinite(jump[0]) and not np.isfinite(jump[1])
     want = f"state omega_m{motor} = {float(np.sign(Bd[1, 1]) * np.inf)!r}"
     sc = get_scenario(1).replace(disturbance=Kick(tau, K0), duration_s=0.2)
