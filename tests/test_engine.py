@@ -286,8 +286,18 @@ def test_the_operating_point_follows_any_trajectory():
             # the currents give the trajectory's acceleration
             assert_allclose(plant.evaluate_rhs(x0, np.zeros(6))[3:6], acc, atol=1e-9)
         else:
-            th, dth, _ = kin.actuator_trajectory(pose, vel, acc, rrr.RobotParams.paper())
+            th, dth, ddth = kin.actuator_trajectory(pose, vel, acc, rrr.RobotParams.paper())
             assert_allclose(x0[3:6], dth[0], atol=1e-12)
+            # the motors' inverse dynamics by hand: i = (J th'' + b th') / Kt, V = Ra i + Kb w
+            m = rrr.RobotParams.paper().motor
+            i = (m.J * ddth[0] + m.b * dth[0]) / m.Kt
+            assert_allclose(np.angle(np.exp(1j * (x0[:3] - th[0]))), 0.0, atol=1e-12)
+            assert_allclose(x0[6:9], i, rtol=1e-12, atol=1e-15)
+            assert_allclose(u0, np.r_[m.Ra * i + m.Kb * dth[0], 0, 0, 0], rtol=1e-12,
+                            atol=1e-15)
+            # so the motors accelerate as the trajectory does, at a steady current
+            assert_allclose(plant.evaluate_rhs(x0, u0)[3:9], np.r_[ddth[0], 0, 0, 0],
+                            rtol=1e-9, atol=1e-9)
 
 
 # -- the compiled loop ------------------------------------------------------------------------
