@@ -1,0 +1,104 @@
+"""The control-law protocol's data types (rrr_analysis.controllers.law): what a Reference
+view shows of the run's arrays, its error for an unknown name, the Measurement, and the
+structural ControlLaw check."""
+
+import numpy as np
+import pytest
+from numpy.testing import assert_array_equal
+
+import rrr_analysis as rrr
+from rrr_analysis.controllers.law import ControlLaw, LawContext, Measurement, Reference
+from rrr_analysis.params import RobotParams
+
+
+def _arrays(rows=6):
+    return {"theta_m": np.arange(3.0 * rows).reshape(rows, 3),
+            "pose": -np.arange(3.0 * rows).reshape(rows, 3)}
+
+
+@pytest.mark.parametrize("i, n", [(0, 0), (1, 2), (3, 2)])
+def test_a_reference_shows_row_i_and_the_next_n_rows_as_its_preview(i, n):
+    """Row i of each array, and rows i..i+n (n + 1 of them) under preview_<name>."""
+    a = _arrays()
+    ref = Reference(a, i, n)
+    assert_array_equal(ref.theta_m, [3 * i, 3 * i + 1, 3 * i + 2])
+    assert_array_equal(ref.pose, -np.array([3 * i, 3 * i + 1, 3 * i + 2]))
+    want = np.array([[3 * r, 3 * r + 1, 3 * r + 2] for r in range(i, i + n + 1)], float)
+    assert_array_equal(ref.preview_theta_m, want)
+
+
+def test_an_unknown_reference_name_raises_attribute_error_naming_the_known_ones():
+    ref = Reference(_arrays(), 0, 1)
+    with pytest.raises(AttributeError, match=r"Reference has no 'omega' \(known: theta_m, "
+                                             r"pose, and preview_<name>\)"):
+        ref.omega  # noqa: B018
+    with pytest.raises(AttributeError, match="no 'preview_omega'"):
+        ref.preview_omega  # noqa: B018
+    assert not hasattr(ref, "omega")  # getattr's default works: AttributeError, not KeyError
+
+
+def test_a_reference_lists_its_names_and_says_which_step_it_shows():
+    ref = Reference(_arrays(), 2, 1)
+    assert dir(ref) == sorted(["theta_m", "pose", "preview_theta_m", "preview_pose"])
+    assert repr(ref) == ("Reference(step 2, preview 1: pose, preview_pose, preview_theta_m, "
+                         "theta_m)")
+
+
+def test_a_measurement_keeps_what_it_is_given_and_shows_it():
+    m = Measurement(np.array([1.0, 2.0, 3.0]), np.zeros(3), np.full(3, 0.5))
+    assert m.pose is None  # the decoupled plant's: not measured
+    assert repr(m) == ("Measurement(theta_m=array([1., 2., 3.]), omega_m=array([0., 0., 0.]), "
+                       "current=array([0.5, 0.5, 0.5]), pose=None)")
+    with pytest.raises(AttributeError):
+        m.extra = 1  # slots: a typo in a law cannot add a field silently
+
+
+def test_the_context_builds_its_plant_once_and_gives_the_nominal_motor():
+    calls = []
+    params = RobotParams.from_dict({"motor": {"Ra": 0.5}})
+
+    def factory():
+        calls.append(1)
+        return object()
+
+    ctx = LawContext(params=params, plant_name="decoupled", gear_ratio=1.0, dt_s=0.01,
+                     control_period_s=0.01, substeps=1, v_max_V=24.0, trajectory=None,
+                     settings=None, plant_factory=factory)
+    assert calls == []  # not built until asked for
+    assert ctx.plant is ctx.plant and calls == [1]
+    assert ctx.motor.Ra == 0.5
+
+
+class _Full:
+    preview = 0
+
+    def reset(self, context):
+        pass
+
+    def step(self, k, t, reference, measurement):
+        return np.zeros(3), None
+
+
+class _NoStep:
+    preview = 0
+
+    def reset(self, context):
+        pass
+
+
+def test_control_law_checks_for_the_members_the_engine_calls():
+    assert isinstance(_Full(), ControlLaw)
+    assert not isinstance(_NoStep(), ControlLaw)
+
+
+def test_a_law_returning_no_record_runs_with_its_voltages_held():
+    """A law that returns a constant 0.1 V and no record: the result's voltages are those,
+    and the result has no internals."""
+
+    class Constant(_Full):
+        def step(self, k, t, reference, measurement):
+            return np.array([0.1, -0.1, 0.0]), None
+
+    r = rrr.simulate(1, Constant(), duration_s=0.05)
+    assert_array_equal(r.voltage, np.tile([0.1, -0.1, 0.0], (5, 1)))
+    assert len(r.internals) == 0
