@@ -141,9 +141,11 @@ def grid_boundary(study, status) -> list[dict]:
     """
     *others, last = study.vary
     values = np.asarray(last.grid, dtype=float)
+    order = np.argsort(values, kind="stable")  # a grid's values come as they were given
+    values = values[order]
     out = []
     for idx in itertools.product(*(range(len(v.grid)) for v in others)):
-        line = status[idx]
+        line = status[idx][order]
         fixed = {v.key: float(v.grid[i]) for v, i in zip(others, idx, strict=True)}
         for k in range(len(values) - 1):
             a, b = line[k], line[k + 1]
