@@ -123,9 +123,20 @@ def test_laws_run_through_simulate_on_both_plants(case, name):
     ok = ~r.saturated
     assert_allclose((r.voltage_track + r.voltage_sync)[ok], r.voltage[ok], atol=1e-12)
 
-def test_make_law_builds_the_registered_laws():
-    assert make_law("LQR").sync is False
-    assert make_law("SYNC-LQR", {"lqr": {"sync_weight": 0.0}}).settings.lqr.sync_weight == 0
+@pytest.mark.parametrize("name, sync", [("LQR", False), ("SYNC-LQR", True)])
+def test_make_law_builds_the_registered_laws_with_the_settings_given(name, sync):
+    """By name, the law built by hand: the per-actuator or the coupled one, with the
+    settings given reaching its gain (the voltages, not the stored setting, are compared:
+    the two laws differ here, and so do the default and the given q_angle)."""
+    def run(law):
+        return rrr.simulate("2", law, duration_s=0.3).voltage
+
+    given = {"q_angle": 1e4, "sync_weight": 1e7}
+    by_name = run(make_law(name, {"lqr": given}))
+    assert_allclose(by_name, run(LQRLaw(settings(**given), sync=sync)), rtol=0, atol=0)
+    other = run(LQRLaw(settings(**given), sync=not sync))
+    assert np.abs(by_name - other).max() > 1e-3  # the other law of the pair differs
+    assert np.abs(by_name - run(make_law(name))).max() > 1e-3  # the settings were used
 
 
 def disturbed_on_the_reference(**kw):
