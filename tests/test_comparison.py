@@ -4,9 +4,11 @@ table, the bar chart and the section on whether synchronization coupling helps."
 import copy
 import html as html_lib
 import json
+import re
 
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
 import rrr_analysis.report.build as B
 from rrr_analysis.cli import parse_controllers
@@ -95,7 +97,19 @@ def test_a_report_with_many_laws(tmp_path):
                        overrides={"duration_s": 0.5})
     assert list(m["cases"]["1"]) == laws
     assert all(np.isfinite(m["cases"]["1"][n]["energy_J"]) for n in laws)
-    assert (tmp_path / "figures" / "case1_comparison.svg").exists()
+    # the comparison figure's bars are labelled with the runs' metrics, law by law (3
+    # significant digits), not just drawn
+    texts = re.findall(r"<text[^>]*>([^<]*)</text>",
+                       (tmp_path / "figures" / "case1_comparison.svg").read_text())
+    for label, key, scale in (("RMS platform error (mm)", "rms_platform_error_mm", 1.0),
+                              ("RMS sync error (mrad)", "rms_sync_error_rad", 1e3)):
+        at = texts.index(label) + 1
+        if label.startswith("RMS platform"):
+            assert texts[at:at + len(laws)] == laws  # the bars' names, in the laws' order
+            at += len(laws)
+        drawn = [float(t) for t in texts[at:at + len(laws)]]
+        want = [scale * m["cases"]["1"][n][key] for n in laws]
+        assert_allclose(drawn, want, rtol=5e-3)
     html = (tmp_path / "report.html").read_text()
     assert "Does synchronization coupling help?" in html
     assert ">SYNC-MPC<" in html and ">RMS sync error (mrad)<" in html
