@@ -57,10 +57,20 @@ def test_writes_every_output_and_prints_the_success_rates(study, tmp_path, capsy
     assert len(runs) == 6 and list(runs.run_id) == list(range(6))
     pd.testing.assert_frame_equal(pd.read_parquet(out / "runs.parquet"), runs,
                                   check_dtype=False)
+    from rrr_analysis.study import Study, run_study
+
+    # the table is the library's run of the same study, value for value
+    lib = run_study(Study.from_toml(study), workers=0, progress=False)
+    want = lib.runs.astype({"law": str, "status": str}).fillna({"error": ""})
+    pd.testing.assert_frame_equal(runs.astype({"law": str, "status": str}), want,
+                                  check_dtype=False, check_exact=True)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["laws"]["NONSYNC"]["ok"] == 6
-    from rrr_analysis.study import Study
-
+    assert summary["laws"] == json.loads(json.dumps(lib.summary["laws"]))
+    # a one-law LHS study has the distributions figure alone, embedded in the page
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["distributions.png",
+                                                                   "distributions.svg"]
+    assert (out / "study.html").read_text().count("<svg") == 1
     assert Study.from_toml(out / "study.toml") == Study.from_toml(study)
 
 
