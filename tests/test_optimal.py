@@ -1,8 +1,11 @@
 """Optimal control: the tracking bound, playback, limits, errors, and a peer."""
 
+import json
+
 import casadi as ca
 import numpy as np
 import pytest
+from numpy.testing import assert_allclose
 
 import rrr_analysis as rrr
 from rrr_analysis.optimal import (
@@ -146,12 +149,25 @@ def test_an_open_loop_law_replays_a_closed_loop_run_exactly():
             rrr.OpenLoopLaw(bad)
 
 
-def test_a_result_summarizes_and_plots(bound2):
+def test_a_result_summarizes_for_json_and_plots_its_solution_against_the_limits(bound2):
+    """to_dict: plain JSON of the result's numbers, copies of its dicts; plot: the held
+    voltages and the playback's currents with the limits dashed at +/-, and the playback's
+    platform error in mm."""
     d = bound2.to_dict()
-    assert d["stats"]["solver"] == "ipopt" and d["limits"]["i_max_A"] == 6.0
-    fig = bound2.plot()
-    assert len(fig.axes) == 3
-    assert rrr.optimal.best_tracking is best_tracking
+    assert json.loads(json.dumps(d)) == d
+    assert d["cost"] == bound2.cost and d["duration_s"] == bound2.duration_s
+    assert d["limits"] == bound2.limits and d["stats"] == bound2.stats
+    d["limits"]["i_max_A"] = -1.0
+    assert bound2.limits["i_max_A"] == 6.0  # a copy: the result is unchanged
+    run = bound2.playback()
+    volt, cur, err = bound2.plot().axes
+    for ax, data, limit in ((volt, bound2.voltage, "v_max_V"), (cur, run.current, "i_max_A")):
+        curves = [ln for ln in ax.lines if ln.get_linestyle() == "-"]
+        assert_allclose(np.array([ln.get_ydata() for ln in curves]).T, data, rtol=0, atol=0)
+        dashed = sorted(ln.get_ydata()[0] for ln in ax.lines if ln.get_linestyle() == "--")
+        assert dashed == [-bound2.limits[limit], bound2.limits[limit]]
+    assert_allclose(err.lines[0].get_ydata(), run.platform_error_m * 1e3, rtol=0, atol=0)
+    assert err.get_ylabel() == "platform error (mm)"
 
 
 def test_fatrop_finds_the_optimum_ipopt_finds(bound2):
