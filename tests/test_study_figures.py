@@ -144,3 +144,49 @@ def test_a_law_name_that_is_no_file_name_gets_a_safe_stem():
     study = FakeStudy("grid", ("my law/v2",), study.vary, n=5)
     assert set(study_figures(study, runs, summarize(study, runs))) == {
         "distributions", "stability_my_law_v2"}
+
+
+def _as_nonsync(study, runs):
+    """Summarize as SYNC2 (no loop analysis, which takes seconds) and name the law NONSYNC,
+    for a hand-made analytic boundary."""
+    s = summarize(study, runs)
+    s["laws"] = {"NONSYNC": s["laws"]["SYNC2"]}
+    s["stability"] = {"NONSYNC": s["stability"]["SYNC2"]}
+    runs = runs.assign(law="NONSYNC")
+    return FakeStudy(study.design, ("NONSYNC",), study.vary, n=study.n), runs, s
+
+
+def _blue(ax):
+    return [ln for ln in ax.lines if ln.get_color() == "tab:blue"]
+
+
+def test_a_1d_strip_of_nonsync_draws_the_loop_analysis_boundaries():
+    study, runs, s = _as_nonsync(*_strip_case()[:2])
+    s["analytic_boundary"] = {"dt_s": 0.01, "at_grid": [{"fixed": {},
+                                                         "boundaries": [0.93, 1.07]}]}
+    fig = fig_stability(study, runs, s, "NONSYNC")
+    (ax,) = fig.axes
+    assert sorted(ln.get_xdata()[0] for ln in _blue(ax)) == [0.93, 1.07]
+    legend = {t.get_text() for t in fig.legends[0].get_texts()}
+    assert "sampled SMC loop, dt = 0.01 s" in legend
+
+
+def test_a_3d_grid_of_nonsync_marks_the_loop_boundaries_of_each_panels_value():
+    """Two J panels, Kb across, b up: the analytic boundaries at (Kb, b) marked per J, each
+    in its own panel only; a fifth panel slot of the 2 x 3 layout is hidden."""
+    J, KB2, B = (0.9, 1.0, 1.1, 1.2), (0.95, 1.05), (0.5, 1.5)
+    vary = (FakeVary("mismatch.J", grid=J), FakeVary("mismatch.Kb", grid=KB2),
+            FakeVary("mismatch.b", grid=B))
+    rows = [{"run_id": i, "law": "SYNC2", "mismatch.J": j, "mismatch.Kb": kb,
+             "mismatch.b": b, "status": "ok" if b > 1.0 else "diverged"}
+            for i, (j, kb, b) in enumerate((j, kb, b) for j in J for kb in KB2 for b in B)]
+    study, runs, s = _as_nonsync(FakeStudy("grid", ("SYNC2",), vary, n=16), _runs(rows))
+    s["analytic_boundary"] = {"dt_s": 0.01, "at_grid": [
+        {"fixed": {"mismatch.J": j, "mismatch.Kb": kb}, "boundaries": [j * kb]}
+        for j in J for kb in KB2]}
+    fig = fig_stability(study, runs, s, "NONSYNC")
+    panels = [a for a in fig.axes if a.get_visible()]
+    assert len(panels) == len(J) and len(fig.axes) == 6  # 2 x 3: two slots hidden
+    for ax, j in zip(panels, J, strict=True):
+        dots = sorted((float(ln.get_xdata()[0]), float(ln.get_ydata()[0])) for ln in _blue(ax))
+        assert_allclose(dots, [(kb, j * kb) for kb in KB2], rtol=0, atol=1e-12)
