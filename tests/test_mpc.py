@@ -136,14 +136,19 @@ def test_the_plan_respects_both_limits_against_a_fast_changing_reference():
     assert touched_v and touched_i
 
 
-def test_solve_records_are_present_and_finite():
+def test_solve_records_time_the_solve_within_the_step_and_count_iterations():
+    """Per step: the solve's wall time within the step's, its thread's CPU time within its
+    wall time (one thread: no more CPU than wall clock), and the iterations as the plugin
+    reports them: daqp reports none (-1, as documented), qrqp a count >= 1."""
     r = rrr.simulate("2", "SYNC-MPC", duration_s=0.5)
     rec = r.internals
-    assert rec["solve_time_s"].shape == (50,) and np.all(np.isfinite(rec["solve_time_s"]))
-    assert np.all(rec["solve_time_s"] > 0)
+    assert rec["solve_time_s"].shape == (50,) and np.all(rec["solve_time_s"] > 0)
     assert np.all(rec["step_time_s"] >= rec["solve_time_s"])
-    assert rec["solver_status"].shape == (50,) and not rec["fallback"].any()
-    assert rec["iterations"].shape == (50,)
+    assert np.all(rec["solve_cpu_s"] <= rec["solve_time_s"] + 1e-5)
+    assert not rec["fallback"].any()
+    assert np.all(rec["iterations"] == -1)
+    qrqp = rrr.simulate("2", MPCLaw(settings(solver="qrqp"), sync=True), duration_s=0.1)
+    assert np.all(qrqp.internals["iterations"] >= 1)
 
 
 def test_a_failed_solve_applies_the_previous_plans_next_voltage_and_is_counted():
