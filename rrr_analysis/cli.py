@@ -8,12 +8,43 @@ status 1.  Nothing heavy is imported before the signal handlers are in place.
 
 from __future__ import annotations
 
-import argparse
-import functools
-import json
+# ruff: noqa: E402 (the signal handlers go in before the other imports)
 import os
 import signal
 import sys
+
+#: the console scripts (``sys.argv[0]`` of a command started by its name)
+COMMANDS = ("rrr-workspace", "rrr-smc-analysis", "rrr-lyapunov", "rrr-report", "rrr-ocp",
+            "rrr-tune", "rrr-sweep")
+_STARTING = True
+
+
+def _while_starting(signum, frame):
+    """Ctrl-C or SIGTERM while a command imports what it needs, before :func:`_run` puts its
+    own handlers in place: nothing is written yet, so the command ends at once with its one
+    line (Python's default would print a traceback from the import).  After the command, the
+    default behaviour again."""
+    if not _STARTING:
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return
+    word, code = ("terminated", 143) if signum == signal.SIGTERM else ("interrupted", 130)
+    os.write(2, f"{os.path.basename(sys.argv[0])}: {word}; nothing was written\n".encode())
+    os._exit(code)
+
+
+# first thing for a console script, so that no import can be cut with a traceback (the
+# package's own __init__ imports nothing); a program importing this module keeps its own
+if sys.argv and os.path.basename(sys.argv[0]) in COMMANDS:
+    for _sig in (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(_sig) is not signal.SIG_IGN:
+            signal.signal(_sig, _while_starting)
+
+import argparse
+import functools
+import json
 import warnings
 from pathlib import Path
 
@@ -108,6 +139,8 @@ def _run(prog):
     def wrap(main):
         @functools.wraps(main)
         def entry(argv=None) -> int:
+            global _STARTING
+            _STARTING = False
             _interrupt.reset()
             old = {}
             try:
@@ -538,7 +571,7 @@ def lyapunov_main(argv=None) -> int:
     from . import _compile
 
     _compile.quiet(args.quiet)  # no "no C compiler" warning under --quiet
-    out = args.out or f"reports/lyapunov/case{args.case}"
+    out = f"reports/lyapunov/case{args.case}" if args.out is None else args.out
     params = _params(args.config)
     check_output_folder(out)
     stem = f"lyapunov_case{args.case}"
