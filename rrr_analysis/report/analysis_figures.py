@@ -140,9 +140,9 @@ def plot_mismatch(summary, dt=None):
         rng = data["sampled_stable_range"]
         stable = ("over the whole sweep" if data["sampled_all_stable"]
                   else f"{rng[0]:.4g} to {rng[1]:.4g}" if rng else "not at the nominal")
-        ax.set_title(f"true {name} / nominal: sampled loop stable {stable}", fontsize=9)
+        ax.set_title(f"true {name} / nominal\nsampled loop stable {stable}", fontsize=9)
         ax.set_xlabel(f"true {name} / nominal {name} (-)")
-        ax.set_ylabel("slow poles: Re s (solid), Im s (dotted) (1/s)")
+        ax.set_ylabel("slow poles (1/s)\nRe s solid, Im s dotted")
         ax.legend(fontsize=7)
     return fig
 
