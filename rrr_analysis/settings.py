@@ -195,6 +195,8 @@ class Setting:
                               f"{self.low:g}")
         if self.high is not None and value > self.high:
             raise ConfigError(f"{key} = {value!r}: must be <= {self.high:g}")
+        if self.choices and value not in self.choices:
+            raise ConfigError(f"{key} = {value!r}: must be one of {self.allowed()}")
         return value
 
 
@@ -266,7 +268,7 @@ _CONTROL_META = {
     "pidnn.w_min": ("", 0.0, True, None, None),
     "pidnn.q_min": ("", 0.0, True, None, None),
     "pidnn.du_min": ("V", 0.0, True, None, None),
-    "pidnn.sign0": ("", -1.0, False, 1.0, None),
+    "pidnn.sign0": ("", None, False, None, (-1, 1)),
     "pidnn.eta_max": ("", 0.0, True, None, None),
     "fuzzy.e_scale": ("rad", 0.0, True, None, None),
     "fuzzy.de_scale": ("rad/s", 0.0, True, None, None),

@@ -352,6 +352,28 @@ def test_every_setting_is_described_and_its_default_passes_its_own_check():
         assert common[key] == SETTINGS[key].default
 
 
+@pytest.mark.parametrize("value", [-1, 1, 0, 0.5, 2, -1.0])
+def test_a_numeric_setting_with_choices_takes_exactly_what_the_law_takes(value):
+    """pidnn.sign0 is +1 or -1: the table (what --list-settings prints and --set checks)
+    refuses what PIDNNSettings refuses, with the choices in the message, and nothing else."""
+    from rrr_analysis.controllers.pidnn import PIDNNSettings
+    from rrr_analysis.errors import ConfigError
+
+    try:
+        PIDNNSettings(sign0=value)
+        law_takes = True
+    except (ValueError, ConfigError):
+        law_takes = False
+    if law_takes:
+        sc = get_scenario(2).replace(**{"control.pidnn.sign0": value})
+        assert sc.control.pidnn.sign0 == value
+    else:
+        with pytest.raises(ConfigError, match=r"control.pidnn.sign0 = .*(must be one of -1 \| 1"
+                                              r"|expected a whole number)"):
+            get_scenario(2).replace(**{"control.pidnn.sign0": value})
+    assert law_takes == (value in (-1, 1))
+
+
 def _rotated_robot(alpha, centre=(0.5, 0.35)):
     """The paper's robot rotated by ``alpha`` about ``centre``: at the pose (centre, 0)
     every actuated angle is the unrotated one plus alpha."""
