@@ -353,7 +353,8 @@ def workspace_main(argv=None) -> int:
     parser.add_argument("--check-trajectory", nargs="?", const="paper", metavar="CSV",
                         help="check a trajectory: a CSV of t,x,y,phi (s, m, m, rad), or the "
                              "paper's reference circle when no file is given")
-    parser.add_argument("--config", metavar="TOML", help="robot parameters (see README)")
+    parser.add_argument("--config", metavar="TOML", help="robot parameters (default: the "
+                        "paper's; see README)")
     parser.add_argument("--mode", type=_mode_arg, help="working mode, e.g. 1,1,1 (default: "
                         "the config's)")
     parser.add_argument("--phi-deg", type=_finite, default=None,
@@ -481,7 +482,8 @@ def smc_analysis_main(argv=None) -> int:
         "Analyse the sliding-mode loop of one motor: poles against the design, "
                     "margins at the plant input, sampling, model mismatch, and the coupling "
                     "of the multibody plant.")
-    parser.add_argument("--config", metavar="TOML", help="robot parameters")
+    parser.add_argument("--config", metavar="TOML", help="robot parameters (default: the "
+                        "paper's)")
     parser.add_argument("--dt", type=_finite, default=0.01, help="control period, s")
     parser.add_argument("--out", default="reports/smc_analysis", help="output folder")
     parser.add_argument("--no-tracking", action="store_true",
@@ -525,13 +527,12 @@ def smc_analysis_main(argv=None) -> int:
               f"{m['phase_margin_deg']:.3g} deg, disk {m['disk_margin']:.3g}")
         for name in ("J", "Kt", "Ra", "Kb"):
             r = mm[name]
-
-            def lim(v):
-                return "none in the sweep" if v is None else f"{v:.4g}"
-
             lo, hi = r["sampled_stable_limits"]
+            where = [f"{side} {v:.4g}" for side, v in (("below", lo), ("above", hi))
+                     if v is not None]
             print(f"true {name}/nominal in {r['range'][0]:.3g}..{r['range'][1]:.3g}: sampled "
-                  f"loop loses stability below {lim(lo)}, above {lim(hi)}")
+                  "loop " + (f"loses stability {' and '.join(where)}" if where
+                             else "stable over the whole sweep"))
         print(f"wrote {args.out}/")
     return 0
 
@@ -557,7 +558,8 @@ def lyapunov_main(argv=None) -> int:
     parser.add_argument("--controller", default="SYNC2", choices=["SYNC2"],
                         help="the controller whose learning rate is checked (only SYNC2 has "
                              "a PIDNNC)")
-    parser.add_argument("--config", metavar="TOML", help="robot parameters")
+    parser.add_argument("--config", metavar="TOML", help="robot parameters (default: the "
+                        "paper's)")
     parser.add_argument("--transient-s", type=_finite, default=1.0,
                         help="initial transient excluded from the 'after' fraction, s")
     parser.add_argument("--no-baselines", action="store_true",
