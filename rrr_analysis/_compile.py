@@ -266,6 +266,10 @@ def _native(f: ca.Function, derivatives=(), opt_level=OPT_LEVEL) -> ca.Function:
             lib = _build(name, code, argv, _workdir(), filename, opt_level)
         out = _load(name, lib)
         if out is None:
+            try:  # not left in the cache, where every process would load it in vain
+                lib.unlink()
+            except OSError:
+                pass
             raise _CompileError(f"the compiled library {lib} does not load")
         return out
     except (_CompileError, OSError) as exc:
