@@ -25,8 +25,11 @@ def available_bytes():
 
 def human_bytes(n) -> str:
     for unit in ("B", "kB", "MB", "GB", "TB"):
-        if n < 1000 or unit == "TB":
-            return f"{n:.3g} {unit}"
+        text = f"{n:.3g}"
+        if float(text) < 1000:  # 999.6 is "1 kB", not "1e+03 B"
+            return f"{text} {unit}"
+        if unit == "TB":
+            return f"{n:.0f} {unit}"
         n /= 1000
 
 
