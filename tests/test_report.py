@@ -1,4 +1,6 @@
+import csv
 import dataclasses
+import io
 import json
 import re
 import shutil
@@ -583,42 +585,60 @@ def test_a_built_wheel_records_the_commit(tmp_path):
     assert json.loads(info_line) == {"commit": _head(ROOT), "dirty": True, "source": "build"}
 
 
-def test_a_report_with_a_diverged_run_plots_it_up_to_the_divergence(tmp_path):
+def test_a_report_with_a_diverged_run_plots_it_up_to_the_divergence(tmp_path, monkeypatch):
     """A true Kb 10 % below the nominal destabilizes the SMC: the run diverges, the report
-    is still written, says so, and draws the run up to the divergence."""
-    m = B.build_report(tmp_path, cases=["1"], controllers=["NONSYNC", "SYNC1"],
-                       formats=("html",), overrides={"mismatch.Kb": 0.9}, progress=False)
-    row = m["cases"]["1"]["NONSYNC"]
-    assert "diverged" in row and 0 < row["time_s"] < 6.0
-    assert "diverged" not in m["cases"]["1"]["SYNC1"]
-    html = (tmp_path / "report.html").read_text()
-    assert f"diverged at t = {T.sig(row['time_s'])} s" in unescape(html)
-    assert not (tmp_path / "results" / "case1_NONSYNC.npz").exists()
-    assert (tmp_path / "results" / "case1_SYNC1.npz").exists()
-    # the figure's line for NONSYNC stops at the divergence
-    import matplotlib.pyplot as plt
-
-    from rrr_analysis.report.figures import case_figures
+    is still written, states which run diverged and when (HTML table, metrics.json, CSV:
+    the simulator's own exception, from a run of its own here) and its figures draw the
+    run up to the last sample before the divergence."""
     from rrr_analysis.simulation import SimulationDivergedError, simulate
 
     with pytest.raises(SimulationDivergedError) as info:
-        simulate(1, "NONSYNC", mismatch={"Kb": 0.9})
-    part = info.value.partial
-    assert part is not None and part.t[-1] < row["time_s"] <= part.t[-1] + 0.0101
-    figs = case_figures("1", {"NONSYNC": part}, diverged={"NONSYNC": row["time_s"]})
-    texts = []
-    for _, _, f in figs:
-        for ax in f.axes:
-            texts += [t.get_text() for t in ax.texts]
-            if ax.get_legend() is not None:
-                texts += [t.get_text() for t in ax.get_legend().get_texts()]
-    assert any(f"diverged at t = {row['time_s']:.3g} s" in t for t in texts), texts
-    # its time series end at the last sample before the divergence
-    ts = [ln.get_xdata() for _, _, f in figs for ax in f.axes for ln in ax.lines
-          if len(ln.get_xdata()) == len(part.t) and ln.get_xdata()[0] == 0.0]
-    assert ts and all(np.allclose(x, part.t) for x in ts)
-    for _, _, f in figs:
-        plt.close(f)
+        simulate(1, "NONSYNC", mismatch={"Kb": 0.9}, duration_s=1.0)
+    exc = info.value
+    part = exc.partial
+    assert part is not None and part.t[-1] < exc.time_s <= part.t[-1] + 0.0101
+
+    drawn = {}  # figure stem -> [x data of each NONSYNC line]
+    save = B._save_figures
+
+    def recording_save(folder, figures, *args, **kwargs):
+        for stem, f in figures.items():
+            drawn[stem] = [np.asarray(ln.get_xdata(), float) for ax in f.axes
+                           for ln in ax.lines if ln.get_label().startswith("NONSYNC")]
+        return save(folder, figures, *args, **kwargs)
+
+    monkeypatch.setattr(B, "_save_figures", recording_save)
+    m = B.build_report(tmp_path, cases=["1"], controllers=["NONSYNC", "SYNC1"],
+                       formats=("html",), overrides={"mismatch.Kb": 0.9, "duration_s": 1.0},
+                       progress=False)
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    for metrics in (m, on_disk):
+        assert metrics["cases"]["1"]["NONSYNC"] == {"diverged": str(exc),
+                                                    "time_s": exc.time_s}
+        assert "diverged" not in metrics["cases"]["1"]["SYNC1"]
+    csv_rows = list(csv.reader(io.StringIO((tmp_path / "metrics.csv").read_text())))
+    nonsync = next(r for r in csv_rows if r[1] == "NONSYNC")
+    assert nonsync[2] == str(exc) and set(nonsync[3:]) == {""}
+    # the case says which run diverged, with the simulator's message, and its metric
+    # table has the time in NONSYNC's column, SYNC1's number beside it
+    html = unescape((tmp_path / "report.html").read_text())
+    case = html[html.index('<h2 id="case-1">'):]
+    assert f'<p class="bad">NONSYNC: {exc}</p>' in case
+    table = case[case.index("<table>"):case.index("</table>")]
+    assert "<tr><th>metric</th><th>NONSYNC</th><th>SYNC1</th><th>OPTIMAL" in table
+    sync1 = m["cases"]["1"]["SYNC1"]
+    assert (f"<tr><td>RMS platform error (mm)</td><td>diverged at t = {T.sig(exc.time_s)} s"
+            f"</td><td>{T.sig(sync1['rms_platform_error_mm'])}</td>") in table
+    # no ratio to the bound for the diverged run; SYNC1's is its RMS over the bound's
+    ratio = sync1["rms_platform_error_mm"] / m["cases"]["1"]["OPTIMAL"]["rms_platform_error_mm"]
+    assert (f"<tr><td>RMS platform error / the bound's</td><td>{T.DASH}</td>"
+            f"<td>{T.sig(ratio)}</td>") in table
+    assert not (tmp_path / "results" / "case1_NONSYNC.npz").exists()
+    assert (tmp_path / "results" / "case1_SYNC1.npz").exists()
+    # every time series of NONSYNC in the report's case figures ends at the divergence
+    series = [x for stem, xs in drawn.items() if stem.startswith("case1_") for x in xs
+              if len(x) > 1 and x[0] == 0.0]
+    assert series and all(np.array_equal(x, part.t) for x in series)
 
 
 def test_the_report_runs_and_checks_the_scenarios_trajectory(tmp_path):
