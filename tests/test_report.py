@@ -338,6 +338,94 @@ def test_every_axis_of_every_report_figure_has_a_unit(full_report, tmp_path_fact
                 assert not re.search(r"\) \d+$", label), (name, label)
 
 
+def _three_figures():
+    """Figures of 1, 2 and 3 panels: the forked renderer shares them between processes."""
+    from rrr_analysis.report._figure import new_figure
+
+    out = {}
+    for k in (1, 2, 3):
+        fig = new_figure((6.0, 2.5))
+        for j, ax in enumerate(np.atleast_1d(fig.subplots(1, k))):
+            ax.plot(np.linspace(0, 1, 40), np.cos(np.linspace(0, 1, 40) * (j + k)))
+            ax.set_xlabel("t (s)")
+        out[f"fig{k}"] = fig
+    return out
+
+
+def _no_fork(monkeypatch):
+    import multiprocessing
+
+    def no_fork(method=None):
+        raise ValueError("cannot find context for 'fork'")
+
+    monkeypatch.setattr(multiprocessing, "get_context", no_fork)
+
+
+@pytest.mark.parametrize("pdf", [True, False])
+def test_the_renderer_without_fork_writes_the_same_files_as_the_forked_one(tmp_path,
+                                                                          monkeypatch, pdf):
+    """Where fork is unavailable everything is drawn in this process: the same PNG and SVG
+    files, the same SVG text, the same PDF figures byte for byte (a fixed PDF date)."""
+    import multiprocessing
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "0")
+    started = []
+    real = multiprocessing.get_context
+    monkeypatch.setattr(multiprocessing, "get_context",
+                        lambda method=None: started.append(method) or real(method))
+    runs = {}
+    for how in ("fork", "nofork"):
+        if how == "nofork":
+            _no_fork(monkeypatch)
+        folder = tmp_path / how
+        folder.mkdir()
+        pdfs = {}
+        job = (lambda d, pdfs=pdfs: pdfs.update({s: f.read() for s, f in d.items()})) \
+            if pdf else None
+        svgs = B._save_figures(folder, _three_figures(), True, job)
+        runs[how] = ({p.name: p.read_bytes() for p in folder.iterdir()}, svgs, pdfs)
+    assert started == ["fork"]  # the first run forked, the second could not
+    files, svgs, pdfs = runs["fork"]
+    assert sorted(files) == [f"fig{k}.{e}" for k in (1, 2, 3) for e in ("png", "svg")]
+    assert all(files[f"fig{k}.png"].startswith(b"\x89PNG\r\n\x1a\n") for k in (1, 2, 3))
+    assert svgs == {f"fig{k}": files[f"fig{k}.svg"].decode() for k in (1, 2, 3)}
+    assert runs["nofork"] == runs["fork"]
+    assert set(pdfs) == ({"fig1", "fig2", "fig3"} if pdf else set())
+    assert multiprocessing.active_children() == []
+
+
+def test_a_failure_in_the_forked_renderer_fails_the_report(tmp_path, capfd, monkeypatch):
+    """The child's failure is the parent's: a RuntimeError with the exit code, not a
+    report with figures missing."""
+    import multiprocessing
+
+    def failing_child(jobs):
+        raise ValueError("a broken figure")
+
+    monkeypatch.setattr(B, "_render_child", failing_child)
+    with pytest.raises(RuntimeError, match=r"rendering the figures failed \(exit code 1\)"):
+        B._save_figures(tmp_path, _three_figures(), False)
+    assert "ValueError: a broken figure" in capfd.readouterr().err  # the child's traceback
+    assert multiprocessing.active_children() == []
+
+
+def test_a_failure_while_the_pdf_is_written_stops_the_forked_renderer_at_once(tmp_path,
+                                                                             monkeypatch):
+    import multiprocessing
+    import time
+
+    monkeypatch.setattr(B, "_render_child", lambda jobs: time.sleep(30))  # a slow child
+
+    def failing_pdf(drawn):
+        raise OSError(28, "No space left on device")
+
+    start = time.monotonic()
+    with pytest.raises(OSError, match="No space left"):
+        B._save_figures(tmp_path, _three_figures(), True, failing_pdf)
+    assert time.monotonic() - start < 10  # terminated, not waited for
+    assert multiprocessing.active_children() == []
+
+
 def _truncated(r, m):
     """``r`` cut after sample m, as the simulator's partial result of a divergence."""
     n = len(r.t) - 1
