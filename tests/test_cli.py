@@ -89,8 +89,13 @@ def test_a_users_files_in_out_survive_every_command(tmp_path, command):
     assert r.returncode in (0, 1), r.stderr  # rrr-lyapunov exits 1 when its check fails
     assert (out / "thesis.tex").read_text() == "x"
     assert (out / "notes" / "a.txt").read_text() == "y"
-    assert len([p for p in out.iterdir() if p.suffix in (".json", ".png", ".npz")]) >= 2
-    assert not [p.name for p in out.iterdir() if "partial" in p.name or "old-" in p.name]
+    # beside the user's files: the command's manifest and exactly the entries it records
+    # (no temporary folder, nothing unrecorded)
+    manifest = f".rrr_analysis-{command}.json"
+    entries = json.loads((out / manifest).read_text())["entries"]
+    assert any(name.endswith(".json") for name in entries)
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["thesis.tex", "notes", manifest, *entries])
 
 
 def test_an_entry_the_command_no_longer_writes_is_removed_and_nothing_else(tmp_path):
@@ -154,8 +159,9 @@ def test_format_pdf_over_an_html_report_leaves_no_stale_html(tmp_path):
     args = [a if a != "html" else "pdf" for a in FAST["rrr-report"]]
     r = run("rrr-report", *args, "--out", out)
     assert r.returncode == 0, r.stderr
-    assert (out / "report.pdf").exists() and not (out / "report.html").exists()
-    assert (out / "metrics.json").exists()
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [".rrr_analysis-rrr-report.json", "report.pdf", "metrics.json", "metrics.csv",
+         "figures", "results"])
 
 
 def _default_signals():
@@ -314,10 +320,11 @@ def test_every_json_file_is_strict_json(tmp_path):
     out = tmp_path / "r"
     assert run("rrr-report", *FAST["rrr-report"], "--out", out).returncode == 0
     assert run("rrr-lyapunov", "--case", "1", "--out", out / "ly").returncode in (0, 1)
-    files = list(out.rglob("*.json"))
-    assert len(files) >= 2
+    files = sorted(str(p.relative_to(out)) for p in out.rglob("*.json"))
+    assert files == [".rrr_analysis-rrr-report.json", "ly/.rrr_analysis-rrr-lyapunov.json",
+                     "ly/lyapunov_case1.json", "metrics.json"]
     for f in files:
-        _strict(f)
+        _strict(out / f)
 
 
 @pytest.mark.parametrize("command, args", [
@@ -540,11 +547,32 @@ def test_without_a_compiler_one_warning_and_none_under_quiet(tmp_path, quiet):
     p = subprocess.run(_cmd("rrr-lyapunov", *args), env=env, capture_output=True, text=True,
                        timeout=600)
     assert p.returncode == 0, p.stderr
-    assert (tmp_path / "o" / "lyapunov_case1.json").exists()
+    vm = json.loads((tmp_path / "o" / "lyapunov_case1.json").read_text())
     if quiet:
         assert p.stderr == "" and p.stdout == ""
+        assert vm["case"] == "1" and vm["steps"] == 600
     else:  # one line, however many functions fell back
         assert one_line(p.stderr).startswith("rrr-lyapunov: warning: no C compiler")
+        # the same numbers as with the compiled code (this process's, from the cache)
+        assert run("rrr-lyapunov", "--case", "1", "--out", tmp_path / "c").returncode == 0
+        native = json.loads((tmp_path / "c" / "lyapunov_case1.json").read_text())
+        _assert_same_numbers(vm, native)
+
+
+def _assert_same_numbers(a, b, where="", rel=1e-9):
+    """``a`` and ``b`` equal, their floats within ``rel`` (and 1e-12 absolute)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and sorted(a) == sorted(b), where
+        for k in a:
+            _assert_same_numbers(a[k], b[k], f"{where}.{k}", rel)
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same_numbers(x, y, f"{where}[{k}]", rel)
+    elif isinstance(a, float):
+        assert b == pytest.approx(a, rel=rel, abs=1e-12), where
+    else:
+        assert a == b, where
 
 
 def test_a_report_with_a_diverged_run_says_so(tmp_path):

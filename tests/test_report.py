@@ -61,48 +61,76 @@ def _axis_labels(fig):
     return rows
 
 
-def test_report_files(full_report):
-    for name in ("report.html", "report.pdf", "metrics.json", "metrics.csv"):
-        assert (full_report / name).stat().st_size > 0
-    figs = list((full_report / "figures").iterdir())
-    assert {f.suffix for f in figs} == {".png", ".svg"}
+def test_report_files(full_report, tmp_path_factory):
+    """The report's entries and nothing else beside the other tool's folder: a PDF that
+    is a whole PDF file, a PNG and an SVG for every figure the report made (the stems
+    recorded as they were saved), a run for every case and controller, and the manifest
+    naming exactly the report's entries."""
+    assert sorted(p.name for p in full_report.iterdir()) == sorted(
+        [*B.report_entries(B.FORMATS), "workspace", ".rrr_analysis-rrr-report.json"])
+    pdf = (full_report / "report.pdf").read_bytes()
+    assert pdf.startswith(b"%PDF-") and pdf.rstrip().endswith(b"%%EOF")
+    stems = set(json.loads((tmp_path_factory.getbasetemp() / "labels.json").read_text()))
+    assert sorted(p.name for p in (full_report / "figures").iterdir()) == sorted(
+        f"{s}.{e}" for s in stems for e in ("png", "svg"))
     runs = sorted(p.name for p in (full_report / "results").iterdir())
     assert runs == sorted(f"case{c}_{k}.npz" for c in CASES for k in (*CONTROLLERS, "OPTIMAL"))
     # other tools' output in the same folder survives, and no temporary folder is left
     assert (full_report / "workspace" / "keep.txt").read_text() == "another tool's output"
-    hidden = [p.name for p in full_report.iterdir() if p.name.startswith(".")]
-    assert hidden == [".rrr_analysis-rrr-report.json"]  # the manifest, no temporary folder
+    manifest = json.loads((full_report / ".rrr_analysis-rrr-report.json").read_text())
+    assert sorted(manifest["entries"]) == sorted(B.report_entries(B.FORMATS))
 
 
 def test_metrics_json_schema(full_report):
+    """Every run's metrics in metrics.json are its saved run's, recomputed here from the
+    .npz (platform error, voltage, tracking error), and the CSV holds the same numbers."""
+    from importlib.metadata import version
+
     m = json.loads((full_report / "metrics.json").read_text())
     assert set(m["cases"]) == set(CASES)
     for case in CASES:
         assert set(m["cases"][case]) == {*CONTROLLERS, "OPTIMAL"}
         for ctrl in (*CONTROLLERS, "OPTIMAL"):
             row = m["cases"][case][ctrl]
-            for key in ("rms_platform_error_mm", "max_platform_error_mm", "rms_sync_error_rad",
-                        "max_voltage_V"):
-                assert isinstance(row[key], float)
-            assert len(row["rms_tracking_error_rad"]) == 3
-        assert "lyapunov" in m["cases"][case]["SYNC2"]
+            run = np.load(full_report / "results" / f"case{case}_{ctrl}.npz")
+            err_mm = 1e3 * np.linalg.norm(run["pose"][:, :2] - run["pose_ref"][:, :2], axis=1)
+            assert row["rms_platform_error_mm"] == pytest.approx(
+                np.sqrt(np.mean(err_mm**2)), rel=1e-12), (case, ctrl)
+            assert row["max_platform_error_mm"] == pytest.approx(err_mm.max(), rel=1e-12)
+            assert row["final_platform_error_mm"] == pytest.approx(err_mm[-1], rel=1e-12)
+            assert row["max_voltage_V"] == pytest.approx(np.abs(run["voltage"]).max(),
+                                                         rel=1e-12)
+            np.testing.assert_allclose(
+                row["rms_tracking_error_rad"],
+                np.sqrt(np.mean((run["theta"] - run["theta_ref"]) ** 2, axis=0)), rtol=1e-12)
+        assert "lyapunov" in m["cases"][case]["SYNC2"]  # its values: tests/test_lyapunov.py
         # the bound is below every controller (its solve succeeded on every case)
         opt = m["cases"][case]["OPTIMAL"]["rms_platform_error_mm"]
-        assert all(m["cases"][case][c]["rms_ratio_to_optimal"] > 1 for c in CONTROLLERS)
-        assert all(m["cases"][case][c]["rms_platform_error_mm"] > opt for c in CONTROLLERS)
+        for c in CONTROLLERS:
+            ratio = m["cases"][case][c]["rms_platform_error_mm"] / opt
+            assert m["cases"][case][c]["rms_ratio_to_optimal"] == pytest.approx(ratio,
+                                                                                rel=1e-12)
+            assert ratio > 1
     meta = m["meta"]
     assert meta["command"].startswith("rrr-report --case all")
-    assert meta["versions"]["casadi"] and meta["versions"]["control"]
+    for package in ("casadi", "control", "numpy", "scipy"):
+        assert meta["versions"][package] == version(package)
     assert set(meta["settings"]) == set(CASES)
     assert meta["settings"]["2"]["seed"] == 0
-    assert len(m["claims"]) >= 7
-    # the CSV holds the same numbers
-    rows = (full_report / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + len(CASES) * (len(CONTROLLERS) + 1)
-    header = rows[0].split(",")
-    first = dict(zip(header, rows[1].split(","), strict=True))
-    assert float(first["rms_platform_error_mm"]) == pytest.approx(
-        m["cases"][first["case"]][first["controller"]]["rms_platform_error_mm"])
+    from rrr_analysis.report.claims import judge_claims
+
+    assert m["claims"] == json.loads(json.dumps(judge_claims(
+        {"cases": m["cases"], "meta": {}})))  # the verdicts of these numbers
+    # the CSV holds the same numbers, every row
+    rows = list(csv.DictReader(io.StringIO((full_report / "metrics.csv").read_text())))
+    assert [(r["case"], r["controller"]) for r in rows] == [
+        (c, k) for c in m["cases"] for k in m["cases"][c]]
+    for r in rows:
+        row = m["cases"][r["case"]][r["controller"]]
+        for key in ("rms_platform_error_mm", "max_voltage_V", "energy_J"):
+            assert float(r[key]) == row[key], (r["case"], r["controller"], key)
+        assert [float(r[f"rms_tracking_error_rad_{k}"]) for k in (1, 2, 3)] == \
+            row["rms_tracking_error_rad"]
 
 
 class _Collector(HTMLParser):
