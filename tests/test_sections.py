@@ -8,6 +8,7 @@ import io
 import json
 import os
 import re
+import struct
 import subprocess
 import sys
 import tempfile
@@ -208,7 +209,9 @@ def test_importing_the_report_keeps_the_users_matplotlib_backend():
                                           "gear_ratio": 1.0}})
         fig.savefig(sys.argv[1] + "/c.png")
         import matplotlib.pyplot as plt
+        size_px = [round(v * fig.dpi) for v in fig.get_size_inches()]
         print(json.dumps({"calls": calls, "backend": matplotlib.rcParams["backend"],
+                          "size_px": size_px,
                           "get_backend": matplotlib.get_backend(),
                           "pyplot_figures": plt.get_fignums(),
                           "module": rrr_analysis.report.build.__file__}))
@@ -218,8 +221,11 @@ def test_importing_the_report_keeps_the_users_matplotlib_backend():
         out = subprocess.run([sys.executable, "-c", code, tmp], cwd=ROOT, env=env,
                              capture_output=True, text=True, timeout=300)
         assert out.returncode == 0, out.stderr
-        assert Path(tmp, "c.png").stat().st_size > 0
+        png = Path(tmp, "c.png").read_bytes()
     seen = json.loads(out.stdout.strip().splitlines()[-1])
+    # a PNG (not the pdf backend's output under a .png name) of the figure's pixel size
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and png[12:16] == b"IHDR"
+    assert list(struct.unpack(">II", png[16:24])) == seen["size_px"]
     assert Path(seen["module"]).is_relative_to(ROOT)  # this checkout's package
     assert seen["calls"] == []
     assert seen["backend"] == "pdf" and seen["get_backend"] == "pdf"
