@@ -804,7 +804,12 @@ def test_each_case_has_its_tracking_bound_beside_the_controllers(tmp_path, monke
     assert [r.split(",")[1] for r in rows[1:]] == ["NONSYNC", "SYNC1", "OPTIMAL"]
     html = unescape((tmp_path / "report.html").read_text())
     assert "OPTIMAL (bound)" in html and "RMS platform error / the bound" in html
-    assert (tmp_path / "results" / "case2_OPTIMAL.npz").exists()
+    # the bound's played-back run is saved, and its metrics are that run's
+    bound_run = np.load(tmp_path / "results" / "case2_OPTIMAL.npz")
+    err_mm = 1e3 * np.linalg.norm(bound_run["pose"][:, :2] - bound_run["pose_ref"][:, :2],
+                                  axis=1)
+    assert opt["rms_platform_error_mm"] == pytest.approx(np.sqrt(np.mean(err_mm**2)),
+                                                         rel=1e-12)
     without = {"cases": {"2": {k: v for k, v in case.items() if k != "OPTIMAL"}}}
     assert judge_claims(m) == judge_claims(without)
     # a bound whose solve fails is a recorded row, not a failed report
