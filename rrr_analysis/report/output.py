@@ -132,17 +132,33 @@ def check_entries(out, command: str, names) -> None:
 @contextlib.contextmanager
 def _signals_blocked():
     """Hold SIGINT and SIGTERM while the entries are swapped (a few renames), so that an
-    interruption comes before or after the swap, never in the middle of it."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
+    interruption comes before or after the swap, never in the middle of it.
+
+    The mask holds them in this thread only, and the kernel gives a signal sent to the
+    process (Ctrl-C, ``kill``) to any thread that does not block it, such as numpy's and
+    CasADi's, after which Python runs the handler here all the same: so the Python
+    handlers are replaced too, by one that records the signal, raised again after the
+    swap."""
+    sigs = (signal.SIGINT, signal.SIGTERM)
+    pending, handlers = [], {}
     try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    except (AttributeError, ValueError, OSError):  # not the main thread, or no POSIX masks
+        for s in sigs:
+            handlers[s] = signal.signal(s, lambda signum, frame: pending.append(signum))
+    except ValueError:  # not the main thread, where Python handlers run
+        pass
+    try:
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, set(sigs))
+    except (AttributeError, ValueError, OSError):  # no POSIX masks
         old = None
     try:
         yield
     finally:
         if old is not None:
             signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, handler in handlers.items():
+            signal.signal(s, signal.SIG_DFL if handler is None else handler)
+        if pending:
+            signal.raise_signal(pending[0])  # to the handler it was meant for
 
 
 def _make_folder(out: Path) -> list:
