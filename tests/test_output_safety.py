@@ -187,9 +187,18 @@ def test_a_symlink_of_the_users_is_an_entry_and_is_kept(tmp_path):
     assert os.readlink(out / "a.txt") == str(tmp_path / "nowhere")
 
 
-def test_a_signal_during_the_swap_comes_after_it(tmp_path, monkeypatch):
+@pytest.mark.parametrize("sig, raised", [(signal.SIGINT, KeyboardInterrupt),
+                                         (signal.SIGTERM, O._interrupt.Terminated)])
+def test_a_signal_during_the_swap_comes_after_it(tmp_path, monkeypatch, sig, raised):
     """SIGINT sent while the entries are being renamed is held until the swap is done: the
-    new output is whole, the interrupt is raised after, and nothing is left over."""
+    new output is whole, the interrupt is raised after, and nothing is left over.  With
+    another thread running, as numpy's and CasADi's do in every command: the kernel gives
+    a signal sent to the process to a thread that does not block it."""
+    import threading
+
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
     out = tmp_path / "out"
     first_run(out)
     rename = Path.rename
@@ -199,18 +208,25 @@ def test_a_signal_during_the_swap_comes_after_it(tmp_path, monkeypatch):
         result = rename(self, target)
         if not sent:
             sent.append(True)
-            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), sig)
         return result
 
     monkeypatch.setattr(Path, "rename", rename_then_signal)
-    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    # the command-line tools' handler: record the signal, raise its exception
+    def handler(signum, frame):
+        O._interrupt.request(signum)
+
+    old = signal.signal(sig, handler)
     try:
-        with pytest.raises(KeyboardInterrupt):
+        with pytest.raises(raised):
             with atomic_output(out, "rrr-x", ["a.txt", "sub"]) as tmp:
                 (tmp / "a.txt").write_text("a, second run")
                 (tmp / "sub").mkdir()
+        assert signal.getsignal(sig) is handler  # given back after the swap
     finally:
-        signal.signal(signal.SIGINT, old)
+        signal.signal(sig, old)
+        O._interrupt.reset()
+        stop.set()
     assert sent
     assert snapshot(out) == {
         ".rrr_analysis-rrr-x.json": (out / ".rrr_analysis-rrr-x.json").read_bytes(),
