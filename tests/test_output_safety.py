@@ -243,6 +243,31 @@ def test_the_swap_works_without_posix_signal_masks(tmp_path, monkeypatch):
     assert snapshot(out)["a.txt"] == b"a" and litter(out) == []
 
 
+def test_the_swap_works_outside_the_main_thread(tmp_path):
+    """Where no Python handler can be set (a worker thread): the output is swapped in,
+    and the main thread's handlers are left as they were."""
+    import threading
+
+    out = tmp_path / "out"
+    first_run(out)
+    before = signal.getsignal(signal.SIGINT)
+    errors = []
+
+    def work():
+        try:
+            with atomic_output(out, "rrr-x", ["a.txt"]) as tmp:
+                (tmp / "a.txt").write_text("from a thread")
+        except BaseException as exc:  # noqa: BLE001 - reported below
+            errors.append(exc)
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join(30)
+    assert errors == []
+    assert (out / "a.txt").read_text() == "from a thread" and litter(out) == []
+    assert signal.getsignal(signal.SIGINT) is before
+
+
 def test_an_interrupt_swallowed_by_c_code_stops_the_swap(tmp_path):
     """A signal recorded (but its exception lost in C code) inside the block: the output
     is not swapped in."""
