@@ -1,4 +1,6 @@
+import csv
 import dataclasses
+import io
 import json
 import re
 import shutil
@@ -59,48 +61,76 @@ def _axis_labels(fig):
     return rows
 
 
-def test_report_files(full_report):
-    for name in ("report.html", "report.pdf", "metrics.json", "metrics.csv"):
-        assert (full_report / name).stat().st_size > 0
-    figs = list((full_report / "figures").iterdir())
-    assert {f.suffix for f in figs} == {".png", ".svg"}
+def test_report_files(full_report, tmp_path_factory):
+    """The report's entries and nothing else beside the other tool's folder: a PDF that
+    is a whole PDF file, a PNG and an SVG for every figure the report made (the stems
+    recorded as they were saved), a run for every case and controller, and the manifest
+    naming exactly the report's entries."""
+    assert sorted(p.name for p in full_report.iterdir()) == sorted(
+        [*B.report_entries(B.FORMATS), "workspace", ".rrr_analysis-rrr-report.json"])
+    pdf = (full_report / "report.pdf").read_bytes()
+    assert pdf.startswith(b"%PDF-") and pdf.rstrip().endswith(b"%%EOF")
+    stems = set(json.loads((tmp_path_factory.getbasetemp() / "labels.json").read_text()))
+    assert sorted(p.name for p in (full_report / "figures").iterdir()) == sorted(
+        f"{s}.{e}" for s in stems for e in ("png", "svg"))
     runs = sorted(p.name for p in (full_report / "results").iterdir())
     assert runs == sorted(f"case{c}_{k}.npz" for c in CASES for k in (*CONTROLLERS, "OPTIMAL"))
     # other tools' output in the same folder survives, and no temporary folder is left
     assert (full_report / "workspace" / "keep.txt").read_text() == "another tool's output"
-    hidden = [p.name for p in full_report.iterdir() if p.name.startswith(".")]
-    assert hidden == [".rrr_analysis-rrr-report.json"]  # the manifest, no temporary folder
+    manifest = json.loads((full_report / ".rrr_analysis-rrr-report.json").read_text())
+    assert sorted(manifest["entries"]) == sorted(B.report_entries(B.FORMATS))
 
 
 def test_metrics_json_schema(full_report):
+    """Every run's metrics in metrics.json are its saved run's, recomputed here from the
+    .npz (platform error, voltage, tracking error), and the CSV holds the same numbers."""
+    from importlib.metadata import version
+
     m = json.loads((full_report / "metrics.json").read_text())
     assert set(m["cases"]) == set(CASES)
     for case in CASES:
         assert set(m["cases"][case]) == {*CONTROLLERS, "OPTIMAL"}
         for ctrl in (*CONTROLLERS, "OPTIMAL"):
             row = m["cases"][case][ctrl]
-            for key in ("rms_platform_error_mm", "max_platform_error_mm", "rms_sync_error_rad",
-                        "max_voltage_V"):
-                assert isinstance(row[key], float)
-            assert len(row["rms_tracking_error_rad"]) == 3
-        assert "lyapunov" in m["cases"][case]["SYNC2"]
+            run = np.load(full_report / "results" / f"case{case}_{ctrl}.npz")
+            err_mm = 1e3 * np.linalg.norm(run["pose"][:, :2] - run["pose_ref"][:, :2], axis=1)
+            assert row["rms_platform_error_mm"] == pytest.approx(
+                np.sqrt(np.mean(err_mm**2)), rel=1e-12), (case, ctrl)
+            assert row["max_platform_error_mm"] == pytest.approx(err_mm.max(), rel=1e-12)
+            assert row["final_platform_error_mm"] == pytest.approx(err_mm[-1], rel=1e-12)
+            assert row["max_voltage_V"] == pytest.approx(np.abs(run["voltage"]).max(),
+                                                         rel=1e-12)
+            np.testing.assert_allclose(
+                row["rms_tracking_error_rad"],
+                np.sqrt(np.mean((run["theta"] - run["theta_ref"]) ** 2, axis=0)), rtol=1e-12)
+        assert "lyapunov" in m["cases"][case]["SYNC2"]  # its values: tests/test_lyapunov.py
         # the bound is below every controller (its solve succeeded on every case)
         opt = m["cases"][case]["OPTIMAL"]["rms_platform_error_mm"]
-        assert all(m["cases"][case][c]["rms_ratio_to_optimal"] > 1 for c in CONTROLLERS)
-        assert all(m["cases"][case][c]["rms_platform_error_mm"] > opt for c in CONTROLLERS)
+        for c in CONTROLLERS:
+            ratio = m["cases"][case][c]["rms_platform_error_mm"] / opt
+            assert m["cases"][case][c]["rms_ratio_to_optimal"] == pytest.approx(ratio,
+                                                                                rel=1e-12)
+            assert ratio > 1
     meta = m["meta"]
     assert meta["command"].startswith("rrr-report --case all")
-    assert meta["versions"]["casadi"] and meta["versions"]["control"]
+    for package in ("casadi", "control", "numpy", "scipy"):
+        assert meta["versions"][package] == version(package)
     assert set(meta["settings"]) == set(CASES)
     assert meta["settings"]["2"]["seed"] == 0
-    assert len(m["claims"]) >= 7
-    # the CSV holds the same numbers
-    rows = (full_report / "metrics.csv").read_text().splitlines()
-    assert len(rows) == 1 + len(CASES) * (len(CONTROLLERS) + 1)
-    header = rows[0].split(",")
-    first = dict(zip(header, rows[1].split(","), strict=True))
-    assert float(first["rms_platform_error_mm"]) == pytest.approx(
-        m["cases"][first["case"]][first["controller"]]["rms_platform_error_mm"])
+    from rrr_analysis.report.claims import judge_claims
+
+    assert m["claims"] == json.loads(json.dumps(judge_claims(
+        {"cases": m["cases"], "meta": {}})))  # the verdicts of these numbers
+    # the CSV holds the same numbers, every row
+    rows = list(csv.DictReader(io.StringIO((full_report / "metrics.csv").read_text())))
+    assert [(r["case"], r["controller"]) for r in rows] == [
+        (c, k) for c in m["cases"] for k in m["cases"][c]]
+    for r in rows:
+        row = m["cases"][r["case"]][r["controller"]]
+        for key in ("rms_platform_error_mm", "max_voltage_V", "energy_J"):
+            assert float(r[key]) == row[key], (r["case"], r["controller"], key)
+        assert [float(r[f"rms_tracking_error_rad_{k}"]) for k in (1, 2, 3)] == \
+            row["rms_tracking_error_rad"]
 
 
 class _Collector(HTMLParser):
@@ -334,6 +364,94 @@ def test_every_axis_of_every_report_figure_has_a_unit(full_report, tmp_path_fact
                 assert label and re.search(r"\([^()]+\)", label), (name, label)
                 # the old 'theta (rad) 1': the unit comes last, after the index
                 assert not re.search(r"\) \d+$", label), (name, label)
+
+
+def _three_figures():
+    """Figures of 1, 2 and 3 panels: the forked renderer shares them between processes."""
+    from rrr_analysis.report._figure import new_figure
+
+    out = {}
+    for k in (1, 2, 3):
+        fig = new_figure((6.0, 2.5))
+        for j, ax in enumerate(np.atleast_1d(fig.subplots(1, k))):
+            ax.plot(np.linspace(0, 1, 40), np.cos(np.linspace(0, 1, 40) * (j + k)))
+            ax.set_xlabel("t (s)")
+        out[f"fig{k}"] = fig
+    return out
+
+
+def _no_fork(monkeypatch):
+    import multiprocessing
+
+    def no_fork(method=None):
+        raise ValueError("cannot find context for 'fork'")
+
+    monkeypatch.setattr(multiprocessing, "get_context", no_fork)
+
+
+@pytest.mark.parametrize("pdf", [True, False])
+def test_the_renderer_without_fork_writes_the_same_files_as_the_forked_one(tmp_path,
+                                                                          monkeypatch, pdf):
+    """Where fork is unavailable everything is drawn in this process: the same PNG and SVG
+    files, the same SVG text, the same PDF figures byte for byte (a fixed PDF date)."""
+    import multiprocessing
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "0")
+    started = []
+    real = multiprocessing.get_context
+    monkeypatch.setattr(multiprocessing, "get_context",
+                        lambda method=None: started.append(method) or real(method))
+    runs = {}
+    for how in ("fork", "nofork"):
+        if how == "nofork":
+            _no_fork(monkeypatch)
+        folder = tmp_path / how
+        folder.mkdir()
+        pdfs = {}
+        job = (lambda d, pdfs=pdfs: pdfs.update({s: f.read() for s, f in d.items()})) \
+            if pdf else None
+        svgs = B._save_figures(folder, _three_figures(), True, job)
+        runs[how] = ({p.name: p.read_bytes() for p in folder.iterdir()}, svgs, pdfs)
+    assert started == ["fork"]  # the first run forked, the second could not
+    files, svgs, pdfs = runs["fork"]
+    assert sorted(files) == [f"fig{k}.{e}" for k in (1, 2, 3) for e in ("png", "svg")]
+    assert all(files[f"fig{k}.png"].startswith(b"\x89PNG\r\n\x1a\n") for k in (1, 2, 3))
+    assert svgs == {f"fig{k}": files[f"fig{k}.svg"].decode() for k in (1, 2, 3)}
+    assert runs["nofork"] == runs["fork"]
+    assert set(pdfs) == ({"fig1", "fig2", "fig3"} if pdf else set())
+    assert multiprocessing.active_children() == []
+
+
+def test_a_failure_in_the_forked_renderer_fails_the_report(tmp_path, capfd, monkeypatch):
+    """The child's failure is the parent's: a RuntimeError with the exit code, not a
+    report with figures missing."""
+    import multiprocessing
+
+    def failing_child(jobs):
+        raise ValueError("a broken figure")
+
+    monkeypatch.setattr(B, "_render_child", failing_child)
+    with pytest.raises(RuntimeError, match=r"rendering the figures failed \(exit code 1\)"):
+        B._save_figures(tmp_path, _three_figures(), False)
+    assert "ValueError: a broken figure" in capfd.readouterr().err  # the child's traceback
+    assert multiprocessing.active_children() == []
+
+
+def test_a_failure_while_the_pdf_is_written_stops_the_forked_renderer_at_once(tmp_path,
+                                                                             monkeypatch):
+    import multiprocessing
+    import time
+
+    monkeypatch.setattr(B, "_render_child", lambda jobs: time.sleep(30))  # a slow child
+
+    def failing_pdf(drawn):
+        raise OSError(28, "No space left on device")
+
+    start = time.monotonic()
+    with pytest.raises(OSError, match="No space left"):
+        B._save_figures(tmp_path, _three_figures(), True, failing_pdf)
+    assert time.monotonic() - start < 10  # terminated, not waited for
+    assert multiprocessing.active_children() == []
 
 
 def _truncated(r, m):
@@ -583,42 +701,60 @@ def test_a_built_wheel_records_the_commit(tmp_path):
     assert json.loads(info_line) == {"commit": _head(ROOT), "dirty": True, "source": "build"}
 
 
-def test_a_report_with_a_diverged_run_plots_it_up_to_the_divergence(tmp_path):
+def test_a_report_with_a_diverged_run_plots_it_up_to_the_divergence(tmp_path, monkeypatch):
     """A true Kb 10 % below the nominal destabilizes the SMC: the run diverges, the report
-    is still written, says so, and draws the run up to the divergence."""
-    m = B.build_report(tmp_path, cases=["1"], controllers=["NONSYNC", "SYNC1"],
-                       formats=("html",), overrides={"mismatch.Kb": 0.9}, progress=False)
-    row = m["cases"]["1"]["NONSYNC"]
-    assert "diverged" in row and 0 < row["time_s"] < 6.0
-    assert "diverged" not in m["cases"]["1"]["SYNC1"]
-    html = (tmp_path / "report.html").read_text()
-    assert f"diverged at t = {T.sig(row['time_s'])} s" in unescape(html)
-    assert not (tmp_path / "results" / "case1_NONSYNC.npz").exists()
-    assert (tmp_path / "results" / "case1_SYNC1.npz").exists()
-    # the figure's line for NONSYNC stops at the divergence
-    import matplotlib.pyplot as plt
-
-    from rrr_analysis.report.figures import case_figures
+    is still written, states which run diverged and when (HTML table, metrics.json, CSV:
+    the simulator's own exception, from a run of its own here) and its figures draw the
+    run up to the last sample before the divergence."""
     from rrr_analysis.simulation import SimulationDivergedError, simulate
 
     with pytest.raises(SimulationDivergedError) as info:
-        simulate(1, "NONSYNC", mismatch={"Kb": 0.9})
-    part = info.value.partial
-    assert part is not None and part.t[-1] < row["time_s"] <= part.t[-1] + 0.0101
-    figs = case_figures("1", {"NONSYNC": part}, diverged={"NONSYNC": row["time_s"]})
-    texts = []
-    for _, _, f in figs:
-        for ax in f.axes:
-            texts += [t.get_text() for t in ax.texts]
-            if ax.get_legend() is not None:
-                texts += [t.get_text() for t in ax.get_legend().get_texts()]
-    assert any(f"diverged at t = {row['time_s']:.3g} s" in t for t in texts), texts
-    # its time series end at the last sample before the divergence
-    ts = [ln.get_xdata() for _, _, f in figs for ax in f.axes for ln in ax.lines
-          if len(ln.get_xdata()) == len(part.t) and ln.get_xdata()[0] == 0.0]
-    assert ts and all(np.allclose(x, part.t) for x in ts)
-    for _, _, f in figs:
-        plt.close(f)
+        simulate(1, "NONSYNC", mismatch={"Kb": 0.9}, duration_s=1.0)
+    exc = info.value
+    part = exc.partial
+    assert part is not None and part.t[-1] < exc.time_s <= part.t[-1] + 0.0101
+
+    drawn = {}  # figure stem -> [x data of each NONSYNC line]
+    save = B._save_figures
+
+    def recording_save(folder, figures, *args, **kwargs):
+        for stem, f in figures.items():
+            drawn[stem] = [np.asarray(ln.get_xdata(), float) for ax in f.axes
+                           for ln in ax.lines if ln.get_label().startswith("NONSYNC")]
+        return save(folder, figures, *args, **kwargs)
+
+    monkeypatch.setattr(B, "_save_figures", recording_save)
+    m = B.build_report(tmp_path, cases=["1"], controllers=["NONSYNC", "SYNC1"],
+                       formats=("html",), overrides={"mismatch.Kb": 0.9, "duration_s": 1.0},
+                       progress=False)
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    for metrics in (m, on_disk):
+        assert metrics["cases"]["1"]["NONSYNC"] == {"diverged": str(exc),
+                                                    "time_s": exc.time_s}
+        assert "diverged" not in metrics["cases"]["1"]["SYNC1"]
+    csv_rows = list(csv.reader(io.StringIO((tmp_path / "metrics.csv").read_text())))
+    nonsync = next(r for r in csv_rows if r[1] == "NONSYNC")
+    assert nonsync[2] == str(exc) and set(nonsync[3:]) == {""}
+    # the case says which run diverged, with the simulator's message, and its metric
+    # table has the time in NONSYNC's column, SYNC1's number beside it
+    html = unescape((tmp_path / "report.html").read_text())
+    case = html[html.index('<h2 id="case-1">'):]
+    assert f'<p class="bad">NONSYNC: {exc}</p>' in case
+    table = case[case.index("<table>"):case.index("</table>")]
+    assert "<tr><th>metric</th><th>NONSYNC</th><th>SYNC1</th><th>OPTIMAL" in table
+    sync1 = m["cases"]["1"]["SYNC1"]
+    assert (f"<tr><td>RMS platform error (mm)</td><td>diverged at t = {T.sig(exc.time_s)} s"
+            f"</td><td>{T.sig(sync1['rms_platform_error_mm'])}</td>") in table
+    # no ratio to the bound for the diverged run; SYNC1's is its RMS over the bound's
+    ratio = sync1["rms_platform_error_mm"] / m["cases"]["1"]["OPTIMAL"]["rms_platform_error_mm"]
+    assert (f"<tr><td>RMS platform error / the bound's</td><td>{T.DASH}</td>"
+            f"<td>{T.sig(ratio)}</td>") in table
+    assert not (tmp_path / "results" / "case1_NONSYNC.npz").exists()
+    assert (tmp_path / "results" / "case1_SYNC1.npz").exists()
+    # every time series of NONSYNC in the report's case figures ends at the divergence
+    series = [x for stem, xs in drawn.items() if stem.startswith("case1_") for x in xs
+              if len(x) > 1 and x[0] == 0.0]
+    assert series and all(np.array_equal(x, part.t) for x in series)
 
 
 def test_the_report_runs_and_checks_the_scenarios_trajectory(tmp_path):
@@ -668,7 +804,12 @@ def test_each_case_has_its_tracking_bound_beside_the_controllers(tmp_path, monke
     assert [r.split(",")[1] for r in rows[1:]] == ["NONSYNC", "SYNC1", "OPTIMAL"]
     html = unescape((tmp_path / "report.html").read_text())
     assert "OPTIMAL (bound)" in html and "RMS platform error / the bound" in html
-    assert (tmp_path / "results" / "case2_OPTIMAL.npz").exists()
+    # the bound's played-back run is saved, and its metrics are that run's
+    bound_run = np.load(tmp_path / "results" / "case2_OPTIMAL.npz")
+    err_mm = 1e3 * np.linalg.norm(bound_run["pose"][:, :2] - bound_run["pose_ref"][:, :2],
+                                  axis=1)
+    assert opt["rms_platform_error_mm"] == pytest.approx(np.sqrt(np.mean(err_mm**2)),
+                                                         rel=1e-12)
     without = {"cases": {"2": {k: v for k, v in case.items() if k != "OPTIMAL"}}}
     assert judge_claims(m) == judge_claims(without)
     # a bound whose solve fails is a recorded row, not a failed report
