@@ -324,7 +324,7 @@ def main(argv=None) -> int:
         inputs.update(more)
     inputs.update(settings=resolved[key], parameters=params.to_dict())
 
-    out = args.out or f"reports/ocp/{problem}"
+    out = f"reports/ocp/{problem}" if args.out is None else args.out
     check_output_folder(out)
     figures = [f for f in OCP_FIGURES if f != "error" or problem == "bound"]
     names = [n for n in OCP_OUTPUTS if n == "ocp.json" or n.split(".")[0] in figures]

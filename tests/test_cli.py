@@ -419,6 +419,15 @@ def test_a_file_deleted_and_written_anew_by_the_user_is_theirs(tmp_path):
     assert (out / "report.html").read_text() == "mine"
 
 
+@pytest.mark.parametrize("command", list(ENTRY))
+def test_an_empty_out_is_refused_by_every_command_and_nothing_is_written(tmp_path, command):
+    """``--out ""`` is not "the default folder" (two commands took it so, with ``or``)."""
+    r = run(command, *FAST[command], "--out", "", cwd=tmp_path)
+    assert r.returncode == 2
+    assert "--out '': empty path" in one_line(r.stderr)
+    assert list(tmp_path.iterdir()) == []
+
+
 @pytest.mark.parametrize("out, fragment", [("", "empty path"),
                                            ("/proc/rrr_no_such/x", "cannot create")])
 def test_an_unusable_out_is_one_line(tmp_path, out, fragment):
