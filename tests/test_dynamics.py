@@ -140,6 +140,24 @@ def test_motor_eigenvalues_are_the_analytic_ones():
     assert m.J * m.Ra / (m.Kt * m.Kb) == pytest.approx(1.48e-3, rel=1e-2)
 
 
+def test_motor_matrices_are_eqs_5_6_and_the_decoupled_plants_own_motors():
+    """A and B written out from eqs. (5)-(6) (J w' = Kt i - b w - tau_L,
+    La i' = V - Ra i - Kb w), and the same numbers in the decoupled plant's linearization,
+    which builds its motors separately (state (theta, omega, i) x 3, input (V, tau_L) x 3)."""
+    m = PAPER.motor
+    A, B = dyn.motor_matrices(m)
+    assert_allclose(A, [[0, 1, 0], [0, -m.b / m.J, m.Kt / m.J], [0, -m.Kb / m.La, -m.Ra / m.La]],
+                    rtol=1e-15)
+    assert_allclose(B, [[0, 0], [0, -1 / m.J], [1 / m.La, 0]], rtol=1e-15)
+    lin = dyn.linearize(dyn.make_plant("decoupled"), np.zeros(9), np.zeros(6))
+    for k in range(3):
+        rows = [k, 3 + k, 6 + k]
+        assert_allclose(np.asarray(lin.A)[np.ix_(rows, rows)], A, rtol=1e-12)
+        assert_allclose(np.asarray(lin.B)[np.ix_(rows, [k, 3 + k])], B, rtol=1e-12)
+        others = [j for j in range(9) if j not in rows]
+        assert not np.asarray(lin.A)[np.ix_(rows, others)].any()  # no coupling
+
+
 @pytest.mark.parametrize("dt", [1e-3, 1e-2])
 def test_motor_zoh_matches_stiff_integration(dt):
     m = PAPER.motor
