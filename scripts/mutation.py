@@ -1,0 +1,231 @@
+"""Mutation testing of the core modules with mutmut, and the score the README quotes.
+
+mutmut (configured in ``[tool.mutmut]`` of ``pyproject.toml``) copies the package to
+``mutants/``, makes every single-line bug its operators know (a flipped comparison, ``and``
+for ``or``, a changed constant, a dropped argument, ...) in the core modules, records which
+tests call which function, and runs, for each mutant, only the tests that cover it.  A
+mutant no test notices *survives*.  Some survivors change nothing observable (``dtype=float``
+dropped where the array is float already): those are *equivalent*, listed with the reason in
+``mutation/equivalent.toml``, and left out of the score.
+
+    python scripts/mutation.py run                    # every core module (hours)
+    python scripts/mutation.py run rrr_analysis/trajectories.py rrr_analysis/analysis
+    python scripts/mutation.py score                  # write mutation/results.json
+    python scripts/mutation.py survivors [MODULE ...] # the surviving mutants' diffs
+
+``run`` then ``score``: the score is the share of surviving non-equivalent mutants among the
+non-equivalent mutants of each module that was run in full, written to
+``mutation/results.json`` (with the commit and mutmut's version); the README's mutation table
+is generated from that file (``scripts/readme_tables.py mutation``).  Mutants that no test
+calls in-process ("no tests": code reached only by a subprocess, or not at all) count as
+survivors.  Timeouts count as killed, as mutmut counts them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import fnmatch
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "mutation" / "results.json"
+EQUIVALENT = ROOT / "mutation" / "equivalent.toml"
+KILLED = {"killed", "timeout", "caught by type check"}
+
+
+def _mutmut():
+    exe = Path(sys.executable).with_name("mutmut")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mutmut"]
+
+
+def core_patterns() -> list[str]:
+    """The path patterns of the mutated modules (``only_mutate`` in pyproject.toml)."""
+    conf = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    return list(conf["tool"]["mutmut"]["only_mutate"])
+
+
+def core_files() -> list[str]:
+    """Every mutated module, as a path relative to the repository."""
+    files = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "rrr_analysis").rglob("*.py"))
+    return [f for f in files if any(fnmatch.fnmatch(f, p) for p in core_patterns())]
+
+
+def module_of(mutant: str) -> str:
+    """``rrr_analysis.kinematics.inverse.x_ik__mutmut_3`` -> ``rrr_analysis/kinematics/inverse.py``."""
+    parts = mutant.split(".")
+    for n in range(len(parts), 0, -1):
+        path = "/".join(parts[:n])
+        if (ROOT / f"{path}.py").exists():
+            return f"{path}.py"
+        if (ROOT / path / "__init__.py").exists() and n < len(parts) and not (
+                ROOT / path / f"{parts[n]}.py").exists():
+            return f"{path}/__init__.py"
+    raise ValueError(f"{mutant}: no module of the package")
+
+
+def _selected(args_modules) -> list[str]:
+    files = core_files()
+    if not args_modules:
+        return files
+    chosen = []
+    for m in args_modules:
+        m = m.rstrip("/")
+        hit = [f for f in files if f == m or f.startswith(m + "/")]
+        if not hit:
+            raise SystemExit(f"mutation: error: {m!r} is not a core module "
+                             f"(the patterns are {core_patterns()})")
+        chosen += hit
+    return sorted(set(chosen))
+
+
+def _glob(path: str) -> str:
+    """The mutant-name pattern of one module."""
+    mod = path[:-3].replace("/", ".")
+    if mod.endswith(".__init__"):
+        mod = mod[: -len(".__init__")]
+        # a package's own functions: rrr_analysis.controllers.x_name__mutmut_1
+        return f"{mod}.x*"
+    return f"{mod}.*"
+
+
+def run(modules, max_children=None) -> int:
+    """Run mutmut on the mutants of these modules; returns mutmut's exit status."""
+    files = _selected(modules)
+    cmd = _mutmut() + ["run"]
+    if max_children:
+        cmd += ["--max-children", str(max_children)]
+    cmd += [_glob(f) for f in files] if modules else []
+    # compiled code of the mutants in a cache of their own, not among the user's libraries
+    env = {**os.environ, "MPLBACKEND": "Agg", "RRR_ANALYSIS_QUIET": "1",
+           "RRR_ANALYSIS_CACHE": str(ROOT / "mutants" / ".rrr-cache")}
+    print(" ".join(cmd), flush=True)
+    return subprocess.call(cmd, cwd=ROOT, env=env)
+
+
+def results() -> dict[str, str]:
+    """Every mutant mutmut knows of: name -> status."""
+    out = subprocess.run(_mutmut() + ["results", "--all", "true"], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    status = {}
+    for line in out.splitlines():
+        name, sep, st = line.strip().rpartition(": ")
+        if sep and name.startswith("rrr_analysis."):
+            status[name] = st
+    return status
+
+
+def equivalents() -> dict[str, dict]:
+    """The mutants judged equivalent: name -> {"line": mutated line, "reason": ...}."""
+    if not EQUIVALENT.exists():
+        return {}
+    data = tomllib.loads(EQUIVALENT.read_text(encoding="utf-8"))
+    return {e["name"]: e for e in data.get("mutant", [])}
+
+
+def diff(name: str) -> str:
+    return subprocess.run(_mutmut() + ["show", name], cwd=ROOT, capture_output=True,
+                          text=True).stdout
+
+
+def _added_lines(d: str) -> list[str]:
+    return [ln[1:].strip() for ln in d.splitlines()
+            if ln.startswith("+") and not ln.startswith("+++")]
+
+
+def score() -> dict:
+    """Classify every mutant, check the equivalents list against the mutants, and write
+    ``mutation/results.json``."""
+    status = results()
+    equiv = equivalents()
+    stale = []
+    for name, e in equiv.items():
+        if status.get(name) not in ("survived", "no tests"):
+            stale.append(f"{name}: {status.get(name, 'unknown')}, not a survivor")
+        elif e["line"].strip() not in _added_lines(diff(name)):
+            stale.append(f"{name}: its mutated line is no longer {e['line']!r}")
+    if stale:
+        raise SystemExit("mutation: error: mutation/equivalent.toml is stale:\n  "
+                         + "\n  ".join(stale))
+    by_module: dict[str, Counter] = {}
+    for name, st in status.items():
+        c = by_module.setdefault(module_of(name), Counter())
+        c["total"] += 1
+        if name in equiv:
+            c["equivalent"] += 1
+        elif st in KILLED:
+            c["killed"] += 1
+        elif st in ("survived", "no tests", "suspicious", "segfault"):
+            c["survived"] += 1
+        else:  # not checked, skipped, interrupted: the module was not run in full
+            c["unchecked"] += 1
+    modules = {}
+    for path in core_files():
+        c = by_module.get(path, Counter())
+        entry = {k: c[k] for k in ("total", "killed", "survived", "equivalent", "unchecked")}
+        counted = c["total"] - c["equivalent"]
+        entry["complete"] = c["total"] > 0 and c["unchecked"] == 0
+        entry["surviving_pct"] = (round(100.0 * c["survived"] / counted, 2)
+                                  if entry["complete"] and counted else None)
+        modules[path] = entry
+    done = [m for m in modules.values() if m["complete"]]
+    counted = sum(m["total"] - m["equivalent"] for m in done)
+    survived = sum(m["survived"] for m in done)
+    commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                            capture_output=True, text=True).stdout.strip()
+    from importlib.metadata import version
+
+    out = {"commit": commit, "mutmut": version("mutmut"), "modules": modules,
+           "complete_modules": len(done), "core_modules": len(modules),
+           "mutants": sum(m["total"] for m in done), "equivalent": sum(
+               m["equivalent"] for m in done), "survived": survived,
+           "surviving_pct": round(100.0 * survived / counted, 2) if counted else None}
+    RESULTS.parent.mkdir(exist_ok=True)
+    tmp = RESULTS.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
+    tmp.replace(RESULTS)
+    return out
+
+
+def survivors(modules) -> None:
+    files = set(_selected(modules))
+    status = results()
+    equiv = equivalents()
+    for name, st in sorted(status.items()):
+        if st in ("survived", "no tests") and name not in equiv and module_of(name) in files:
+            print(diff(name))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="run mutmut on these core modules (default: all)")
+    p.add_argument("modules", nargs="*", help="module files or package folders")
+    p.add_argument("--max-children", type=int, help="parallel test processes (default: cores)")
+    sub.add_parser("score", help="classify the results and write mutation/results.json")
+    p = sub.add_parser("survivors", help="print the surviving non-equivalent mutants")
+    p.add_argument("modules", nargs="*")
+    args = parser.parse_args(argv)
+    if args.command == "run":
+        return run(args.modules, args.max_children)
+    if args.command == "survivors":
+        survivors(args.modules)
+        return 0
+    out = score()
+    for path, m in out["modules"].items():
+        pct = "not run" if m["surviving_pct"] is None else f"{m['surviving_pct']:.1f} %"
+        print(f"{path:45s} {m['total']:6d} mutants {m['survived']:5d} surviving "
+              f"{m['equivalent']:4d} equivalent  {pct}")
+    print(f"{out['complete_modules']}/{out['core_modules']} modules run in full: "
+          f"{out['survived']} of {out['mutants'] - out['equivalent']} non-equivalent mutants "
+          f"survive ({out['surviving_pct']} %)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
