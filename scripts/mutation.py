@@ -29,9 +29,13 @@ import json
 import os
 import subprocess
 import sys
-import tomllib
 from collections import Counter
 from pathlib import Path
+
+try:
+    import tomllib
+except ImportError:  # Python 3.10
+    import tomli as tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "mutation" / "results.json"
@@ -44,20 +48,27 @@ def _mutmut():
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "mutmut"]
 
 
+def _config() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["mutmut"]
+
+
 def core_patterns() -> list[str]:
     """The path patterns of the mutated modules (``only_mutate`` in pyproject.toml)."""
-    conf = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
-    return list(conf["tool"]["mutmut"]["only_mutate"])
+    return list(_config()["only_mutate"])
 
 
 def core_files() -> list[str]:
-    """Every mutated module, as a path relative to the repository."""
+    """Every mutated module, as a path relative to the repository (``only_mutate`` less
+    ``do_not_mutate``)."""
+    skip = _config().get("do_not_mutate", [])
     files = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "rrr_analysis").rglob("*.py"))
-    return [f for f in files if any(fnmatch.fnmatch(f, p) for p in core_patterns())]
+    return [f for f in files if any(fnmatch.fnmatch(f, p) for p in core_patterns())
+            and not any(fnmatch.fnmatch(f, p) for p in skip)]
 
 
 def module_of(mutant: str) -> str:
-    """``rrr_analysis.kinematics.inverse.x_ik__mutmut_3`` -> ``rrr_analysis/kinematics/inverse.py``."""
+    """``rrr_analysis.kinematics.inverse.x_ik__mutmut_3`` ->
+    ``rrr_analysis/kinematics/inverse.py``."""
     parts = mutant.split(".")
     for n in range(len(parts), 0, -1):
         path = "/".join(parts[:n])
@@ -102,8 +113,11 @@ def run(modules, max_children=None) -> int:
         cmd += ["--max-children", str(max_children)]
     cmd += [_glob(f) for f in files] if modules else []
     # compiled code of the mutants in a cache of their own, not among the user's libraries
+    # and no report section kept between runs: a section computed by the unmutated code
+    # would stand in for every mutant's (its key is the source, the same for all of them)
     env = {**os.environ, "MPLBACKEND": "Agg", "RRR_ANALYSIS_QUIET": "1",
-           "RRR_ANALYSIS_CACHE": str(ROOT / "mutants" / ".rrr-cache")}
+           "RRR_ANALYSIS_CACHE": str(ROOT / "mutants" / ".rrr-cache"),
+           "RRR_ANALYSIS_SECTION_CACHE": "0"}
     print(" ".join(cmd), flush=True)
     return subprocess.call(cmd, cwd=ROOT, env=env)
 
@@ -142,6 +156,10 @@ def score() -> dict:
     """Classify every mutant, check the equivalents list against the mutants, and write
     ``mutation/results.json``."""
     status = results()
+    if VERIFIED.exists():  # a survivor run again alone: its verdict there
+        for name, st in json.loads(VERIFIED.read_text()).items():
+            if status.get(name) == "survived" and st == "killed":
+                status[name] = "killed"
     equiv = equivalents()
     stale = []
     for name, e in equiv.items():
@@ -167,6 +185,8 @@ def score() -> dict:
     modules = {}
     for path in core_files():
         c = by_module.get(path, Counter())
+        if not c["total"]:  # nothing to mutate (a package's __init__ of imports)
+            continue
         entry = {k: c[k] for k in ("total", "killed", "survived", "equivalent", "unchecked")}
         counted = c["total"] - c["equivalent"]
         entry["complete"] = c["total"] > 0 and c["unchecked"] == 0
@@ -192,6 +212,42 @@ def score() -> dict:
     return out
 
 
+VERIFIED = ROOT / "mutants" / "verified.json"
+
+
+def _tests_for(name: str) -> list[str]:
+    out = subprocess.run(_mutmut() + ["tests-for-mutant", name], cwd=ROOT, check=True,
+                         capture_output=True, text=True).stdout
+    return [t for t in out.split() if t.startswith("tests/")]
+
+
+def verify(modules) -> dict:
+    """Run each surviving mutant of these modules again, alone, in a fresh pytest process
+    (mutmut's forked batch has been seen to report as surviving a mutant that its own
+    tests kill when run so); the verdicts go to ``mutants/verified.json``, which ``score``
+    reads over mutmut's."""
+    files = set(_selected(modules))
+    done = json.loads(VERIFIED.read_text()) if VERIFIED.exists() else {}
+    args = [a for a in _config().get("pytest_add_cli_args", [])]
+    env = {**os.environ, "MPLBACKEND": "Agg", "RRR_ANALYSIS_QUIET": "1",
+           "RRR_ANALYSIS_CACHE": str(ROOT / "mutants" / ".rrr-cache"),
+           "RRR_ANALYSIS_SECTION_CACHE": "0"}
+    for name, st in sorted(results().items()):
+        if st != "survived" or module_of(name) not in files or name in done:
+            continue
+        tests = _tests_for(name)
+        rc = subprocess.call([sys.executable, "-m", "pytest", "--rootdir=.", "-x", "-q",
+                              *tests, *args], cwd=ROOT / "mutants",
+                             env={**env, "MUTANT_UNDER_TEST": name},
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        done[name] = "survived" if rc == 0 else "killed" if rc == 1 else f"exit {rc}"
+        print(f"{done[name]:9s} {name}", flush=True)
+        tmp = VERIFIED.with_suffix(".tmp")
+        tmp.write_text(json.dumps(done, indent=1))
+        tmp.replace(VERIFIED)
+    return done
+
+
 def survivors(modules) -> None:
     files = set(_selected(modules))
     status = results()
@@ -208,11 +264,16 @@ def main(argv=None) -> int:
     p.add_argument("modules", nargs="*", help="module files or package folders")
     p.add_argument("--max-children", type=int, help="parallel test processes (default: cores)")
     sub.add_parser("score", help="classify the results and write mutation/results.json")
+    p = sub.add_parser("verify", help="run each survivor of these modules again alone")
+    p.add_argument("modules", nargs="*")
     p = sub.add_parser("survivors", help="print the surviving non-equivalent mutants")
     p.add_argument("modules", nargs="*")
     args = parser.parse_args(argv)
     if args.command == "run":
         return run(args.modules, args.max_children)
+    if args.command == "verify":
+        verify(args.modules)
+        return 0
     if args.command == "survivors":
         survivors(args.modules)
         return 0
@@ -221,9 +282,10 @@ def main(argv=None) -> int:
         pct = "not run" if m["surviving_pct"] is None else f"{m['surviving_pct']:.1f} %"
         print(f"{path:45s} {m['total']:6d} mutants {m['survived']:5d} surviving "
               f"{m['equivalent']:4d} equivalent  {pct}")
+    share = "-" if out["surviving_pct"] is None else f"{out['surviving_pct']:.1f} %"
     print(f"{out['complete_modules']}/{out['core_modules']} modules run in full: "
           f"{out['survived']} of {out['mutants'] - out['equivalent']} non-equivalent mutants "
-          f"survive ({out['surviving_pct']} %)")
+          f"survive ({share})")
     return 0
 
 
