@@ -144,7 +144,10 @@ def test_solve_records_time_the_solve_within_the_step_and_count_iterations():
     rec = r.internals
     assert rec["solve_time_s"].shape == (50,) and np.all(rec["solve_time_s"] > 0)
     assert np.all(rec["step_time_s"] >= rec["solve_time_s"])
-    assert np.all(rec["solve_cpu_s"] <= rec["solve_time_s"] + 1e-5)
+    # a thread's CPU time can be accounted coarsely (CI, loaded: more than 10 us over a
+    # solve's wall time): within a few ms of it, not the thread's whole CPU time
+    assert np.all(rec["solve_cpu_s"] <= rec["solve_time_s"] + 5e-3)
+    assert np.sum(rec["solve_cpu_s"]) <= 2 * np.sum(rec["solve_time_s"]) + 5e-3
     assert not rec["fallback"].any()
     assert np.all(rec["iterations"] == -1)
     qrqp = rrr.simulate("2", MPCLaw(settings(solver="qrqp"), sync=True), duration_s=0.1)
