@@ -229,3 +229,59 @@ def test_guarded_fraction_after_transient_counts_the_steps_from_the_transient(ho
     # steps 10 ... 29: actuator 1 at 12, 15, ..., 27 (6), actuator 2 at 10 (1), of 60
     assert rep.guarded_fraction_after_transient == pytest.approx(7 / 60)
     assert g[10:].mean() != g[9:].mean() and g[10:].mean() != g[11:].mean()
+
+
+def _report(**changes):
+    from rrr_analysis.analysis.lyapunov import LyapunovReport
+
+    base = dict(
+        case="2", controller="SYNC2", steps=599, predicted_dV2_max=-1.25e-9, predicted_nonpositive_fraction=1.0,
+        predicted_check="identity", realized_nonpositive_fraction=0.5431,
+        realized_nonpositive_fraction_after_transient=0.4738, realized_alignment="k+2",
+        baselines={"NONSYNC": {"realized_nonpositive_fraction": 0.25,
+                               "realized_nonpositive_fraction_after_transient": 0.125},
+                   "SYNC2_no_learning": {"realized_nonpositive_fraction": 0.6,
+                                         "realized_nonpositive_fraction_after_transient": 0.5}},
+        transient_s=1.5, eta_min=-2.0, eta_max=3.0, eta_in_interval_fraction=0.5,
+        eta_interval_position_mean=0.25, guard_hits={}, guarded_fraction=0.963,
+        guarded_fraction_after_transient=1.0, S_pinned_fraction=0.9, all_guarded_from_s=0.33,
+        realized_positive_steps=10)
+    base.update(changes)
+    return LyapunovReport(**base)
+
+
+def test_the_verdict_states_each_number_of_the_report_where_it_belongs():
+    """One finding a line, each with the report's own numbers (percentages to 0.1 %), the
+    baselines by name, learning's difference against eta = 0 in percentage points, the
+    guards and the pinned time, and the closing sentence when dV2 > 0 at over 10 %."""
+    lines = _report().verdict().splitlines()
+    assert lines[0].startswith("predicted dV2 (eq. 25 with eq. 34) <= 0 at 100.0% of steps "
+                               "(max -1.25e-09): an identity of eq. (34)")
+    assert lines[1] == ("realized dV2 = V2(k+2) - V2(k+1) <= 0 at 54.3% of steps "
+                        "(47.4% after the first 1.5 s)")
+    assert lines[2] == "  baseline NONSYNC (no sync law): 25.0% (12.5% after)"
+    assert lines[3] == "  baseline SYNC2 with eta = 0: 60.0% (50.0% after)"
+    # 0.4738 - 0.5 = -2.62 percentage points
+    assert lines[4] == ("learning changes the after-transient fraction by -2.6 percentage "
+                        "points against eta = 0")
+    assert lines[5] == ("eta from a guard, not eq. (34), at 96.3% of steps (100.0% after); "
+                        "at every step from 0.33 s on")
+    assert lines[6] == ("The realized dV2 is positive at 53% of the steps after the "
+                        "transient: eq. (34) does not make V2 decrease in the closed loop.")
+    assert len(lines) == 7
+
+
+@pytest.mark.parametrize("after, closing", [(0.9, False), (0.8999, True), (float("nan"), False)])
+def test_the_verdict_says_eq_34_fails_exactly_when_dV2_is_positive_at_over_10_percent(
+        after, closing):
+    text = _report(realized_nonpositive_fraction_after_transient=after).verdict()
+    assert ("does not make V2 decrease" in text) == closing
+    if after != after:  # NaN: no fraction to state, and no difference against eta = 0
+        assert "(n/a after the first 1.5 s)" in text and "percentage points" not in text
+
+
+def test_the_verdict_without_baselines_guards_or_pinned_time():
+    text = _report(baselines={}, guarded_fraction=None, all_guarded_from_s=None).verdict()
+    assert "baseline" not in text and "guard" not in text and "percentage points" not in text
+    pinned = _report(all_guarded_from_s=None).verdict()
+    assert "(100.0% after)" in pinned and "at every step from" not in pinned
