@@ -235,7 +235,8 @@ def _report(**changes):
     from rrr_analysis.analysis.lyapunov import LyapunovReport
 
     base = dict(
-        case="2", controller="SYNC2", steps=599, predicted_dV2_max=-1.25e-9, predicted_nonpositive_fraction=1.0,
+        case="2", controller="SYNC2", steps=599, predicted_dV2_max=-1.25e-9,
+        predicted_nonpositive_fraction=1.0,
         predicted_check="identity", realized_nonpositive_fraction=0.5431,
         realized_nonpositive_fraction_after_transient=0.4738, realized_alignment="k+2",
         baselines={"NONSYNC": {"realized_nonpositive_fraction": 0.25,
