@@ -105,6 +105,16 @@ def _glob(path: str) -> str:
     return f"{mod}.*"
 
 
+def _env() -> dict:
+    """The environment of the mutants' test runs: the compiled code of the mutants in a cache
+    of their own, not among the user's libraries, and no report section kept between runs
+    (a section computed by the unmutated code would stand in for every mutant's: its key is
+    the source, the same for all of them)."""
+    return {**os.environ, "MPLBACKEND": "Agg", "RRR_ANALYSIS_QUIET": "1",
+            "RRR_ANALYSIS_CACHE": str(ROOT / "mutants" / ".rrr-cache"),
+            "RRR_ANALYSIS_SECTION_CACHE": "0"}
+
+
 def run(modules, max_children=None) -> int:
     """Run mutmut on the mutants of these modules; returns mutmut's exit status."""
     files = _selected(modules)
@@ -112,12 +122,7 @@ def run(modules, max_children=None) -> int:
     if max_children:
         cmd += ["--max-children", str(max_children)]
     cmd += [_glob(f) for f in files] if modules else []
-    # compiled code of the mutants in a cache of their own, not among the user's libraries
-    # and no report section kept between runs: a section computed by the unmutated code
-    # would stand in for every mutant's (its key is the source, the same for all of them)
-    env = {**os.environ, "MPLBACKEND": "Agg", "RRR_ANALYSIS_QUIET": "1",
-           "RRR_ANALYSIS_CACHE": str(ROOT / "mutants" / ".rrr-cache"),
-           "RRR_ANALYSIS_SECTION_CACHE": "0"}
+    env = _env()
     print(" ".join(cmd), flush=True)
     return subprocess.call(cmd, cwd=ROOT, env=env)
 
@@ -229,9 +234,7 @@ def verify(modules) -> dict:
     files = set(_selected(modules))
     done = json.loads(VERIFIED.read_text()) if VERIFIED.exists() else {}
     args = [a for a in _config().get("pytest_add_cli_args", [])]
-    env = {**os.environ, "MPLBACKEND": "Agg", "RRR_ANALYSIS_QUIET": "1",
-           "RRR_ANALYSIS_CACHE": str(ROOT / "mutants" / ".rrr-cache"),
-           "RRR_ANALYSIS_SECTION_CACHE": "0"}
+    env = _env()
     for name, st in sorted(results().items()):
         if st != "survived" or module_of(name) not in files or name in done:
             continue
