@@ -43,6 +43,12 @@ EQUIVALENT = ROOT / "mutation" / "equivalent.toml"
 KILLED = {"killed", "timeout", "caught by type check"}
 
 
+def _fail(message):
+    """Bad input: the message on stderr, exit status 2."""
+    print(f"mutation: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 def _mutmut():
     exe = Path(sys.executable).with_name("mutmut")
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "mutmut"]
@@ -89,7 +95,7 @@ def _selected(args_modules) -> list[str]:
         m = m.rstrip("/")
         hit = [f for f in files if f == m or f.startswith(m + "/")]
         if not hit:
-            raise SystemExit(f"mutation: error: {m!r} is not a core module "
+            _fail(f"{m!r} is not a core module "
                              f"(the patterns are {core_patterns()})")
         chosen += hit
     return sorted(set(chosen))
@@ -173,7 +179,7 @@ def score() -> dict:
         elif e["line"].strip() not in _added_lines(diff(name)):
             stale.append(f"{name}: its mutated line is no longer {e['line']!r}")
     if stale:
-        raise SystemExit("mutation: error: mutation/equivalent.toml is stale:\n  "
+        _fail("mutation/equivalent.toml is stale:\n  "
                          + "\n  ".join(stale))
     by_module: dict[str, Counter] = {}
     for name, st in status.items():
