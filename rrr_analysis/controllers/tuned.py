@@ -11,7 +11,9 @@ its paper law's on the scenarios it was tuned for.
 
 from __future__ import annotations
 
-__all__ = ["TUNED", "TUNED_SUFFIX", "tuned_settings", "tuned_factory"]
+import functools
+
+__all__ = ["TUNED", "TUNED_SUFFIX", "tuned_settings", "tuned_law", "tuned_factory"]
 
 #: the suffix of a tuned law's name
 TUNED_SUFFIX = "-TUNED"
@@ -77,26 +79,33 @@ def _value(settings, key):
     return getattr(getattr(settings, group), name)
 
 
-def tuned_factory(name: str):
-    """The factory of ``<name>-TUNED``: the registered law ``name`` built with the tuned
+def tuned_law(name: str, settings):
+    """``<name>-TUNED`` on ``settings``: the registered law ``name`` built with the tuned
     values over the scenario's settings.
 
     A scenario that sets a tuned key to anything but its default contradicts the tuned
-    law: the factory refuses it (ConfigError naming the key) rather than ignore it, or
-    silently run another law than the one named."""
-    def factory(settings):
-        from ..errors import ConfigError
-        from . import LAWS, ControlSettings
+    law: it is refused (ConfigError naming the key) rather than ignored, or silently run as
+    another law than the one named."""
+    from ..errors import ConfigError
+    from . import LAWS, ControlSettings
 
-        best = TUNED[name]["best_settings"]
-        default = ControlSettings()
-        clash = [k for k in best if _value(settings, k) != _value(default, k)]
-        if clash:
-            tuned = ", ".join(f"{k} = {best[k]:.6g}" for k in clash)
-            raise ConfigError(f"{name}{TUNED_SUFFIX}: {', '.join(clash)} = "
-                              f"{', '.join(repr(_value(settings, k)) for k in clash)}: a tuned "
-                              f"setting of this law (tuned: {tuned}); set it on {name} "
-                              "instead")
-        return LAWS[name](tuned_settings(settings, best))
+    best = TUNED[name]["best_settings"]
+    default = ControlSettings()
+    clash = [k for k in best if _value(settings, k) != _value(default, k)]
+    if clash:
+        tuned = ", ".join(f"{k} = {best[k]:.6g}" for k in clash)
+        raise ConfigError(f"{name}{TUNED_SUFFIX}: {', '.join(clash)} = "
+                          f"{', '.join(repr(_value(settings, k)) for k in clash)}: a tuned "
+                          f"setting of this law (tuned: {tuned}); set it on {name} "
+                          "instead")
+    return LAWS[name](tuned_settings(settings, best))
+
+
+def tuned_factory(name: str):
+    """The factory of ``<name>-TUNED``: :func:`tuned_law` with ``name`` bound.
+
+    The factory is made when the package is imported; the law is built by
+    :func:`tuned_law` when the factory is called."""
+    factory = functools.partial(tuned_law, name)
     factory.__doc__ = f"{name} with the settings of rrr.tune (TUNED[{name!r}])."
     return factory
