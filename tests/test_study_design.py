@@ -259,16 +259,50 @@ def test_sobol_intervals_are_reproducible_with_seed_zero():
     assert sobol_indices(PHASES, 256, y, seed=1) != a
 
 
+def _salib_indices(y, d, seed, conf_level, num_resamples):
+    """SALib's analysis called directly, on the unit problem of ``d`` inputs: the
+    reference for what sobol_indices passes on."""
+    from SALib.analyze import sobol
+
+    problem = {"num_vars": d, "names": [f"x{j}" for j in range(d)],
+               "bounds": [[0.0, 1.0]] * d}
+    return sobol.analyze(problem, y, calc_second_order=False, num_resamples=num_resamples,
+                         conf_level=conf_level, seed=np.random.default_rng(seed))
+
+
+@pytest.mark.parametrize("kwargs, reference", [
+    # the documented defaults: seed 0, 95 % intervals, 100 bootstrap resamples
+    ({}, (0, 0.95, 100)),
+    ({"seed": 3, "conf_level": 0.8, "num_resamples": 37}, (3, 0.8, 37)),
+])
+def test_sobol_indices_pass_their_seed_level_and_resamples_to_salib(kwargs, reference):
+    y = ishigami(draws(PHASES, "saltelli", 256, seed=0))
+    got = sobol_indices(PHASES, 256, list(y), **kwargs)
+    ref = _salib_indices(y, 3, *reference)
+    for j, v in enumerate(PHASES):
+        for name in ("S1", "S1_conf", "ST", "ST_conf"):
+            assert got[v.key][name] == float(ref[name][j]), (v.key, name)
+
+
+@pytest.mark.parametrize("level", [0.0, 1.0, 1.5, -0.2])
+def test_a_confidence_level_outside_zero_to_one_is_refused_naming_it(level):
+    y = ishigami(draws(PHASES, "saltelli", 64, seed=0))
+    with pytest.raises(ValueError, match=rf"^conf_level = {level!r}: must be in \(0, 1\)$"):
+        sobol_indices(PHASES, 64, y, conf_level=level)
+
+
 def test_a_non_finite_output_raises_naming_how_many():
     n = 64
     y = ishigami(draws(PHASES, "saltelli", n, seed=0))
     y[[3, 10, 200]] = [np.nan, np.inf, np.nan]
-    with pytest.raises(ValueError, match=r"3 of 320 outputs are not finite"):
+    with pytest.raises(ValueError, match=r"^Sobol' indices: 3 of 320 outputs are not finite "
+                       r"\(failed runs\); the estimators need every output$"):
         sobol_indices(PHASES, n, y)
 
 
 def test_sobol_indices_refuse_outputs_of_the_wrong_length_or_constant():
     with pytest.raises(ValueError, match="expected n \\(d \\+ 2\\) = 320"):
         sobol_indices(PHASES, 64, np.ones(319))
-    with pytest.raises(ValueError, match="no variance"):
+    with pytest.raises(ValueError, match=r"^Sobol' indices: the 320 outputs are all 1\.0: no "
+                       "variance to apportion$"):
         sobol_indices(PHASES, 64, np.ones(320))

@@ -62,7 +62,7 @@ def sobol_indices(vary: Sequence, n: int, y: np.ndarray, seed: int = 0, *,
         raise ValueError(f"Sobol' indices: {bad} of {y.size} outputs are not finite (failed "
                          "runs); the estimators need every output")
     if np.ptp(y) == 0.0:
-        raise ValueError(f"Sobol' indices: the {y.size} outputs are all {y[0]!r}: no "
+        raise ValueError(f"Sobol' indices: the {y.size} outputs are all {float(y[0])!r}: no "
                          "variance to apportion")
     if not 0.0 < conf_level < 1.0:
         raise ValueError(f"conf_level = {conf_level!r}: must be in (0, 1)")
