@@ -139,9 +139,9 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
         a :class:`~rrr_analysis.dynamics.Plant` object, which has its own.
     engine : {'auto', 'python'}, optional
         ``'auto'`` (default): a law with a symbolic step
-        (:meth:`~rrr_analysis.controllers.PaperLaw.symbolic`: NONSYNC, SYNC1 and SYNC2) on
-        a plant with one (both plants) runs as one compiled loop; everything else step by
-        step in Python.  ``'python'``: always step by step.  The two give bitwise the same
+        (:meth:`~rrr_analysis.controllers.PaperLaw.symbolic`: NONSYNC, SYNC1 and SYNC2,
+        not a subclass with a step of its own) on a plant with one (both plants) runs as
+        one compiled loop; everything else step by step in Python.  ``'python'``: always step by step.  The two give bitwise the same
         results (tested).
     **overrides
         Settings of the scenario (:meth:`Scenario.replace

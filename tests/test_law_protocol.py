@@ -102,3 +102,27 @@ def test_a_law_returning_no_record_runs_with_its_voltages_held():
     r = rrr.simulate(1, Constant(), duration_s=0.05)
     assert_array_equal(r.voltage, np.tile([0.1, -0.1, 0.0], (5, 1)))
     assert len(r.internals) == 0
+
+
+
+class _HalfVoltage(rrr.PaperLaw):
+    """NONSYNC with half its voltage: a subclass whose own step is the law."""
+
+    def __init__(self, settings=None):
+        super().__init__("NONSYNC", settings)
+
+    def step(self, k, t, reference, measurement):
+        v, record = super().step(k, t, reference, measurement)
+        return 0.5 * v, record
+
+
+def test_a_paper_law_subclass_with_its_own_step_runs_that_step_in_every_engine():
+    """The compiled loop has the paper's step only: a subclass that overrides step runs
+    step by step whichever engine is asked for, or its step would be silently ignored."""
+    sc = rrr.get_scenario(2).replace(duration_s=0.1)
+    steps = rrr.simulate(sc, _HalfVoltage(), engine="python")
+    paper = rrr.simulate(sc, "NONSYNC", engine="python")
+    # the same first measurement (the run starts at rest on the reference): half the voltage
+    assert_array_equal(steps.voltage[0], 0.5 * paper.voltage[0])
+    assert not np.allclose(steps.voltage, paper.voltage)
+    assert_array_equal(rrr.simulate(sc, _HalfVoltage()).voltage, steps.voltage)

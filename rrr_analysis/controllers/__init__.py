@@ -580,11 +580,13 @@ class PaperLaw:
         -------
         SymbolicLaw or None
             The step's builder, structure key, initial state, constants and record
-            layout; None for a multirate run (``substeps`` > 1, run step by step).
+            layout; None for a multirate run (``substeps`` > 1, run step by step) and for
+            a subclass that overrides :meth:`step` (its own step is the law, run step by
+            step).
         """
         from . import symbolic
 
-        if context.substeps != 1:
+        if context.substeps != 1 or type(self).step is not PaperLaw.step:
             return None
         if self.name == "SYNC1":
             return self._symbolic_sync1(context)
