@@ -141,8 +141,8 @@ def simulate(scenario, law, plant=None, *, params=None, engine="auto",
         ``'auto'`` (default): a law with a symbolic step
         (:meth:`~rrr_analysis.controllers.PaperLaw.symbolic`: NONSYNC, SYNC1 and SYNC2,
         not a subclass with a step of its own) on a plant with one (both plants) runs as
-        one compiled loop; everything else step by step in Python.  ``'python'``: always step by step.  The two give bitwise the same
-        results (tested).
+        one compiled loop; everything else step by step in Python.  ``'python'``: always
+        step by step.  The two give bitwise the same results (tested).
     **overrides
         Settings of the scenario (:meth:`Scenario.replace
         <rrr_analysis.scenarios.Scenario.replace>`), in their units: ``dt_s=1e-3``,
