@@ -10,6 +10,7 @@ dropped where the array is float already): those are *equivalent*, listed with t
 
     python scripts/mutation.py run                    # every core module (hours)
     python scripts/mutation.py run rrr_analysis/trajectories.py rrr_analysis/analysis
+    python scripts/mutation.py run --again rrr_analysis/trajectories.py  # after new tests
     python scripts/mutation.py score                  # write mutation/results.json
     python scripts/mutation.py survivors [MODULE ...] # the surviving mutants' diffs
 
@@ -121,13 +122,30 @@ def _env() -> dict:
             "RRR_ANALYSIS_SECTION_CACHE": "0"}
 
 
-def run(modules, max_children=None) -> int:
-    """Run mutmut on the mutants of these modules; returns mutmut's exit status."""
+def not_killed(status: dict[str, str], files) -> list[str]:
+    """The mutants of the modules ``files`` that are not killed, sorted."""
+    chosen = set(files)
+    return [n for n, st in sorted(status.items()) if st not in KILLED and module_of(n) in chosen]
+
+
+def run(modules, max_children=None, again=False) -> int:
+    """Run mutmut on the mutants of these modules; returns mutmut's exit status.
+
+    With ``again``, only the mutants of these modules that are not yet killed (survived, no
+    tests, not checked: after new tests, or a changed function whose mutants mutmut made
+    anew): a killed mutant stays killed when tests are only added."""
     files = _selected(modules)
     cmd = _mutmut() + ["run"]
     if max_children:
         cmd += ["--max-children", str(max_children)]
-    cmd += [_glob(f) for f in files] if modules else []
+    if again:
+        names = not_killed(results(), files)
+        if not names:
+            print("no mutant of these modules is left to run", flush=True)
+            return 0
+        cmd += names
+    else:
+        cmd += [_glob(f) for f in files] if modules else []
     env = _env()
     print(" ".join(cmd), flush=True)
     return subprocess.call(cmd, cwd=ROOT, env=env)
@@ -163,6 +181,44 @@ def _added_lines(d: str) -> list[str]:
             if ln.startswith("+") and not ln.startswith("+++")]
 
 
+def tally(status: dict[str, str], equiv, files) -> dict:
+    """The score of mutmut's verdicts ``status`` (mutant name -> status), the names judged
+    equivalent ``equiv`` left out, per module of ``files`` and over the modules run in full:
+    the share of surviving non-equivalent mutants among the non-equivalent ones.  Timeouts
+    and type-check failures count as killed; "no tests", "suspicious" and "segfault" as
+    surviving; anything else (not checked, skipped) means the module was not run in full."""
+    by_module: dict[str, Counter] = {}
+    for name, st in status.items():
+        c = by_module.setdefault(module_of(name), Counter())
+        c["total"] += 1
+        if name in equiv:
+            c["equivalent"] += 1
+        elif st in KILLED:
+            c["killed"] += 1
+        elif st in ("survived", "no tests", "suspicious", "segfault"):
+            c["survived"] += 1
+        else:  # not checked, skipped, interrupted: the module was not run in full
+            c["unchecked"] += 1
+    modules = {}
+    for path in files:
+        c = by_module.get(path, Counter())
+        if not c["total"]:  # nothing to mutate (a package's __init__ of imports)
+            continue
+        entry = {k: c[k] for k in ("total", "killed", "survived", "equivalent", "unchecked")}
+        counted = c["total"] - c["equivalent"]
+        entry["complete"] = c["unchecked"] == 0
+        entry["surviving_pct"] = (round(100.0 * c["survived"] / counted, 2)
+                                  if entry["complete"] and counted else None)
+        modules[path] = entry
+    done = [m for m in modules.values() if m["complete"]]
+    counted = sum(m["total"] - m["equivalent"] for m in done)
+    survived = sum(m["survived"] for m in done)
+    return {"modules": modules, "complete_modules": len(done), "core_modules": len(modules),
+            "mutants": sum(m["total"] for m in done),
+            "equivalent": sum(m["equivalent"] for m in done), "survived": survived,
+            "surviving_pct": round(100.0 * survived / counted, 2) if counted else None}
+
+
 def score() -> dict:
     """Classify every mutant, check the equivalents list against the mutants, and write
     ``mutation/results.json``."""
@@ -181,41 +237,12 @@ def score() -> dict:
     if stale:
         _fail("mutation/equivalent.toml is stale:\n  "
                          + "\n  ".join(stale))
-    by_module: dict[str, Counter] = {}
-    for name, st in status.items():
-        c = by_module.setdefault(module_of(name), Counter())
-        c["total"] += 1
-        if name in equiv:
-            c["equivalent"] += 1
-        elif st in KILLED:
-            c["killed"] += 1
-        elif st in ("survived", "no tests", "suspicious", "segfault"):
-            c["survived"] += 1
-        else:  # not checked, skipped, interrupted: the module was not run in full
-            c["unchecked"] += 1
-    modules = {}
-    for path in core_files():
-        c = by_module.get(path, Counter())
-        if not c["total"]:  # nothing to mutate (a package's __init__ of imports)
-            continue
-        entry = {k: c[k] for k in ("total", "killed", "survived", "equivalent", "unchecked")}
-        counted = c["total"] - c["equivalent"]
-        entry["complete"] = c["total"] > 0 and c["unchecked"] == 0
-        entry["surviving_pct"] = (round(100.0 * c["survived"] / counted, 2)
-                                  if entry["complete"] and counted else None)
-        modules[path] = entry
-    done = [m for m in modules.values() if m["complete"]]
-    counted = sum(m["total"] - m["equivalent"] for m in done)
-    survived = sum(m["survived"] for m in done)
+    out = tally(status, equiv, core_files())
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
                             capture_output=True, text=True).stdout.strip()
     from importlib.metadata import version
 
-    out = {"commit": commit, "mutmut": version("mutmut"), "modules": modules,
-           "complete_modules": len(done), "core_modules": len(modules),
-           "mutants": sum(m["total"] for m in done), "equivalent": sum(
-               m["equivalent"] for m in done), "survived": survived,
-           "surviving_pct": round(100.0 * survived / counted, 2) if counted else None}
+    out = {"commit": commit, "mutmut": version("mutmut"), **out}
     RESULTS.parent.mkdir(exist_ok=True)
     tmp = RESULTS.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
@@ -272,6 +299,8 @@ def main(argv=None) -> int:
     p = sub.add_parser("run", help="run mutmut on these core modules (default: all)")
     p.add_argument("modules", nargs="*", help="module files or package folders")
     p.add_argument("--max-children", type=int, help="parallel test processes (default: cores)")
+    p.add_argument("--again", action="store_true",
+                   help="only the mutants not yet killed (after adding tests)")
     sub.add_parser("score", help="classify the results and write mutation/results.json")
     p = sub.add_parser("verify", help="run each survivor of these modules again alone")
     p.add_argument("modules", nargs="*")
@@ -279,7 +308,7 @@ def main(argv=None) -> int:
     p.add_argument("modules", nargs="*")
     args = parser.parse_args(argv)
     if args.command == "run":
-        return run(args.modules, args.max_children)
+        return run(args.modules, args.max_children, args.again)
     if args.command == "verify":
         verify(args.modules)
         return 0

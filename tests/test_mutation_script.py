@@ -1,0 +1,103 @@
+"""scripts/mutation.py, the score the README's mutation table is generated from: each
+mutmut verdict counted where it belongs, equivalents left out, a module's share only when it
+was run in full, and the mutants `run --again` picks."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("mutation_script", ROOT / "scripts" / "mutation.py")
+M = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(M)
+
+LYAP = "rrr_analysis/analysis/lyapunov.py"
+SOBOL = "rrr_analysis/study/sobol.py"
+LAWS = "rrr_analysis/controllers/__init__.py"
+
+
+@pytest.mark.parametrize("name, path", [
+    ("rrr_analysis.analysis.lyapunov.x_lyapunov_report__mutmut_3", LYAP),
+    ("rrr_analysis.study.sobol.x_sobol_indices__mutmut_12", SOBOL),
+    # a package's own functions live in its __init__.py
+    ("rrr_analysis.controllers.x_make_law__mutmut_1", LAWS),
+    ("rrr_analysis.controllers.xǁPaperLawǁstep__mutmut_7", LAWS),
+    ("rrr_analysis.kinematics.inverse.x_ik__mutmut_3", "rrr_analysis/kinematics/inverse.py"),
+])
+def test_a_mutant_belongs_to_the_module_file_it_was_made_in(name, path):
+    assert M.module_of(name) == path
+
+
+def test_a_name_of_no_module_is_refused():
+    with pytest.raises(ValueError, match="no module of the package"):
+        M.module_of("numpy.linalg.x_solve__mutmut_1")
+
+
+def _lyap(i):
+    return f"rrr_analysis.analysis.lyapunov.x_lyapunov_report__mutmut_{i}"
+
+
+def _sobol(i):
+    return f"rrr_analysis.study.sobol.x_sobol_indices__mutmut_{i}"
+
+
+def test_the_score_counts_each_verdict_and_leaves_the_equivalents_out():
+    status = {_lyap(1): "killed", _lyap(2): "timeout", _lyap(3): "caught by type check",
+              _lyap(4): "survived", _lyap(5): "no tests", _lyap(6): "suspicious",
+              _lyap(7): "segfault", _lyap(8): "survived", _lyap(9): "killed",
+              _lyap(10): "survived"}
+    out = M.tally(status, {_lyap(8): {}}, [LYAP, SOBOL])
+    m = out["modules"][LYAP]
+    assert (m["total"], m["killed"], m["survived"], m["equivalent"], m["unchecked"]) \
+        == (10, 4, 5, 1, 0)
+    assert m["complete"] and m["surviving_pct"] == pytest.approx(100 * 5 / 9, abs=0.005)
+    # a module with no mutant in the results is not listed
+    assert SOBOL not in out["modules"]
+    assert (out["complete_modules"], out["core_modules"], out["mutants"],
+            out["equivalent"], out["survived"]) == (1, 1, 10, 1, 5)
+    assert out["surviving_pct"] == m["surviving_pct"]
+
+
+def test_a_module_not_run_in_full_has_no_share_and_is_left_out_of_the_total():
+    status = {_lyap(1): "killed", _lyap(2): "survived", _lyap(3): "killed",
+              _lyap(4): "killed",
+              _sobol(1): "killed", _sobol(2): "survived", _sobol(3): "not checked"}
+    out = M.tally(status, {}, [LYAP, SOBOL])
+    s = out["modules"][SOBOL]
+    assert (s["unchecked"], s["complete"], s["surviving_pct"]) == (1, False, None)
+    assert (out["complete_modules"], out["core_modules"], out["mutants"]) == (1, 2, 4)
+    assert out["surviving_pct"] == 25.0
+
+
+def test_the_total_share_is_over_the_mutants_not_the_mean_of_the_modules():
+    status = {**{_lyap(i): "killed" for i in range(9)}, _lyap(9): "survived",
+              _sobol(0): "survived", _sobol(1): "killed"}
+    out = M.tally(status, {}, [LYAP, SOBOL])
+    assert out["modules"][LYAP]["surviving_pct"] == 10.0
+    assert out["modules"][SOBOL]["surviving_pct"] == 50.0
+    assert out["surviving_pct"] == pytest.approx(100 * 2 / 12, abs=0.005)
+
+
+def test_a_module_of_equivalents_only_has_no_share():
+    out = M.tally({_sobol(1): "survived"}, {_sobol(1): {}}, [SOBOL])
+    assert out["modules"][SOBOL]["surviving_pct"] is None and out["surviving_pct"] is None
+
+
+def test_run_again_picks_the_mutants_of_its_modules_that_are_not_killed():
+    status = {_lyap(1): "killed", _lyap(2): "survived", _lyap(3): "not checked",
+              _lyap(4): "timeout", _lyap(5): "no tests", _sobol(1): "survived"}
+    assert M.not_killed(status, [LYAP]) == [_lyap(2), _lyap(3), _lyap(5)]
+    assert M.not_killed(status, [LYAP, SOBOL]) == [_lyap(2), _lyap(3), _lyap(5), _sobol(1)]
+    assert M.not_killed(status, [LAWS]) == []
+
+
+@pytest.mark.parametrize("args", [["run", "rrr_analysis/report"], ["verify", "numpy"],
+                                  ["survivors", "rrr_analysis/optimal/figures.py"]])
+def test_a_module_that_is_not_a_core_one_is_bad_input(args, capsys):
+    with pytest.raises(SystemExit) as exc:
+        M.main(args)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mutation: error: {args[1]!r} is not a core module")
+    assert err.count("\n") == 1
