@@ -10,7 +10,7 @@ from numpy.testing import assert_array_equal
 
 import rrr_analysis as rrr
 from rrr_analysis.controllers import LAWS, register_law
-from rrr_analysis.optimal.summary import compare_controllers, summary_text
+from rrr_analysis.optimal.summary import active_text, compare_controllers, summary_text
 
 
 def _record(problem, inputs, **result):
@@ -117,3 +117,9 @@ def test_compare_controllers_records_a_divergence_at_its_time(nan_law):
     assert list(runs) == ["NONSYNC"]
     assert diverged == {nan_law: exc.value.time_s}
     assert exc.value.time_s == pytest.approx(0.05)
+
+
+def test_the_active_limits_are_those_above_zero_with_their_share_in_percent():
+    assert active_text({"current": 0.125, "voltage": 0.0, "speed": 1.0}) == \
+        "current at 12% of the samples, speed at 100% of the samples"
+    assert active_text({"current": 0.0}) == active_text({}) == "none"
