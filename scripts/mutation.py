@@ -122,6 +122,13 @@ def _env() -> dict:
             "RRR_ANALYSIS_SECTION_CACHE": "0"}
 
 
+def _changed(path: str) -> bool:
+    """Whether the module changed since mutmut made its mutants (mutmut's own test: the
+    source newer than its copy in mutants/, or no copy)."""
+    copy = ROOT / "mutants" / path
+    return not copy.exists() or (ROOT / path).stat().st_mtime > copy.stat().st_mtime
+
+
 def not_killed(status: dict[str, str], files) -> list[str]:
     """The mutants of the modules ``files`` that are not killed, sorted."""
     chosen = set(files)
@@ -132,18 +139,21 @@ def run(modules, max_children=None, again=False) -> int:
     """Run mutmut on the mutants of these modules; returns mutmut's exit status.
 
     With ``again``, only the mutants of these modules that are not yet killed (survived, no
-    tests, not checked: after new tests, or a changed function whose mutants mutmut made
-    anew): a killed mutant stays killed when tests are only added."""
+    tests, not checked), and every mutant of a module changed since its mutants were made:
+    a killed mutant stays killed when tests are only added."""
     files = _selected(modules)
     cmd = _mutmut() + ["run"]
     if max_children:
         cmd += ["--max-children", str(max_children)]
     if again:
-        names = not_killed(results(), files)
-        if not names:
+        # a module changed since its mutants were made is made anew by mutmut before it
+        # runs, under names not known yet: all of its mutants run
+        stale = [f for f in files if _changed(f)]
+        names = not_killed(results(), [f for f in files if f not in stale])
+        if not names and not stale:
             print("no mutant of these modules is left to run", flush=True)
             return 0
-        cmd += names
+        cmd += names + [_glob(f) for f in stale]
     else:
         cmd += [_glob(f) for f in files] if modules else []
     env = _env()

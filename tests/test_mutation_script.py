@@ -101,3 +101,19 @@ def test_a_module_that_is_not_a_core_one_is_bad_input(args, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"mutation: error: {args[1]!r} is not a core module")
     assert err.count("\n") == 1
+
+
+def test_a_module_is_changed_when_its_source_is_newer_than_its_mutants_or_has_none(
+        tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.setattr(M, "ROOT", tmp_path)
+    for rel in ("rrr_analysis/a.py", "rrr_analysis/b.py", "mutants/rrr_analysis/a.py"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("")
+    os.utime(tmp_path / "rrr_analysis/a.py", (1000, 1000))
+    os.utime(tmp_path / "mutants/rrr_analysis/a.py", (2000, 2000))
+    assert not M._changed("rrr_analysis/a.py")
+    assert M._changed("rrr_analysis/b.py")  # never mutated
+    os.utime(tmp_path / "rrr_analysis/a.py", (3000, 3000))  # edited since
+    assert M._changed("rrr_analysis/a.py")
