@@ -39,13 +39,22 @@ def _number(name, value) -> float:
         raise ConfigError(f"{name} = {value!r}: expected a number, got "
                           f"{type(value).__name__}")
     if not np.isfinite(value):
-        raise ConfigError(f"{name} = {value!r}: must be finite")
+        raise ConfigError(f"{name} = {float(value)!r}: must be finite")  # nan, not np.float64(nan)
     return float(value)
 
 
+def _floats(value):
+    """``value`` as an array of floats, or None when it holds something that is not a number
+    (a string, a dict, rows of different lengths)."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+
+
 def _pose3(name, value) -> tuple:
-    v = np.asarray(value, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
+    v = _floats(value)
+    if v is None or v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ConfigError(f"{name} = {value!r}: expected 3 finite numbers (x m, y m, phi rad)")
     return tuple(float(x) for x in v)
 
@@ -100,8 +109,8 @@ class CircleTrajectory:
     phi_rad: float = 0.0
 
     def __post_init__(self):
-        c = np.asarray(self.centre_m, dtype=float)
-        if c.shape != (2,) or not np.all(np.isfinite(c)):
+        c = _floats(self.centre_m)
+        if c is None or c.shape != (2,) or not np.all(np.isfinite(c)):
             raise ConfigError(f"centre_m = {self.centre_m!r}: expected 2 finite numbers")
         object.__setattr__(self, "centre_m", (float(c[0]), float(c[1])))
         for name in ("radius_m", "omega_rad_s", "phi_rad"):
@@ -169,8 +178,9 @@ class SampledTrajectory:
     Raises
     ------
     TrajectoryError
-        For fewer than two samples, poses of the wrong shape, non-finite values, or times
-        that do not increase.
+        For times or poses that are not numbers, fewer than two samples, poses of the
+        wrong shape, non-finite values, or times that do not increase (naming the first
+        offending sample).
 
     Examples
     --------
@@ -195,18 +205,28 @@ class SampledTrajectory:
     def __post_init__(self):
         from scipy.interpolate import CubicSpline
 
-        t = np.asarray(self.t_s, dtype=float)
-        p = np.asarray(self.poses, dtype=float)
-        if t.ndim != 1 or len(t) < 2:
+        t = _floats(self.t_s)
+        if t is None or t.ndim != 1:
+            raise TrajectoryError(f"t_s = {self.t_s!r}: expected a sequence of sample times "
+                                  "(numbers, s)")
+        if len(t) < 2:
             raise TrajectoryError(f"t_s: need at least 2 sample times, got {len(t)}")
-        if p.shape != (len(t), 3):
-            raise TrajectoryError(f"poses: expected shape ({len(t)}, 3), got {p.shape}")
-        if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p))):
-            raise TrajectoryError("t_s and poses must be finite")
+        p = _floats(self.poses)
+        if p is None or p.shape != (len(t), 3):
+            got = "rows that are not all 3 numbers" if p is None else f"shape {p.shape}"
+            raise TrajectoryError(f"poses: expected shape ({len(t)}, 3), one (x m, y m, "
+                                  f"phi rad) per sample time, got {got}")
+        bad_t, bad_p = np.flatnonzero(~np.isfinite(t)), np.flatnonzero(~np.isfinite(p).all(1))
+        if bad_t.size:
+            raise TrajectoryError(f"t_s[{bad_t[0]}] = {float(t[bad_t[0]])!r}: must be finite")
+        if bad_p.size:
+            raise TrajectoryError(f"poses[{bad_p[0]}] = {p[bad_p[0]].tolist()!r}: must be "
+                                  "finite")
         bad = np.flatnonzero(np.diff(t) <= 0)
-        if bad.size:
-            raise TrajectoryError(f"t_s must increase: t[{bad[0] + 1}] = {t[bad[0] + 1]!r} "
-                                  f"after t[{bad[0]}] = {t[bad[0]]!r}")
+        if bad.size:  # the times as floats (1.0, not np.float64(1.0))
+            raise TrajectoryError(f"t_s must increase: t[{bad[0] + 1}] = "
+                                  f"{float(t[bad[0] + 1])!r} after t[{bad[0]}] = "
+                                  f"{float(t[bad[0]])!r}")
         object.__setattr__(self, "t_s", tuple(t.tolist()))
         object.__setattr__(self, "poses", tuple(map(tuple, p.tolist())))
         spline = CubicSpline(t, p, axis=0) if len(t) > 2 else None
@@ -446,7 +466,10 @@ class SinusoidDisturbance:
 
     def __post_init__(self):
         for name in ("amplitudes_Nm", "frequencies_Hz", "phases_rad", "noise_std_Nm"):
-            v = np.asarray(getattr(self, name), dtype=float)
+            v = _floats(getattr(self, name))
+            if v is None:
+                raise ConfigError(f"disturbance.{name} = {getattr(self, name)!r}: expected 3 "
+                                  "numbers")
             if v.shape != (3,):
                 raise ConfigError(f"disturbance.{name} = {getattr(self, name)!r}: expected 3 "
                                   "values")
