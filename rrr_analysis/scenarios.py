@@ -137,10 +137,10 @@ def paper_trajectory(dt_s=PAPER_DT_S, duration_s=PAPER_DURATION_S):
     >>> t.tolist()
     [0.0, 0.5, 1.0, 1.5]
     """
-    if not dt_s > 0:
-        raise ValueError(f"dt_s = {dt_s!r}: must be positive")
-    if not duration_s > 0:
-        raise ValueError(f"duration_s = {duration_s!r}: must be positive")
+    for name, value in (("dt_s", dt_s), ("duration_s", duration_s)):
+        if not value > 0:  # a numpy number shown as the number (0.0, not np.float64(0.0))
+            shown = value.item() if isinstance(value, np.generic) else value
+            raise ValueError(f"{name} = {shown!r}: must be positive")
     t = np.arange(int(round(duration_s / dt_s)) + 1) * dt_s
     return t, reference_circle(t)[0]
 
