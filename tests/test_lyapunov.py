@@ -256,8 +256,9 @@ def test_the_verdict_states_each_number_of_the_report_where_it_belongs():
     baselines by name, learning's difference against eta = 0 in percentage points, the
     guards and the pinned time, and the closing sentence when dV2 > 0 at over 10 %."""
     lines = _report().verdict().splitlines()
-    assert lines[0].startswith("predicted dV2 (eq. 25 with eq. 34) <= 0 at 100.0% of steps "
-                               "(max -1.25e-09): an identity of eq. (34)")
+    assert lines[0] == ("predicted dV2 (eq. 25 with eq. 34) <= 0 at 100.0% of steps "
+                        "(max -1.25e-09): an identity of eq. (34) (its minimum is "
+                        "-A^2/(2B)), so this checks the code only, not the closed loop")
     assert lines[1] == ("realized dV2 = V2(k+2) - V2(k+1) <= 0 at 54.3% of steps "
                         "(47.4% after the first 1.5 s)")
     assert lines[2] == "  baseline NONSYNC (no sync law): 25.0% (12.5% after)"
@@ -281,8 +282,23 @@ def test_the_verdict_says_eq_34_fails_exactly_when_dV2_is_positive_at_over_10_pe
         assert "(n/a after the first 1.5 s)" in text and "percentage points" not in text
 
 
+def test_the_verdict_gives_learnings_difference_in_percentage_points():
+    # 0.75 - 0.5: +25.0 points (a factor other than 100 shows: 101 would give +25.2)
+    text = _report(realized_nonpositive_fraction_after_transient=0.75).verdict()
+    assert ("learning changes the after-transient fraction by +25.0 percentage points "
+            "against eta = 0") in text.splitlines()
+
+
+def test_the_verdict_names_a_baseline_it_has_no_words_for_by_its_key():
+    text = _report(baselines={"my-PD": {
+        "realized_nonpositive_fraction": 0.5,
+        "realized_nonpositive_fraction_after_transient": 0.25}}).verdict()
+    assert text.splitlines()[2] == "  baseline my-PD: 50.0% (25.0% after)"
+
+
 def test_the_verdict_without_baselines_guards_or_pinned_time():
     text = _report(baselines={}, guarded_fraction=None, all_guarded_from_s=None).verdict()
     assert "baseline" not in text and "guard" not in text and "percentage points" not in text
     pinned = _report(all_guarded_from_s=None).verdict()
-    assert "(100.0% after)" in pinned and "at every step from" not in pinned
+    assert "eta from a guard, not eq. (34), at 96.3% of steps (100.0% after)" \
+        in pinned.splitlines()

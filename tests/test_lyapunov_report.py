@@ -21,9 +21,11 @@ import rrr_analysis as rrr
 import rrr_analysis.analysis.lyapunov as lyapunov_module
 from rrr_analysis.analysis.lyapunov import (
     PREDICTED_IS_IDENTITY,
+    ROUNDING,
     LyapunovReport,
     lyapunov_check,
     lyapunov_report,
+    realized_fractions,
 )
 from rrr_analysis.simulation import SimulationResult, simulate
 
@@ -516,3 +518,59 @@ def test_ok_only_when_the_predicted_dV2_is_non_positive_at_every_step(fraction, 
     rep = LyapunovReport(**_fields(predicted_nonpositive_fraction=fraction))
     assert rep.ok is ok
     assert rep.to_dict()["ok"] is ok
+
+
+# -- realized_fractions on its own ----------------------------------------------------------
+
+def test_realized_fractions_default_to_a_1_s_transient():
+    """dV2 > 0 at the steps of t = 1.0 to 2.0 s (V2 rises over them), sampled every 0.1 s
+    to 3 s: 11 of the 19 steps from 1 s are positive, 1 of the 9 steps from 2 s."""
+    t = np.arange(31) * 0.1
+    V2 = np.zeros((31, 3))
+    V2[12:23] = np.arange(1.0, 12.0)[:, None]
+    explicit = realized_fractions(V2, t, 1.0)
+    assert explicit[1] == pytest.approx(8 / 19) and explicit[2] == 33
+    assert realized_fractions(V2, t) == explicit
+    assert realized_fractions(V2, t, 2.0)[1] == pytest.approx(8 / 9)
+
+
+def test_a_realized_dV2_of_exactly_the_rounding_tolerance_counts_as_non_positive():
+    """At V2(k+1) = 0 the tolerance is ROUNDING * tiny, a subnormal that V2(k+2) holds
+    exactly: dV2 equal to it is non-positive, the next float above is not."""
+    tol = ROUNDING * TINY
+    V2 = np.array([[0.0] * 3, [0.0] * 3, [tol] * 3])
+    t = np.array([0.0, 0.1, 0.2])
+    assert V2[2, 0] - V2[1, 0] == tol > 0
+    assert realized_fractions(V2, t, 0.0) == (1.0, 1.0, 0)
+    V2[2] = np.nextafter(tol, np.inf)
+    assert realized_fractions(V2, t, 0.0) == (0.0, 0.0, 3)
+
+
+def test_a_step_exactly_at_the_transient_less_the_time_tolerance_counts_as_after():
+    ts = 1.0
+    edge = ts - lyapunov_module._TIME_TOL_S
+    t = np.array([0.5, edge, 1.5, 2.0])
+    V2 = np.array([[0.0] * 3, [0.0] * 3, [1.0] * 3, [1.0] * 3])  # dV2 > 0 at step 0 only
+    # steps 0 and 1; step 1 (at the edge) is after the transient
+    assert realized_fractions(V2, t, ts) == (0.5, 1.0, 3)
+    t[1] = np.nextafter(edge, -np.inf)
+    assert math.isnan(realized_fractions(V2, t, ts)[1])
+
+
+def test_fewer_than_three_samples_have_no_realized_steps():
+    out = realized_fractions(np.zeros((2, 3)), np.array([0.0, 0.1]), 0.0)
+    assert math.isnan(out[0]) and math.isnan(out[1]) and out[2] == 0
+
+
+def test_empty_eta_intervals_give_no_warning_and_a_nan_position_mean():
+    """Every interval empty (q = 0): the position is NaN everywhere, without the warnings
+    of a division by zero or of the mean of nothing."""
+    import warnings
+
+    rec = _plain_record(4)
+    rec["q"] = np.zeros((4, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        report = lyapunov_report(_run(rec), transient_s=0.0)
+    assert math.isnan(report.eta_interval_position_mean)
+    assert report.eta_in_interval_fraction == 1.0  # eta = 0 lies in [0, 0]
