@@ -10,7 +10,13 @@ from numpy.testing import assert_array_equal
 
 import rrr_analysis as rrr
 from rrr_analysis.controllers import LAWS, register_law
-from rrr_analysis.optimal.summary import active_text, compare_controllers, summary_text
+from rrr_analysis.optimal.summary import (
+    PROBLEMS,
+    active_text,
+    compare_controllers,
+    ocp_record,
+    summary_text,
+)
 
 
 def _record(problem, inputs, **result):
@@ -123,3 +129,65 @@ def test_the_active_limits_are_those_above_zero_with_their_share_in_percent():
     assert active_text({"current": 0.125, "voltage": 0.0, "speed": 1.0}) == \
         "current at 12% of the samples, speed at 100% of the samples"
     assert active_text({"current": 0.0}) == active_text({}) == "none"
+
+
+def test_the_paragraph_breaks_between_words_at_92_columns_never_inside_one():
+    """Greedy lines of at most 92 columns; a hyphenated word is never split at its hyphens
+    and a word longer than a line is kept whole on a line of its own."""
+    long_name = "solution-" + "x" * 100 + ".json"
+    rec = _record("point-to-point", {"start": "rest-to-rest", "goal": "far-pose",
+                                     "objective": "time-energy-trade-off"})
+    lines = summary_text(rec, files=["a-b-c-d.json", long_name, "e-f-g.npz"],
+                         out="runs/one").splitlines()
+    paragraph = ("Point to point from rest-to-rest to far-pose (time-energy-trade-off): "
+                 f"6 s, cost 0.125. {LIMITS} Wrote a-b-c-d.json, {long_name}, e-f-g.npz in "
+                 "runs/one/.")
+    # broken only at spaces: the lines joined by a space are the paragraph
+    assert " ".join(lines) == paragraph
+    assert f"{long_name}," in lines
+    for line, nxt in zip(lines, lines[1:], strict=False):
+        assert len(line) <= 92 or line == f"{long_name},", line
+        # greedy: the next line's first word would not have fitted (the first line is 86
+        # columns and "ipopt:" 6: 93 with the space)
+        assert len(line) + 1 + len(nxt.split()[0]) > 92, (line, nxt)
+
+
+class _Result:
+    """What ocp_record reads of a result: its metrics and its plain data."""
+
+    def __init__(self, rms_mm, data=None):
+        self._m = {"rms_platform_error_mm": rms_mm, "max_platform_error_mm": 2 * rms_mm}
+        self._data = data
+
+    def metrics(self):
+        return dict(self._m)
+
+    def to_dict(self):
+        return self._data
+
+
+@pytest.mark.parametrize("problem", sorted(PROBLEMS))
+def test_a_record_holds_the_problem_its_description_inputs_result_and_metrics(problem):
+    inputs = {"case": "2", "limits": {"i_max_A": 5.0}}
+    rec = ocp_record(problem, _Result(0.25, data={"cost": 1.5}), inputs)
+    assert rec == {"problem": problem, "description": PROBLEMS[problem], "inputs": inputs,
+                   "result": {"cost": 1.5},
+                   "metrics": {"rms_platform_error_mm": 0.25, "max_platform_error_mm": 0.5}}
+
+
+@pytest.mark.parametrize("own, ratio", [(0.5, 3.0), (2.0, 0.75), (0.0, None)])
+def test_each_controllers_rms_is_recorded_against_the_bound_and_a_divergence_by_its_time(
+        own, ratio):
+    runs = {"NONSYNC": _Result(1.5)}
+    rec = ocp_record("bound", _Result(own), {}, runs=runs, diverged={"SYNC1": 0.42})
+    assert rec["controllers"] == {
+        "NONSYNC": {"rms_platform_error_mm": 1.5, "rms_ratio_to_bound": ratio,
+                    "metrics": {"rms_platform_error_mm": 1.5, "max_platform_error_mm": 3.0}},
+        "SYNC1": {"diverged_at_s": 0.42}}
+
+
+def test_a_record_with_only_diverged_controllers_lists_them_and_one_without_any_has_none():
+    rec = ocp_record("bound", _Result(1.0), {}, diverged={"SYNC2": 0.1})
+    assert rec["controllers"] == {"SYNC2": {"diverged_at_s": 0.1}}
+    assert "controllers" not in ocp_record("bound", _Result(1.0), {})
+    assert ocp_record("bound", _Result(1.0), {}, runs={})["controllers"] == {}
