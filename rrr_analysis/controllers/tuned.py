@@ -106,6 +106,7 @@ def tuned_factory(name: str):
 
     The factory is made when the package is imported; the law is built by
     :func:`tuned_law` when the factory is called."""
-    factory = functools.partial(tuned_law, name)
-    factory.__doc__ = f"{name} with the settings of rrr.tune (TUNED[{name!r}])."
-    return factory
+    # made at import (the law registry), before mutmut can switch a mutant in: not mutated
+    law = functools.partial(tuned_law, name)  # pragma: no mutate
+    law.__doc__ = f"{name} with the settings of rrr.tune (TUNED[{name!r}])."  # pragma: no mutate
+    return law
