@@ -233,3 +233,28 @@ def test_workspace_guard_is_nan_when_a_pose_is_outside_this_robots_workspace():
     assert _hand(OTHER, inside_paper, OTHER.geometry.mode)[2].min() < 0
     assert _guard(inside_paper, PAPER) == 0.0
     assert math.isnan(_guard(inside_paper))
+
+
+@pytest.mark.parametrize("bound, tol, width", [
+    # within tol * max(1, |bound|) of the bound: tol itself below |bound| = 1 ...
+    (0.5, 2.0 ** -10, 2.0 ** -10),
+    (-0.25, 2.0 ** -8, 2.0 ** -8),
+    # ... and tol * |bound| above it
+    (16.0, 2.0 ** -10, 16 * 2.0 ** -10),
+    (-64.0, 2.0 ** -12, 64 * 2.0 ** -12),
+])
+def test_a_floor_is_active_up_to_its_tolerance_relative_to_the_bound_inclusive(bound, tol,
+                                                                                width):
+    """Values (dyadic, so every sum is exact) at the bound, exactly at bound + width, just
+    above it and far above: three of the five are active."""
+    edge = bound + width
+    values = np.array([bound, edge - width / 2, edge, np.nextafter(edge, np.inf),
+                       bound + 10 * width])
+    floors = {"f": ("expr", bound)}
+    out = floor_activity(lambda expr: values if expr == "expr" else None, floors, tol=tol)
+    assert out == {"f": 3 / 5}
+
+
+def test_floor_activity_defaults_to_a_tolerance_of_1e_6():
+    values = np.array([1e-6, 1.5e-6])
+    assert floor_activity(lambda expr: values, {"f": (None, 0.0)}) == {"f": 0.5}

@@ -61,3 +61,10 @@ def test_a_tuned_key_set_otherwise_is_refused_not_ignored():
     # a key it does not tune is the scenario's (SYNC2-TUNED tunes no pidnn.eps_max)
     law = rrr.make_law("SYNC2-TUNED", {"pidnn": {"eps_max": 0.2}})
     assert law.settings.pidnn.eps_max == 0.2
+
+
+def test_a_tuned_key_below_a_setting_is_refused_naming_the_setting_it_asks_for():
+    """control.<group>.<name>: the group is the first part and the rest is the name, which
+    the settings then refuse, by name."""
+    with pytest.raises(ValueError, match=r"^unknown smc setting\(s\) \['K\.x'\] \(known: "):
+        tuned_settings(rrr.ControlSettings(), {"control.smc.K.x": 1.0})
