@@ -253,3 +253,19 @@ def test_learning_off_is_eta_zero_with_source_3(impl):
     assert_array_equal(rec["eta_source"], 3)
     assert_array_equal(W, 0.1)
     assert hits["q_small"] == 0 and hits["eta_clipped"] == 0
+
+
+@pytest.mark.parametrize("clip", [True, False])
+def test_pidnn_inputs_are_the_sync_errors_of_eqs_14_15_scaled_by_eq_16(clip):
+    """eps_k1 = e_k - e_m, eps_k2 = e_k - e_n with (m, n) the other two actuators in cyclic
+    order, x = (eps - eps_min) / K_j - 1 with K_j = (eps_max - eps_min) / 2, clipped to
+    [-1, 1] when clip_inputs."""
+    s = PIDNNSettings(eps_min=-0.25, eps_max=0.75, clip_inputs=clip)
+    e = [0.5, -0.25, 0.125]
+    others = [(1, 2), (2, 0), (0, 1)]
+    eps_hand = np.array([[e[k] - e[m], e[k] - e[n]] for k, (m, n) in enumerate(others)])
+    x_hand = (eps_hand + 0.25) / 0.5 - 1.0
+    eps, x = PIDNN(s).inputs(e)
+    assert_array_equal(eps, eps_hand)
+    assert_array_equal(x, np.clip(x_hand, -1.0, 1.0) if clip else x_hand)
+    assert np.abs(x_hand).max() > 1.0  # the clip matters in this case
