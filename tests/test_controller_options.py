@@ -269,3 +269,24 @@ def test_pidnn_inputs_are_the_sync_errors_of_eqs_14_15_scaled_by_eq_16(clip):
     assert_array_equal(eps, eps_hand)
     assert_array_equal(x, np.clip(x_hand, -1.0, 1.0) if clip else x_hand)
     assert np.abs(x_hand).max() > 1.0  # the clip matters in this case
+
+
+@pytest.mark.parametrize("eps_min, eps_max", [(0.1, 0.1), (0.2, -0.2), (0.0, float("nan"))])
+def test_pidnn_settings_refuse_an_eps_range_that_is_empty_or_reversed(eps_min, eps_max):
+    with pytest.raises(ValueError, match=rf"^PIDNN eps range \[{eps_min!r}, {eps_max!r}\]: "
+                                         r"need eps_min < eps_max$"):
+        PIDNNSettings(eps_min=eps_min, eps_max=eps_max)
+
+
+@pytest.mark.parametrize("sign0", [0, 2, -1.5])
+def test_pidnn_settings_refuse_a_sign0_other_than_plus_or_minus_one(sign0):
+    with pytest.raises(ValueError, match=rf"^PIDNN sign0 = {sign0!r}: must be \+1 or -1$"):
+        PIDNNSettings(sign0=sign0)
+
+
+@pytest.mark.parametrize("name", ["w_min", "q_min", "du_min"])
+@pytest.mark.parametrize("value", [0.0, -1e-3, float("nan")])
+def test_pidnn_settings_refuse_a_guard_threshold_that_is_not_positive(name, value):
+    with pytest.raises(ValueError, match=rf"^PIDNN {name} = {value!r}: must be positive$"):
+        PIDNNSettings(**{name: value})
+    assert getattr(PIDNNSettings(**{name: 1e-300}), name) == 1e-300
