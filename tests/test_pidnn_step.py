@@ -132,14 +132,14 @@ def test_steps_with_distinct_weights_follow_eqs_14_to_34(learning):
 
 
 def test_steps_from_the_default_weights_follow_eqs_14_to_34():
-    """From the settings' initial weights: u(t-1) - u(t-2) of the second step is u(t-1)
-    (u(t-2) = 0 before the start), so its sign of dy/du is sign(dy) sign(u(t-1))."""
+    """From the settings' scalar initial weights (w_ij = w_hidden0, w_i = w_out0), over
+    four steps: every voltage, record, guard count and the learnt weights."""
     s = PIDNNSettings(eps_min=-0.5, eps_max=0.5, output_gain_V=0.5, w_hidden0=0.125)
     W0 = [[[s.w_hidden0] * 2] * 3] * 3
     wo = [[s.w_out0] * 3] * 3
     _assert_as_by_hand(E_SEQ, s, W0, wo)
     us, _, _, _ = _by_hand(E_SEQ, s, W0, wo)
-    assert 0 < us[0, 0] < 1.0  # so u(t-1) - 0 and u(t-1) - 1 differ in sign
+    assert np.count_nonzero(us) == us.size  # du_k of eq. (21) is never 0 here
 
 
 def test_reset_gives_the_papers_weight_shapes_and_restores_them():
