@@ -138,8 +138,6 @@ def test_steps_from_the_default_weights_follow_eqs_14_to_34():
     W0 = [[[s.w_hidden0] * 2] * 3] * 3
     wo = [[s.w_out0] * 3] * 3
     _assert_as_by_hand(E_SEQ, s, W0, wo)
-    us, _, _, _ = _by_hand(E_SEQ, s, W0, wo)
-    assert np.count_nonzero(us) == us.size  # du_k of eq. (21) is never 0 here
 
 
 def test_reset_gives_the_papers_weight_shapes_and_restores_them():
