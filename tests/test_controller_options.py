@@ -261,14 +261,15 @@ def test_pidnn_inputs_are_the_sync_errors_of_eqs_14_15_scaled_by_eq_16(clip):
     order, x = (eps - eps_min) / K_j - 1 with K_j = (eps_max - eps_min) / 2, clipped to
     [-1, 1] when clip_inputs."""
     s = PIDNNSettings(eps_min=-0.25, eps_max=0.75, clip_inputs=clip)
-    e = [0.5, -0.25, 0.125]
+    e = [1, 0, -1]  # integers: the errors are taken as floats
     others = [(1, 2), (2, 0), (0, 1)]
     eps_hand = np.array([[e[k] - e[m], e[k] - e[n]] for k, (m, n) in enumerate(others)])
     x_hand = (eps_hand + 0.25) / 0.5 - 1.0
     eps, x = PIDNN(s).inputs(e)
     assert_array_equal(eps, eps_hand)
     assert_array_equal(x, np.clip(x_hand, -1.0, 1.0) if clip else x_hand)
-    assert np.abs(x_hand).max() > 1.0  # the clip matters in this case
+    assert eps.dtype == x.dtype == np.float64
+    assert x_hand.max() > 1.0 and x_hand.min() < -1.0  # the clip matters at both ends
 
 
 @pytest.mark.parametrize("eps_min, eps_max", [(0.1, 0.1), (0.2, -0.2), (0.0, float("nan"))])

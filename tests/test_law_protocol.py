@@ -126,3 +126,15 @@ def test_a_paper_law_subclass_with_its_own_step_runs_that_step_in_every_engine()
     assert_array_equal(steps.voltage[0], 0.5 * paper.voltage[0])
     assert not np.allclose(steps.voltage, paper.voltage)
     assert_array_equal(rrr.simulate(sc, _HalfVoltage()).voltage, steps.voltage)
+
+
+def test_an_open_loop_law_holds_its_own_read_only_float_copy_and_is_named():
+    given = np.array([[1, 2, 3], [4, 5, 6]])  # integers: taken as volts, as floats
+    law = rrr.OpenLoopLaw(given)
+    assert law.name == "OPEN-LOOP"
+    assert law.voltages.dtype == np.float64
+    assert_array_equal(law.voltages, given)
+    given[0, 0] = 99  # the caller's array is not the law's
+    assert law.voltages[0, 0] == 1.0
+    with pytest.raises(ValueError, match="read-only"):
+        law.voltages[0, 0] = 7.0

@@ -68,3 +68,15 @@ def test_a_tuned_key_below_a_setting_is_refused_naming_the_setting_it_asks_for()
     the settings then refuse, by name."""
     with pytest.raises(ValueError, match=r"^unknown smc setting\(s\) \['K\.x'\] \(known: "):
         tuned_settings(rrr.ControlSettings(), {"control.smc.K.x": 1.0})
+
+
+def test_every_clashing_tuned_key_is_named_with_its_value_and_the_tuned_one():
+    from rrr_analysis.errors import ConfigError
+
+    best = TUNED["NONSYNC"]["best_settings"]
+    msg = (f"NONSYNC-TUNED: control.smc.K, control.smc.C = 20.0, 3.0: a tuned setting of "
+           f"this law (tuned: control.smc.K = {best['control.smc.K']:.6g}, control.smc.C = "
+           f"{best['control.smc.C']:.6g}); set it on NONSYNC instead")
+    with pytest.raises(ConfigError) as exc:
+        rrr.make_law("NONSYNC-TUNED", {"smc": {"K": 20.0, "C": 3.0}})
+    assert str(exc.value) == msg
