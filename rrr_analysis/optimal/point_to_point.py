@@ -82,13 +82,9 @@ DEMO_GOAL = (0.801, 0.754, 0.0)
 
 
 def _pose(name, value):
-    try:
-        p = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        p = None
-    if p is None or p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ConfigError(f"{name} = {value!r}: expected 3 finite numbers (x m, y m, phi rad)")
-    return p
+    from ..trajectories import _pose3
+
+    return np.asarray(_pose3(name, value))
 
 
 def _margins(value) -> dict:
