@@ -41,7 +41,11 @@ except ImportError:  # Python 3.10
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "mutation" / "results.json"
 EQUIVALENT = ROOT / "mutation" / "equivalent.toml"
+#: survivors run again alone by ``verify``, and their verdicts there
+VERIFIED = ROOT / "mutants" / "verified.json"
 KILLED = {"killed", "timeout", "caught by type check"}
+#: mutmut's verdicts of a mutant no test noticed ("no tests": none calls it in-process)
+SURVIVED = {"survived", "no tests", "suspicious", "segfault"}
 
 
 def _fail(message):
@@ -205,7 +209,7 @@ def tally(status: dict[str, str], equiv, files) -> dict:
             c["equivalent"] += 1
         elif st in KILLED:
             c["killed"] += 1
-        elif st in ("survived", "no tests", "suspicious", "segfault"):
+        elif st in SURVIVED:
             c["survived"] += 1
         else:  # not checked, skipped, interrupted: the module was not run in full
             c["unchecked"] += 1
@@ -240,7 +244,7 @@ def score() -> dict:
     equiv = equivalents()
     stale = []
     for name, e in equiv.items():
-        if status.get(name) not in ("survived", "no tests"):
+        if status.get(name) not in SURVIVED:
             stale.append(f"{name}: {status.get(name, 'unknown')}, not a survivor")
         elif e["line"].strip() not in _added_lines(diff(name)):
             stale.append(f"{name}: its mutated line is no longer {e['line']!r}")
@@ -260,8 +264,6 @@ def score() -> dict:
     return out
 
 
-VERIFIED = ROOT / "mutants" / "verified.json"
-
 
 def _tests_for(name: str) -> list[str]:
     out = subprocess.run(_mutmut() + ["tests-for-mutant", name], cwd=ROOT, check=True,
@@ -276,7 +278,7 @@ def verify(modules) -> dict:
     reads over mutmut's."""
     files = set(_selected(modules))
     done = json.loads(VERIFIED.read_text()) if VERIFIED.exists() else {}
-    args = [a for a in _config().get("pytest_add_cli_args", [])]
+    args = list(_config().get("pytest_add_cli_args", []))
     env = _env()
     for name, st in sorted(results().items()):
         if st != "survived" or module_of(name) not in files or name in done:
@@ -299,7 +301,7 @@ def survivors(modules) -> None:
     status = results()
     equiv = equivalents()
     for name, st in sorted(status.items()):
-        if st in ("survived", "no tests") and name not in equiv and module_of(name) in files:
+        if st in SURVIVED and name not in equiv and module_of(name) in files:
             print(diff(name))
 
 
