@@ -17,7 +17,9 @@ dropped where the array is float already): those are *equivalent*, listed with t
 ``run`` then ``score``: the score is the share of surviving non-equivalent mutants among the
 non-equivalent mutants of each module that was run in full, written to
 ``mutation/results.json`` (with the commit and mutmut's version); the README's mutation table
-is generated from that file (``scripts/readme_tables.py mutation``).  Mutants that no test
+is generated from that file (``scripts/readme_tables.py mutation``).  A module not run in
+full now keeps the score it had in that file while its source is unchanged since the commit
+it was measured at (``carry``).  Mutants that no test
 calls in-process ("no tests": code reached only by a subprocess, or not at all) count as
 survivors.  Timeouts count as killed, as mutmut counts them.
 """
@@ -224,6 +226,11 @@ def tally(status: dict[str, str], equiv, files) -> dict:
         entry["surviving_pct"] = (round(100.0 * c["survived"] / counted, 2)
                                   if entry["complete"] and counted else None)
         modules[path] = entry
+    return totals(modules)
+
+
+def totals(modules: dict) -> dict:
+    """The score over the modules run in full, with the per-module entries ``modules``."""
     done = [m for m in modules.values() if m["complete"]]
     counted = sum(m["total"] - m["equivalent"] for m in done)
     survived = sum(m["survived"] for m in done)
@@ -231,6 +238,29 @@ def tally(status: dict[str, str], equiv, files) -> dict:
             "mutants": sum(m["total"] for m in done),
             "equivalent": sum(m["equivalent"] for m in done), "survived": survived,
             "surviving_pct": round(100.0 * survived / counted, 2) if counted else None}
+
+
+def carry(previous: dict, fresh: dict, commit: str, unchanged) -> dict:
+    """The score ``fresh`` (a ``tally`` of this run, at ``commit``) with the modules that
+    were not run in full now taken from ``previous`` (the last ``results.json``) when they
+    were run in full then and ``unchanged(path, then)`` says their source is the same as at
+    that commit: the whole core takes days on a small machine, so it is run a few modules at
+    a time, and each module's entry says the commit it was measured at."""
+    modules = {}
+    for path, entry in fresh["modules"].items():
+        old = previous.get("modules", {}).get(path)
+        then = old and old.get("commit", previous.get("commit"))
+        if not entry["complete"] and old and old["complete"] and unchanged(path, then):
+            modules[path] = {**old, "commit": then}
+        else:
+            modules[path] = {**entry, "commit": commit}
+    return totals(modules)
+
+
+def _unchanged(path: str, commit: str) -> bool:
+    """Whether ``path`` is the same in the working tree as at ``commit``."""
+    return subprocess.call(["git", "diff", "--quiet", commit, "--", path], cwd=ROOT,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) == 0
 
 
 def score() -> dict:
@@ -242,8 +272,12 @@ def score() -> dict:
             if status.get(name) == "survived" and st == "killed":
                 status[name] = "killed"
     equiv = equivalents()
+    fresh = tally(status, equiv, core_files())
+    run_now = {p for p, m in fresh["modules"].items() if m["unchecked"] < m["total"]}
     stale = []
     for name, e in equiv.items():
+        if module_of(name) not in run_now:  # judged in an earlier run, not checked now
+            continue
         if status.get(name) not in SURVIVED:
             stale.append(f"{name}: {status.get(name, 'unknown')}, not a survivor")
         elif e["line"].strip() not in _added_lines(diff(name)):
@@ -251,9 +285,10 @@ def score() -> dict:
     if stale:
         _fail("mutation/equivalent.toml is stale:\n  "
                          + "\n  ".join(stale))
-    out = tally(status, equiv, core_files())
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
                             capture_output=True, text=True).stdout.strip()
+    previous = json.loads(RESULTS.read_text(encoding="utf-8")) if RESULTS.exists() else {}
+    out = carry(previous, fresh, commit, _unchanged)
     from importlib.metadata import version
 
     out = {"commit": commit, "mutmut": version("mutmut"), **out}

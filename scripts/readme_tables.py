@@ -390,18 +390,20 @@ def mutation() -> str:
     import json
 
     res = json.loads((ROOT / "mutation" / "results.json").read_text(encoding="utf-8"))
-    rows = ["| module | mutants | killed | equivalent | surviving | surviving share |",
-            "| --- | --- | --- | --- | --- | --- |"]
+    rows = ["| module | mutants | killed | equivalent | surviving | surviving share | "
+            "at commit |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for path, m in res["modules"].items():
         if m["complete"]:
             rows.append(f"| `{path}` | {m['total']} | {m['killed']} | {m['equivalent']} | "
-                        f"{m['survived']} | {m['surviving_pct']:.1f} % |")
+                        f"{m['survived']} | {m['surviving_pct']:.1f} % | "
+                        f"`{m.get('commit', res['commit'])}` |")
     rows.append(f"| **{res['complete_modules']} of {res['core_modules']} core modules** | "
                 f"{res['mutants']} | {res['mutants'] - res['equivalent'] - res['survived']} | "
-                f"{res['equivalent']} | {res['survived']} | {res['surviving_pct']:.1f} % |")
+                f"{res['equivalent']} | {res['survived']} | {res['surviving_pct']:.1f} % | |")
     left = [p for p, m in res["modules"].items() if not m["complete"]]
     rows.append("")
-    rows.append(f"Measured at commit `{res['commit']}` with mutmut {res['mutmut']}. "
+    rows.append(f"Scored at commit `{res['commit']}` with mutmut {res['mutmut']}; a module "
+                "not run again since keeps its score while its source is unchanged. "
                 f"Not run in full yet ({len(left)} modules, "
                 f"{sum(res['modules'][p]['total'] for p in left)} mutants): "
                 + ", ".join(f"`{p}`" for p in left) + ".")

@@ -117,3 +117,69 @@ def test_a_module_is_changed_when_its_source_is_newer_than_its_mutants_or_has_no
     assert M._changed("rrr_analysis/b.py")  # never mutated
     os.utime(tmp_path / "rrr_analysis/a.py", (3000, 3000))  # edited since
     assert M._changed("rrr_analysis/a.py")
+
+
+def _previous():
+    """A results.json of an earlier run at abc1234: lyapunov run in full at 9999fff and
+    carried since, sobol run in full then (an entry written before entries carried their
+    own commit), and law.py not."""
+    old = M.tally({**{_lyap(i): "killed" for i in range(7)}, _lyap(7): "survived",
+                   _sobol(1): "killed", _sobol(2): "survived",
+                   "rrr_analysis.controllers.law.x_f__mutmut_1": "not checked"}, {},
+                  [LYAP, SOBOL, "rrr_analysis/controllers/law.py"])
+    old["modules"][LYAP]["commit"] = "9999fff"
+    return {"commit": "abc1234", **old}
+
+
+def test_a_module_not_run_now_keeps_its_earlier_score_while_its_source_is_unchanged():
+    fresh = M.tally({_lyap(1): "not checked", _sobol(1): "not checked", _sobol(2): "killed",
+                     "rrr_analysis.controllers.law.x_f__mutmut_1": "not checked"}, {},
+                    [LYAP, SOBOL, "rrr_analysis/controllers/law.py"])
+    asked = []
+
+    def unchanged(path, commit):
+        asked.append((path, commit))
+        return path == LYAP
+
+    out = M.carry(_previous(), fresh, "def5678", unchanged)
+    lyap, sobol = out["modules"][LYAP], out["modules"][SOBOL]
+    # lyapunov: not run now, unchanged since 9999fff: its score then, and that commit
+    assert (lyap["total"], lyap["survived"], lyap["complete"], lyap["commit"]) \
+        == (8, 1, True, "9999fff")
+    # sobol: changed since, and only partly run now: not complete, measured now
+    assert (sobol["complete"], sobol["unchecked"], sobol["commit"]) == (False, 1, "def5678")
+    # law.py was never complete, so whether it changed is not asked
+    assert sorted(asked) == [(LYAP, "9999fff"), (SOBOL, "abc1234")]
+    assert (out["complete_modules"], out["mutants"], out["survived"]) == (1, 8, 1)
+    assert out["surviving_pct"] == 12.5
+
+
+def test_a_module_run_in_full_now_takes_this_run_s_score_and_commit():
+    fresh = M.tally({_lyap(1): "killed", _lyap(2): "killed", _sobol(1): "killed"}, {},
+                    [LYAP, SOBOL])
+    out = M.carry(_previous(), fresh, "def5678", lambda path, commit: True)
+    assert {p: (m["total"], m["survived"], m["commit"]) for p, m in out["modules"].items()} \
+        == {LYAP: (2, 0, "def5678"), SOBOL: (1, 0, "def5678")}
+    assert (out["complete_modules"], out["mutants"], out["surviving_pct"]) == (2, 3, 0.0)
+    # with no earlier results every module is this run's
+    assert M.carry({}, fresh, "def5678", lambda path, commit: True) == out
+
+
+def test_a_module_is_unchanged_only_while_its_working_copy_matches_the_commit(
+        tmp_path, monkeypatch):
+    import subprocess
+
+    def git(*args):
+        subprocess.run(["git", "-c", "user.name=t", "-c", "user.email=t@t", *args],
+                       cwd=tmp_path, check=True, capture_output=True)
+
+    monkeypatch.setattr(M, "ROOT", tmp_path)
+    git("init", "-q")
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "b.py").write_text("y = 1\n")
+    git("add", ".")
+    git("commit", "-q", "-m", "one")
+    assert M._unchanged("a.py", "HEAD")
+    (tmp_path / "a.py").write_text("x = 2\n")  # edited, not committed
+    assert not M._unchanged("a.py", "HEAD") and M._unchanged("b.py", "HEAD")
+    assert not M._unchanged("a.py", "0000000")  # a commit git does not know
