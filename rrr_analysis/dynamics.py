@@ -309,7 +309,8 @@ def mass_matrix(pose, params=None, mode=None) -> np.ndarray:
 
 # -- plants ----------------------------------------------------------------------------------
 
-def _names(prefix, n=3):
+# called at import only (for _INPUTS, _OUTPUTS), where mutmut cannot switch a mutant in
+def _names(prefix, n=3):  # pragma: no mutate block
     return tuple(f"{prefix}{i + 1}" for i in range(n))
 
 

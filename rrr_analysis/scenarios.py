@@ -228,7 +228,8 @@ class Case:
         return validate_settings(apply_overrides(self.settings, overrides or {}))
 
 
-def _case(key, title, description, **changes):
+# called at import only (for CASES), where mutmut cannot switch a mutant in
+def _case(key, title, description, **changes):  # pragma: no mutate block
     settings = copy.deepcopy(COMMON)
     settings.update(copy.deepcopy(changes))
     return Case(key, title, description, settings)

@@ -681,7 +681,8 @@ LAWS["SYNC-MPC"] = functools.partial(MPCLaw, sync=True)
 LAWS["NMPC"] = NMPCLaw
 
 
-def _register_tuned():
+# called at import only (for LAWS), where mutmut cannot switch a mutant in
+def _register_tuned():  # pragma: no mutate block
     from .tuned import TUNED, TUNED_SUFFIX, tuned_factory
 
     for name in TUNED:

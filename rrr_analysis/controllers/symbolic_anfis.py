@@ -257,7 +257,8 @@ def svml_exp(x, one=1.0, ops=NUMPY_OPS):
     return ops.where(ops.fabs(x) >= _RARE, _svml_exp_rare(x, one, ops), out)
 
 
-def _probe_numpy_exp() -> str:
+# called at import only (for NUMPY_EXP), where mutmut cannot switch a mutant in
+def _probe_numpy_exp() -> str:  # pragma: no mutate block
     """Which exp numpy computes for float64 arrays here: 'svml' when it is
     :func:`svml_exp` on 6000 arguments (on about 300 of which SVML and libm differ),
     'libm' when it is libm's exp (numpy without AVX512-SKX or without SVML), else
