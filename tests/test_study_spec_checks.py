@@ -254,3 +254,13 @@ def test_a_missing_value_in_a_row_is_a_config_error_naming_the_setting():
     # a row read back with a blank (None) is a NaN draw: the run fails with the message
     study = Study(**fields())
     assert message_of(study.scenario, [None]) == "mismatch.Kb = nan: must be finite"
+
+
+def test_a_row_gives_a_whole_number_setting_an_int_and_refuses_a_fraction():
+    # a row that is no draw of the study (given by hand, or read back from a table): 3.0
+    # for the seed is the int 3, and 2.5 is refused, not cut to 2
+    study = Study(**fields(vary=[Vary("seed", "integers", {"low": 0, "high": 9}), KB]))
+    scenario = study.scenario([3.0, 1.0])
+    seed = scenario.settings()["seed"]
+    assert seed == 3 and type(seed) is int
+    assert message_of(study.scenario, [2.5, 1.0]) == "seed = 2.5: expected a whole number"
