@@ -141,12 +141,20 @@ def not_killed(status: dict[str, str], files) -> list[str]:
     return [n for n, st in sorted(status.items()) if st not in KILLED and module_of(n) in chosen]
 
 
+def to_run_again(status: dict[str, str], equiv, files) -> list[str]:
+    """The mutants of the modules ``files`` that ``run --again`` runs: those not killed,
+    and those judged equivalent (each must still survive: ``score`` refuses an entry that
+    no longer does), sorted."""
+    chosen = set(files)
+    return sorted(set(not_killed(status, files)) | {n for n in equiv if module_of(n) in chosen})
+
+
 def run(modules, max_children=None, again=False) -> int:
     """Run mutmut on the mutants of these modules; returns mutmut's exit status.
 
     With ``again``, only the mutants of these modules that are not yet killed (survived, no
-    tests, not checked), and every mutant of a module changed since its mutants were made:
-    a killed mutant stays killed when tests are only added."""
+    tests, not checked) or are judged equivalent, and every mutant of a module changed since
+    its mutants were made: a killed mutant stays killed when tests are only added."""
     files = _selected(modules)
     cmd = _mutmut() + ["run"]
     if max_children:
@@ -155,7 +163,7 @@ def run(modules, max_children=None, again=False) -> int:
         # a module changed since its mutants were made is made anew by mutmut before it
         # runs, under names not known yet: all of its mutants run
         stale = [f for f in files if _changed(f)]
-        names = not_killed(results(), [f for f in files if f not in stale])
+        names = to_run_again(results(), equivalents(), [f for f in files if f not in stale])
         if not names and not stale:
             print("no mutant of these modules is left to run", flush=True)
             return 0

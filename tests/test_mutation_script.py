@@ -90,6 +90,10 @@ def test_run_again_picks_the_mutants_of_its_modules_that_are_not_killed():
     assert M.not_killed(status, [LYAP]) == [_lyap(2), _lyap(3), _lyap(5)]
     assert M.not_killed(status, [LYAP, SOBOL]) == [_lyap(2), _lyap(3), _lyap(5), _sobol(1)]
     assert M.not_killed(status, [LAWS]) == []
+    # and the mutants judged equivalent, killed or not, to check that each still survives
+    equiv = {_lyap(1): {}, _lyap(2): {}, _sobol(1): {}}
+    assert M.to_run_again(status, equiv, [LYAP]) == [_lyap(1), _lyap(2), _lyap(3), _lyap(5)]
+    assert M.to_run_again(status, equiv, [SOBOL]) == [_sobol(1)]
 
 
 @pytest.mark.parametrize("args", [["run", "rrr_analysis/report"], ["verify", "numpy"],
