@@ -248,6 +248,12 @@ def totals(modules: dict) -> dict:
             "surviving_pct": round(100.0 * survived / counted, 2) if counted else None}
 
 
+def checked_modules(status: dict[str, str]) -> set[str]:
+    """The modules of which this run has checked at least one mutant (equivalent or not):
+    those whose entries in the equivalents list can be checked against a verdict now."""
+    return {module_of(n) for n, st in status.items() if st != "not checked"}
+
+
 def carry(previous: dict, fresh: dict, commit: str, unchanged) -> dict:
     """The score ``fresh`` (a ``tally`` of this run, at ``commit``) with the modules that
     were not run in full now taken from ``previous`` (the last ``results.json``) when they
@@ -281,7 +287,7 @@ def score() -> dict:
                 status[name] = "killed"
     equiv = equivalents()
     fresh = tally(status, equiv, core_files())
-    run_now = {p for p, m in fresh["modules"].items() if m["unchecked"] < m["total"]}
+    run_now = checked_modules(status)
     stale = []
     for name, e in equiv.items():
         if module_of(name) not in run_now:  # judged in an earlier run, not checked now

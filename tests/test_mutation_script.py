@@ -187,3 +187,11 @@ def test_a_module_is_unchanged_only_while_its_working_copy_matches_the_commit(
     (tmp_path / "a.py").write_text("x = 2\n")  # edited, not committed
     assert not M._unchanged("a.py", "HEAD") and M._unchanged("b.py", "HEAD")
     assert not M._unchanged("a.py", "0000000")  # a commit git does not know
+
+
+def test_a_module_is_checked_now_when_any_of_its_mutants_has_a_verdict():
+    # a module not run now has only "not checked" mutants, its equivalents included: its
+    # entries in the equivalents list are then not checked against this run
+    status = {_lyap(1): "not checked", _lyap(2): "not checked", _sobol(1): "not checked",
+              _sobol(2): "survived", "rrr_analysis.controllers.x_make_law__mutmut_1": "killed"}
+    assert M.checked_modules(status) == {SOBOL, LAWS}
