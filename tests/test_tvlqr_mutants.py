@@ -210,3 +210,14 @@ def test_missing_run_length_message_says_what_the_law_needs(plant):
            "the context's n_steps")
     with pytest.raises(ConfigError, match=f"^{re.escape(msg)}$"):
         ScheduledLQRLaw(ControlSettings()).reset(ctx)
+
+
+def test_on_the_decoupled_plant_it_is_the_time_invariant_sync_lqr():
+    """Off the multibody plant nothing is scheduled: the run is LQRLaw(sync=True)'s, voltage
+    for voltage, with its constant 12-state gain."""
+    law, plain = ScheduledLQRLaw(ControlSettings()), rrr.controllers.LQRLaw(sync=True)
+    runs = [rrr.simulate(1, a, duration_s=0.05) for a in (law, plain)]
+    assert not law.scheduled and repr(law) == "ScheduledLQRLaw(sync=True)"
+    assert_allclose(law.K, plain.K, rtol=0, atol=0)
+    assert_allclose(runs[0].voltage, runs[1].voltage, rtol=0, atol=0)
+    assert np.abs(runs[0].voltage).max() > 0.1  # the law acts
