@@ -13,6 +13,7 @@ dropped where the array is float already): those are *equivalent*, listed with t
     python scripts/mutation.py run --again rrr_analysis/trajectories.py  # after new tests
     python scripts/mutation.py score                  # write mutation/results.json
     python scripts/mutation.py survivors [MODULE ...] # the surviving mutants' diffs
+    python scripts/mutation.py check-kills --sample 20 [MODULE ...]  # are the kills real?
 
 ``run`` then ``score``: the score is the share of surviving non-equivalent mutants among the
 non-equivalent mutants of each module that was run in full, written to
@@ -45,6 +46,8 @@ RESULTS = ROOT / "mutation" / "results.json"
 EQUIVALENT = ROOT / "mutation" / "equivalent.toml"
 #: survivors run again alone by ``verify``, and their verdicts there
 VERIFIED = ROOT / "mutants" / "verified.json"
+#: killed mutants drawn at random and run again alone by ``check-kills``, and their verdicts
+KILLS_CHECKED = ROOT / "mutants" / "kills-checked.json"
 KILLED = {"killed", "timeout", "caught by type check"}
 #: mutmut's verdicts of a mutant no test noticed ("no tests": none calls it in-process)
 SURVIVED = {"survived", "no tests", "suspicious", "segfault"}
@@ -306,6 +309,10 @@ def score() -> dict:
     from importlib.metadata import version
 
     out = {"commit": commit, "mutmut": version("mutmut"), **out}
+    if KILLS_CHECKED.exists():
+        out["kills_checked"] = kills_summary(json.loads(KILLS_CHECKED.read_text()), status)
+    elif "kills_checked" in previous:
+        out["kills_checked"] = previous["kills_checked"]
     RESULTS.parent.mkdir(exist_ok=True)
     tmp = RESULTS.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
@@ -320,6 +327,24 @@ def _tests_for(name: str) -> list[str]:
     return [t for t in out.split() if t.startswith("tests/")]
 
 
+def _alone(name: str) -> str:
+    """The verdict on the mutant ``name`` of its tests run alone in a fresh pytest process:
+    "killed" when a test fails (or its module no longer imports), "survived" when all
+    pass, else "exit N"."""
+    args = list(_config().get("pytest_add_cli_args", []))
+    rc = subprocess.call([sys.executable, "-m", "pytest", "--rootdir=.", "-x", "-q",
+                          *_tests_for(name), *args], cwd=ROOT / "mutants",
+                         env={**_env(), "MUTANT_UNDER_TEST": name},
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return "survived" if rc == 0 else "killed" if rc in (1, 2) else f"exit {rc}"
+
+
+def _save(path: Path, done: dict) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(done, indent=1))
+    tmp.replace(path)
+
+
 def verify(modules) -> dict:
     """Run each surviving mutant of these modules again, alone, in a fresh pytest process
     (mutmut's forked batch has been seen to report as surviving a mutant that its own
@@ -327,22 +352,50 @@ def verify(modules) -> dict:
     reads over mutmut's."""
     files = set(_selected(modules))
     done = json.loads(VERIFIED.read_text()) if VERIFIED.exists() else {}
-    args = list(_config().get("pytest_add_cli_args", []))
-    env = _env()
     for name, st in sorted(results().items()):
         if st != "survived" or module_of(name) not in files or name in done:
             continue
-        tests = _tests_for(name)
-        rc = subprocess.call([sys.executable, "-m", "pytest", "--rootdir=.", "-x", "-q",
-                              *tests, *args], cwd=ROOT / "mutants",
-                             env={**env, "MUTANT_UNDER_TEST": name},
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        done[name] = "survived" if rc == 0 else "killed" if rc == 1 else f"exit {rc}"
+        done[name] = _alone(name)
         print(f"{done[name]:9s} {name}", flush=True)
-        tmp = VERIFIED.with_suffix(".tmp")
-        tmp.write_text(json.dumps(done, indent=1))
-        tmp.replace(VERIFIED)
+        _save(VERIFIED, done)
     return done
+
+
+def sample_killed(status: dict[str, str], files, n: int, seed: int) -> list[str]:
+    """``n`` of the mutants of the modules ``files`` that mutmut killed (its verdict
+    "killed": timeouts are left out, they would hang alone), drawn at random with ``seed``,
+    sorted; all of them when there are fewer."""
+    import random
+
+    chosen = set(files)
+    killed = [nm for nm, st in sorted(status.items()) if st == "killed" and module_of(nm) in chosen]
+    return sorted(random.Random(seed).sample(killed, min(n, len(killed))))
+
+
+def check_kills(modules, n: int, seed: int) -> dict:
+    """Run ``n`` killed mutants of these modules, drawn at random, again alone in a fresh
+    pytest process each: a mutant killed in mutmut's forked batch whose tests all pass
+    alone is a kill of the batch only (seen, cause unknown).  The verdicts go to
+    ``mutants/kills-checked.json``; ``score`` records their count in
+    ``mutation/results.json`` and leaves the score itself as mutmut's."""
+    files = _selected(modules)
+    done = json.loads(KILLS_CHECKED.read_text()) if KILLS_CHECKED.exists() else {}
+    for name in sample_killed(results(), files, n, seed):
+        if name in done:
+            continue
+        done[name] = _alone(name)
+        print(f"{done[name]:9s} {name}", flush=True)
+        _save(KILLS_CHECKED, done)
+    return done
+
+
+def kills_summary(checked: dict[str, str], status: dict[str, str]) -> dict:
+    """The count of ``check-kills``' verdicts ``checked`` on mutants mutmut still calls
+    killed in ``status``: how many were run alone, how many failed there too, and the names
+    of those that did not."""
+    now = {nm: v for nm, v in checked.items() if status.get(nm) == "killed"}
+    return {"run_alone": len(now), "killed_alone": sum(v == "killed" for v in now.values()),
+            "not_killed_alone": sorted(nm for nm, v in now.items() if v != "killed")}
 
 
 def survivors(modules) -> None:
@@ -367,11 +420,23 @@ def main(argv=None) -> int:
     p.add_argument("modules", nargs="*")
     p = sub.add_parser("survivors", help="print the surviving non-equivalent mutants")
     p.add_argument("modules", nargs="*")
+    p = sub.add_parser("check-kills",
+                       help="run killed mutants drawn at random again alone, one process each")
+    p.add_argument("modules", nargs="*")
+    p.add_argument("--sample", type=int, default=20, help="how many (default 20)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draw (default 0)")
     args = parser.parse_args(argv)
     if args.command == "run":
         return run(args.modules, args.max_children, args.again)
     if args.command == "verify":
         verify(args.modules)
+        return 0
+    if args.command == "check-kills":
+        if args.sample < 1:
+            _fail(f"--sample must be at least 1, not {args.sample}")
+        done = check_kills(args.modules, args.sample, args.seed)
+        print(f"{sum(v == 'killed' for v in done.values())} of {len(done)} killed mutants "
+              "run alone were killed there too")
         return 0
     if args.command == "survivors":
         survivors(args.modules)

@@ -407,6 +407,14 @@ def mutation() -> str:
                 f"Not run in full yet ({len(left)} modules, "
                 f"{sum(res['modules'][p]['total'] for p in left)} mutants): "
                 + ", ".join(f"`{p}`" for p in left) + ".")
+    kc = res.get("kills_checked")
+    if kc:
+        rows.append("")
+        others = kc["not_killed_alone"]
+        rows.append(f"Of {kc['run_alone']} killed mutants drawn at random and run again alone "
+                    f"(`check-kills`), {kc['killed_alone']} were killed there too"
+                    + (f"; not killed alone: {', '.join(f'`{n}`' for n in others)}."
+                       if others else "."))
     return "\n".join(rows)
 
 

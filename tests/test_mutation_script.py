@@ -97,7 +97,8 @@ def test_run_again_picks_the_mutants_of_its_modules_that_are_not_killed():
 
 
 @pytest.mark.parametrize("args", [["run", "rrr_analysis/report"], ["verify", "numpy"],
-                                  ["survivors", "rrr_analysis/optimal/figures.py"]])
+                                  ["survivors", "rrr_analysis/optimal/figures.py"],
+                                  ["check-kills", "rrr_analysis/cli.py"]])
 def test_a_module_that_is_not_a_core_one_is_bad_input(args, capsys):
     with pytest.raises(SystemExit) as exc:
         M.main(args)
@@ -195,3 +196,36 @@ def test_a_module_is_checked_now_when_any_of_its_mutants_has_a_verdict():
     status = {_lyap(1): "not checked", _lyap(2): "not checked", _sobol(1): "not checked",
               _sobol(2): "survived", "rrr_analysis.controllers.x_make_law__mutmut_1": "killed"}
     assert M.checked_modules(status) == {SOBOL, LAWS}
+
+
+def test_the_kills_run_again_are_drawn_from_the_killed_mutants_of_their_modules_only():
+    status = {**{_lyap(i): "killed" for i in range(1, 31)}, _lyap(31): "timeout",
+              _lyap(32): "survived", _lyap(33): "caught by type check",
+              _sobol(1): "killed", _sobol(2): "killed"}
+    drawn = M.sample_killed(status, [LYAP], 10, seed=0)
+    assert len(drawn) == len(set(drawn)) == 10 and drawn == sorted(drawn)
+    assert set(drawn) <= {_lyap(i) for i in range(1, 31)}
+    # the same seed draws the same, another seed (almost surely) not
+    assert M.sample_killed(status, [LYAP], 10, seed=0) == drawn
+    assert M.sample_killed(status, [LYAP], 10, seed=1) != drawn
+    # asked for more than there are: every killed one of the modules, timeouts left out
+    assert M.sample_killed(status, [LYAP, SOBOL], 100, seed=0) == sorted(
+        [_lyap(i) for i in range(1, 31)] + [_sobol(1), _sobol(2)])
+
+
+def test_the_kills_summary_counts_only_mutants_mutmut_still_calls_killed():
+    checked = {_lyap(1): "killed", _lyap(2): "survived", _lyap(3): "exit 5",
+               _lyap(4): "killed", _lyap(5): "survived"}
+    # _lyap(4) is no longer killed (a new run), _lyap(5) no longer known
+    status = {_lyap(1): "killed", _lyap(2): "killed", _lyap(3): "killed",
+              _lyap(4): "survived"}
+    assert M.kills_summary(checked, status) == {
+        "run_alone": 3, "killed_alone": 1, "not_killed_alone": [_lyap(2), _lyap(3)]}
+
+
+@pytest.mark.parametrize("n", ["0", "-3"])
+def test_a_kill_sample_of_less_than_one_is_bad_input(n, capsys):
+    with pytest.raises(SystemExit) as exc:
+        M.main(["check-kills", "--sample", n])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err == f"mutation: error: --sample must be at least 1, not {n}\n"
