@@ -321,10 +321,16 @@ def score() -> dict:
 
 
 
+def parse_test_ids(out: str) -> list[str]:
+    """The test ids in the output ``out`` of ``mutmut tests-for-mutant``, one per line (an id
+    can hold spaces: ``test_x[n given as a switch]``)."""
+    return [t.strip() for t in out.splitlines() if t.strip().startswith("tests/")]
+
+
 def _tests_for(name: str) -> list[str]:
     out = subprocess.run(_mutmut() + ["tests-for-mutant", name], cwd=ROOT, check=True,
                          capture_output=True, text=True).stdout
-    return [t for t in out.split() if t.startswith("tests/")]
+    return parse_test_ids(out)
 
 
 def _alone(name: str) -> str:

@@ -229,3 +229,13 @@ def test_a_kill_sample_of_less_than_one_is_bad_input(n, capsys):
         M.main(["check-kills", "--sample", n])
     assert exc.value.code == 2
     assert capsys.readouterr().err == f"mutation: error: --sample must be at least 1, not {n}\n"
+
+
+def test_the_tests_of_a_mutant_are_read_one_per_line_spaces_and_all():
+    out = ("tests/test_a.py::test_one\n"
+           "tests/test_b.py::test_two[n given as a switch]\n"
+           "  tests/test_c.py::test_three[-0.2]  \n\n"
+           "some line mutmut prints\n")
+    assert M.parse_test_ids(out) == ["tests/test_a.py::test_one",
+                               "tests/test_b.py::test_two[n given as a switch]",
+                               "tests/test_c.py::test_three[-0.2]"]
