@@ -335,13 +335,19 @@ def _tests_for(name: str) -> list[str]:
 
 def _alone(name: str) -> str:
     """The verdict on the mutant ``name`` of its tests run alone in a fresh pytest process:
-    "killed" when a test fails (or its module no longer imports), "survived" when all
+    "killed" when a test fails or a test module no longer imports (pytest's exit status 1,
+    2, or 4 while the same tests are collected without the mutant), "survived" when all
     pass, else "exit N"."""
-    args = list(_config().get("pytest_add_cli_args", []))
-    rc = subprocess.call([sys.executable, "-m", "pytest", "--rootdir=.", "-x", "-q",
-                          *_tests_for(name), *args], cwd=ROOT / "mutants",
-                         env={**_env(), "MUTANT_UNDER_TEST": name},
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    args = ["--rootdir=.", *_tests_for(name), *_config().get("pytest_add_cli_args", [])]
+
+    def pytest(*extra, mutant=name):
+        return subprocess.call([sys.executable, "-m", "pytest", *extra, *args],
+                               cwd=ROOT / "mutants", env={**_env(), "MUTANT_UNDER_TEST": mutant},
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    rc = pytest("-x", "-q")
+    if rc == 4 and pytest("--collect-only", "-q", mutant="") == 0:
+        rc = 2  # "found no collectors": the mutant broke a test module's import
     return "survived" if rc == 0 else "killed" if rc in (1, 2) else f"exit {rc}"
 
 

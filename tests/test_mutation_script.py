@@ -239,3 +239,29 @@ def test_the_tests_of_a_mutant_are_read_one_per_line_spaces_and_all():
     assert M.parse_test_ids(out) == ["tests/test_a.py::test_one",
                                "tests/test_b.py::test_two[n given as a switch]",
                                "tests/test_c.py::test_three[-0.2]"]
+
+
+@pytest.mark.parametrize("with_mutant, clean_collect, verdict", [
+    (0, 0, "survived"), (1, 0, "killed"), (2, 0, "killed"),
+    # "found no collectors": the mutant broke a test module's import
+    (4, 0, "killed"),
+    # a usage error without the mutant too (a test id that is gone): no verdict
+    (4, 4, "exit 4"), (5, 0, "exit 5")])
+def test_a_mutant_run_alone_is_killed_when_its_tests_fail_or_no_longer_import(
+        monkeypatch, with_mutant, clean_collect, verdict):
+    calls = []
+
+    def call(cmd, cwd, env, stdout, stderr):
+        calls.append((cmd, env["MUTANT_UNDER_TEST"]))
+        return clean_collect if "--collect-only" in cmd else with_mutant
+
+    monkeypatch.setattr(M, "_tests_for", lambda name: ["tests/test_a.py::test_x[a b]"])
+    monkeypatch.setattr(M.subprocess, "call", call)
+    assert M._alone("rrr_analysis.trajectories.x_f__mutmut_1") == verdict
+    cmd, mutant = calls[0]
+    assert mutant == "rrr_analysis.trajectories.x_f__mutmut_1"
+    assert "-x" in cmd and "tests/test_a.py::test_x[a b]" in cmd
+    if with_mutant == 4:  # the clean collection runs without the mutant
+        assert len(calls) == 2 and calls[1][1] == "" and "--collect-only" in calls[1][0]
+    else:
+        assert len(calls) == 1
