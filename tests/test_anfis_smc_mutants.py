@@ -145,3 +145,39 @@ def test_smc_measured_di_dt_is_the_double_precision_backward_difference():
     v1, _ = smc.voltage(z, z, z, z, z, i1)
     didt = (i1.astype(np.float64) - i0.astype(np.float64)) / dt
     assert_allclose(v1, MOTOR.La * didt, rtol=1e-13)
+
+
+@pytest.mark.parametrize("field", ["e_scale", "de_scale", "bandwidth"])
+@pytest.mark.parametrize("value", [0.0, -0.1])
+def test_fuzzy_settings_refuse_a_non_positive_scale_or_bandwidth_naming_all_three(field, value):
+    given = {"e_scale": 0.05, "de_scale": 0.5, "bandwidth": 1.5, field: value}
+    with pytest.raises(ValueError) as exc:
+        FuzzySettings(**given)
+    assert str(exc.value) == ("fuzzy e_scale, de_scale and bandwidth must be positive, got "
+                              f"{given['e_scale']!r}, {given['de_scale']!r}, "
+                              f"{given['bandwidth']!r}")
+
+
+@pytest.mark.parametrize("field", ["eps_scale", "sigma"])
+@pytest.mark.parametrize("value", [0.0, -0.1])
+def test_anfis_settings_refuse_a_non_positive_scale_or_width_naming_both(field, value):
+    given = {"eps_scale": 0.05, "sigma": 1.0, field: value}
+    with pytest.raises(ValueError) as exc:
+        ANFISSettings(**given)
+    assert str(exc.value) == ("ANFIS eps_scale and sigma must be positive, got "
+                              f"{given['eps_scale']!r}, {given['sigma']!r}")
+
+
+@pytest.mark.parametrize("field", ["lr_consequent", "lr_premise"])
+def test_anfis_settings_refuse_a_negative_learning_rate_and_take_zero(field):
+    with pytest.raises(ValueError) as exc:
+        ANFISSettings(**{field: -1e-9})
+    assert str(exc.value) == "ANFIS learning rates must be non-negative"
+    assert getattr(ANFISSettings(**{field: 0.0}), field) == 0.0
+
+
+def test_the_smallest_positive_scales_are_accepted():
+    tiny = 5e-324
+    f = FuzzySettings(e_scale=tiny, de_scale=tiny, bandwidth=tiny)
+    a = ANFISSettings(eps_scale=tiny, sigma=tiny)
+    assert (f.e_scale, f.de_scale, f.bandwidth, a.eps_scale, a.sigma) == (tiny,) * 5
