@@ -181,3 +181,32 @@ def test_the_smallest_positive_scales_are_accepted():
     f = FuzzySettings(e_scale=tiny, de_scale=tiny, bandwidth=tiny)
     a = ANFISSettings(eps_scale=tiny, sigma=tiny)
     assert (f.e_scale, f.de_scale, f.bandwidth, a.eps_scale, a.sigma) == (tiny,) * 5
+
+
+@pytest.mark.parametrize("given", [{"K": 0.0}, {"K": -1.0}, {"C": 0.0}, {"C": -2.0}])
+def test_smc_settings_refuse_a_non_positive_gain_naming_both(given):
+    s = {"K": 100.0, "C": 50.0, **given}
+    with pytest.raises(ValueError) as exc:
+        SMCSettings(**s)
+    assert str(exc.value) == f"SMC gains K = {s['K']!r}, C = {s['C']!r}: must be positive"
+
+
+def test_smc_settings_refuse_an_unknown_di_dt_naming_the_choices():
+    with pytest.raises(ValueError) as exc:
+        SMCSettings(didt="estimated")
+    assert str(exc.value) == "SMC didt = 'estimated': choose 'neglect' or 'measured'"
+    assert SMCSettings(didt="measured").didt == "measured"
+
+
+@pytest.mark.parametrize("sw, bl", [(-1e-9, 0.1), (1.0, 0.0), (1.0, -0.1), (1.0, float("nan"))])
+def test_smc_settings_refuse_a_negative_switching_gain_or_a_non_positive_layer(sw, bl):
+    with pytest.raises(ValueError) as exc:
+        SMCSettings(switching_gain=sw, boundary_layer=bl)
+    assert str(exc.value) == ("SMC switching_gain must be >= 0 and boundary_layer > 0, got "
+                              f"{sw!r}, {bl!r}")
+
+
+def test_smc_settings_take_a_zero_switching_gain_and_the_smallest_positive_values():
+    tiny = 5e-324
+    s = SMCSettings(K=tiny, C=tiny, switching_gain=0.0, boundary_layer=tiny)
+    assert (s.K, s.C, s.switching_gain, s.boundary_layer) == (tiny, tiny, 0.0, tiny)
