@@ -283,6 +283,17 @@ def test_the_default_start_is_nonsync_on_the_true_plant_within_the_voltage_limit
                     atol=1e-12)
 
 
+def assert_is_the_hand_joint_space_qp(V_qp, sc, n):
+    """V_qp is the hand least-squares fit of the decoupled plant to the reference's inverse
+    kinematics over n steps of ``sc``; returns the reference poses."""
+    plant = rrr.make_plant("decoupled")
+    dt, x0, tau, ref = problem_data(sc, plant, n)
+    theta_ref = np.unwrap(rrr.inverse_kinematics(ref), axis=0)
+    assert_allclose(V_qp, hand_joint_space_qp(plant.params.motor, 1.0, dt, x0, tau,
+                                              theta_ref, 24.0), rtol=0, atol=1e-6)
+    return ref
+
+
 def test_the_joint_space_start_is_the_qp_and_the_reference_poses(spies):
     """warm_start='joint-space' on the decoupled plant: the QP once, no NONSYNC run, the
     QP's voltages (the hand least squares from the true start) and the reference's poses
@@ -291,11 +302,7 @@ def test_the_joint_space_start_is_the_qp_and_the_reference_poses(spies):
     best_tracking(sc, warm_start="joint-space")
     assert spies["simulate"] == []
     (V_qp,) = spies["qp"]
-    plant = rrr.make_plant("decoupled")
-    dt, x0, tau, ref = problem_data(sc, plant, n)
-    theta_ref = np.unwrap(rrr.inverse_kinematics(ref), axis=0)
-    assert_allclose(V_qp, hand_joint_space_qp(plant.params.motor, 1.0, dt, x0, tau,
-                                              theta_ref, 24.0), rtol=0, atol=1e-6)
+    ref = assert_is_the_hand_joint_space_qp(V_qp, sc, n)
     (states, V, poses), = spies["guess"]
     assert_allclose(V, V_qp, rtol=0, atol=0)
     assert poses is not None
@@ -317,11 +324,7 @@ def test_when_nonsync_diverges_the_start_is_the_joint_space_qp(spies, bound_from
     res = best_tracking(sc)
     assert len(spies["simulate"]) == 1  # NONSYNC tried, and diverged
     (V_qp,) = spies["qp"]
-    plant = rrr.make_plant("decoupled")
-    dt, x0, tau, ref = problem_data(sc, plant, n)
-    theta_ref = np.unwrap(rrr.inverse_kinematics(ref), axis=0)
-    assert_allclose(V_qp, hand_joint_space_qp(plant.params.motor, 1.0, dt, x0, tau,
-                                              theta_ref, 24.0), rtol=0, atol=1e-6)
+    assert_is_the_hand_joint_space_qp(V_qp, sc, n)
     assert res.cost == pytest.approx(bound_from_the_qp.cost, rel=1e-9)
 
 
