@@ -274,6 +274,23 @@ def carry(previous: dict, fresh: dict, commit: str, unchanged) -> dict:
     return totals(modules)
 
 
+def stale_equivalents(equiv, status: dict[str, str], diff) -> list[str]:
+    """The entries of the equivalents list ``equiv`` that no longer hold for mutmut's
+    verdicts ``status``: a mutant checked now that is not a survivor, or whose mutated line
+    (in ``diff(name)``) is not the entry's.  Entries of modules not checked now, and
+    mutants this run has not reached yet (a module stopped part-way), are not judged."""
+    run_now = checked_modules(status)
+    stale = []
+    for name, e in equiv.items():
+        if module_of(name) not in run_now or status.get(name) == "not checked":
+            continue
+        if status.get(name) not in SURVIVED:
+            stale.append(f"{name}: {status.get(name, 'unknown')}, not a survivor")
+        elif e["line"].strip() not in _added_lines(diff(name)):
+            stale.append(f"{name}: its mutated line is no longer {e['line']!r}")
+    return stale
+
+
 def _unchanged(path: str, commit: str) -> bool:
     """Whether ``path`` is the same in the working tree as at ``commit``."""
     return subprocess.call(["git", "diff", "--quiet", commit, "--", path], cwd=ROOT,
@@ -290,15 +307,7 @@ def score() -> dict:
                 status[name] = "killed"
     equiv = equivalents()
     fresh = tally(status, equiv, core_files())
-    run_now = checked_modules(status)
-    stale = []
-    for name, e in equiv.items():
-        if module_of(name) not in run_now:  # judged in an earlier run, not checked now
-            continue
-        if status.get(name) not in SURVIVED:
-            stale.append(f"{name}: {status.get(name, 'unknown')}, not a survivor")
-        elif e["line"].strip() not in _added_lines(diff(name)):
-            stale.append(f"{name}: its mutated line is no longer {e['line']!r}")
+    stale = stale_equivalents(equiv, status, diff)
     if stale:
         _fail("mutation/equivalent.toml is stale:\n  "
                          + "\n  ".join(stale))

@@ -265,3 +265,15 @@ def test_a_mutant_run_alone_is_killed_when_its_tests_fail_or_no_longer_import(
         assert len(calls) == 2 and calls[1][1] == "" and "--collect-only" in calls[1][0]
     else:
         assert len(calls) == 1
+
+
+def test_an_equivalent_is_stale_once_killed_or_changed_and_not_judged_before_it_is_reached():
+    equiv = {_lyap(1): {"line": "x = 2"}, _lyap(2): {"line": "x = 2"},
+             _lyap(3): {"line": "x = 2"}, _lyap(4): {"line": "x = 2"},
+             _sobol(1): {"line": "y = 0"}}
+    status = {_lyap(1): "survived", _lyap(2): "killed", _lyap(3): "survived",
+              _lyap(4): "not checked", _sobol(1): "not checked"}
+    diffs = {_lyap(1): "-x = 1\n+x = 2\n", _lyap(3): "-x = 1\n+x = 3\n"}
+    assert M.stale_equivalents(equiv, status, diffs.get) == [
+        f"{_lyap(2)}: killed, not a survivor",
+        f"{_lyap(3)}: its mutated line is no longer 'x = 2'"]
