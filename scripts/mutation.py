@@ -31,6 +31,7 @@ import argparse
 import fnmatch
 import json
 import os
+import signal
 import subprocess
 import sys
 from collections import Counter
@@ -213,7 +214,9 @@ def tally(status: dict[str, str], equiv, files) -> dict:
     equivalent ``equiv`` left out, per module of ``files`` and over the modules run in full:
     the share of surviving non-equivalent mutants among the non-equivalent ones.  Timeouts
     and type-check failures count as killed; "no tests", "suspicious" and "segfault" as
-    surviving; anything else (not checked, skipped) means the module was not run in full."""
+    surviving (``score`` first puts in ``verify``'s verdicts: a "segfault" that crashes
+    alone is killed); anything else (not checked, skipped) means the module was not run
+    in full."""
     by_module: dict[str, Counter] = {}
     for name, st in status.items():
         c = by_module.setdefault(module_of(name), Counter())
@@ -301,10 +304,8 @@ def score() -> dict:
     """Classify every mutant, check the equivalents list against the mutants, and write
     ``mutation/results.json``."""
     status = results()
-    if VERIFIED.exists():  # a survivor run again alone: its verdict there
-        for name, st in json.loads(VERIFIED.read_text()).items():
-            if status.get(name) == "survived" and st == "killed":
-                status[name] = "killed"
+    if VERIFIED.exists():  # a survivor or "segfault" run again alone: its verdict there
+        status = verified(status, json.loads(VERIFIED.read_text()))
     equiv = equivalents()
     fresh = tally(status, equiv, core_files())
     stale = stale_equivalents(equiv, status, diff)
@@ -342,22 +343,42 @@ def _tests_for(name: str) -> list[str]:
     return parse_test_ids(out)
 
 
+#: pytest's exit statuses that mean a test failed (1) or a test module no longer imports (2)
+FAILED = (1, 2)
+#: a process ended by one of these signals crashed: a mutant that makes the package's C code
+#: (CasADi) crash is caught by its tests as surely as one that makes them fail
+CRASHES = {-int(signal.SIGSEGV): "SIGSEGV", -int(signal.SIGABRT): "SIGABRT",
+           -int(signal.SIGBUS): "SIGBUS", -int(signal.SIGFPE): "SIGFPE"}
+#: the verdicts of a mutant run alone that count as killed
+KILLED_ALONE = {"killed", "crashed", "timeout"}
+#: seconds a mutant's tests may take alone before it counts as a timeout (mutmut's verdict
+#: for a mutant that loops; no mutant's tests take a tenth of this unmutated)
+ALONE_TIMEOUT_S = 1800
+
+
 def _alone(name: str) -> str:
     """The verdict on the mutant ``name`` of its tests run alone in a fresh pytest process:
     "killed" when a test fails or a test module no longer imports (pytest's exit status 1,
-    2, or 4 while the same tests are collected without the mutant), "survived" when all
-    pass, else "exit N"."""
+    2, or 4 while the same tests are collected without the mutant), "crashed" when the
+    process dies of a crash signal (``CRASHES``), "timeout" after ``ALONE_TIMEOUT_S``,
+    "survived" when all pass, else "exit N"."""
     args = ["--rootdir=.", *_tests_for(name), *_config().get("pytest_add_cli_args", [])]
 
     def pytest(*extra, mutant=name):
         return subprocess.call([sys.executable, "-m", "pytest", *extra, *args],
                                cwd=ROOT / "mutants", env={**_env(), "MUTANT_UNDER_TEST": mutant},
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                               timeout=ALONE_TIMEOUT_S)
 
-    rc = pytest("-x", "-q")
+    try:
+        rc = pytest("-x", "-q")
+    except subprocess.TimeoutExpired:
+        return "timeout"
     if rc == 4 and pytest("--collect-only", "-q", mutant="") == 0:
         rc = 2  # "found no collectors": the mutant broke a test module's import
-    return "survived" if rc == 0 else "killed" if rc in (1, 2) else f"exit {rc}"
+    if rc in CRASHES:
+        return "crashed"
+    return "survived" if rc == 0 else "killed" if rc in FAILED else f"exit {rc}"
 
 
 def _save(path: Path, done: dict) -> None:
@@ -366,20 +387,47 @@ def _save(path: Path, done: dict) -> None:
     tmp.replace(path)
 
 
-def verify(modules) -> dict:
-    """Run each surviving mutant of these modules again, alone, in a fresh pytest process
-    (mutmut's forked batch has been seen to report as surviving a mutant that its own
-    tests kill when run so); the verdicts go to ``mutants/verified.json``, which ``score``
-    reads over mutmut's."""
-    files = set(_selected(modules))
-    done = json.loads(VERIFIED.read_text()) if VERIFIED.exists() else {}
-    for name, st in sorted(results().items()):
-        if st != "survived" or module_of(name) not in files or name in done:
+def run_alone(names, path: Path, alone=None) -> dict:
+    """Run each of the mutants ``names`` not yet in the verdicts file ``path`` alone
+    (``_alone``), printing and saving each verdict as it comes, so that a stopped run keeps
+    the verdicts it has; returns every verdict in the file."""
+    alone = alone or _alone
+    done = json.loads(path.read_text()) if path.exists() else {}
+    for name in names:
+        if name in done:
             continue
-        done[name] = _alone(name)
+        done[name] = alone(name)
         print(f"{done[name]:9s} {name}", flush=True)
-        _save(VERIFIED, done)
+        _save(path, done)
     return done
+
+
+#: mutmut's verdicts that ``verify`` runs again alone: a survivor (mutmut's forked batch has
+#: been seen to report as surviving a mutant its own tests kill alone) and a "segfault",
+#: which mutmut gives a child that crashed and also one it killed (SIGKILL) past its CPU limit
+TO_VERIFY = {"survived", "segfault"}
+
+
+def to_verify(status: dict[str, str], files) -> list[str]:
+    """The mutants of the modules ``files`` whose verdict in ``status`` ``verify`` checks
+    alone, sorted."""
+    chosen = set(files)
+    return sorted(nm for nm, st in status.items() if st in TO_VERIFY and module_of(nm) in chosen)
+
+
+def verify(modules) -> dict:
+    """Run each surviving or "segfault" mutant of these modules again, alone, in a fresh
+    pytest process; the verdicts go to ``mutants/verified.json``, which ``score`` reads over
+    mutmut's (``verified``)."""
+    files = _selected(modules)  # bad input ends here, before mutmut is asked
+    return run_alone(to_verify(results(), files), VERIFIED)
+
+
+def verified(status: dict[str, str], alone: dict[str, str]) -> dict[str, str]:
+    """mutmut's verdicts ``status`` with those of ``verify``'s mutants run alone (``alone``)
+    that were killed, crashed or timed out there put in: "killed"."""
+    return {nm: "killed" if st in TO_VERIFY and alone.get(nm) in KILLED_ALONE else st
+            for nm, st in status.items()}
 
 
 def sample_killed(status: dict[str, str], files, n: int, seed: int) -> list[str]:
@@ -400,14 +448,7 @@ def check_kills(modules, n: int, seed: int) -> dict:
     ``mutants/kills-checked.json``; ``score`` records their count in
     ``mutation/results.json`` and leaves the score itself as mutmut's."""
     files = _selected(modules)
-    done = json.loads(KILLS_CHECKED.read_text()) if KILLS_CHECKED.exists() else {}
-    for name in sample_killed(results(), files, n, seed):
-        if name in done:
-            continue
-        done[name] = _alone(name)
-        print(f"{done[name]:9s} {name}", flush=True)
-        _save(KILLS_CHECKED, done)
-    return done
+    return run_alone(sample_killed(results(), files, n, seed), KILLS_CHECKED)
 
 
 def kills_summary(checked: dict[str, str], status: dict[str, str]) -> dict:
@@ -415,8 +456,9 @@ def kills_summary(checked: dict[str, str], status: dict[str, str]) -> dict:
     killed in ``status``: how many were run alone, how many failed there too, and the names
     of those that did not."""
     now = {nm: v for nm, v in checked.items() if status.get(nm) == "killed"}
-    return {"run_alone": len(now), "killed_alone": sum(v == "killed" for v in now.values()),
-            "not_killed_alone": sorted(nm for nm, v in now.items() if v != "killed")}
+    return {"run_alone": len(now),
+            "killed_alone": sum(v in KILLED_ALONE for v in now.values()),
+            "not_killed_alone": sorted(nm for nm, v in now.items() if v not in KILLED_ALONE)}
 
 
 def survivors(modules) -> None:
@@ -437,7 +479,8 @@ def main(argv=None) -> int:
     p.add_argument("--again", action="store_true",
                    help="only the mutants not yet killed (after adding tests)")
     sub.add_parser("score", help="classify the results and write mutation/results.json")
-    p = sub.add_parser("verify", help="run each survivor of these modules again alone")
+    p = sub.add_parser("verify",
+                       help="run each survivor and 'segfault' of these modules again alone")
     p.add_argument("modules", nargs="*")
     p = sub.add_parser("survivors", help="print the surviving non-equivalent mutants")
     p.add_argument("modules", nargs="*")
@@ -456,7 +499,7 @@ def main(argv=None) -> int:
         if args.sample < 1:
             _fail(f"--sample must be at least 1, not {args.sample}")
         done = check_kills(args.modules, args.sample, args.seed)
-        print(f"{sum(v == 'killed' for v in done.values())} of {len(done)} killed mutants "
+        print(f"{sum(v in KILLED_ALONE for v in done.values())} of {len(done)} killed mutants "
               "run alone were killed there too")
         return 0
     if args.command == "survivors":

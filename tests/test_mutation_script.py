@@ -3,6 +3,7 @@ mutmut verdict counted where it belongs, equivalents left out, a module's share 
 was run in full, and the mutants `run --again` picks."""
 
 import importlib.util
+import json
 from pathlib import Path
 
 import pytest
@@ -251,7 +252,7 @@ def test_a_mutant_run_alone_is_killed_when_its_tests_fail_or_no_longer_import(
         monkeypatch, with_mutant, clean_collect, verdict):
     calls = []
 
-    def call(cmd, cwd, env, stdout, stderr):
+    def call(cmd, cwd, env, stdout, stderr, timeout):
         calls.append((cmd, env["MUTANT_UNDER_TEST"]))
         return clean_collect if "--collect-only" in cmd else with_mutant
 
@@ -277,3 +278,74 @@ def test_an_equivalent_is_stale_once_killed_or_changed_and_not_judged_before_it_
     assert M.stale_equivalents(equiv, status, diffs.get) == [
         f"{_lyap(2)}: killed, not a survivor",
         f"{_lyap(3)}: its mutated line is no longer 'x = 2'"]
+
+
+def test_the_mutants_verified_alone_are_the_survivors_and_segfaults_of_their_modules():
+    status = {_lyap(1): "survived", _lyap(2): "segfault", _lyap(3): "killed",
+              _lyap(4): "no tests", _lyap(5): "timeout", _sobol(1): "survived",
+              _sobol(2): "segfault"}
+    assert M.to_verify(status, [LYAP]) == [_lyap(1), _lyap(2)]
+    assert M.to_verify(status, [LYAP, SOBOL]) == [_lyap(1), _lyap(2), _sobol(1), _sobol(2)]
+
+
+def test_a_verdict_alone_turns_a_survivor_or_segfault_into_a_kill_only_when_it_failed_there():
+    status = {_lyap(1): "survived", _lyap(2): "segfault", _lyap(3): "segfault",
+              _lyap(4): "survived", _lyap(5): "segfault", _lyap(6): "no tests",
+              _lyap(7): "killed", _lyap(8): "survived"}
+    alone = {_lyap(1): "killed", _lyap(2): "crashed", _lyap(3): "timeout",
+             _lyap(4): "survived", _lyap(5): "exit 5",
+             # "no tests" is not run alone; a killed one keeps mutmut's verdict
+             _lyap(6): "killed", _lyap(7): "survived"}
+    assert M.verified(status, alone) == {
+        _lyap(1): "killed", _lyap(2): "killed", _lyap(3): "killed", _lyap(4): "survived",
+        _lyap(5): "segfault", _lyap(6): "no tests", _lyap(7): "killed",
+        _lyap(8): "survived"}
+
+
+@pytest.mark.parametrize("rc, verdict", [(-11, "crashed"), (-6, "crashed"), (-9, "exit -9"),
+                                         (-15, "exit -15")])
+def test_a_mutant_whose_tests_die_of_a_crash_signal_alone_crashed(monkeypatch, rc, verdict):
+    monkeypatch.setattr(M, "_tests_for", lambda name: ["tests/test_a.py::test_x"])
+    monkeypatch.setattr(M.subprocess, "call", lambda cmd, **kw: rc)
+    assert M._alone("rrr_analysis.kinematics.batch.x__mutmut_1") == verdict
+
+
+def test_a_mutant_whose_tests_run_past_the_limit_alone_timed_out(monkeypatch):
+    seen = {}
+
+    def call(cmd, timeout, **kw):
+        seen["timeout"] = timeout
+        raise M.subprocess.TimeoutExpired(cmd, timeout)
+
+    monkeypatch.setattr(M, "_tests_for", lambda name: ["tests/test_a.py::test_x"])
+    monkeypatch.setattr(M.subprocess, "call", call)
+    assert M._alone("rrr_analysis.kinematics.batch.x__mutmut_1") == "timeout"
+    assert seen["timeout"] == M.ALONE_TIMEOUT_S
+
+
+def test_mutants_run_alone_skip_the_verdicts_on_file_and_save_each_new_one(tmp_path, capsys):
+    path = tmp_path / "verdicts.json"
+    path.write_text(json.dumps({_lyap(1): "killed"}))
+    ran, saved = [], []
+
+    def alone(name):
+        ran.append(name)
+        if len(ran) == 2:  # the first new verdict is on file before the second is asked
+            saved.append(json.loads(path.read_text()))
+        return "crashed" if name == _lyap(3) else "survived"
+
+    done = M.run_alone([_lyap(1), _lyap(2), _lyap(3)], path, alone)
+    assert ran == [_lyap(2), _lyap(3)]
+    assert saved == [{_lyap(1): "killed", _lyap(2): "survived"}]
+    assert done == json.loads(path.read_text()) == {
+        _lyap(1): "killed", _lyap(2): "survived", _lyap(3): "crashed"}
+    assert capsys.readouterr().out.splitlines() == [f"survived  {_lyap(2)}",
+                                                   f"crashed   {_lyap(3)}"]
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_kill_that_crashes_or_times_out_alone_is_a_kill_alone():
+    checked = {_lyap(1): "crashed", _lyap(2): "timeout", _lyap(3): "survived"}
+    status = dict.fromkeys(checked, "killed")
+    assert M.kills_summary(checked, status) == {
+        "run_alone": 3, "killed_alone": 2, "not_killed_alone": [_lyap(3)]}
