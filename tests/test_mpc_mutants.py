@@ -580,10 +580,11 @@ def test_plan_inputs_are_the_previews_state_feedforward_and_defects(model_defect
 # MPCLaw: the step
 
 
-def reference_plan(law, arrays, k, x, z, H):
+def reference_plan(law, arrays, k, x, z, H, v_max, i_max):
     """The law's QP written here: the rollout's matrices of the law's model, the cost with
     the Riccati terminal cost, |V_ff + u| <= v_max and |i_r + i~| <= i_max on x~_1..x~_H,
-    the defects of scipy's ZOH; solved exactly.  Returns the planned voltages (H, 3)."""
+    the defects of scipy's ZOH; solved exactly.  Returns the planned voltages (H, 3), the
+    predicted currents (H, 3) and the step's x~_0, defects, x_r and V_ff."""
     x0 = error_state(arrays, k, x, z)
     states = [by_hand_state(arrays, j) for j in range(k, k + H + 1)]
     x_r, v_ff = np.array([s[0] for s in states]), np.array([s[1] for s in states])
@@ -600,7 +601,6 @@ def reference_plan(law, arrays, k, x, z, H):
     g = 2 * Gam.T @ Qbar @ free
     rows = [12 * j + 4 * m + 2 for j in range(H) for m in range(3)]
     i_r = x_r[1:, :, 2].ravel()
-    v_max, i_max = law.v_max, law.i_max
     u = solve_qp_exactly(hess, g, Gam[rows], (-v_max - v_ff[:-1]).ravel(),
                          (v_max - v_ff[:-1]).ravel(), -i_max - i_r - free[rows],
                          i_max - i_r - free[rows])
@@ -620,7 +620,8 @@ def test_step_plans_the_qp_written_here_with_both_limits_binding(sync):
     for k in range(2):
         x = by_hand_state(arrays, k)[0] + np.array([0.5, 0.0, 0.0])
         z = law.z.copy()
-        plan, currents, x0, D, x_r, v_ff = reference_plan(law, arrays, k, x, z, H)
+        plan, currents, x0, D, x_r, v_ff = reference_plan(law, arrays, k, x, z, H, v_max,
+                                                              i_max)
         v, rec = law.step(k, k * DT, Reference(arrays, k, H), Measurement(*x.T))
         assert not rec["fallback"]
         assert np.isclose(np.abs(plan).max(), v_max, rtol=0, atol=1e-9)
