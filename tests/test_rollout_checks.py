@@ -148,3 +148,35 @@ def test_the_true_plant_is_the_nominal_one_unless_the_scenario_has_a_mismatch():
     assert true4 is not nominal4
     mm = get_scenario("4").mismatch
     assert true4.params.motor.J == pytest.approx(nominal4.params.motor.J * mm.J)
+
+
+def test_the_rollout_is_simulates_closed_loop_off_every_default():
+    """Another robot (other proximal links, the other working mode, a heavier rotor), a gear, a
+    switching term, a lower voltage limit, and a start on the other turn of joint 3 from the
+    reference's (its IK angle past -pi, the reference's near +pi): the rollout must read each
+    as simulate does."""
+    import dataclasses
+
+    import rrr_analysis as rrr
+    from rrr_analysis.optimal.tuning import default_cost, rollout_function
+
+    paper = RobotParams.paper()
+    robot = dataclasses.replace(
+        paper, geometry=dataclasses.replace(paper.geometry, mode=(-1, -1, -1),
+                                            link1=(0.41, 0.4, 0.39)),
+        motor=dataclasses.replace(paper.motor, J=1.5 * paper.motor.J))
+    sc = get_scenario("2").replace(duration_s=0.5, gear_ratio=3.0, substeps=2,
+                                   initial_pose=[0.56, 0.35, -0.3],
+                                   **{"control.smc.switching_gain": 0.3,
+                                      "control.v_max_V": 8.0})
+    from rrr_analysis.kinematics import inverse_kinematics
+
+    turns = (inverse_kinematics(sc.initial_pose, robot)
+             - inverse_kinematics([0.53, 0.35, 0.0], robot)) / (2 * np.pi)  # the circle's start
+    assert np.round(turns).tolist() == [0, 0, -1]
+    K, C = 40.0, 6.0
+    out = rollout_function("NONSYNC", sc, KC, params=robot)(np.array([K, C]))
+    m = rrr.simulate(sc, "NONSYNC", params=robot, **{KC[0]: K, KC[1]: C}).metrics()
+    np.testing.assert_allclose([float(v) for v in out],
+                               [default_cost(m), m["rms_platform_error_mm"],
+                                m["rms_sync_error_rad"], m["rms_voltage_V"]], rtol=1e-11)
