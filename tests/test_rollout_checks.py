@@ -151,10 +151,10 @@ def test_the_true_plant_is_the_nominal_one_unless_the_scenario_has_a_mismatch():
 
 
 def test_the_rollout_is_simulates_closed_loop_off_every_default():
-    """Another robot (other proximal links, the other working mode, a heavier rotor), a gear, a
-    switching term, a lower voltage limit, and a start on the other turn of joint 3 from the
-    reference's (its IK angle past -pi, the reference's near +pi): the rollout must read each
-    as simulate does."""
+    """Another robot (other proximal links, the other working mode, a heavier rotor), a gear,
+    a switching term, the measured di/dt (the law's state), a lower voltage limit, and a start
+    on the other turn of joint 3 from the reference's (its IK angle past -pi, the reference's
+    near +pi): the rollout must read each as simulate does."""
     import dataclasses
 
     import rrr_analysis as rrr
@@ -168,6 +168,7 @@ def test_the_rollout_is_simulates_closed_loop_off_every_default():
     sc = get_scenario("2").replace(duration_s=0.5, gear_ratio=3.0, substeps=2,
                                    initial_pose=[0.56, 0.35, -0.3],
                                    **{"control.smc.switching_gain": 0.3,
+                                      "control.smc.didt": "measured",
                                       "control.v_max_V": 8.0})
     from rrr_analysis.kinematics import inverse_kinematics
 
