@@ -354,3 +354,34 @@ def test_ctrl_c_leaves_the_output_folder_as_it_was(tmp_path, monkeypatch):
     rc, _, stderr = run_tune("NONSYNC", "--param", "control.smc.K:1:2", "--out", out)
     assert rc == 130 and "interrupted" in stderr
     assert [p.name for p in Path(out).iterdir()] == ["keep.txt"]
+
+
+def test_a_users_cost_above_the_refusal_penalty_never_makes_tune_return_refused_settings():
+    """The cross rule eps_min < eps_max refuses most of this range; a refused run costs
+    2 DIVERGED_COST = 2e4, less than this cost of any run that finishes (about 2.9e4): the
+    search ends on a refused point, and tune keeps the start instead."""
+    sc = rrr.get_scenario("2").replace(duration_s=0.2)
+    res = tune("SYNC2", sc, {"control.pidnn.eps_min": (-1.0, 1.0)},
+               cost=lambda m: 1e3 * m["rms_platform_error_mm"], method="Powell",
+               max_evaluations=20)
+    assert min(h["cost"] for h in res.history) == 2 * DIVERGED_COST  # the search's pick
+    assert res.best_settings == res.start_settings == {"control.pidnn.eps_min": -0.05}
+    rrr.simulate(sc, "SYNC2", **res.best_settings)  # runs
+    assert res.cost_best == res.cost_initial
+    pick = min(res.history, key=lambda h: h["cost"])["settings"]
+    with pytest.raises(ConfigError) as refused:
+        rrr.simulate(sc, "SYNC2", **pick)
+    assert res.notes == [f"the search's optimum {pick} does not run in simulate (scenario "
+                         f"'2': refused: {refused.value}): the start is kept"]
+
+
+def test_the_failed_runs_are_named_with_their_scenario_and_reason():
+    from rrr_analysis.optimal.tuning import _failed_runs
+
+    metrics = [{"scenario": "1", "cost": 3.0, "rms_platform_error_mm": 3.0},
+               {"scenario": "2", "cost": 2e4, "refused": "control: no"},
+               {"scenario": "4", "cost": 1.5e4, "diverged_at_s": 0.25,
+                "diverged": "forward kinematics"}]
+    assert _failed_runs(metrics) == ["scenario '2': refused: control: no",
+                                     "scenario '4': diverged at 0.25 s: forward kinematics"]
+    assert _failed_runs(metrics[:1]) == []

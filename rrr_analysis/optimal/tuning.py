@@ -60,6 +60,9 @@ VOLTAGE_WEIGHT_MM_PER_V = 1.0
 #: cost of a run that diverges during a derivative-free search: DIVERGED_COST times
 #: (2 - t_diverged / duration), so that a later divergence costs less (the search still
 #: sees which way is better), and every divergence costs more than any run that finishes
+#: with the default cost (a run refused by the settings' cross rules costs 2 DIVERGED_COST).
+#: A user's cost may exceed it; :func:`tune` never returns settings whose runs are refused
+#: or diverge while the start's run
 DIVERGED_COST = 1.0e4
 #: the searches :func:`tune` offers
 METHODS = ("auto", "gradient", "Powell", "Nelder-Mead")
@@ -128,7 +131,8 @@ class TuningResult:
         The default cost's weights, ``sync_weight`` [mm/mrad] and ``voltage_weight``
         [mm/V] (default None: a user's cost).
     notes : list of str, optional
-        Anything the caller should know (a start clipped into the bounds, ...); default
+        Anything the caller should know (a start clipped into the bounds, an optimum
+        whose runs simulate refuses or that diverge, so the start is kept, ...); default
         empty.
 
     Examples
@@ -550,6 +554,19 @@ def _gradient_search(law, scenarios, scale, u0, weights, params, max_iter, tol, 
             int(stats.get("n_call_nlp_f", len(history))))
 
 
+def _failed_runs(metrics) -> list[str]:
+    """The runs of ``_Evaluator.run``'s ``metrics`` that simulate refused or that diverged,
+    each as "scenario KEY: refused: ..." or "scenario KEY: diverged at T s: WHERE"."""
+    out = []
+    for m in metrics:
+        if "refused" in m:
+            out.append(f"scenario {m['scenario']!r}: refused: {m['refused']}")
+        elif "diverged" in m:
+            out.append(f"scenario {m['scenario']!r}: diverged at {m['diverged_at_s']:.6g} s: "
+                       f"{m['diverged']}")
+    return out
+
+
 def _scipy_search(method, evaluator, scale, u0, cost0, max_evaluations, tol, history):
     from scipy.optimize import minimize
 
@@ -711,7 +728,14 @@ def tune(law, scenarios, parameters, cost=None, method="auto", *,
 
     best = scale.settings(scale.values(u_best))
     cost_best, metrics = evaluator.run(best, strict=False)
-    if cost_start < cost_best:
+    failed = _failed_runs(metrics)
+    if failed and not _failed_runs(metrics_start):
+        # a refused or diverged run's cost (2 DIVERGED_COST at most) can be below a user's
+        # cost of a run that finishes: the search may end there; never return it
+        notes.append(f"the search's optimum {best} does not run in simulate ({failed[0]}): "
+                     "the start is kept")
+        best, cost_best, metrics = start_settings, cost_start, metrics_start
+    elif cost_start < cost_best:
         # the optimum simulated worse than the start (a rollout that simulate finds
         # divergent, a search cut short): keep the start
         notes.append(f"the search's optimum {best} costs {cost_best:.6g} in simulate, more "
