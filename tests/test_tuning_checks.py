@@ -225,7 +225,7 @@ def test_the_gradient_search_runs_ipopt_with_the_documented_defaults(monkeypatch
     assert seen["opts"]["ipopt"]["tol"] == 1e-6
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture  # each test runs its own tune: a mutation run credits a call to the test making it
 def powell_stopped_at_once():
     """Powell on two scenarios, another robot and a user's cost, the defaults otherwise;
     scipy's minimize stands in, recording what it is given and stopping at the start."""
@@ -284,7 +284,7 @@ def test_every_run_of_the_search_is_the_users_cost_on_the_given_robot(powell_sto
 
 # -- the result ---------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
+@pytest.fixture  # each test runs its own tune: a mutation run credits a call to the test making it
 def gradient_cut_short():
     """One IPOPT iteration from K = 10 at the top of (1, 10), where the cost still falls
     with K: the interior iterate is worse than the start, which is kept."""
@@ -340,7 +340,7 @@ def test_the_result_carries_its_inputs(gradient_cut_short):
     assert data["iterations"] == 1 and data["status"] == "Maximum_Iterations_Exceeded"
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture  # each test runs its own tune: a mutation run credits a call to the test making it
 def flat_cost():
     """A cost no setting changes: the search cannot leave its start.  K's start (10) is
     clipped to the top of (1, 5); two linear-scale settings start exactly one unit-scale

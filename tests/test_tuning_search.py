@@ -405,7 +405,7 @@ def test_the_iteration_callback_records_each_iterate_and_its_cost():
     assert seen == [([0.25, 0.75], 3.5)]
 
 
-def test_a_ctrl_c_in_the_iteration_callback_stops_the_solver_and_is_kept():
+def test_a_keyboard_stop_in_the_iteration_callback_halts_the_solver_and_is_kept():
     def record(x, f):
         raise KeyboardInterrupt()
 
