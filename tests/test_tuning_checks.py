@@ -252,7 +252,7 @@ def powell_stopped_at_once():
     return res, seen, scs, params, users_cost
 
 
-def test_the_derivative_free_search_gets_the_method_and_the_documented_defaults(
+def test_powell_is_handed_its_method_bounds_start_and_the_documented_limits(
         powell_stopped_at_once):
     res, seen, *_ = powell_stopped_at_once
     assert seen["method"] == "Powell"
@@ -361,7 +361,7 @@ def test_a_start_outside_the_bounds_is_clipped_and_the_note_says_where(flat_cost
     assert res.cost_best == res.cost_initial == 1.0
 
 
-def test_only_a_value_on_its_bound_is_at_bound(flat_cost):
+def test_at_bound_names_only_a_value_exactly_on_its_bound(flat_cost):
     # 1e-7 from a bound on the unit scale is not on it: neither value was moved to it
     assert flat_cost.at_bound == [K]
     assert flat_cost.best_settings["control.smc.switching_gain"] == 1e-7
