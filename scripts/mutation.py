@@ -319,10 +319,10 @@ def score() -> dict:
     from importlib.metadata import version
 
     out = {"commit": commit, "mutmut": version("mutmut"), **out}
-    if KILLS_CHECKED.exists():
-        out["kills_checked"] = kills_summary(json.loads(KILLS_CHECKED.read_text()), status)
-    elif "kills_checked" in previous:
-        out["kills_checked"] = previous["kills_checked"]
+    fresh_kills = json.loads(KILLS_CHECKED.read_text()) if KILLS_CHECKED.exists() else {}
+    if fresh_kills or "kills_checked" in previous:
+        out["kills_checked"] = kills_record(previous.get("kills_checked", {}), fresh_kills,
+                                            status)
     RESULTS.parent.mkdir(exist_ok=True)
     tmp = RESULTS.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(out, indent=1) + "\n", encoding="utf-8")
@@ -453,12 +453,32 @@ def check_kills(modules, n: int, seed: int) -> dict:
 
 def kills_summary(checked: dict[str, str], status: dict[str, str]) -> dict:
     """The count of ``check-kills``' verdicts ``checked`` on mutants mutmut still calls
-    killed in ``status``: how many were run alone, how many failed there too, and the names
-    of those that did not."""
-    now = {nm: v for nm, v in checked.items() if status.get(nm) == "killed"}
+    killed in ``status``, or has not checked in this run (a module whose score is carried):
+    how many were run alone, how many failed there too, and the names of those that did
+    not.  A mutant mutmut no longer knows, or now calls otherwise, is left out."""
+    now = {nm: v for nm, v in checked.items() if status.get(nm) in ("killed", "not checked")}
     return {"run_alone": len(now),
             "killed_alone": sum(v in KILLED_ALONE for v in now.values()),
             "not_killed_alone": sorted(nm for nm, v in now.items() if v not in KILLED_ALONE)}
+
+
+def kills_record(previous: dict, fresh: dict[str, str], status: dict[str, str]) -> dict:
+    """``results.json``'s ``kills_checked``: every verdict run alone so far (the last
+    record's ``verdicts`` and the ``fresh`` ones of ``mutants/kills-checked.json``, which
+    is mutmut's scratch folder and starts empty in a new checkout), counted by
+    ``kills_summary``; a record of counts only (from before the verdicts were kept) stays
+    as ``earlier`` and is added in."""
+    verdicts = {**previous.get("verdicts", {}), **fresh}
+    earlier = previous.get("earlier")
+    if earlier is None and "run_alone" in previous and "verdicts" not in previous:
+        earlier = {k: previous[k] for k in ("run_alone", "killed_alone", "not_killed_alone")}
+    out = kills_summary(verdicts, status)
+    if earlier:
+        out = {"run_alone": out["run_alone"] + earlier["run_alone"],
+               "killed_alone": out["killed_alone"] + earlier["killed_alone"],
+               "not_killed_alone": sorted(out["not_killed_alone"]
+                                          + earlier["not_killed_alone"])}
+    return {**out, "earlier": earlier, "verdicts": dict(sorted(verdicts.items()))}
 
 
 def survivors(modules) -> None:

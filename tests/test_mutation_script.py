@@ -216,12 +216,13 @@ def test_the_kills_run_again_are_drawn_from_the_killed_mutants_of_their_modules_
 
 def test_the_kills_summary_counts_only_mutants_mutmut_still_calls_killed():
     checked = {_lyap(1): "killed", _lyap(2): "survived", _lyap(3): "exit 5",
-               _lyap(4): "killed", _lyap(5): "survived"}
-    # _lyap(4) is no longer killed (a new run), _lyap(5) no longer known
+               _lyap(4): "killed", _lyap(5): "survived", _lyap(6): "killed"}
+    # _lyap(4) is no longer killed (a new run), _lyap(5) no longer known, _lyap(6) in a
+    # module not run now (its score carried)
     status = {_lyap(1): "killed", _lyap(2): "killed", _lyap(3): "killed",
-              _lyap(4): "survived"}
+              _lyap(4): "survived", _lyap(6): "not checked"}
     assert M.kills_summary(checked, status) == {
-        "run_alone": 3, "killed_alone": 1, "not_killed_alone": [_lyap(2), _lyap(3)]}
+        "run_alone": 4, "killed_alone": 2, "not_killed_alone": [_lyap(2), _lyap(3)]}
 
 
 @pytest.mark.parametrize("n", ["0", "-3"])
@@ -349,3 +350,24 @@ def test_a_kill_that_crashes_or_times_out_alone_is_a_kill_alone():
     status = dict.fromkeys(checked, "killed")
     assert M.kills_summary(checked, status) == {
         "run_alone": 3, "killed_alone": 2, "not_killed_alone": [_lyap(3)]}
+
+
+def test_the_kills_record_keeps_every_verdict_and_adds_an_earlier_count_once():
+    status = {_lyap(1): "killed", _lyap(2): "not checked", _lyap(3): "survived",
+              _sobol(1): "killed"}
+    # a record of counts only, from before the verdicts were kept
+    counts = {"run_alone": 44, "killed_alone": 43, "not_killed_alone": [_sobol(9)]}
+    first = M.kills_record(counts, {_lyap(1): "killed", _lyap(3): "killed"}, status)
+    assert first["earlier"] == counts
+    assert first["verdicts"] == {_lyap(1): "killed", _lyap(3): "killed"}
+    # _lyap(3) is no longer killed: left out
+    assert (first["run_alone"], first["killed_alone"]) == (45, 44)
+    assert first["not_killed_alone"] == [_sobol(9)]
+    # scored again with nothing new (a new checkout): the same counts, nothing counted twice
+    again = M.kills_record(first, {}, status)
+    assert again == first
+    # new verdicts join the old ones; a verdict on a carried module ("not checked") counts
+    later = M.kills_record(first, {_lyap(2): "survived", _sobol(1): "crashed"}, status)
+    assert (later["run_alone"], later["killed_alone"]) == (47, 45)
+    assert later["not_killed_alone"] == sorted([_lyap(2), _sobol(9)])
+    assert set(later["verdicts"]) == {_lyap(1), _lyap(2), _lyap(3), _sobol(1)}
