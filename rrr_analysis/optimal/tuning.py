@@ -61,8 +61,8 @@ VOLTAGE_WEIGHT_MM_PER_V = 1.0
 #: (2 - t_diverged / duration), so that a later divergence costs less (the search still
 #: sees which way is better), and every divergence costs more than any run that finishes
 #: with the default cost (a run refused by the settings' cross rules costs 2 DIVERGED_COST).
-#: A user's cost may exceed it; :func:`tune` never returns settings whose runs are refused
-#: or diverge while the start's run
+#: A user's cost may exceed it; :func:`tune` still never returns settings whose runs
+#: simulate refuses or that diverge when the start's runs finish
 DIVERGED_COST = 1.0e4
 #: the searches :func:`tune` offers
 METHODS = ("auto", "gradient", "Powell", "Nelder-Mead")
