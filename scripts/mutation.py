@@ -347,8 +347,8 @@ def _tests_for(name: str) -> list[str]:
 FAILED = (1, 2)
 #: a process ended by one of these signals crashed: a mutant that makes the package's C code
 #: (CasADi) crash is caught by its tests as surely as one that makes them fail
-CRASHES = {-int(signal.SIGSEGV): "SIGSEGV", -int(signal.SIGABRT): "SIGABRT",
-           -int(signal.SIGBUS): "SIGBUS", -int(signal.SIGFPE): "SIGFPE"}
+CRASHES = frozenset(-int(s) for s in (signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS,
+                                       signal.SIGFPE))
 #: the verdicts of a mutant run alone that count as killed
 KILLED_ALONE = {"killed", "crashed", "timeout"}
 #: seconds a mutant's tests may take alone before it counts as a timeout (mutmut's verdict
@@ -387,16 +387,15 @@ def _save(path: Path, done: dict) -> None:
     tmp.replace(path)
 
 
-def run_alone(names, path: Path, alone=None) -> dict:
+def run_alone(names, path: Path) -> dict:
     """Run each of the mutants ``names`` not yet in the verdicts file ``path`` alone
     (``_alone``), printing and saving each verdict as it comes, so that a stopped run keeps
     the verdicts it has; returns every verdict in the file."""
-    alone = alone or _alone
     done = json.loads(path.read_text()) if path.exists() else {}
     for name in names:
         if name in done:
             continue
-        done[name] = alone(name)
+        done[name] = _alone(name)
         print(f"{done[name]:9s} {name}", flush=True)
         _save(path, done)
     return done

@@ -324,7 +324,8 @@ def test_a_mutant_whose_tests_run_past_the_limit_alone_timed_out(monkeypatch):
     assert seen["timeout"] == M.ALONE_TIMEOUT_S
 
 
-def test_mutants_run_alone_skip_the_verdicts_on_file_and_save_each_new_one(tmp_path, capsys):
+def test_mutants_run_alone_skip_the_verdicts_on_file_and_save_each_new_one(
+        tmp_path, capsys, monkeypatch):
     path = tmp_path / "verdicts.json"
     path.write_text(json.dumps({_lyap(1): "killed"}))
     ran, saved = [], []
@@ -335,7 +336,8 @@ def test_mutants_run_alone_skip_the_verdicts_on_file_and_save_each_new_one(tmp_p
             saved.append(json.loads(path.read_text()))
         return "crashed" if name == _lyap(3) else "survived"
 
-    done = M.run_alone([_lyap(1), _lyap(2), _lyap(3)], path, alone)
+    monkeypatch.setattr(M, "_alone", alone)
+    done = M.run_alone([_lyap(1), _lyap(2), _lyap(3)], path)
     assert ran == [_lyap(2), _lyap(3)]
     assert saved == [{_lyap(1): "killed", _lyap(2): "survived"}]
     assert done == json.loads(path.read_text()) == {
