@@ -509,6 +509,28 @@ def main(argv=None) -> int:
     p.add_argument("--sample", type=int, default=20, help="how many (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed of the draw (default 0)")
     args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminated)
+    try:
+        return _command(args)
+    except (KeyboardInterrupt, _Terminated) as exc:
+        # the child pytest or mutmut is killed on the way out (subprocess.call kills its
+        # child on any exception); each verdict run alone is saved as it comes
+        print(f"mutation: {'interrupted' if isinstance(exc, KeyboardInterrupt) else 'terminated'}"
+              "; the verdicts so far are kept", file=sys.stderr)
+        return 130 if isinstance(exc, KeyboardInterrupt) else 143
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+class _Terminated(Exception):
+    """SIGTERM, raised where the script is (``main`` ends on it with status 143)."""
+
+
+def _terminated(signum, frame):
+    raise _Terminated()
+
+
+def _command(args) -> int:
     if args.command == "run":
         return run(args.modules, args.max_children, args.again)
     if args.command == "verify":

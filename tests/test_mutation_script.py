@@ -4,6 +4,10 @@ was run in full, and the mutants `run --again` picks."""
 
 import importlib.util
 import json
+import os
+import signal
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -373,3 +377,29 @@ def test_the_kills_record_keeps_every_verdict_and_adds_an_earlier_count_once():
     assert (later["run_alone"], later["killed_alone"]) == (47, 45)
     assert later["not_killed_alone"] == sorted([_lyap(2), _sobol(9)])
     assert set(later["verdicts"]) == {_lyap(1), _lyap(2), _lyap(3), _sobol(1)}
+
+
+@pytest.mark.parametrize("stop, rc, word", [
+    (lambda: (_ for _ in ()).throw(KeyboardInterrupt()), 130, "interrupted"),
+    (lambda: os.kill(os.getpid(), signal.SIGTERM), 143, "terminated")])
+def test_ctrl_c_or_sigterm_during_a_run_alone_ends_in_one_line_and_kills_the_child(
+        tmp_path, monkeypatch, capsys, stop, rc, word):
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+
+    def alone(name):  # the pytest child is running when the stop comes
+        try:
+            stop()
+            return child.wait(timeout=30)
+        except BaseException:
+            child.kill()  # as subprocess.call does with its child
+            raise
+
+    monkeypatch.setattr(M, "KILLS_CHECKED", tmp_path / "kills-checked.json")
+    monkeypatch.setattr(M, "results", lambda: {_lyap(1): "killed", _lyap(2): "killed"})
+    monkeypatch.setattr(M, "_alone", alone)
+    before = signal.getsignal(signal.SIGTERM)
+    assert M.main(["check-kills", LYAP, "--sample", "2"]) == rc
+    assert capsys.readouterr().err == f"mutation: {word}; the verdicts so far are kept\n"
+    assert child.wait(timeout=10) != 0  # killed, not left running
+    assert signal.getsignal(signal.SIGTERM) is before
+    assert not list(tmp_path.iterdir())  # no verdict, no temporary file
