@@ -113,6 +113,11 @@ def _interrupted(prog, exc) -> int:
     word, code = ("terminated", 143) if isinstance(exc, _Terminated) else ("interrupted", 130)
     note = getattr(exc, "output_note", None) or "the output folder is as it was"
     print(f"{prog}: {word}; {note}", file=sys.stderr)
+    # CPython (3.11) marks a KeyboardInterrupt that leaves code run from a string (the
+    # exec that builds a dataclass's methods, a namedtuple) as unhandled even when it is
+    # caught later, and ``python -m`` then ends the process by SIGINT instead of with this
+    # status; running a string again clears the mark
+    exec("")  # noqa: S102
     return code
 
 

@@ -377,6 +377,26 @@ def test_a_signal_surfacing_as_a_systemerror_in_c_code_is_still_an_interrupt(cap
     assert cli._run("rrr-x")(failing)([]) == 1
 
 
+def test_ctrl_c_inside_code_run_from_a_string_still_exits_130_under_python_m(tmp_path):
+    """A Ctrl-C that lands while a dataclass or namedtuple is being built is raised inside
+    code that CPython runs from a string; run with ``python -m``, CPython then ends the
+    process by SIGINT (status -2) even though the command caught the interrupt and printed
+    its line.  The command's status must still be 130."""
+    (tmp_path / "cut_in_exec.py").write_text(
+        "import sys\n"
+        "from rrr_analysis.cli import _run\n"
+        "@_run('rrr-x')\n"
+        "def main(argv=None):\n"
+        "    exec('raise KeyboardInterrupt')\n"
+        "sys.exit(main())\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(Path(__file__).resolve().parents[1]), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "cut_in_exec"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 130, proc.stderr
+    assert one_line(proc.stderr) == "rrr-x: interrupted; the output folder is as it was"
+
+
 def test_an_interrupted_run_leaves_no_folder_it_created(tmp_path):
     out = tmp_path / "new" / "deeper"
     p = subprocess.Popen(_cmd("rrr-smc-analysis", "--out", out),
