@@ -152,6 +152,7 @@ def test_output_folders_get_the_users_umask(tmp_path):
         assert stat.S_IMODE(d.stat().st_mode) == 0o755, d
 
 
+@pytest.mark.slow  # two reports, about 12 s: CI runs it with -m slow
 def test_format_pdf_over_an_html_report_leaves_no_stale_html(tmp_path):
     out = tmp_path / "r"
     assert run("rrr-report", *FAST["rrr-report"], "--out", out).returncode == 0
@@ -175,6 +176,8 @@ def _partial(out):
     return [p for p in Path(out).rglob("*") if "partial" in p.name or "old-" in p.name]
 
 
+# slow (about 10 s each: a report run twice as a subprocess): CI runs it with -m slow
+@pytest.mark.slow
 @pytest.mark.parametrize("sig, code, word", [(signal.SIGTERM, 143, "terminated"),
                                              (signal.SIGINT, 130, "interrupted")])
 def test_a_signal_mid_run_leaves_the_previous_output_and_no_litter(tmp_path, tmpenv, sig, code,
@@ -424,6 +427,7 @@ def test_a_users_entry_with_a_commands_name_is_never_replaced(tmp_path):
     assert sorted(p.name for p in out.iterdir()) == ["figures"]
 
 
+@pytest.mark.slow  # three reports, about 13 s: CI runs it with -m slow
 def test_a_file_deleted_and_written_anew_by_the_user_is_theirs(tmp_path):
     """Even when the file system gives the new file the old inode number."""
     out = tmp_path / "r"

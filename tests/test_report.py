@@ -777,6 +777,7 @@ def test_the_report_runs_and_checks_the_scenarios_trajectory(tmp_path):
                        overrides=parse_settings(["trajectory.radius_m=0.6"]))
 
 
+@pytest.mark.slow  # three reports and a bound, about 20 s: CI runs it with -m slow
 def test_each_case_has_its_tracking_bound_beside_the_controllers(tmp_path, monkeypatch):
     """metrics.json: "OPTIMAL" beside the controllers with the same metric names, equal to
     best_tracking on the same scenario, every controller's ratio to it, a row in the CSV and
