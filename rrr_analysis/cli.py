@@ -117,7 +117,7 @@ def _interrupted(prog, exc) -> int:
     # exec that builds a dataclass's methods, a namedtuple) as unhandled even when it is
     # caught later, and ``python -m`` then ends the process by SIGINT instead of with this
     # status; running a string again clears the mark
-    exec("")  # noqa: S102
+    exec("")
     return code
 
 
