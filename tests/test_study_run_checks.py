@@ -810,3 +810,101 @@ def test_a_reason_without_words_is_its_type(scheduler, monkeypatch):
         _connect(address)
     assert str(info.value) == (f"scheduler = {address!r}: cannot connect to a Dask scheduler "
                                "there (AssertionError: AssertionError)")
+
+
+# ---------------------------------------------------------------- run_study's own steps
+
+def test_to_pandas_is_a_copy(tiny):
+    res = run_study(Study.from_toml(TINY.replace("n = 6", "n = 1")), workers=0, progress=False)
+    df = res.to_pandas()
+    pd.testing.assert_frame_equal(df, res.runs, check_exact=True)
+    df.loc[0, "status"] = "changed"
+    assert res.runs.loc[0, "status"] == "ok"
+
+
+def test_the_progress_bar_ends_at_every_run_and_is_closed(tiny, monkeypatch):
+    real, bars = run_module._progress, []
+
+    def keep(*args):
+        bars.append(real(*args))
+        return bars[-1]
+
+    monkeypatch.setattr(run_module, "_progress", keep)
+    run_study(tiny, workers=0, progress=True)
+    (bar,) = bars
+    assert (bar.n, bar.total) == (12, 12) and bar.disable  # closed
+
+
+def test_a_stop_request_recorded_in_a_chunk_ends_the_run_before_the_next(tiny, tmp_path,
+                                                                          monkeypatch):
+    import signal as posix
+
+    from rrr_analysis import _interrupt
+
+    real, calls = run_module.run_chunk, []
+
+    def swallowed_at_the_second(*args):
+        calls.append(1)
+        table = real(*args)
+        if len(calls) == 2:  # as when CasADi's C++ code swallows Ctrl-C at its end: recorded
+            with pytest.raises(KeyboardInterrupt), _interrupt.held():
+                _interrupt.request(posix.SIGINT)
+        return table
+
+    monkeypatch.setattr(run_module, "run_chunk", swallowed_at_the_second)
+    out = tmp_path / "out"
+    try:
+        with pytest.raises(KeyboardInterrupt) as info:
+            run_study(tiny, out=out, workers=0, progress=False)
+    finally:
+        _interrupt.reset()
+    assert len(calls) == 2 and info.value.output_note == _note(2, out / CHUNKS_FOLDER)
+
+
+def test_a_file_of_the_user_s_under_an_output_s_name_is_refused_before_any_run(tiny, tmp_path,
+                                                                             monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "runs.csv").write_text("mine")
+    monkeypatch.setattr(run_module, "run_chunk", lambda *a: pytest.fail("a chunk ran"))
+    with pytest.raises(OutputError) as info:
+        run_study(tiny, out=out, workers=0, progress=False)
+    assert str(info.value) == (f"--out {str(out)!r}: runs.csv exists and is not the one "
+                               "rrr-sweep wrote there last (a file of yours, or changed since); "
+                               "move it away or choose another --out: nothing was written")
+    assert sorted(p.name for p in out.iterdir()) == ["runs.csv"]
+
+
+def test_workers_n_start_n_single_threaded_worker_processes(tiny, monkeypatch):
+    import distributed
+
+    real, asked, made = distributed.LocalCluster, [], []
+
+    def in_this_process(**kwargs):  # the cluster asked for, run here on one worker thread
+        asked.append(kwargs)
+        made.append(real(**{**kwargs, "n_workers": 1, "processes": False}))
+        return made[-1]
+
+    monkeypatch.setattr(distributed, "LocalCluster", in_this_process)
+    monkeypatch.setattr(run_module, "_cores", lambda: 3)
+    res = run_study(tiny, workers=2, progress=False)
+    run_study(Study.from_toml(TINY.replace("n = 6", "n = 1")), progress=False)
+    assert asked == [{"n_workers": n, "threads_per_worker": 1, "processes": True,
+                      "dashboard_address": ":0", "silence_logs": logging.CRITICAL}
+                     for n in (2, 3)]
+    assert [c.status.name for c in made] == ["closed", "closed"]
+    pd.testing.assert_frame_equal(res.runs, run_study(tiny, workers=0, progress=False).runs,
+                                  check_exact=True)
+
+
+def test_each_chunk_is_one_task_named_after_the_study_and_the_chunk(tiny, scheduler):
+    from distributed import Client, get_task_stream
+
+    with Client(scheduler) as client:
+        with get_task_stream(client) as stream:
+            res = run_study(tiny, client=client, progress=False)
+        assert client.status == "running"  # the client given stays open
+        keys = sorted(t["key"] for t in stream.data)
+    assert keys == sorted(f"rrr-{tiny.fingerprint()[:12]}-{c.name}" for c in chunks(tiny))
+    pd.testing.assert_frame_equal(res.runs, run_study(tiny, workers=0, progress=False).runs,
+                                  check_exact=True)
