@@ -28,6 +28,7 @@ survivors.  Timeouts count as killed, as mutmut counts them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import fnmatch
 import json
 import os
@@ -176,7 +177,21 @@ def run(modules, max_children=None, again=False) -> int:
         cmd += [_glob(f) for f in files] if modules else []
     env = _env()
     print(" ".join(cmd), flush=True)
-    return subprocess.call(cmd, cwd=ROOT, env=env)
+    return _call(cmd, cwd=ROOT, env=env)
+
+
+def _call(cmd, timeout=None, **kwargs) -> int:
+    """``subprocess.call`` in a session of its own, whose whole process group is killed when
+    the wait ends in any exception (Ctrl-C, SIGTERM, the timeout): mutmut's forked workers
+    and a test's own children go with it, where ``subprocess.call`` kills the child only."""
+    with subprocess.Popen(cmd, start_new_session=True, **kwargs) as proc:
+        try:
+            return proc.wait(timeout=timeout)
+        except BaseException:
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+            raise
 
 
 def results() -> dict[str, str]:
@@ -365,10 +380,10 @@ def _alone(name: str) -> str:
     args = ["--rootdir=.", *_tests_for(name), *_config().get("pytest_add_cli_args", [])]
 
     def pytest(*extra, mutant=name):
-        return subprocess.call([sys.executable, "-m", "pytest", *extra, *args],
-                               cwd=ROOT / "mutants", env={**_env(), "MUTANT_UNDER_TEST": mutant},
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                               timeout=ALONE_TIMEOUT_S)
+        return _call([sys.executable, "-m", "pytest", *extra, *args],
+                     cwd=ROOT / "mutants", env={**_env(), "MUTANT_UNDER_TEST": mutant},
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                     timeout=ALONE_TIMEOUT_S)
 
     try:
         rc = pytest("-x", "-q")
@@ -513,8 +528,8 @@ def main(argv=None) -> int:
     try:
         return _command(args)
     except (KeyboardInterrupt, _Terminated) as exc:
-        # the child pytest or mutmut is killed on the way out (subprocess.call kills its
-        # child on any exception); each verdict run alone is saved as it comes
+        # the child pytest or mutmut is killed on the way out, with its own children
+        # (_call); each verdict run alone is saved as it comes
         print(f"mutation: {'interrupted' if isinstance(exc, KeyboardInterrupt) else 'terminated'}"
               "; the verdicts so far are kept", file=sys.stderr)
         return 130 if isinstance(exc, KeyboardInterrupt) else 143

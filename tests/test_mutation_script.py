@@ -8,6 +8,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -262,7 +263,7 @@ def test_a_mutant_run_alone_is_killed_when_its_tests_fail_or_no_longer_import(
         return clean_collect if "--collect-only" in cmd else with_mutant
 
     monkeypatch.setattr(M, "_tests_for", lambda name: ["tests/test_a.py::test_x[a b]"])
-    monkeypatch.setattr(M.subprocess, "call", call)
+    monkeypatch.setattr(M, "_call", call)
     assert M._alone("rrr_analysis.trajectories.x_f__mutmut_1") == verdict
     cmd, mutant = calls[0]
     assert mutant == "rrr_analysis.trajectories.x_f__mutmut_1"
@@ -311,7 +312,7 @@ def test_a_verdict_alone_turns_a_survivor_or_segfault_into_a_kill_only_when_it_f
                                          (-15, "exit -15")])
 def test_a_mutant_whose_tests_die_of_a_crash_signal_alone_crashed(monkeypatch, rc, verdict):
     monkeypatch.setattr(M, "_tests_for", lambda name: ["tests/test_a.py::test_x"])
-    monkeypatch.setattr(M.subprocess, "call", lambda cmd, **kw: rc)
+    monkeypatch.setattr(M, "_call", lambda cmd, **kw: rc)
     assert M._alone("rrr_analysis.kinematics.batch.x__mutmut_1") == verdict
 
 
@@ -323,7 +324,7 @@ def test_a_mutant_whose_tests_run_past_the_limit_alone_timed_out(monkeypatch):
         raise M.subprocess.TimeoutExpired(cmd, timeout)
 
     monkeypatch.setattr(M, "_tests_for", lambda name: ["tests/test_a.py::test_x"])
-    monkeypatch.setattr(M.subprocess, "call", call)
+    monkeypatch.setattr(M, "_call", call)
     assert M._alone("rrr_analysis.kinematics.batch.x__mutmut_1") == "timeout"
     assert seen["timeout"] == M.ALONE_TIMEOUT_S
 
@@ -403,3 +404,36 @@ def test_ctrl_c_or_sigterm_during_a_run_alone_ends_in_one_line_and_kills_the_chi
     assert child.wait(timeout=10) != 0  # killed, not left running
     assert signal.getsignal(signal.SIGTERM) is before
     assert not list(tmp_path.iterdir())  # no verdict, no temporary file
+
+
+def _alive(pid):
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as f:  # a zombie (dead, not yet reaped) is not running
+        return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
+def test_a_stopped_call_takes_the_childs_own_children_with_it(tmp_path):
+    """mutmut forks its workers, and a test may start processes: when the wait ends in an
+    exception (here the timeout; Ctrl-C and SIGTERM take the same path), the whole process
+    group goes, not only the child."""
+    pidfile = tmp_path / "grandchild"
+    child = ("import subprocess, sys, time\n"
+             "p = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'])\n"
+             f"open({str(pidfile)!r}, 'w').write(str(p.pid))\n"
+             "time.sleep(60)\n")
+    with pytest.raises(subprocess.TimeoutExpired):
+        M._call([sys.executable, "-c", child], timeout=5)
+    grandchild = int(pidfile.read_text())
+    for _ in range(50):  # killed at once; reaped by init soon after
+        if not _alive(grandchild):
+            break
+        time.sleep(0.1)
+    assert not _alive(grandchild)
+
+
+def test_a_call_that_ends_gives_the_childs_exit_status():
+    assert M._call([sys.executable, "-c", "raise SystemExit(3)"]) == 3
