@@ -351,18 +351,20 @@ def test_the_copper_loss_of_a_nonlinear_step_is_an_rk4_four_times_finer_than_its
 # -- the initial guess -----------------------------------------------------------------------
 
 
-def test_the_guess_follows_the_path_by_the_motors_inverse_dynamics():
-    """On a plant geared 2:1, along a path on which a joint angle crosses +-pi: the shaft
-    angles continuous from the start's, the speeds and currents of the path's finite
-    differences through the inverse kinematics (i = (J N theta'' + b N theta') / Kt,
-    V = Ra i + Kb N theta', clipped), at rest at the end, the start's state first."""
-    N, T, n, v_max = 2.0, 0.05, 8, 0.4
+@pytest.mark.parametrize("path", [
+    ACROSS,  # the second joint angle crosses +-pi
+    ((0.561, 0.412, 0.009), (0.535, 0.358, -0.061)),  # the third passes pi from the second
+])
+def test_the_guess_follows_the_path_by_the_motors_inverse_dynamics(path):
+    """On a plant geared 2:1: the shaft angles continuous from the start's, the speeds and
+    currents of the path's finite differences through the inverse kinematics
+    (i = (J N theta'' + b N theta') / Kt, V = Ra i + Kb N theta', clipped both ways), at rest
+    at the end, the start's state first."""
+    N, T, n = 2.0, 0.05, 8
     plant = rrr.make_plant("decoupled", gear_ratio=N)
     mot = plant.params.motor
-    poses = p2p.straight_line(*ACROSS, n)
-    x0 = plant.rest_state(ACROSS[0]) + np.r_[np.zeros(3), 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
-    xs, us = p2p._guess(plant, poses, T, x0, v_max)
-    assert xs.shape == (n + 1, 9) and us.shape == (n, 3)
+    poses = p2p.straight_line(*path, n)
+    x0 = plant.rest_state(path[0]) + np.r_[np.zeros(3), 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
 
     dt = T / n
     vel = np.empty_like(poses)  # numpy's second-order central differences, one-sided ends
@@ -381,16 +383,18 @@ def test_the_guess_follows_the_path_by_the_motors_inverse_dynamics():
         th_d.append((q[2] - q[0]) / (2 * h))
         th_dd.append((q[2] - 2 * q[1] + q[0]) / h**2)
     th, th_d, th_dd = np.unwrap(np.array(th), axis=0), np.array(th_d), np.array(th_dd)
-    assert np.ptp(th[:, 1]) < 0.2 and np.any(np.abs(np.angle(np.exp(1j * th[:, 1]))) > 3.1)
     i = (mot.J * N * th_dd + mot.b * N * th_d) / mot.Kt
     V = mot.Ra * i + mot.Kb * N * th_d
+    v_max = 0.5 * min(V[:-1].max(), -V[:-1].min())  # clipping on both sides
+    assert np.any(np.abs(V[:-1]) < v_max)
 
+    xs, us = p2p._guess(plant, poses, T, x0, v_max)
+    assert xs.shape == (n + 1, 9) and us.shape == (n, 3)
     np.testing.assert_array_equal(xs[0], x0)
     np.testing.assert_allclose(xs[1:, 0:3], N * (th[1:] - th[0]) + x0[0:3], rtol=0, atol=1e-9)
     np.testing.assert_allclose(xs[1:-1, 3:6], N * th_d[1:-1], rtol=1e-5, atol=1e-9)
     np.testing.assert_allclose(xs[1:-1, 6:9], i[1:-1], rtol=1e-4, atol=1e-6)
     np.testing.assert_array_equal(xs[-1, 3:], 0.0)
-    assert np.any(np.abs(V[:-1]) > v_max) and np.any(np.abs(V[:-1]) < v_max / 2)
     np.testing.assert_allclose(us, np.clip(V[:-1], -v_max, v_max), rtol=1e-4, atol=1e-6)
 
 
