@@ -105,6 +105,10 @@ def test_an_end_pose_exactly_at_its_margins_is_accepted():
     np.testing.assert_array_equal(out["det_A_n"], m["det_A_n"])
     np.testing.assert_array_equal(out["margin"], m["margin"])
     assert out["margin"].shape == (3,) and out["det_B_n"].shape == (1,)
+    # the workspace's edge is in it: a chain stretched out (reach margin exactly 0)
+    edge = np.array([1.126519951443241, 0.40197807425086646, 0.0])
+    at_edge = p2p._check_end("goal", edge, km, mode, {"delta_I": 0.0, "delta_II": 0.0})
+    assert at_edge["margin"][0] == 0.0 and at_edge["det_B_n"][0] == 0.0
     where = f"start = {pose.tolist()}"
     for margins, det, key, value, kind in (
             ({"delta_I": b, "delta_II": np.nextafter(a, 2)}, "det_A_n", "delta_II", a, "II"),
@@ -736,3 +740,47 @@ def test_the_playback_scenario_saturates_at_the_voltage_limit():
     assert sc.dt_s == 0.02 and sc.duration_s == 0.08
     assert sc.initial_pose == HOME and all(type(v) is float for v in sc.initial_pose)
     assert sc.trajectory.t_s == tuple(t) and sc.trajectory.poses == tuple(map(tuple, poses))
+
+
+def test_a_solve_starts_from_the_inverse_dynamics_of_its_guess_path(monkeypatch):
+    """The solver's initial guess: the given pose path (by default the straight line) and the
+    plant's inverse dynamics along it, voltages within the limit."""
+    seen = []
+
+    class Recording(p2p.ShootingProblem):
+        def initial_guess(self, states, voltages, poses=None):
+            seen.append((np.array(states), np.array(voltages), np.array(poses)))
+            super().initial_guess(states, voltages, poses)
+
+    monkeypatch.setattr(p2p, "ShootingProblem", Recording)
+    plant = rrr.make_plant("decoupled")
+    lim = p2p.resolve_limits({"v_max_V": 0.1}, plant.params.motor, 24.0)
+    move = p2p._Move(plant, np.array(HOME), np.array(NEAR), p2p._margins(0.01), lim, 6,
+                     "ipopt")
+    line = p2p.straight_line(HOME, NEAR, 6)
+    bent = line + np.sin(np.linspace(0, np.pi, 7))[:, None] * np.array([0.002, -0.002, 0.01])
+    x0 = plant.rest_state(HOME)
+    for poses, want in ((None, line), (bent, bent)):
+        seen.clear()
+        move.solve(0.1, poses)
+        xs, us = p2p._guess(plant, want, 0.1, x0, 0.1)
+        (states, voltages, guess), = seen
+        np.testing.assert_array_equal(guess, want)
+        np.testing.assert_array_equal(states, xs)
+        np.testing.assert_array_equal(voltages, us)
+        assert np.max(np.abs(voltages)) == 0.1  # clipped at the limit
+
+
+def test_the_workspace_guard_is_the_plants_robot():
+    """A robot with longer first links (0.45 m) moving where the paper's robot cannot reach
+    (0.5 m up from the top base joint): solved, inside its own workspace."""
+    paper = rrr.RobotParams.paper()
+    params = dataclasses.replace(paper, geometry=dataclasses.replace(
+        paper.geometry, link1=(0.45, 0.45, 0.45)))
+    start, goal = (0.445, 1.0093, -0.3824), (0.4582, 0.9913, -0.3824)
+    line = p2p.straight_line(start, goal, 10)
+    assert min(_reach_margins(p, paper).min() for p in line) < -0.01  # (the premise)
+    res = point_to_point(start, goal, 0.1, intervals=10, params=params)
+    assert res.stats["status"] == "Solve_Succeeded"
+    assert min(_reach_margins(p, params).min() for p in res.pose) > 0.02
+    np.testing.assert_allclose(res.pose[-1], goal, atol=1e-9)
