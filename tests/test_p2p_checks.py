@@ -734,12 +734,15 @@ def test_the_result_carries_its_margins_limits_and_playback_scenario(short_move)
 def test_the_playback_scenario_saturates_at_the_voltage_limit():
     plant = rrr.make_plant("decoupled", gear_ratio=2.0)
     t = np.arange(5) * 0.02
-    poses = p2p.straight_line(HOME, NEAR, 4)
-    sc = p2p._scenario(plant, np.array(HOME), t, poses, 7)
+    poses = p2p.straight_line(NEAR, HOME, 4)  # (HOME is a scenario's default start)
+    sc = p2p._scenario(plant, np.array(NEAR), t, poses, 7)
     assert sc.control.v_max_V == 7.0 and sc.gear_ratio == 2.0 and sc.plant == "decoupled"
     assert sc.dt_s == 0.02 and sc.duration_s == 0.08
-    assert sc.initial_pose == HOME and all(type(v) is float for v in sc.initial_pose)
+    assert sc.initial_pose == NEAR and all(type(v) is float for v in sc.initial_pose)
     assert sc.trajectory.t_s == tuple(t) and sc.trajectory.poses == tuple(map(tuple, poses))
+    multibody = rrr.make_plant("multibody")  # (building it is cheap; nothing is solved)
+    sc = p2p._scenario(multibody, np.array(NEAR), t, poses, 7)
+    assert sc.plant == "multibody" and sc.gear_ratio == multibody.gear_ratio == 130.0
 
 
 def test_a_solve_starts_from_the_inverse_dynamics_of_its_guess_path(monkeypatch):
