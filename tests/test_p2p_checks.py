@@ -184,6 +184,21 @@ def test_ends_on_either_side_of_the_type_II_locus_are_refused_with_both_values()
         "singularity")
 
 
+def test_a_start_on_the_type_I_locus_is_refused_as_a_crossing():
+    """With no margin, a start with a chain stretched out (the workspace's edge, det_B_n
+    exactly 0) passes the end checks, but it is on no side of the type I locus."""
+    edge = (1.126519951443241, 0.40197807425086646, 0.0)
+    goal = (1.1, 0.4, 0.0)
+    b = measures(goal)["det_B_n"][0]
+    assert measures(edge)["det_B_n"][0] == 0.0 and b > 0.05
+    assert measures(edge)["det_A_n"][0] > 0.05 and measures(goal)["det_A_n"][0] > 0.05
+    with pytest.raises(rrr.ConfigError) as info:
+        point_to_point(edge, goal, 0.1, singularity_margin=0)
+    assert str(info.value) == (
+        f"start = {list(edge)}, goal = {list(goal)}: det_B_n is 0 at the start and {b:.4g} "
+        "at the goal: every motion between them crosses a type I singularity")
+
+
 @pytest.mark.parametrize("kwargs, message", [
     ({"objective": "fast"}, "objective = 'fast': choose from energy, time"),
     ({"objective": "Energy"}, "objective = 'Energy': choose from energy, time"),
