@@ -802,3 +802,36 @@ def test_the_workspace_guard_is_the_plants_robot():
     assert res.stats["status"] == "Solve_Succeeded"
     assert min(_reach_margins(p, params).min() for p in res.pose) > 0.02
     np.testing.assert_allclose(res.pose[-1], goal, atol=1e-9)
+
+
+@pytest.mark.parametrize("start, goal, margin, chain, k", [
+    # both ends reachable; chain 3 misses the middle of the line between them
+    ((0.5303, 0.4568, -0.0209), (0.3971, 0.4933, 0.1597), None, 3, None),
+    # a start exactly on chain 1's reach limit, with no singularity margin to keep it off
+    ((1.1278725531845024, 0.3976743473809418, 0.0), (1.10, 0.40, 0.0), {"delta_I": 0}, 1, 0),
+])
+def test_a_move_whose_straight_line_leaves_the_workspace_is_refused_before_any_solve(
+        monkeypatch, start, goal, margin, chain, k):
+    """The straight line is the first solve's guess, through inverse dynamics that are
+    undefined where a chain cannot reach: the move is refused up front, naming the chain,
+    its margin and the pose (it used to fail inside the guess or in CasADi)."""
+    p2p = importlib.import_module("rrr_analysis.optimal.point_to_point")
+
+    def never(*args, **kwargs):
+        raise AssertionError("a solve was set up")
+
+    monkeypatch.setattr(p2p, "ShootingProblem", never)
+    km = kin.model(rrr.RobotParams.paper())
+    s = np.linspace(0, 1, 11)[:, None]
+    line = np.array(start) + (10 * s**3 - 15 * s**4 + 6 * s**5) * (np.subtract(goal, start))
+    reach = km.evaluate(km.reach, pose=line)["margin"][:, chain - 1]
+    k = int(np.argmin(reach)) if k is None else k
+    assert reach[k] <= 0
+    with pytest.raises(rrr.ConfigError) as err:
+        point_to_point(start, goal, 0.2, intervals=10, singularity_margin=margin)
+    assert str(err.value) == (
+        f"start = {list(start)}, goal = {list(goal)}: the straight line between them, the "
+        "solver's first guess, leaves the workspace or touches its edge: chain "
+        f"{chain}'s reach margin is {1e3 * reach[k] + 0.0:.3g} mm at pose "
+        f"{np.round(line[k], 4).tolist()} (split the move at a pose that both halves reach "
+        "in a straight line)")

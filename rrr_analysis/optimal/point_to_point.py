@@ -168,6 +168,18 @@ class _Move:
                     f"start = {start.tolist()}, goal = {goal.tolist()}: {det} is "
                     f"{a[det][0]:.4g} at the start and {b[det][0]:.4g} at the goal: every "
                     f"motion between them crosses a type {kind} singularity")
+        # the straight line is the first solve's guess, through the plant's inverse
+        # dynamics, which are undefined where a chain cannot reach
+        line = straight_line(start, goal, n)
+        reach = km.evaluate(km.reach, pose=line)["margin"]
+        k, chain = np.unravel_index(np.argmin(reach), reach.shape)
+        if reach[k, chain] <= 0:
+            raise ConfigError(
+                f"start = {start.tolist()}, goal = {goal.tolist()}: the straight line between "
+                f"them, the solver's first guess, leaves the workspace or touches its edge: "
+                f"chain {chain + 1}'s reach margin is {1e3 * reach[k, chain] + 0.0:.3g} mm at "
+                f"pose {np.round(line[k], 4).tolist()} (split the move at a pose that both "
+                "halves reach in a straight line)")
         self.x0 = plant.rest_state(start)
 
     def solve(self, duration_s, poses=None, options=None) -> OCPResult:
@@ -184,7 +196,6 @@ class _Move:
                                     at=self.start)
         poses = straight_line(self.start, self.goal, n) if poses is None else poses
         xs, us = _guess(plant, poses, duration_s, self.x0, lim["v_max_V"])
-        inside = self.km.evaluate(self.km.reach, pose=poses)["margin"].min() > 0
         prob.initial_guess(xs, us, poses)
         loss = energy_step(plant, dt).map(n)
         u = ca.vertcat(prob.U, ca.DM.zeros(3, n))
@@ -193,12 +204,11 @@ class _Move:
         # micro-joules, and the solver's tolerances are absolute
         guess = np.hstack([us, np.zeros((n, 3))]).T
         scale = float(ca.sum2(loss(xs[:-1].T, guess))) or 1.0
-        if inside:  # no iterate leaves the workspace (see workspace_guard)
-            opti.minimize(energy / scale + workspace_guard(prob.pose, plant.params, self.mode))
-            # the guard's NaN outside is how IPOPT is told to cut its step: no warning
-            options = {"show_eval_warnings": False, **(options or {})}
-        else:
-            opti.minimize(energy / scale)
+        # the guess is inside the workspace (the straight line is checked in __init__, and
+        # the search's guesses are feasible motions): no iterate leaves it (workspace_guard)
+        opti.minimize(energy / scale + workspace_guard(prob.pose, plant.params, self.mode))
+        # the guard's NaN outside is how IPOPT is told to cut its step: no warning
+        options = {"show_eval_warnings": False, **(options or {})}
         states, V, P, cost, stats, active = prob.solve(self.solver, options)
         t = np.arange(n + 1) * dt
         limits = {**lim, **self.margins}
@@ -412,7 +422,8 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
     ------
     ConfigError
         An unreachable start or goal, one inside a margin, start and goal on opposite
-        sides of a singularity, an unknown objective, a duration that is not positive,
+        sides of a singularity, a straight line between them that leaves the workspace,
+        an unknown objective, a duration that is not positive,
         a bad margin, limit or number of intervals (the message names the input).
     OCPInfeasibleError
         When the duration is too short for the limits.
@@ -421,11 +432,13 @@ def point_to_point(start, goal, duration_s=None, objective="energy", singularity
 
     Notes
     -----
-    Every solve starts from the straight line between the poses (a quintic in time) and
-    the plant's inverse dynamics along it.  While that guess is inside the workspace the
-    objective carries ``rrr_analysis.optimal.constraints.workspace_guard``, so that no
-    iterate leaves it; where the straight line leaves the workspace, the guard is left out
-    and the solver may stop on the inverse kinematics' undefined derivatives (an OCPSolveError).
+    The first solve starts from the straight line between the poses (a quintic in time)
+    and the plant's inverse dynamics along it; the minimum-time search and the solve at
+    the default duration start from the last feasible motion instead.  A move whose
+    straight line leaves the workspace, or touches its edge, is refused (a ConfigError
+    naming the chain and the pose), since the inverse dynamics are undefined there.
+    While the guess is inside the workspace the objective carries
+    ``rrr_analysis.optimal.constraints.workspace_guard``, so that no iterate leaves it.
 
     Examples
     --------
