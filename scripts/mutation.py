@@ -224,14 +224,15 @@ def _added_lines(d: str) -> list[str]:
             if ln.startswith("+") and not ln.startswith("+++")]
 
 
-def tally(status: dict[str, str], equiv, files) -> dict:
+def tally(status: dict[str, str], equiv, files, changed=lambda path: False) -> dict:
     """The score of mutmut's verdicts ``status`` (mutant name -> status), the names judged
     equivalent ``equiv`` left out, per module of ``files`` and over the modules run in full:
     the share of surviving non-equivalent mutants among the non-equivalent ones.  Timeouts
     and type-check failures count as killed; "no tests", "suspicious" and "segfault" as
     surviving (``score`` first puts in ``verify``'s verdicts: a "segfault" that crashes
     alone is killed); anything else (not checked, skipped) means the module was not run
-    in full."""
+    in full, and so does a source that ``changed(path)`` since its mutants were made
+    (their verdicts are of the code before)."""
     by_module: dict[str, Counter] = {}
     for name, st in status.items():
         c = by_module.setdefault(module_of(name), Counter())
@@ -251,7 +252,7 @@ def tally(status: dict[str, str], equiv, files) -> dict:
             continue
         entry = {k: c[k] for k in ("total", "killed", "survived", "equivalent", "unchecked")}
         counted = c["total"] - c["equivalent"]
-        entry["complete"] = c["unchecked"] == 0
+        entry["complete"] = c["unchecked"] == 0 and not changed(path)
         entry["surviving_pct"] = (round(100.0 * c["survived"] / counted, 2)
                                   if entry["complete"] and counted else None)
         modules[path] = entry
@@ -322,7 +323,7 @@ def score() -> dict:
     if VERIFIED.exists():  # a survivor or "segfault" run again alone: its verdict there
         status = verified(status, json.loads(VERIFIED.read_text()))
     equiv = equivalents()
-    fresh = tally(status, equiv, core_files())
+    fresh = tally(status, equiv, core_files(), _changed)
     stale = stale_equivalents(equiv, status, diff)
     if stale:
         _fail("mutation/equivalent.toml is stale:\n  "

@@ -76,6 +76,35 @@ def test_a_module_not_run_in_full_has_no_share_and_is_left_out_of_the_total():
     assert out["surviving_pct"] == 25.0
 
 
+def test_a_module_changed_since_its_mutants_were_made_is_not_run_in_full():
+    """Its verdicts are of the code before the change: it keeps no share until it is run
+    again, whatever they say."""
+    status = {_lyap(1): "killed", _lyap(2): "survived", _sobol(1): "killed",
+              _sobol(2): "survived"}
+    out = M.tally(status, {}, [LYAP, SOBOL], changed=lambda path: path == SOBOL)
+    s = out["modules"][SOBOL]
+    assert (s["unchecked"], s["complete"], s["surviving_pct"]) == (0, False, None)
+    assert out["modules"][LYAP]["complete"]
+    assert (out["complete_modules"], out["mutants"], out["surviving_pct"]) == (1, 2, 50.0)
+
+
+def test_a_module_is_changed_when_its_source_is_newer_than_its_mutated_copy(tmp_path,
+                                                                            monkeypatch):
+    monkeypatch.setattr(M, "ROOT", tmp_path)
+    src = tmp_path / "rrr_analysis" / "m.py"
+    copy = tmp_path / "mutants" / "rrr_analysis" / "m.py"
+    src.parent.mkdir(parents=True)
+    src.write_text("x = 1\n")
+    assert M._changed("rrr_analysis/m.py")  # no copy yet
+    copy.parent.mkdir(parents=True)
+    copy.write_text("x = 1\n")
+    os.utime(src, (1000, 1000))
+    os.utime(copy, (2000, 2000))
+    assert not M._changed("rrr_analysis/m.py")
+    os.utime(src, (3000, 3000))
+    assert M._changed("rrr_analysis/m.py")
+
+
 def test_the_total_share_is_over_the_mutants_not_the_mean_of_the_modules():
     status = {**{_lyap(i): "killed" for i in range(9)}, _lyap(9): "survived",
               _sobol(0): "survived", _sobol(1): "killed"}
