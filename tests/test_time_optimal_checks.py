@@ -248,7 +248,8 @@ def _circle_motion(c, span, n, T, sd0, sd1):
 
 @pytest.mark.parametrize("sd0, sd1", [(0.0, 0.0), (3.0, 0.0), (1.5, 6.0)])
 def test_the_first_guess_follows_the_path_by_the_motors_inverse_dynamics(sd0, sd1):
-    plant = rrr.make_plant("decoupled", gear_ratio=2.0)
+    """On a plant in a working mode of its own (the robot's is all +1)."""
+    plant = rrr.make_plant("decoupled", gear_ratio=2.0, mode=(-1, 1, -1))
     c = rrr.CircleTrajectory(radius_m=0.02, omega_rad_s=1.2)
     span, n, T = (0.3, 1.4), 8, 0.05
     s, pose, vel, acc = _circle_motion(c, span, n, T, sd0, sd1)
@@ -354,7 +355,9 @@ class _Stop(Exception):
 def posed(monkeypatch):
     """Records the FreeTimeProblem time_optimal builds (its arguments, the guess it starts
     from, its objective, the solve it asks for) and the NLP solver's construction;
-    ``posed["stop"] = True`` ends the run as the problem is built."""
+    ``posed["stop"] = True`` ends the run as the problem is built; with ``posed["fake"]``
+    (and ``posed["fake_progress"]``) the problem is a stand-in (7 substeps) whose solve
+    returns that solution."""
     rec = {"stop": False, "guesses": [], "solvers": []}
     real = to_module.FreeTimeProblem
 
@@ -363,18 +366,30 @@ def posed(monkeypatch):
             rec["args"], rec["kwargs"] = args, kwargs
             if rec["stop"]:
                 raise _Stop
-            super().__init__(*args, **kwargs)
             rec["problem"] = self
+            if "fake" in rec:  # what time_optimal reads of a problem, no more
+                self.opti = ca.Opti()
+                self.T, self.S, self.substeps = self.opti.variable(), "S", 7
+                return
+            super().__init__(*args, **kwargs)
 
         def initial_guess(self, *args, **kwargs):
             rec["guesses"].append((args, kwargs))
-            return super().initial_guess(*args, **kwargs)
+            if "fake" not in rec:
+                super().initial_guess(*args, **kwargs)
 
         def solve(self, *args, **kwargs):
             rec["solve"] = (args, kwargs)
+            if "fake" in rec:  # a made-up solution, not solved for
+                return rec["fake"]
             out = super().solve(*args, **kwargs)
             rec["objective"] = float(self.value(self.opti.f))
             return out
+
+        def value(self, expr):
+            if "fake" in rec and expr is self.S:
+                return rec["fake_progress"]
+            return super().value(expr)
 
     real_solver = ca.Opti.solver
 
@@ -524,6 +539,7 @@ def test_a_bad_count_or_speed_is_a_config_error_naming_it(posed, kwargs, message
 
 
 @pytest.mark.parametrize("kwargs", [
+    {"n_intervals": 1},
     {"span_s": (0.3, 1.0), "start_speed_m_s": 0.2},  # it translates at the start
     {"span_s": (0.0, 0.6), "end_speed_m_s": 0.3},  # at the end
     {"start_speed_m_s": 0, "end_speed_m_s": 0.0},  # at rest: whole numbers too
@@ -531,7 +547,7 @@ def test_a_bad_count_or_speed_is_a_config_error_naming_it(posed, kwargs, message
 def test_a_speed_where_the_path_translates_is_accepted(posed, kwargs):
     posed["stop"] = True
     with pytest.raises(_Stop):
-        time_optimal(rrr.QuinticTrajectory(**QUINTIC), n_intervals=10, **kwargs)
+        time_optimal(**{"path": rrr.QuinticTrajectory(**QUINTIC), "n_intervals": 10, **kwargs})
 
 
 def _joint_rates(params, pose, pose_dot, h=1e-6):
@@ -577,21 +593,39 @@ def test_moving_ends_start_and_end_at_their_speeds_along_the_path(posed):
     assert run.pose.shape == res.pose.shape
 
 
-def test_a_moving_start_alone_frees_the_start_currents_and_ends_at_rest(posed):
+def test_one_moving_end_frees_its_currents_and_the_other_rests(posed):
+    """Along the circle at 0.1 m/s (a progress rate of 0.53 per second): +y at its start
+    (x = cx + r), the same at its end."""
     posed["stop"] = True
-    with pytest.raises(_Stop):
-        time_optimal(rrr.CircleTrajectory(), n_intervals=10, start_speed_m_s=1,
-                     end_speed_m_s=0)
-    x0 = posed["args"][2]
     c = rrr.CircleTrajectory()
     p0 = _circle_pose(c, [0.0])[0]
-    # along the circle at 1 m/s: +y at its start (x = cx + r)
-    np.testing.assert_allclose(x0[3:6], _joint_rates(rrr.RobotParams.paper(), p0,
-                                                     [0.0, 1.0, 0.0]), rtol=1e-6)
-    assert list(posed["kwargs"]["free_start"]) == [6, 7, 8]
-    assert list(posed["kwargs"]["free_goal"]) == []
-    # at rest at the end: no current there
-    np.testing.assert_array_equal(posed["kwargs"]["goal"][6:9], np.zeros(3))
+    rates = _joint_rates(rrr.RobotParams.paper(), p0, [0.0, 0.1, 0.0])
+    with pytest.raises(_Stop):
+        time_optimal(c, n_intervals=10, start_speed_m_s=0.1)
+    x0, kw = posed["args"][2], posed["kwargs"]
+    np.testing.assert_allclose(x0[3:6], rates, rtol=1e-6)
+    assert list(kw["free_start"]) == [6, 7, 8] and list(kw["free_goal"]) == []
+    np.testing.assert_array_equal(kw["goal"][6:9], np.zeros(3))  # at rest: no current
+    with pytest.raises(_Stop):
+        time_optimal(c, n_intervals=10, end_speed_m_s=0.1)
+    x0, kw = posed["args"][2], posed["kwargs"]
+    np.testing.assert_allclose(kw["goal"][3:6], rates, rtol=1e-6)
+    assert list(kw["free_start"]) == [] and list(kw["free_goal"]) == [6, 7, 8]
+    np.testing.assert_array_equal(x0[6:9], np.zeros(3))
+
+
+def test_the_duration_guess_keeps_the_voltage_limit_too(posed):
+    """At 0.5 V the voltage sets the guess: the shortest duration whose rest-to-rest guess
+    keeps all three limits."""
+    posed["stop"] = True
+    plant = rrr.make_plant("decoupled")
+    q = rrr.QuinticTrajectory(**QUINTIC)
+    with pytest.raises(_Stop):
+        time_optimal(q, plant, {"v_max_V": 0.5}, n_intervals=10)
+    T = posed["kwargs"]["duration_guess_s"]
+    lim, f = _limits(v_max_V=0.5), path_function(q)
+    assert _excess(plant, f, 10, T, lim, "voltage") <= 1 + 1e-9
+    assert _excess(plant, f, 10, T / GRID_RATIO * (1 + 1e-9), lim, "voltage") > 1
 
 
 def test_the_result_defaults_are_no_progress_and_rest_at_both_ends():
@@ -636,3 +670,38 @@ def test_fatrop_and_collocation_are_the_solver_and_transcription_asked_for(posed
     # collocation solves the ODE, not the simulator's step: its playback differs more
     assert np.max(np.abs(coll.playback().pose - coll.pose)) > 1e-8
     assert np.max(np.abs(res.playback().pose - res.pose)) < 1e-8
+
+
+def test_a_multibody_traversal_rests_without_current_and_plays_back_with_its_substeps(posed):
+    """Under gravity the multibody plant at rest draws current; the traversal starts and
+    ends without any all the same.  Its solution (made up here, on a stand-in problem: the
+    multibody solve takes long) is returned as the solver gives it, on a scenario with the
+    problem's substeps."""
+    plant = rrr.make_plant("multibody", gravity_m_s2=(0.0, -9.81))
+    q = rrr.QuinticTrajectory(**QUINTIC)
+    n, T = 6, 0.0123
+    x_rest = _guess(plant, path_function(q), n, 0.05, 0.0, 0.0)[0]
+    assert np.min(np.abs(x_rest[[0, -1], 6:9])) > 1e-4  # the guess holds against gravity
+    rng = np.random.default_rng(1)
+    X, V = rng.normal(size=(n + 1, 9)), rng.normal(size=(n, 3))
+    P = np.asarray(q.start) + np.linspace(0.0, 1.0, n + 1)[:, None] * 0.01
+    stats, active = {"solver": "ipopt", "status": "made up"}, {"i_max_A": 0.5}
+    progress = np.linspace(0.0, 1.0, n + 1)[None, :] ** 2
+    posed["fake"], posed["fake_progress"] = (X, V, P, T, 99.0, stats, active), progress
+    res = time_optimal(q, plant, n_intervals=n, substeps=2)
+    args, kw = posed["args"], posed["kwargs"]
+    np.testing.assert_allclose(args[2][0:3], q.start, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(kw["goal"][0:3], q.goal, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(np.r_[args[2][3:9], kw["goal"][3:9]], np.zeros(12))
+    assert kw["substeps"] == 2 and kw["duration_guess_s"] == posed["guesses"][-1][0][2]
+    assert res.state is X and res.voltage is V and res.pose is P
+    assert res.duration_s == T and res.cost == T
+    assert res.stats is stats and res.active is active
+    np.testing.assert_array_equal(res.progress, progress.ravel())
+    np.testing.assert_array_equal(res.t, np.linspace(0.0, T, n + 1))
+    sc = res.scenario
+    assert sc.plant == "multibody" and sc.gear_ratio == plant.gear_ratio and sc.substeps == 7
+    assert sc.dt_s == pytest.approx(T / n, rel=1e-15) and sc.duration_s == T
+    assert sc.initial_pose == tuple(P[0]) and sc.trajectory.poses == tuple(map(tuple, P))
+    assert sc.trajectory.t_s == tuple(res.t) and sc.key == "time-optimal"
+    assert sc.control.v_max_V == 24.0
