@@ -705,3 +705,18 @@ def test_a_multibody_traversal_rests_without_current_and_plays_back_with_its_sub
     assert sc.initial_pose == tuple(P[0]) and sc.trajectory.poses == tuple(map(tuple, P))
     assert sc.trajectory.t_s == tuple(res.t) and sc.key == "time-optimal"
     assert sc.control.v_max_V == 24.0
+
+
+def test_the_workspace_is_the_plants_own_robots(posed):
+    """With links of 0.9 m the robot reaches x = -0.3 m, out of the paper's robot's reach."""
+    posed["stop"] = True
+    p = rrr.RobotParams.paper()
+    big = dataclasses.replace(p, geometry=dataclasses.replace(p.geometry,
+                                                                link2=(0.9, 0.9, 0.9)))
+    q = rrr.QuinticTrajectory((-0.35, 0.3, 0.0), (-0.3, 0.3, 0.0), duration_s=1.0)
+    with pytest.raises(rrr.UnreachablePoseError):
+        rrr.inverse_kinematics(q.goal, p)
+    with pytest.raises(_Stop):
+        time_optimal(q, rrr.make_plant("decoupled", big), n_intervals=10)
+    np.testing.assert_allclose(posed["args"][2][0:3], rrr.inverse_kinematics(q.start, big),
+                               rtol=0, atol=1e-12)
