@@ -188,7 +188,8 @@ def test_a_sampled_path_is_a_spline_through_the_trajectory():
     traj = rrr.SampledTrajectory((0.2, 0.5, 1.1, 1.7),
                                  ((0.5, 0.35, 0.0), (0.51, 0.36, 0.05), (0.52, 0.34, -0.05),
                                   (0.5, 0.33, 0.1)))
-    s = np.linspace(0.0, 1.0, 37)
+    # and close to its ends, where a spline through the poses held beyond them would ring
+    s = np.r_[np.linspace(0.0, 1.0, 37), 4e-4, 0.9996, 0.99995]
     np.testing.assert_allclose(_eval(path_function(traj), s), traj.sample(0.2 + 1.5 * s)[0],
                                rtol=0, atol=1e-9)
     # a span of its own
@@ -543,6 +544,8 @@ def test_a_bad_count_or_speed_is_a_config_error_naming_it(posed, kwargs, message
     {"span_s": (0.3, 1.0), "start_speed_m_s": 0.2},  # it translates at the start
     {"span_s": (0.0, 0.6), "end_speed_m_s": 0.3},  # at the end
     {"start_speed_m_s": 0, "end_speed_m_s": 0.0},  # at rest: whole numbers too
+    # from a quarter turn of the circle: along -x only, with no y component at all
+    {"path": rrr.CircleTrajectory(), "span_s": (1.5, 7.5), "start_speed_m_s": 0.1},
 ])
 def test_a_speed_where_the_path_translates_is_accepted(posed, kwargs):
     posed["stop"] = True
@@ -640,9 +643,10 @@ def test_the_result_defaults_are_no_progress_and_rest_at_both_ends():
 
 
 def test_a_path_that_leaves_the_workspace_between_its_ends_is_refused_first(posed):
-    """Both ends of one revolution are at (0.5, 0.35); most of the 1 m circle is out of
-    reach: the first pose out of 401 along the path is named, before any guess."""
-    c = rrr.CircleTrajectory(centre_m=(-0.5, 0.35), radius_m=1.0)
+    """Both ends of one revolution are at (0.5, 0.35); the 0.2 m circle leaves the reach
+    of the robot past its first tenth: the first pose out of 401 along the path is named,
+    before any guess."""
+    c = rrr.CircleTrajectory(centre_m=(0.3, 0.35), radius_m=0.2)
     grid = _circle_pose(c, np.linspace(0.0, 2 * np.pi / c.omega_rad_s, 401))
     first = None
     for k, p in enumerate(grid):
@@ -651,7 +655,7 @@ def test_a_path_that_leaves_the_workspace_between_its_ends_is_refused_first(pose
         except rrr.UnreachablePoseError:
             first = k
             break
-    assert first is not None and first > 0
+    assert first is not None and first > 20
     with pytest.raises(rrr.UnreachablePoseError) as info:
         time_optimal(c, n_intervals=10)
     assert info.value.index == first
