@@ -337,6 +337,20 @@ def test_the_duration_guess_is_the_shortest_the_guess_keeps_within_the_limits(li
     assert _guess_duration(plant, f, n, loose, drive) < T
 
 
+def test_the_duration_guess_keeps_the_voltage_of_a_motor_with_strong_friction():
+    """With b = 0.01 N m s/rad the friction's current b w / Kt drops Ra b / Kt = 0.1 V per
+    rad/s, as much as the back-emf Kb: the voltage Ra i + Kb w is far from symmetric
+    between speeding up and braking."""
+    p = rrr.RobotParams.paper()
+    params = dataclasses.replace(p, motor=dataclasses.replace(p.motor, b=0.01))
+    plant = rrr.make_plant("decoupled", params)
+    f = path_function(rrr.QuinticTrajectory((0.5, 0.35, 0.0), (0.53, 0.36, 0.1), 1.0))
+    lim = _limits(v_max_V=0.5)
+    T = _guess_duration(plant, f, 12, lim, "voltage")
+    assert _excess(plant, f, 12, T, lim, "voltage") <= 1 + 1e-9
+    assert _excess(plant, f, 12, T / GRID_RATIO * (1 + 1e-9), lim, "voltage") > 1
+
+
 def test_the_duration_guess_stays_in_its_range_from_0_1_ms_to_1000_s():
     plant = rrr.make_plant("decoupled")
     f = path_function(rrr.QuinticTrajectory((0.5, 0.35, 0.0), (0.53, 0.36, 0.1), 1.0))
