@@ -723,6 +723,15 @@ def test_a_multibody_traversal_rests_without_current_and_plays_back_with_its_sub
     assert sc.initial_pose == tuple(P[0]) and sc.trajectory.poses == tuple(map(tuple, P))
     assert sc.trajectory.t_s == tuple(res.t) and sc.key == "time-optimal"
     assert sc.control.v_max_V == 24.0
+    # a start at rest has no current whatever the end
+    posed["stop"] = True
+    with pytest.raises(_Stop):
+        time_optimal(q, plant, n_intervals=n, span_s=(0.0, 0.6), end_speed_m_s=0.1)
+    np.testing.assert_array_equal(posed["args"][2][3:9], np.zeros(6))
+    assert np.max(np.abs(posed["kwargs"]["goal"][3:6])) > 0  # moving at the end
+    with pytest.raises(_Stop):  # and an end at rest whatever the start
+        time_optimal(q, plant, n_intervals=n, span_s=(0.3, 1.0), start_speed_m_s=0.1)
+    np.testing.assert_array_equal(posed["kwargs"]["goal"][6:9], np.zeros(3))
 
 
 def test_the_workspace_is_the_plants_own_robots(posed):
