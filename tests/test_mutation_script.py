@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_compile_fallback import gone
 
 ROOT = Path(__file__).resolve().parents[1]
 _spec = importlib.util.spec_from_file_location("mutation_script", ROOT / "scripts" / "mutation.py")
@@ -435,15 +436,6 @@ def test_ctrl_c_or_sigterm_during_a_run_alone_ends_in_one_line_and_kills_the_chi
     assert not list(tmp_path.iterdir())  # no verdict, no temporary file
 
 
-def _alive(pid):
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    with open(f"/proc/{pid}/stat") as f:  # a zombie (dead, not yet reaped) is not running
-        return f.read().rsplit(")", 1)[1].split()[0] != "Z"
-
-
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads /proc")
 def test_a_stopped_call_takes_the_childs_own_children_with_it(tmp_path):
     """mutmut forks its workers, and a test may start processes: when the wait ends in an
@@ -458,10 +450,10 @@ def test_a_stopped_call_takes_the_childs_own_children_with_it(tmp_path):
         M._call([sys.executable, "-c", child], timeout=5)
     grandchild = int(pidfile.read_text())
     for _ in range(50):  # killed at once; reaped by init soon after
-        if not _alive(grandchild):
+        if gone(grandchild):
             break
         time.sleep(0.1)
-    assert not _alive(grandchild)
+    assert gone(grandchild)
 
 
 def test_a_call_that_ends_gives_the_childs_exit_status():
