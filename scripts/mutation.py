@@ -35,6 +35,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from collections import Counter
 from pathlib import Path
 
@@ -175,9 +176,22 @@ def run(modules, max_children=None, again=False) -> int:
         cmd += names + [_glob(f) for f in stale]
     else:
         cmd += [_glob(f) for f in files] if modules else []
+    # the verdicts alone of these modules' mutants are of their last run: they are judged anew
+    forget_verdicts(VERIFIED, files)
     env = _env()
     print(" ".join(cmd), flush=True)
     return _call(cmd, cwd=ROOT, env=env)
+
+
+def forget_verdicts(path: Path, files) -> None:
+    """Drop from the verdicts file ``path`` those of the mutants of the modules ``files``."""
+    if not path.exists():
+        return
+    chosen = set(files)
+    done = json.loads(path.read_text())
+    kept = {nm: v for nm, v in done.items() if module_of(nm) not in chosen}
+    if kept != done:
+        _save(path, kept)
 
 
 def _call(cmd, timeout=None, **kwargs) -> int:
@@ -372,29 +386,47 @@ KILLED_ALONE = {"killed", "crashed", "timeout"}
 ALONE_TIMEOUT_S = 1800
 
 
-def _alone(name: str) -> str:
+def _pytest(tests, mutant: str, *extra, timeout=ALONE_TIMEOUT_S) -> int:
+    """pytest's exit status on the test ids ``tests`` in ``mutants/`` with the mutant
+    ``mutant`` active ("": none), in a fresh process; TimeoutExpired after ``timeout`` s."""
+    args = ["--rootdir=.", *tests, *_config().get("pytest_add_cli_args", [])]
+    return _call([sys.executable, "-m", "pytest", *extra, *args],
+                 cwd=ROOT / "mutants", env={**_env(), "MUTANT_UNDER_TEST": mutant},
+                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=timeout)
+
+
+def _alone(name: str, limit: float = ALONE_TIMEOUT_S) -> str:
     """The verdict on the mutant ``name`` of its tests run alone in a fresh pytest process:
     "killed" when a test fails or a test module no longer imports (pytest's exit status 1,
     2, or 4 while the same tests are collected without the mutant), "crashed" when the
-    process dies of a crash signal (``CRASHES``), "timeout" after ``ALONE_TIMEOUT_S``,
+    process dies of a crash signal (``CRASHES``), "timeout" after ``limit`` seconds,
     "survived" when all pass, else "exit N"."""
-    args = ["--rootdir=.", *_tests_for(name), *_config().get("pytest_add_cli_args", [])]
-
-    def pytest(*extra, mutant=name):
-        return _call([sys.executable, "-m", "pytest", *extra, *args],
-                     cwd=ROOT / "mutants", env={**_env(), "MUTANT_UNDER_TEST": mutant},
-                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                     timeout=ALONE_TIMEOUT_S)
-
+    tests = _tests_for(name)
     try:
-        rc = pytest("-x", "-q")
+        rc = _pytest(tests, name, "-x", "-q", timeout=limit)
     except subprocess.TimeoutExpired:
         return "timeout"
-    if rc == 4 and pytest("--collect-only", "-q", mutant="") == 0:
+    if rc == 4 and _pytest(tests, "", "--collect-only", "-q") == 0:
         rc = 2  # "found no collectors": the mutant broke a test module's import
     if rc in CRASHES:
         return "crashed"
     return "survived" if rc == 0 else "killed" if rc in FAILED else f"exit {rc}"
+
+
+#: a mutant that mutmut timed out is run alone with a limit of this many times the time its
+#: tests take unmutated, and at least ``TIMEOUT_MIN_S``: mutmut's forked batch has timed out
+#: mutants whose tests pass alone in seconds (a Dask scheduler started in the test's own
+#: process hangs in a fork of a process that ran one: the parent's threads are not there)
+TIMEOUT_FACTOR = 10
+TIMEOUT_MIN_S = 60.0
+
+
+def _timeout_limit(name: str) -> float:
+    """The time limit of the mutant ``name``, timed out by mutmut, run alone: its tests
+    timed unmutated (``TIMEOUT_FACTOR``, ``TIMEOUT_MIN_S``)."""
+    start = time.monotonic()
+    _pytest(_tests_for(name), "", "-q")
+    return max(TIMEOUT_MIN_S, TIMEOUT_FACTOR * (time.monotonic() - start))
 
 
 def _save(path: Path, done: dict) -> None:
@@ -403,24 +435,26 @@ def _save(path: Path, done: dict) -> None:
     tmp.replace(path)
 
 
-def run_alone(names, path: Path) -> dict:
+def run_alone(names, path: Path, limit=lambda name: ALONE_TIMEOUT_S) -> dict:
     """Run each of the mutants ``names`` not yet in the verdicts file ``path`` alone
-    (``_alone``), printing and saving each verdict as it comes, so that a stopped run keeps
-    the verdicts it has; returns every verdict in the file."""
+    (``_alone``, with the time limit ``limit(name)``), printing and saving each verdict as
+    it comes, so that a stopped run keeps the verdicts it has; returns every verdict in the
+    file."""
     done = json.loads(path.read_text()) if path.exists() else {}
     for name in names:
         if name in done:
             continue
-        done[name] = _alone(name)
+        done[name] = _alone(name, limit(name))
         print(f"{done[name]:9s} {name}", flush=True)
         _save(path, done)
     return done
 
 
 #: mutmut's verdicts that ``verify`` runs again alone: a survivor (mutmut's forked batch has
-#: been seen to report as surviving a mutant its own tests kill alone) and a "segfault",
-#: which mutmut gives a child that crashed and also one it killed (SIGKILL) past its CPU limit
-TO_VERIFY = {"survived", "segfault"}
+#: been seen to report as surviving a mutant its own tests kill alone), a "segfault", which
+#: mutmut gives a child that crashed and also one it killed (SIGKILL) past its CPU limit, and
+#: a timeout (its batch has timed out mutants whose tests pass alone: ``TIMEOUT_FACTOR``)
+TO_VERIFY = {"survived", "segfault", "timeout"}
 
 
 def to_verify(status: dict[str, str], files) -> list[str]:
@@ -431,18 +465,29 @@ def to_verify(status: dict[str, str], files) -> list[str]:
 
 
 def verify(modules) -> dict:
-    """Run each surviving or "segfault" mutant of these modules again, alone, in a fresh
-    pytest process; the verdicts go to ``mutants/verified.json``, which ``score`` reads over
-    mutmut's (``verified``)."""
+    """Run each surviving, "segfault" or timed-out mutant of these modules again, alone, in
+    a fresh pytest process (a timed-out one with the limit ``_timeout_limit``); the verdicts
+    go to ``mutants/verified.json``, which ``score`` reads over mutmut's (``verified``)."""
     files = _selected(modules)  # bad input ends here, before mutmut is asked
-    return run_alone(to_verify(results(), files), VERIFIED)
+    status = results()
+
+    def limit(name):
+        return _timeout_limit(name) if status[name] == "timeout" else ALONE_TIMEOUT_S
+
+    return run_alone(to_verify(status, files), VERIFIED, limit)
 
 
 def verified(status: dict[str, str], alone: dict[str, str]) -> dict[str, str]:
     """mutmut's verdicts ``status`` with those of ``verify``'s mutants run alone (``alone``)
-    that were killed, crashed or timed out there put in: "killed"."""
-    return {nm: "killed" if st in TO_VERIFY and alone.get(nm) in KILLED_ALONE else st
-            for nm, st in status.items()}
+    put in: "killed" when killed, crashed or timed out there, "survived" when every test
+    passed there (a timeout of mutmut's batch only), else mutmut's own."""
+    def one(nm, st):
+        if st not in TO_VERIFY or nm not in alone:
+            return st
+        return ("killed" if alone[nm] in KILLED_ALONE
+                else "survived" if alone[nm] == "survived" else st)
+
+    return {nm: one(nm, st) for nm, st in status.items()}
 
 
 def sample_killed(status: dict[str, str], files, n: int, seed: int) -> list[str]:

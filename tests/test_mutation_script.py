@@ -316,26 +316,91 @@ def test_an_equivalent_is_stale_once_killed_or_changed_and_not_judged_before_it_
         f"{_lyap(3)}: its mutated line is no longer 'x = 2'"]
 
 
-def test_the_mutants_verified_alone_are_the_survivors_and_segfaults_of_their_modules():
+def test_the_mutants_verified_alone_are_the_survivors_segfaults_and_timeouts_of_their_modules():
     status = {_lyap(1): "survived", _lyap(2): "segfault", _lyap(3): "killed",
-              _lyap(4): "no tests", _lyap(5): "timeout", _sobol(1): "survived",
-              _sobol(2): "segfault"}
-    assert M.to_verify(status, [LYAP]) == [_lyap(1), _lyap(2)]
-    assert M.to_verify(status, [LYAP, SOBOL]) == [_lyap(1), _lyap(2), _sobol(1), _sobol(2)]
+              _lyap(4): "no tests", _lyap(5): "timeout", _lyap(6): "not checked",
+              _sobol(1): "survived", _sobol(2): "segfault"}
+    assert M.to_verify(status, [LYAP]) == [_lyap(1), _lyap(2), _lyap(5)]
+    assert M.to_verify(status, [LYAP, SOBOL]) == [_lyap(1), _lyap(2), _lyap(5), _sobol(1),
+                                                  _sobol(2)]
+
+
+def test_a_timeout_is_verified_with_ten_times_its_tests_unmutated_time_and_others_with_the_limit(
+        tmp_path, monkeypatch):
+    monkeypatch.setattr(M, "VERIFIED", tmp_path / "verified.json")
+    monkeypatch.setattr(M, "results", lambda: {_lyap(1): "timeout", _lyap(2): "survived",
+                                               _lyap(3): "killed"})
+    clock = iter([100.0, 112.5])  # the unmutated tests of _lyap(1) take 12.5 s
+    monkeypatch.setattr(M.time, "monotonic", lambda: next(clock))
+    unmutated = []
+    monkeypatch.setattr(M, "_tests_for", lambda name: [f"tests/test_{name[-1]}.py"])
+    monkeypatch.setattr(M, "_pytest", lambda tests, mutant, *extra, **kw:
+                        unmutated.append((tests, mutant, extra)) or 0)
+    asked = {}
+    monkeypatch.setattr(M, "_alone", lambda name, limit: asked.setdefault(name, limit)
+                        and "survived")
+    assert M.verify([LYAP]) == {_lyap(1): "survived", _lyap(2): "survived"}
+    assert asked == {_lyap(1): 125.0, _lyap(2): M.ALONE_TIMEOUT_S}
+    # timed with no mutant active, on the timed-out mutant's own tests
+    assert unmutated == [(["tests/test_1.py"], "", ("-q",))]
+
+
+@pytest.mark.parametrize("took, limit", [(12.5, 125.0), (0.5, 60.0)])
+def test_the_limit_of_a_timeout_alone_is_ten_times_its_tests_and_at_least_a_minute(
+        monkeypatch, took, limit):
+    clock = iter([0.0, took])
+    monkeypatch.setattr(M.time, "monotonic", lambda: next(clock))
+    monkeypatch.setattr(M, "_tests_for", lambda name: ["tests/test_a.py"])
+    monkeypatch.setattr(M, "_pytest", lambda *a, **kw: 0)
+    assert M._timeout_limit(_lyap(1)) == limit
+
+
+def test_forgetting_verdicts_drops_those_of_the_modules_run_again_only(tmp_path):
+    path = tmp_path / "verified.json"
+    M.forget_verdicts(path, [LYAP])  # no file: nothing to forget, none made
+    assert not path.exists()
+    path.write_text(json.dumps({_lyap(1): "killed", _sobol(1): "survived"}))
+    M.forget_verdicts(path, [LYAP])
+    assert json.loads(path.read_text()) == {_sobol(1): "survived"}
+    M.forget_verdicts(path, [LAWS])
+    assert json.loads(path.read_text()) == {_sobol(1): "survived"}
+
+
+def test_a_run_forgets_the_verdicts_alone_of_its_modules_before_mutmut_starts(
+        tmp_path, monkeypatch):
+    path = tmp_path / "verified.json"
+    path.write_text(json.dumps({_lyap(1): "timeout", _sobol(1): "killed"}))
+    monkeypatch.setattr(M, "VERIFIED", path)
+    seen = []
+    monkeypatch.setattr(M, "_call", lambda cmd, **kw: seen.append(
+        json.loads(path.read_text())) or 0)
+    assert M.run([LYAP]) == 0
+    assert seen == [{_sobol(1): "killed"}]
 
 
 def test_a_verdict_alone_turns_a_survivor_or_segfault_into_a_kill_only_when_it_failed_there():
     status = {_lyap(1): "survived", _lyap(2): "segfault", _lyap(3): "segfault",
               _lyap(4): "survived", _lyap(5): "segfault", _lyap(6): "no tests",
-              _lyap(7): "killed", _lyap(8): "survived"}
+              _lyap(7): "killed", _lyap(8): "survived", _lyap(9): "segfault"}
     alone = {_lyap(1): "killed", _lyap(2): "crashed", _lyap(3): "timeout",
              _lyap(4): "survived", _lyap(5): "exit 5",
              # "no tests" is not run alone; a killed one keeps mutmut's verdict
-             _lyap(6): "killed", _lyap(7): "survived"}
+             _lyap(6): "killed", _lyap(7): "survived", _lyap(9): "survived"}
     assert M.verified(status, alone) == {
         _lyap(1): "killed", _lyap(2): "killed", _lyap(3): "killed", _lyap(4): "survived",
         _lyap(5): "segfault", _lyap(6): "no tests", _lyap(7): "killed",
-        _lyap(8): "survived"}
+        _lyap(8): "survived", _lyap(9): "survived"}
+
+
+def test_a_timeout_of_the_batch_whose_tests_pass_alone_survives_and_one_failing_there_is_killed():
+    status = {_lyap(1): "timeout", _lyap(2): "timeout", _lyap(3): "timeout",
+              _lyap(4): "timeout", _lyap(5): "timeout"}
+    alone = {_lyap(1): "survived", _lyap(2): "killed", _lyap(3): "timeout",
+             _lyap(4): "exit 5"}
+    assert M.verified(status, alone) == {
+        _lyap(1): "survived", _lyap(2): "killed", _lyap(3): "killed",
+        # no verdict alone, or none that counts: mutmut's stands
+        _lyap(4): "timeout", _lyap(5): "timeout"}
 
 
 @pytest.mark.parametrize("rc, verdict", [(-11, "crashed"), (-6, "crashed"), (-9, "exit -9"),
@@ -357,6 +422,8 @@ def test_a_mutant_whose_tests_run_past_the_limit_alone_timed_out(monkeypatch):
     monkeypatch.setattr(M, "_call", call)
     assert M._alone("rrr_analysis.kinematics.batch.x__mutmut_1") == "timeout"
     assert seen["timeout"] == M.ALONE_TIMEOUT_S
+    assert M._alone("rrr_analysis.kinematics.batch.x__mutmut_1", 75.0) == "timeout"
+    assert seen["timeout"] == 75.0
 
 
 def test_mutants_run_alone_skip_the_verdicts_on_file_and_save_each_new_one(
@@ -365,15 +432,16 @@ def test_mutants_run_alone_skip_the_verdicts_on_file_and_save_each_new_one(
     path.write_text(json.dumps({_lyap(1): "killed"}))
     ran, saved = [], []
 
-    def alone(name):
-        ran.append(name)
+    def alone(name, limit):
+        ran.append((name, limit))
         if len(ran) == 2:  # the first new verdict is on file before the second is asked
             saved.append(json.loads(path.read_text()))
         return "crashed" if name == _lyap(3) else "survived"
 
     monkeypatch.setattr(M, "_alone", alone)
-    done = M.run_alone([_lyap(1), _lyap(2), _lyap(3)], path)
-    assert ran == [_lyap(2), _lyap(3)]
+    done = M.run_alone([_lyap(1), _lyap(2), _lyap(3)], path,
+                       limit=lambda name: 60.0 if name == _lyap(3) else 1800)
+    assert ran == [(_lyap(2), 1800), (_lyap(3), 60.0)]
     assert saved == [{_lyap(1): "killed", _lyap(2): "survived"}]
     assert done == json.loads(path.read_text()) == {
         _lyap(1): "killed", _lyap(2): "survived", _lyap(3): "crashed"}
@@ -417,7 +485,7 @@ def test_ctrl_c_or_sigterm_during_a_run_alone_ends_in_one_line_and_kills_the_chi
         tmp_path, monkeypatch, capsys, stop, rc, word):
     child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
 
-    def alone(name):  # the pytest child is running when the stop comes
+    def alone(name, limit):  # the pytest child is running when the stop comes
         try:
             stop()
             return child.wait(timeout=30)
