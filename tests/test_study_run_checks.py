@@ -5,6 +5,7 @@ Dask scheduler in this process, a socket that never answers, a port nobody liste
 
 from __future__ import annotations
 
+import contextlib
 import json
 import locale
 import logging
@@ -13,6 +14,7 @@ import os
 import socket
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -908,3 +910,59 @@ def test_each_chunk_is_one_task_named_after_the_study_and_the_chunk(tiny, schedu
     assert keys == sorted(f"rrr-{tiny.fingerprint()[:12]}-{c.name}" for c in chunks(tiny))
     pd.testing.assert_frame_equal(res.runs, run_study(tiny, workers=0, progress=False).runs,
                                   check_exact=True)
+
+
+def test_the_memory_a_study_needs_counts_every_varied_setting_of_every_draw(monkeypatch):
+    from rrr_analysis import _memory
+
+    study = Study.from_toml(SALTELLI)  # 32 draws of 2 keys, 64 runs, 3 columns
+    assert (study.n_draws, len(study.keys), len(study.laws)) == (32, 2, 2)
+    need = 32 * 2 * 24 + 64 * (3 * 24 + 400)
+    monkeypatch.setattr(_memory, "available_bytes", lambda: need / 0.8)
+    run_module.check_study_size(study)
+    monkeypatch.setattr(_memory, "available_bytes", lambda: need / 0.8 - 1)
+    with pytest.raises(RunTooLargeError, match="would need about 31.7 kB of memory"):
+        run_module.check_study_size(study)
+
+
+def test_a_study_s_elapsed_time_is_the_wall_time_of_its_run(tiny):
+    t0 = time.perf_counter()
+    res = run_study(tiny, workers=0, progress=False)
+    took = time.perf_counter() - t0
+    assert 0 < res.elapsed_s <= took
+
+
+def test_the_progress_bar_is_shown_unless_asked_not_to(tiny, monkeypatch):
+    shown = []
+
+    def progress(enabled, study, every, done):
+        shown.append(enabled)
+        return _progress(False, study, every, done)
+
+    monkeypatch.setattr(run_module, "_progress", progress)
+    run_study(tiny, workers=0)
+    run_study(tiny, workers=0, progress=False)
+    assert shown == [True, False]
+
+
+def test_as_many_workers_as_four_per_core_are_started_and_one_more_is_refused(tiny, monkeypatch):
+    class Started(Exception):
+        pass
+
+    asked = []
+
+    @contextlib.contextmanager
+    def client(client, workers, scheduler):
+        asked.append(workers)
+        raise Started
+        yield
+
+    monkeypatch.setattr(run_module, "_cores", lambda: 2)
+    monkeypatch.setattr(run_module, "_client", client)
+    with pytest.raises(Started):
+        run_study(tiny, workers=8, progress=False)
+    assert asked == [8]
+    with pytest.raises(ConfigError, match=r"workers = 9: more than 4 worker processes per core "
+                                          r"of this machine \(2 cores\)"):
+        run_study(tiny, workers=9, progress=False)
+    assert asked == [8]
