@@ -457,11 +457,13 @@ def run_alone(names, path: Path, limit=lambda name: ALONE_TIMEOUT_S) -> dict:
 TO_VERIFY = {"survived", "segfault", "timeout"}
 
 
-def to_verify(status: dict[str, str], files) -> list[str]:
+def to_verify(status: dict[str, str], files, equiv=()) -> list[str]:
     """The mutants of the modules ``files`` whose verdict in ``status`` ``verify`` checks
-    alone, sorted."""
+    alone, sorted: not those judged equivalent (``equiv``), which are left out of the score
+    whatever their verdict."""
     chosen = set(files)
-    return sorted(nm for nm, st in status.items() if st in TO_VERIFY and module_of(nm) in chosen)
+    return sorted(nm for nm, st in status.items()
+                  if st in TO_VERIFY and nm not in equiv and module_of(nm) in chosen)
 
 
 def verify(modules) -> dict:
@@ -474,7 +476,7 @@ def verify(modules) -> dict:
     def limit(name):
         return _timeout_limit(name) if status[name] == "timeout" else ALONE_TIMEOUT_S
 
-    return run_alone(to_verify(status, files), VERIFIED, limit)
+    return run_alone(to_verify(status, files, equivalents()), VERIFIED, limit)
 
 
 def verified(status: dict[str, str], alone: dict[str, str]) -> dict[str, str]:

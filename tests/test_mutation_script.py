@@ -323,13 +323,17 @@ def test_the_mutants_verified_alone_are_the_survivors_segfaults_and_timeouts_of_
     assert M.to_verify(status, [LYAP]) == [_lyap(1), _lyap(2), _lyap(5)]
     assert M.to_verify(status, [LYAP, SOBOL]) == [_lyap(1), _lyap(2), _lyap(5), _sobol(1),
                                                   _sobol(2)]
+    # one judged equivalent is left out of the score whatever it does alone
+    assert M.to_verify(status, [LYAP, SOBOL], {_lyap(2): {}, _sobol(1): {}}) == [
+        _lyap(1), _lyap(5), _sobol(2)]
 
 
 def test_a_timeout_is_verified_with_ten_times_its_tests_unmutated_time_and_others_with_the_limit(
         tmp_path, monkeypatch):
     monkeypatch.setattr(M, "VERIFIED", tmp_path / "verified.json")
     monkeypatch.setattr(M, "results", lambda: {_lyap(1): "timeout", _lyap(2): "survived",
-                                               _lyap(3): "killed"})
+                                               _lyap(3): "killed", _lyap(4): "survived"})
+    monkeypatch.setattr(M, "equivalents", lambda: {_lyap(4): {}})
     clock = iter([100.0, 112.5])  # the unmutated tests of _lyap(1) take 12.5 s
     monkeypatch.setattr(M.time, "monotonic", lambda: next(clock))
     unmutated = []
