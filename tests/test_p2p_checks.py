@@ -807,6 +807,8 @@ def test_the_workspace_guard_is_the_plants_robot():
 @pytest.mark.parametrize("start, goal, margin, chain, k", [
     # both ends reachable; chain 3 misses the middle of the line between them
     ((0.5303, 0.4568, -0.0209), (0.3971, 0.4933, 0.1597), None, 3, None),
+    # chain 3 misses by -0.669 mm: the printed margin's third digit tells m from 1e3 mm
+    ((0.5303, 0.4568, -0.0209), (0.3933, 0.4914, 0.1598), None, 3, None),
     # a start exactly on chain 1's reach limit, with no singularity margin to keep it off
     ((1.1278725531845024, 0.3976743473809418, 0.0), (1.10, 0.40, 0.0), {"delta_I": 0}, 1, 0),
 ])
