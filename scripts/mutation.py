@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import fnmatch
+import functools
 import json
 import os
 import signal
@@ -367,10 +368,13 @@ def parse_test_ids(out: str) -> list[str]:
     return [t.strip() for t in out.splitlines() if t.strip().startswith("tests/")]
 
 
-def _tests_for(name: str) -> list[str]:
+@functools.cache
+def _tests_for(name: str) -> tuple[str, ...]:
+    """The test ids that cover the mutant ``name``, from mutmut's stats (asked once a
+    command: a timed-out mutant's tests are timed unmutated, then run with it)."""
     out = subprocess.run(_mutmut() + ["tests-for-mutant", name], cwd=ROOT, check=True,
                          capture_output=True, text=True).stdout
-    return parse_test_ids(out)
+    return tuple(parse_test_ids(out))
 
 
 #: pytest's exit statuses that mean a test failed (1) or a test module no longer imports (2)
@@ -414,9 +418,9 @@ def _alone(name: str, limit: float = ALONE_TIMEOUT_S) -> str:
 
 
 #: a mutant that mutmut timed out is run alone with a limit of this many times the time its
-#: tests take unmutated, and at least ``TIMEOUT_MIN_S``: mutmut's forked batch has timed out
-#: mutants whose tests pass alone in seconds (a Dask scheduler started in the test's own
-#: process hangs in a fork of a process that ran one: the parent's threads are not there)
+#: tests take unmutated, and at least ``TIMEOUT_MIN_S``: mutmut's batch, its processes forked
+#: from its own (before ``process_isolation = "forkserver"``), timed out mutants whose tests
+#: pass alone in seconds (a test's in-process Dask scheduler hung in the fork)
 TIMEOUT_FACTOR = 10
 TIMEOUT_MIN_S = 60.0
 
