@@ -11,6 +11,7 @@ dropped where the array is float already): those are *equivalent*, listed with t
     python scripts/mutation.py run                    # every core module (hours)
     python scripts/mutation.py run rrr_analysis/trajectories.py rrr_analysis/analysis
     python scripts/mutation.py run --again rrr_analysis/trajectories.py  # after new tests
+    python scripts/mutation.py run --rest rrr_analysis/trajectories.py   # resume a stopped run
     python scripts/mutation.py score                  # write mutation/results.json
     python scripts/mutation.py survivors [MODULE ...] # the surviving mutants' diffs
     python scripts/mutation.py check-kills --sample 20 [MODULE ...]  # are the kills real?
@@ -156,29 +157,40 @@ def to_run_again(status: dict[str, str], equiv, files) -> list[str]:
     return sorted(set(not_killed(status, files)) | {n for n in equiv if module_of(n) in chosen})
 
 
-def run(modules, max_children=None, again=False) -> int:
+def not_run(status: dict[str, str], files) -> list[str]:
+    """The mutants of the modules ``files`` that mutmut has not run yet, sorted."""
+    chosen = set(files)
+    return [n for n, st in sorted(status.items()) if st == "not checked" and module_of(n) in chosen]
+
+
+def run(modules, max_children=None, again=False, rest=False) -> int:
     """Run mutmut on the mutants of these modules; returns mutmut's exit status.
 
     With ``again``, only the mutants of these modules that are not yet killed (survived, no
     tests, not checked) or are judged equivalent, and every mutant of a module changed since
-    its mutants were made: a killed mutant stays killed when tests are only added."""
+    its mutants were made: a killed mutant stays killed when tests are only added.  With
+    ``rest``, only those mutmut has not run yet (a run that was stopped, resumed without
+    running its survivors again, whose tests take the longest)."""
     files = _selected(modules)
+    stale = []
     cmd = _mutmut() + ["run"]
     if max_children:
         cmd += ["--max-children", str(max_children)]
-    if again:
+    if again or rest:
         # a module changed since its mutants were made is made anew by mutmut before it
         # runs, under names not known yet: all of its mutants run
         stale = [f for f in files if _changed(f)]
-        names = to_run_again(results(), equivalents(), [f for f in files if f not in stale])
+        pick = not_run if rest else (lambda st, fs: to_run_again(st, equivalents(), fs))
+        names = pick(results(), [f for f in files if f not in stale])
         if not names and not stale:
             print("no mutant of these modules is left to run", flush=True)
             return 0
         cmd += names + [_glob(f) for f in stale]
     else:
         cmd += [_glob(f) for f in files] if modules else []
-    # the verdicts alone of these modules' mutants are of their last run: they are judged anew
-    forget_verdicts(VERIFIED, files)
+    # the verdicts alone of the mutants run now are of their last run: they are judged anew
+    # (``rest`` runs only mutants never run, and those of modules made anew)
+    forget_verdicts(VERIFIED, stale if rest else files)
     env = _env()
     print(" ".join(cmd), flush=True)
     return _call(cmd, cwd=ROOT, env=env)
@@ -564,6 +576,8 @@ def main(argv=None) -> int:
     p.add_argument("--max-children", type=int, help="parallel test processes (default: cores)")
     p.add_argument("--again", action="store_true",
                    help="only the mutants not yet killed (after adding tests)")
+    p.add_argument("--rest", action="store_true",
+                   help="only the mutants not run yet (to resume a stopped run)")
     sub.add_parser("score", help="classify the results and write mutation/results.json")
     p = sub.add_parser("verify",
                        help="run each survivor and 'segfault' of these modules again alone")
@@ -599,7 +613,9 @@ def _terminated(signum, frame):
 
 def _command(args) -> int:
     if args.command == "run":
-        return run(args.modules, args.max_children, args.again)
+        if args.again and args.rest:
+            _fail("--again and --rest are two different selections: give one")
+        return run(args.modules, args.max_children, args.again, args.rest)
     if args.command == "verify":
         verify(args.modules)
         return 0

@@ -132,6 +132,41 @@ def test_run_again_picks_the_mutants_of_its_modules_that_are_not_killed():
     assert M.to_run_again(status, equiv, [SOBOL]) == [_sobol(1)]
 
 
+def test_run_rest_picks_the_mutants_of_its_modules_not_run_yet_only():
+    status = {_lyap(1): "killed", _lyap(2): "survived", _lyap(3): "not checked",
+              _lyap(4): "timeout", _lyap(5): "no tests", _lyap(6): "not checked",
+              _sobol(1): "not checked"}
+    assert M.not_run(status, [LYAP]) == [_lyap(3), _lyap(6)]
+    assert M.not_run(status, [LYAP, SOBOL]) == [_lyap(3), _lyap(6), _sobol(1)]
+    assert M.not_run(status, [LAWS]) == []
+
+
+def test_a_resumed_run_hands_mutmut_the_mutants_not_run_and_keeps_the_verdicts_alone(
+        tmp_path, monkeypatch):
+    path = tmp_path / "verified.json"
+    path.write_text(json.dumps({_lyap(1): "survived", _sobol(1): "killed"}))
+    monkeypatch.setattr(M, "VERIFIED", path)
+    monkeypatch.setattr(M, "_changed", lambda f: False)
+    monkeypatch.setattr(M, "results", lambda: {_lyap(1): "survived", _lyap(2): "not checked",
+                                               _lyap(3): "killed", _sobol(2): "not checked"})
+    seen = []
+    monkeypatch.setattr(M, "_call", lambda cmd, **kw: seen.append(cmd) or 0)
+    assert M.run([LYAP], rest=True) == 0
+    assert seen[0][-1] == _lyap(2) and _lyap(1) not in seen[0] and _sobol(2) not in seen[0]
+    # the survivor was not run again: its verdict alone stands
+    assert json.loads(path.read_text()) == {_lyap(1): "survived", _sobol(1): "killed"}
+    # nothing left to run: mutmut is not started
+    monkeypatch.setattr(M, "results", lambda: {_lyap(1): "survived"})
+    assert M.run([LYAP], rest=True) == 0 and len(seen) == 1
+
+
+def test_again_and_rest_together_are_bad_input(capsys, monkeypatch):
+    monkeypatch.setattr(M, "run", lambda *a: pytest.fail("mutmut started"))
+    with pytest.raises(SystemExit) as exc:
+        M.main(["run", "--again", "--rest", LYAP])
+    assert exc.value.code == 2 and "--again and --rest" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("args", [["run", "rrr_analysis/report"], ["verify", "numpy"],
                                   ["survivors", "rrr_analysis/optimal/figures.py"],
                                   ["check-kills", "rrr_analysis/cli.py"]])
