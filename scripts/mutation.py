@@ -69,6 +69,12 @@ def _mutmut():
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "mutmut"]
 
 
+def _mutmut_run():
+    """mutmut for ``run``: its fork server then hands each mutant's tests to pytest fastest
+    first, as its fork runner does (``scripts/mutmut_fastest_first.py``)."""
+    return [sys.executable, str(ROOT / "scripts" / "mutmut_fastest_first.py")]
+
+
 def _config() -> dict:
     return tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["mutmut"]
 
@@ -173,7 +179,7 @@ def run(modules, max_children=None, again=False, rest=False) -> int:
     running its survivors again, whose tests take the longest)."""
     files = _selected(modules)
     stale = []
-    cmd = _mutmut() + ["run"]
+    cmd = _mutmut_run() + ["run"]
     if max_children:
         cmd += ["--max-children", str(max_children)]
     if again or rest:

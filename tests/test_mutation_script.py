@@ -565,3 +565,42 @@ def test_a_stopped_call_takes_the_childs_own_children_with_it(tmp_path):
 
 def test_a_call_that_ends_gives_the_childs_exit_status():
     assert M._call([sys.executable, "-c", "raise SystemExit(3)"]) == 3
+
+
+_ff_spec = importlib.util.spec_from_file_location(
+    "mutmut_fastest_first", ROOT / "scripts" / "mutmut_fastest_first.py")
+FF = importlib.util.module_from_spec(_ff_spec)
+_ff_spec.loader.exec_module(FF)
+
+
+def test_a_mutants_tests_go_to_pytest_fastest_first_unmeasured_ones_first_ties_by_id():
+    durations = {"t/a.py::slow": 9.0, "t/b.py::fast": 0.1, "t/c.py::mid": 2.0,
+                 "t/d.py::fast_too": 0.1}
+    tests = {"t/a.py::slow", "t/c.py::mid", "t/b.py::fast", "t/new.py::x", "t/d.py::fast_too"}
+    assert FF.fastest_first(tests, durations) == [
+        "t/new.py::x", "t/b.py::fast", "t/d.py::fast_too", "t/c.py::mid", "t/a.py::slow"]
+
+
+def test_the_patched_submit_passes_the_tests_sorted_by_the_durations_known_when_called():
+    sent = []
+
+    class Runner:
+        def submit(self, mutant_name, tests, cpu_time_limit, estimated_time):
+            sent.append((mutant_name, list(tests), cpu_time_limit, estimated_time))
+
+    durations = {"a": 3.0, "b": 1.0}
+    FF.patch(Runner, lambda: durations)
+    Runner().submit("m1", {"a", "b"}, 60, estimated_time=4.0)
+    durations["a"] = 0.5  # read at each call, not once
+    Runner().submit("m2", ["b", "a"], 61, 4.5)
+    assert sent == [("m1", ["b", "a"], 60, 4.0), ("m2", ["a", "b"], 61, 4.5)]
+
+
+def test_mutation_runs_start_mutmut_through_the_fastest_first_wrapper(monkeypatch):
+    seen = []
+    monkeypatch.setattr(M, "_call", lambda cmd, **kw: seen.append(cmd) or 0)
+    monkeypatch.setattr(M, "forget_verdicts", lambda *a: None)
+    assert M.run([LYAP]) == 0
+    assert seen[0][:3] == [sys.executable, str(ROOT / "scripts" / "mutmut_fastest_first.py"),
+                           "run"]
+
