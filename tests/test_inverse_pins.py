@@ -110,11 +110,40 @@ BAD = [0.5, 0.35]
     ("theta", lambda: kin.jacobians(HOME, BAD)),
     ("pose", lambda: kin.singularity_measures(BAD)),
     ("pose", lambda: kin.actuator_trajectory(BAD, np.zeros(3), np.zeros(3))),
+    ("pose", lambda: kin.inverse_kinematics_full(BAD)),
 ], ids=["loop_closure-pose", "loop_closure-theta", "jacobians-pose", "jacobians-theta",
-        "singularity_measures", "actuator_trajectory"])
+        "singularity_measures", "actuator_trajectory", "inverse_kinematics_full"])
 def test_a_misshapen_argument_is_named_in_the_message(name, call):
     with pytest.raises(ValueError, match=SHAPE_MESSAGE.format(name)):
         call()
+
+
+# -- inverse_kinematics_full ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("mode", [(1, 1, 1), (1, -1, 1), (-1, 1, -1)])
+def test_every_field_of_the_full_solution_is_the_geometry_of_its_pose_and_mode(mode):
+    """theta from the circle intersection; link 2's absolute direction B -> C, the distance
+    |C - A| and the mode recomputed from the points, for one pose and for a batch of two."""
+    g = PAPER.geometry
+    poses = np.array([HOME, [0.53, 0.33, 0.1]])
+    for pose, single in ((poses[0], True), (poses, False)):
+        ik = kin.inverse_kinematics_full(pose, mode=mode)
+        assert ik.mode == mode and all(type(v) is int for v in ik.mode)
+        rows = np.atleast_2d(pose)
+        fields = (ik.theta, ik.link2_absolute, ik.distance_m)
+        assert all(f.shape == ((3,) if single else (2, 3)) for f in fields)
+        for k, p in enumerate(rows):
+            theta = _ik_ref(p, mode)
+            C = np.array([p[:2] + rot(p[2]) @ g.platform_array[i] for i in range(3)])
+            B = g.base_array + np.array(g.link1)[:, None] * np.column_stack([np.cos(theta),
+                                                                   np.sin(theta)])
+            want = {"theta": theta,
+                    "link2_absolute": np.arctan2(C[:, 1] - B[:, 1], C[:, 0] - B[:, 0]),
+                    "distance_m": np.linalg.norm(C - g.base_array, axis=1)}
+            for name, got in zip(want, fields, strict=True):
+                got = got if single else got[k]
+                assert_allclose(_wrapped(got - want[name]), 0, atol=1e-9, err_msg=name)
 
 
 # -- jacobians ---------------------------------------------------------------------------------
