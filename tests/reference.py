@@ -91,6 +91,22 @@ def forward_kinematics_dense(params, theta, n=20000):
     return np.array(sols).reshape(-1, 3)
 
 
+def ik_circles(pose, mode=(1, 1, 1), params=None, chains=(0, 1, 2)):
+    """Actuated angles of ``chains`` by intersecting the circles about A_i (radius l_i1) and
+    C_i (l_i2), the elbow left of A_i -> C_i for mode +1; NaN for the other chains.
+    ``params`` defaults to the paper's robot."""
+    from rrr_analysis.params import RobotParams
+    g = (params or RobotParams.paper()).geometry
+    out = np.full(3, np.nan)
+    for i in chains:
+        C = pose[:2] + rot(pose[2]) @ g.platform_array[i]
+        A = g.base_array[i]
+        left, right = circle_intersections(A, g.link1[i], C, g.link2[i])
+        B = left if mode[i] > 0 else right
+        out[i] = np.arctan2(B[1] - A[1], B[0] - A[0])
+    return out
+
+
 def ik_numpy(params, pose, mode):
     """Inverse kinematics from eq. (1) (tan-half-angle form), plain numpy.
 

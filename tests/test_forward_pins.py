@@ -11,7 +11,7 @@ and one whose link-2 lines meet at a point while chain 1 is stretched (type III)
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from reference import circle_intersections, forward_kinematics_dense, residual, rot
+from reference import forward_kinematics_dense, ik_circles, residual, rot
 
 from rrr_analysis import kinematics as kin
 from rrr_analysis.kinematics import forward as fw
@@ -35,18 +35,6 @@ THETA_NONE = np.array([np.pi, 0.0, np.pi / 2])  # B1, B2 too far apart: no assem
 SHAPE_MESSAGE = r"^{} must have shape \(3,\) or \(N, 3\), got \(2,\)$"
 
 
-def _ik_ref(pose, mode, params):
-    """Actuated angles by intersecting the circles about A_i (l_i1) and C_i (l_i2)."""
-    g = params.geometry
-    out = np.empty(3)
-    for i in range(3):
-        C = pose[:2] + rot(pose[2]) @ g.platform_array[i]
-        A = g.base_array[i]
-        left, right = circle_intersections(A, g.link1[i], C, g.link2[i])
-        B = left if mode[i] > 0 else right
-        out[i] = np.arctan2(B[1] - A[1], B[0] - A[0])
-    return out
-
 
 def _distance(poses, pose):
     """Distance of each row of ``poses`` from ``pose``, with phi compared modulo 2 pi."""
@@ -60,7 +48,7 @@ def _assert_assemblies(sols, params, theta, tol=1e-10):
         assert np.max(np.abs(residual(params, p, theta))) < tol, p
 
 
-ODD_THETA = {mode: _ik_ref(ODD_POSE, mode, ODD) for mode in [(1, 1, 1), (1, -1, 1), (-1, 1, -1)]}
+ODD_THETA = {mode: ik_circles(ODD_POSE, mode, ODD) for mode in [(1, 1, 1), (1, -1, 1), (-1, 1, -1)]}
 DENSE = {mode: forward_kinematics_dense(ODD, th, n=2000) for mode, th in ODD_THETA.items()}
 
 
@@ -144,7 +132,7 @@ def test_fk_and_fk_rows_use_the_robot_given():
 def test_fk_by_default_runs_newton_to_convergence_from_a_far_guess():
     """The rootfinder iterates until the residual is met, where a fixed number of Newton steps
     would not be enough from this guess (0.3 m and 0.5 rad away)."""
-    theta = _ik_ref(HOME, (1, 1, 1), PAPER)
+    theta = ik_circles(HOME, (1, 1, 1), PAPER)
     pose = kin.forward_kinematics(theta, [0.79, 0.32, -0.54])
     assert_allclose(pose, HOME, atol=1e-10)
 

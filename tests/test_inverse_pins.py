@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from reference import circle_intersections, residual, rot
+from reference import ik_circles, residual, rot
 
 from rrr_analysis import kinematics as kin
 from rrr_analysis.errors import SingularPoseError, UnreachablePoseError
@@ -31,18 +31,6 @@ def _e(angle):
     return np.array([np.cos(angle), np.sin(angle)])
 
 
-def _ik_ref(pose, mode=(1, 1, 1), params=PAPER, chains=(0, 1, 2)):
-    """Actuated angles by intersecting the circles about A_i (l_i1) and C_i (l_i2)."""
-    g = params.geometry
-    out = np.full(3, np.nan)
-    for i in chains:
-        C = pose[:2] + rot(pose[2]) @ g.platform_array[i]
-        A = g.base_array[i]
-        left, right = circle_intersections(A, g.link1[i], C, g.link2[i])
-        B = left if mode[i] > 0 else right
-        out[i] = np.arctan2(B[1] - A[1], B[0] - A[0])
-    return out
-
 
 def _wrapped(a):
     return np.angle(np.exp(1j * a))
@@ -59,7 +47,7 @@ def _central_jac(f, x, h=1e-6, diff=lambda a, b: a - b):
 
 def _angle_jac(pose, mode=(1, 1, 1)):
     """d theta / d pose by central differences of the circle-intersection IK."""
-    return _central_jac(lambda p: _ik_ref(p, mode), pose, diff=lambda a, b: _wrapped(a - b))
+    return _central_jac(lambda p: ik_circles(p, mode), pose, diff=lambda a, b: _wrapped(a - b))
 
 
 def _rows_by_hand(pose, theta, params=PAPER):
@@ -82,7 +70,7 @@ def _with_elbow(chain, theta_c, varphi, phi=0.0):
     C = (g.base_array[chain] + g.link1[chain] * _e(theta_c)
          + g.link2[chain] * _e(theta_c + varphi))
     pose = np.array([*(C - rot(phi) @ g.platform_array[chain]), phi])
-    theta = _ik_ref(pose, chains=[i for i in range(3) if i != chain])
+    theta = ik_circles(pose, chains=[i for i in range(3) if i != chain])
     theta[chain] = theta_c
     assert_allclose(residual(PAPER, pose, theta), 0.0, atol=1e-14)
     return pose, theta
@@ -99,7 +87,7 @@ def _stretched_along_x():
 
 # -- argument names in the messages ------------------------------------------------------------
 
-THETA_HOME = _ik_ref(HOME)
+THETA_HOME = ik_circles(HOME)
 BAD = [0.5, 0.35]
 
 
@@ -134,7 +122,7 @@ def test_every_field_of_the_full_solution_is_the_geometry_of_its_pose_and_mode(m
         fields = (ik.theta, ik.link2_absolute, ik.distance_m)
         assert all(f.shape == ((3,) if single else (2, 3)) for f in fields)
         for k, p in enumerate(rows):
-            theta = _ik_ref(p, mode)
+            theta = ik_circles(p, mode)
             C = np.array([p[:2] + rot(p[2]) @ g.platform_array[i] for i in range(3)])
             B = g.base_array + np.array(g.link1)[:, None] * np.column_stack([np.cos(theta),
                                                                    np.sin(theta)])
@@ -152,7 +140,7 @@ def test_every_field_of_the_full_solution_is_the_geometry_of_its_pose_and_mode(m
 def test_jacobians_of_one_pose_and_several_angles_are_a_batch():
     """One pose with two rows of angles (the two elbows of chain 2), and two poses with one
     row: each a batch of (2, 3, 3), row k the finite differences of the residual at row k."""
-    thetas = np.array([_ik_ref(HOME, (1, 1, 1)), _ik_ref(HOME, (1, -1, 1))])
+    thetas = np.array([ik_circles(HOME, (1, 1, 1)), ik_circles(HOME, (1, -1, 1))])
     A, B = kin.jacobians(HOME, thetas)
     assert A.shape == B.shape == (2, 3, 3)
     for k, th in enumerate(thetas):
@@ -176,15 +164,16 @@ def test_actuator_trajectory_follows_the_mode_it_is_given():
     mode = (1, -1, 1)
     v, a = np.array([0.1, -0.05, 0.3]), np.array([0.2, 0.1, -0.5])
     theta, theta_dot, theta_ddot = kin.actuator_trajectory(HOME, v, a, PAPER, mode)
-    assert_allclose(_wrapped(theta[0] - _ik_ref(HOME, mode)), 0.0, atol=1e-12)
-    assert abs(_wrapped(_ik_ref(HOME, mode)[1] - _ik_ref(HOME)[1])) > 1.0  # a different elbow
+    assert_allclose(_wrapped(theta[0] - ik_circles(HOME, mode)), 0.0, atol=1e-12)
+    assert abs(_wrapped(ik_circles(HOME, mode)[1] - ik_circles(HOME)[1])) > 1.0  # a different elbow
     h = 1e-6
-    dot = _wrapped(_ik_ref(HOME + h * v, mode) - _ik_ref(HOME - h * v, mode)) / (2 * h)
+    dot = _wrapped(ik_circles(HOME + h * v, mode) - ik_circles(HOME - h * v, mode)) / (2 * h)
     assert_allclose(theta_dot[0], dot, rtol=1e-6, atol=1e-9)
     h = 1e-4
-    ahead, back = _ik_ref(HOME + h * v + h**2 / 2 * a, mode), _ik_ref(HOME - h * v + h**2 / 2 * a,
-                                                                       mode)
-    ddot = (_wrapped(ahead - _ik_ref(HOME, mode)) + _wrapped(back - _ik_ref(HOME, mode))) / h**2
+    ahead = ik_circles(HOME + h * v + h**2 / 2 * a, mode)
+    back = ik_circles(HOME - h * v + h**2 / 2 * a, mode)
+    here = ik_circles(HOME, mode)
+    ddot = (_wrapped(ahead - here) + _wrapped(back - here)) / h**2
     assert_allclose(theta_ddot[0], ddot, rtol=1e-5, atol=1e-6)
 
 
@@ -233,7 +222,7 @@ def test_singularity_measures_of_one_pose_are_scalars_of_the_hand_formulas():
     pose = np.array([0.47, 0.31, 0.15])
     g = PAPER.geometry
     L = float(np.mean(np.hypot(g.platform_array[:, 0], g.platform_array[:, 1])))
-    theta = _ik_ref(pose)
+    theta = ik_circles(pose)
     A, b = _rows_by_hand(pose, theta)
     assert_allclose(A, _central_jac(lambda p: residual(PAPER, p, theta), pose), rtol=1e-7)
     l1, l2 = np.array(g.link1), np.array(g.link2)
@@ -297,7 +286,7 @@ def _type_ii_robot():
 def test_parallel_links_2_give_an_exact_type_II_singularity_with_infinite_condition():
     params, pose, mode, theta = _type_ii_robot()
     assert_allclose(residual(params, pose, theta), 0.0, atol=1e-15)
-    assert_allclose(_wrapped(_ik_ref(pose, mode, params) - theta), 0.0, atol=1e-15)
+    assert_allclose(_wrapped(ik_circles(pose, mode, params) - theta), 0.0, atol=1e-15)
     A, _ = kin.jacobians(pose, kin.inverse_kinematics(pose, params, mode), params)
     assert np.all(A[:, 0] == 0.0)
     with warnings.catch_warnings():
