@@ -14,6 +14,7 @@ from numpy.testing import assert_allclose
 from reference import forward_kinematics_dense, ik_circles, residual, rot
 
 from rrr_analysis import kinematics as kin
+from rrr_analysis.errors import ForwardKinematicsError
 from rrr_analysis.kinematics import forward as fw
 from rrr_analysis.params import Geometry, RobotParams
 
@@ -144,6 +145,8 @@ def test_fk_by_default_runs_newton_to_convergence_from_a_far_guess():
     (lambda bad: kin.forward_kinematics_rows(bad, HOME), "theta"),
     (lambda bad: kin.forward_kinematics_rows(np.zeros(3), bad), "guess"),
     (lambda bad: kin.classify_pose(bad), "pose"),
+    (lambda bad: kin.working_mode(bad, np.zeros(3)), "pose"),
+    (lambda bad: kin.working_mode(HOME, bad), "theta"),
 ])
 def test_a_badly_shaped_argument_is_named(call, name):
     with pytest.raises(ValueError, match=SHAPE_MESSAGE.format(name)):
@@ -191,3 +194,104 @@ def test_dedupe_merges_repeats_and_sorts_by_phi():
     kept = fw._dedupe(poses, L)
     assert_allclose(kept, [q, p, same_xy, edge], atol=0)
     assert fw._dedupe(np.empty((0, 3)), L).shape == (0, 3)
+
+
+MODES = [(a, b, c) for a in (1, -1) for b in (1, -1) for c in (1, -1)]
+
+
+@pytest.mark.parametrize("pose", [ODD_POSE, np.array([0.48, 0.36, -0.45]),
+                                  np.array([0.699, 0.131, 0.521])])
+def test_working_mode_gives_back_the_mode_of_every_assembly_of_a_turned_platform(pose):
+    """All eight modes of the robot with three different chains, its platform turned (so the
+    platform joints' x and y enter both coordinates of C_i), single and as one batch.  At
+    the last pose chain 2 is nearly stretched: an error in C_2 puts its elbow on the other
+    side of the line A_2 -> C_2."""
+    thetas = np.array([ik_circles(pose, mode, ODD) for mode in MODES])
+    assert np.all(np.isfinite(thetas))
+    for mode, theta in zip(MODES, thetas, strict=True):
+        got = kin.working_mode(pose, theta, ODD)
+        assert got.shape == (3,) and tuple(got.tolist()) == mode
+    batch = kin.working_mode(np.broadcast_to(pose, thetas.shape), thetas, ODD)
+    assert batch.tolist() == [list(m) for m in MODES]
+
+
+def test_working_mode_broadcasts_one_pose_or_one_theta_to_the_rows_of_the_other():
+    thetas = np.array([ik_circles(ODD_POSE, mode, ODD) for mode in MODES[:3]])
+    one_pose = kin.working_mode(ODD_POSE, thetas, ODD)
+    assert one_pose.shape == (3, 3) and one_pose.tolist() == [list(m) for m in MODES[:3]]
+    one_theta = kin.working_mode(np.array([ODD_POSE, ODD_POSE]), thetas[1], ODD)
+    assert one_theta.tolist() == [list(MODES[1])] * 2
+
+
+def test_working_mode_of_an_elbow_on_the_line_a_to_c_is_plus_one():
+    """Chain 1 stretched along the x axis (A_1, B_1 and C_1 on y = 0 exactly, theta_1 = 0):
+    the elbow is neither left nor right of A_1 -> C_1, and the tie is +1, as documented."""
+    c1 = PAPER.geometry.platform_array[0]
+    pose = np.array([1.0 - c1[0], -c1[1], 0.0])
+    assert pose[1] + c1[1] == 0.0  # C_1 exactly on the x axis
+    for mode in [(1, 1, 1), (-1, -1, -1)]:
+        theta = ik_circles(pose, mode, PAPER)
+        theta[0] = 0.0
+        assert_allclose(residual(PAPER, pose, theta), 0.0, atol=1e-12)
+        assert kin.working_mode(pose, theta).tolist() == [1, *mode[1:]]
+
+
+GOOD = ik_circles(HOME, (1, 1, 1), PAPER)
+NEAR = HOME + [0.02, -0.02, 0.05]
+
+
+def test_a_single_failure_names_theta_and_guess_and_no_row():
+    with pytest.raises(ForwardKinematicsError) as err:
+        kin.forward_kinematics(THETA_NONE, NEAR)
+    message = str(err.value)
+    assert err.value.index is None
+    assert message.startswith(f"forward kinematics did not converge for theta = "
+                              f"{THETA_NONE.tolist()} from guess {NEAR.tolist()}: ")
+    assert message.endswith(f" m^2 > {kin.FK_RESIDUAL_TOL:g}")
+
+
+@pytest.mark.parametrize("one_guess", [True, False])
+def test_a_failing_row_of_a_batch_is_named_with_its_guess(one_guess):
+    """Row 2 of three fails: the error names row 2, its theta and the guess it started from
+    (the one guess, or row 2 of three distinct guesses)."""
+    thetas = np.array([GOOD, GOOD, THETA_NONE])
+    guesses = NEAR if one_guess else np.array([NEAR, HOME, NEAR + [0.01, 0.0, 0.0]])
+    with pytest.raises(ForwardKinematicsError) as err:
+        kin.forward_kinematics(thetas, guesses)
+    row_guess = NEAR if one_guess else guesses[2]
+    assert err.value.index == 2
+    assert f"theta = {THETA_NONE.tolist()} from guess {row_guess.tolist()}: " in str(err.value)
+    assert str(err.value).endswith(" (row 2)")
+
+
+def test_a_batch_of_thetas_from_one_guess_gives_a_row_each():
+    thetas = np.array([GOOD, ik_circles(HOME + [0.01, 0.0, 0.0], (1, 1, 1), PAPER)])
+    pose = kin.forward_kinematics(thetas, NEAR)
+    assert_allclose(pose, [HOME, HOME + [0.01, 0.0, 0.0]], atol=1e-10)
+    assert_allclose(kin.forward_kinematics(GOOD, np.array([NEAR])), [HOME], atol=1e-10)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_guess_from_which_newton_overflows_is_not_converged(compiled):
+    """From x = 1e200 the squared distances overflow and Newton's pose is NaN: that row is
+    reported as not converged (residual inf) and the others are solved."""
+    far = [1e200, 0.3, 0.0]
+    with pytest.raises(ForwardKinematicsError, match=r"residual inf m\^2 > .* \(row 1\)$"):
+        kin.forward_kinematics(np.array([GOOD, GOOD]), np.array([NEAR, far]), compiled=compiled)
+    pose, ok = kin.forward_kinematics_rows(np.array([GOOD, GOOD]), np.array([NEAR, far]))
+    assert ok.tolist() == [True, False]
+    assert_allclose(pose[0], HOME, atol=1e-10)
+
+
+def test_the_default_forward_kinematics_compiles_nothing(monkeypatch):
+    """``compiled=False`` is the rootfinder and the residual as CasADi evaluates them: no C
+    compiler is needed (``BatchEvaluator.compiled`` is made to fail)."""
+    from rrr_analysis.kinematics.batch import BatchEvaluator
+
+    def no_compiler(self, f):
+        raise AssertionError(f"compiled {f.name()}")
+
+    monkeypatch.setattr(BatchEvaluator, "compiled", no_compiler)
+    assert_allclose(kin.forward_kinematics(GOOD, NEAR), HOME, atol=1e-10)
+    with pytest.raises(AssertionError, match="compiled"):
+        kin.forward_kinematics(GOOD, NEAR, compiled=True)

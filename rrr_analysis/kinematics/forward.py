@@ -264,8 +264,10 @@ def working_mode(pose, theta, params=None) -> np.ndarray:
     """Give the working mode (+1/-1 per chain) in which ``theta`` assembles ``pose``.
 
     mode_i is +1 when the elbow B_i lies to the left of the directed line A_i -> C_i (the
-    + of eq. (1); see :mod:`rrr_analysis.kinematics`), -1 otherwise.  ``theta`` is assumed
-    to assemble ``pose`` (:func:`rrr_analysis.loop_closure` near zero).
+    + of eq. (1); see :mod:`rrr_analysis.kinematics`) or on it (a stretched or folded
+    chain, where both modes assemble the same theta), -1 when it lies to the right.
+    ``theta`` is assumed to assemble ``pose`` (:func:`rrr_analysis.loop_closure` near
+    zero).
 
     Parameters
     ----------
