@@ -604,3 +604,19 @@ def test_mutation_runs_start_mutmut_through_the_fastest_first_wrapper(monkeypatc
     assert seen[0][:3] == [sys.executable, str(ROOT / "scripts" / "mutmut_fastest_first.py"),
                            "run"]
 
+
+
+def test_under_mutmut_each_test_builds_the_models_it_uses_afresh():
+    """conftest's fixture empties the package's caches before each test when mutmut runs it
+    (``MUTANT_UNDER_TEST`` set), so that a mutant of a model builder reaches every test that
+    uses a model; without mutmut the caches stay."""
+    from conftest import clear_model_caches
+    from rrr_analysis import dynamics, kinematics
+
+    km = kinematics.model()
+    assert clear_model_caches({}) == 0 and kinematics.model() is km
+    cached = [f for f in vars(dynamics).values() if hasattr(f, "cache_info")]
+    assert cached
+    assert clear_model_caches({"MUTANT_UNDER_TEST": "stats"}) >= 1 + len(cached)
+    assert kinematics.model() is not km
+    assert all(f.cache_info().currsize == 0 for f in cached)
