@@ -44,27 +44,34 @@ class KinematicModel:
 
     Attributes
     ----------
+    params : RobotParams
+        A robot of this geometry, with the default motor, gears and masses (kinematics
+        depend on the geometry alone: robots that differ in the rest share this model).
     residual : casadi.Function
         ``loop_closure(pose, theta) -> residual``: |C_i - B_i|^2 - l_i2^2, m^2.
     jacobians, jacobians_flat : casadi.Function
-        ``(pose, theta) -> (A, B)``: d residual / d pose and d residual / d theta, as 3x3
-        matrices or flattened column-major to 9 rows (for batches).
+        ``jacobians(pose, theta) -> (A, B)`` and ``jacobians_flat(pose, theta) -> (A, B)``:
+        d residual / d pose and d residual / d theta, as 3x3 matrices or flattened
+        column-major to 9 rows (for batches).
     ik : casadi.Function
-        ``(pose, mode) -> (theta, link2_relative, platform_relative, link2_absolute,
+        ``ik(pose, mode) -> (theta, link2_relative, platform_relative, link2_absolute,
         distance, margin)``: eqs. (1)-(4); ``margin`` is the reach margin of each chain, m
-        (negative when a chain cannot reach).
+        (negative when a chain cannot reach).  The argument of eq. (1)'s acos is clamped to
+        [-1, 1], so that a chain just out of reach (by rounding) is stretched or folded
+        towards C_i, not NaN.
     measures : casadi.Function
         ``singularity_measures(pose, mode) -> (theta, margin, A_h, B_diag, det_A, det_B,
         det_A_n, det_B_n)``: IK and both Jacobians, for maps.
     ik_rates : casadi.Function
-        ``(pose, pose_dot, pose_ddot, mode) -> (theta, theta_dot, theta_ddot, margin)``.
+        ``ik_rates(pose, pose_dot, pose_ddot, mode) -> (theta, theta_dot, theta_ddot,
+        margin)``.
     reach, det_A_margin : casadi.Function
-        ``reach_margin(pose) -> margin`` and ``(pose, mode) -> (margin, det_A_n)``: cheap
-        subsets for dense sweeps.
+        ``reach_margin(pose) -> margin`` and ``det_A_margin(pose, mode) -> (margin,
+        det_A_n)``: cheap subsets for dense sweeps.
     fk_newton, fk_unrolled : casadi.Function
-        ``(pose0, theta) -> pose``: Newton on the loop closure from the guess ``pose0``,
-        by ``casadi.rootfinder`` or :data:`FK_UNROLLED_ITERATIONS` unrolled steps (an SX
-        graph that compiles).
+        ``fk(pose0, theta) -> pose`` and ``fk_unrolled(pose0, theta) -> pose``: Newton on
+        the loop closure from the guess ``pose0``, by ``casadi.rootfinder`` or
+        :data:`FK_UNROLLED_ITERATIONS` unrolled steps (an SX graph that compiles).
     """
 
     def __init__(self, params: RobotParams):
