@@ -13,7 +13,6 @@ from numpy.testing import assert_allclose
 from rrr_analysis import kinematics as kin
 from rrr_analysis.params import Geometry, RobotParams
 
-KM = kin.model()
 HOME = np.array([0.5, 0.35, 0.0])
 
 # attribute, Function name, inputs, outputs: as the class docstring lists them
@@ -36,10 +35,11 @@ SIGNATURES = [
 
 @pytest.mark.parametrize("attr, name, inputs, outputs", SIGNATURES)
 def test_every_function_has_its_documented_name_and_signature(attr, name, inputs, outputs):
-    f = getattr(KM, attr)
+    km = kin.model()  # in the test, not at import: a mutant of the builder must reach it
+    f = getattr(km, attr)
     assert (f.name(), f.name_in(), f.name_out()) == (name, inputs, outputs)
     out = outputs[0] if len(outputs) == 1 else f"({', '.join(outputs)})"
-    assert f"``{name}({', '.join(inputs)}) -> {out}``" in " ".join(KM.__doc__.split())
+    assert f"``{name}({', '.join(inputs)}) -> {out}``" in " ".join(km.__doc__.split())
 
 
 def test_the_model_of_a_robot_carries_its_geometry():
@@ -49,14 +49,15 @@ def test_the_model_of_a_robot_carries_its_geometry():
 
 
 def test_the_cheap_subsets_equal_the_full_measures():
+    km = kin.model()
     rng = np.random.default_rng(3)
     poses = HOME + rng.uniform(-0.15, 0.15, (40, 3)) * [1, 1, 3]
     mode = [1, -1, 1]
-    full = KM.evaluate(KM.measures, pose=poses, mode=mode)
-    sub = KM.evaluate(KM.det_A_margin, pose=poses, mode=mode)
+    full = km.evaluate(km.measures, pose=poses, mode=mode)
+    sub = km.evaluate(km.det_A_margin, pose=poses, mode=mode)
     assert_allclose(sub["margin"], full["margin"], rtol=0, atol=0)
     assert_allclose(sub["det_A_n"], full["det_A_n"], rtol=0, atol=0)
-    assert_allclose(KM.evaluate(KM.reach, pose=poses)["margin"], full["margin"], rtol=0, atol=0)
+    assert_allclose(km.evaluate(km.reach, pose=poses)["margin"], full["margin"], rtol=0, atol=0)
     assert np.ptp(full["det_A_n"]) > 0.1  # the poses are not all alike
 
 
@@ -81,12 +82,12 @@ FOLDED = np.array([0.24917706563357317, 0.3091697503208082, 0.248])
 def test_a_chain_just_out_of_reach_is_stretched_or_folded_not_nan(pose, away):
     """The acos argument is clamped to [-1, 1]: past the reach by rounding, theta_1 points at
     C_1 (stretched) or away from it (folded), in either mode, instead of being NaN."""
-    g = RobotParams.paper().geometry
+    g, km = RobotParams.paper().geometry, kin.model()
     C = pose[:2] + np.array([[np.cos(pose[2]), -np.sin(pose[2])],
                              [np.sin(pose[2]), np.cos(pose[2])]]) @ g.platform_array[0]
     d = C - g.base_array[0]
     for mode in ([1, 1, 1], [-1, 1, 1]):
-        out = KM.ik(pose=pose, mode=mode)
+        out = km.ik(pose=pose, mode=mode)
         assert -1e-12 < float(out["margin"][0]) < 0
         theta = float(out["theta"][0])
         assert np.isfinite(theta)
