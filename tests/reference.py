@@ -9,6 +9,26 @@ def rot(phi):
     return np.array([[c, -s], [s, c]])
 
 
+def concurrent_link2_robot(stretched=()):
+    """A robot of the paper's links and platform whose base is built so that at the pose
+    (0.5, 0.3, 0.1) its three link-2 lines meet at Q = (0.56, 0.95) (det A = 0, type II);
+    the chains in ``stretched`` have link 1 along link 2 (det B = 0 too).  Returns
+    ``(pose, robot, theta)``, theta assembling the pose."""
+    from rrr_analysis.params import Geometry, RobotParams
+    pose = np.array([0.5, 0.3, 0.1])
+    Q = np.array([0.56, 0.95])
+    c = RobotParams.paper().geometry.platform_array
+    base, theta = [], []
+    for i in range(3):
+        C = pose[:2] + rot(pose[2]) @ c[i]
+        B = C + 0.6 * (Q - C) / np.linalg.norm(Q - C)
+        out = (B - C) / 0.6 if i in stretched else (C - pose[:2]) / np.linalg.norm(C - pose[:2])
+        A = B + 0.4 * out
+        base.append(tuple(A))
+        theta.append(np.arctan2(*(B - A)[::-1]))
+    return pose, RobotParams(geometry=Geometry(base=tuple(base))), np.array(theta)
+
+
 def residual(params, pose, theta):
     g = params.geometry
     A, c = g.base_array, g.platform_array

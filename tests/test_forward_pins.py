@@ -11,7 +11,7 @@ and one whose link-2 lines meet at a point while chain 1 is stretched (type III)
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
-from reference import forward_kinematics_dense, ik_circles, residual, rot
+from reference import concurrent_link2_robot, forward_kinematics_dense, ik_circles, residual, rot
 
 from rrr_analysis import kinematics as kin
 from rrr_analysis.errors import ForwardKinematicsError
@@ -155,18 +155,8 @@ def test_a_badly_shaped_argument_is_named(call, name):
 
 def _type_III_robot():
     """A robot whose link-2 lines meet at Q (det A = 0) with chain 1 stretched (det B = 0)."""
-    pose = np.array([0.5, 0.3, 0.1])
-    Q = np.array([0.56, 0.95])
-    c = PAPER.geometry.platform_array
-    base, theta = [], []
-    for i in range(3):
-        C = pose[:2] + rot(pose[2]) @ c[i]
-        B = C + 0.6 * (Q - C) / np.linalg.norm(Q - C)
-        out = (B - C) / 0.6 if i == 0 else (C - pose[:2]) / np.linalg.norm(C - pose[:2])
-        base.append(tuple(B + 0.4 * out))
-        theta.append(np.arctan2(*(B - base[i])[::-1]))
-    robot = RobotParams(geometry=Geometry(base=tuple(base)))
-    return pose, robot, tuple(kin.working_mode(pose, np.array(theta), robot))
+    pose, robot, theta = concurrent_link2_robot(stretched=(0,))
+    return pose, robot, tuple(kin.working_mode(pose, theta, robot))
 
 
 def test_classify_pose_names_each_class_exactly():

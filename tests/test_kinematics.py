@@ -6,11 +6,11 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
-from reference import forward_kinematics_dense, residual, rot
+from reference import concurrent_link2_robot, forward_kinematics_dense, residual, rot
 
 from rrr_analysis import kinematics as kin
 from rrr_analysis.errors import ForwardKinematicsError, SingularPoseError, UnreachablePoseError
-from rrr_analysis.params import Geometry, RobotParams
+from rrr_analysis.params import RobotParams
 
 PAPER = RobotParams.paper()
 MODES = [(a, b, c) for a in (1, -1) for b in (1, -1) for c in (1, -1)]
@@ -168,19 +168,7 @@ def test_every_function_is_named_and_evaluates_by_name():
 
 def test_type_II_singularity_at_concurrent_link2_lines():
     """Build a robot whose three link-2 lines meet at one point Q: det A = 0 there."""
-    pose = np.array([0.5, 0.3, 0.1])
-    Q = np.array([0.56, 0.95])
-    c = PAPER.geometry.platform_array
-    base, theta = [], []
-    for i in range(3):
-        C = pose[:2] + rot(pose[2]) @ c[i]
-        B = C + 0.6 * (Q - C) / np.linalg.norm(Q - C)
-        out = (C - pose[:2]) / np.linalg.norm(C - pose[:2])
-        A = B + 0.4 * out
-        base.append(tuple(A))
-        theta.append(np.arctan2(*(B - A)[::-1]))
-    params = RobotParams(geometry=Geometry(base=tuple(base)))
-    theta = np.array(theta)
+    pose, params, theta = concurrent_link2_robot()
     assert_allclose(residual(params, pose, theta), 0, atol=1e-12)
     mode = tuple(kin.working_mode(pose, theta, params))
     m = kin.singularity_measures(pose, params, mode)
