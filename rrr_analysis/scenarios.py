@@ -941,7 +941,8 @@ def get_scenario(key) -> Scenario:
     """The paper's case ``key`` as a :class:`Scenario`.
 
     Built once per registered case: a scenario is frozen, so the same object is returned
-    each time (change it with :meth:`Scenario.replace`).
+    each time (change it with :meth:`Scenario.replace`); ``get_scenario.cache_clear()``
+    forgets the built ones, as for a :func:`functools.lru_cache`.
 
     Parameters
     ----------
@@ -981,6 +982,7 @@ def get_scenario(key) -> Scenario:
 
 #: case key -> (the Case, its Scenario): a Scenario is frozen, so one object serves all
 _SCENARIOS: dict = {}
+get_scenario.cache_clear = _SCENARIOS.clear
 
 
 def _without_none(data):

@@ -18,9 +18,10 @@ def _compile_into_tmpdir_where_it_is_watched(request, monkeypatch, tmp_path_fact
 
 
 def clear_model_caches(environ) -> int:
-    """Under mutmut (``MUTANT_UNDER_TEST`` in ``environ``), empty every ``functools`` cache
-    that a module of the package defines (the built kinematic and dynamic models, the
-    compiled plants, the settings); returns how many (0 without mutmut)."""
+    """Under mutmut (``MUTANT_UNDER_TEST`` in ``environ``), empty every cache
+    (a ``functools`` one, or another with its ``cache_clear``) that a module of the package
+    defines (the built kinematic and dynamic models, the compiled plants, the settings, the
+    paper's scenarios); returns how many (0 without mutmut)."""
     if "MUTANT_UNDER_TEST" not in environ:
         return 0
     cleared = 0

@@ -611,12 +611,14 @@ def test_under_mutmut_each_test_builds_the_models_it_uses_afresh():
     (``MUTANT_UNDER_TEST`` set), so that a mutant of a model builder reaches every test that
     uses a model; without mutmut the caches stay."""
     from conftest import clear_model_caches
-    from rrr_analysis import dynamics, kinematics
+    from rrr_analysis import dynamics, kinematics, scenarios
 
-    km = kinematics.model()
+    km, sc = kinematics.model(), scenarios.get_scenario(2)
     assert clear_model_caches({}) == 0 and kinematics.model() is km
+    assert scenarios.get_scenario(2) is sc
     cached = [f for f in vars(dynamics).values() if hasattr(f, "cache_info")]
     assert cached
     assert clear_model_caches({"MUTANT_UNDER_TEST": "stats"}) >= 1 + len(cached)
     assert kinematics.model() is not km
     assert all(f.cache_info().currsize == 0 for f in cached)
+    assert scenarios.get_scenario(2) is not sc and scenarios.get_scenario(2) == sc

@@ -140,3 +140,40 @@ def test_to_json_is_the_dict_indented_by_two():
     sc = rrr.get_scenario(3)
     assert sc.to_json() == json.dumps(sc.to_dict(), indent=2)
     assert sc.to_json().startswith('{\n  "key": "3",\n')
+
+
+def test_an_unknown_case_names_the_known_ones():
+    with pytest.raises(ConfigError, match=r"^case '9': unknown \(choose from 1, 2, 3, 4\)$"):
+        S.get_case("9")
+    assert S.get_case(4) is S.CASES["4"]
+
+
+def test_an_unknown_setting_lists_the_known_ones_and_the_also_known():
+    with pytest.raises(ConfigError, match=r"^unknown setting 'c' = 3 \(known: a, b, d, e\)$"):
+        S.apply_overrides({"a": 1, "b": 2}, {"c": 3}, also_known=("d", "e"))
+
+
+def test_an_unset_disturbance_starts_from_the_papers_by_dotted_key():
+    """``disturbance.<key>`` on a case without a disturbance fills the rest from the paper's
+    (Table 2, case 2); another unset group starts empty."""
+    out = S.apply_overrides({"disturbance": None, "control": None},
+                            {"disturbance.noise_std_Nm": [0.0], "control.smc.K": 2.0})
+    assert out["disturbance"] == {**S.PAPER_DISTURBANCE, "noise_std_Nm": [0.0]}
+    assert out["control"] == {"smc": {"K": 2.0}}
+
+
+def test_an_unknown_disturbance_key_lists_the_disturbances():
+    known = ", ".join("disturbance." + k for k in S.PAPER_DISTURBANCE)
+    for base in ({"disturbance": None}, {"disturbance": dict(S.PAPER_DISTURBANCE)}):
+        with pytest.raises(ConfigError, match="^" + re.escape(
+                f"unknown setting 'disturbance.bogus' (known: {known})") + "$"):
+            S.apply_overrides(base, {"disturbance.bogus": 1.0})
+
+
+def test_overrides_are_copied_into_the_settings_not_shared():
+    """A dict merged into a dict setting is copied to its leaves: changing the result later
+    leaves the caller's overrides alone."""
+    overrides = {"disturbance": {"amplitudes_Nm": [1.0, 2.0, 3.0]}}
+    out = S.apply_overrides({"disturbance": dict(S.PAPER_DISTURBANCE)}, overrides)
+    out["disturbance"]["amplitudes_Nm"].append(4.0)
+    assert overrides == {"disturbance": {"amplitudes_Nm": [1.0, 2.0, 3.0]}}
