@@ -177,3 +177,95 @@ def test_overrides_are_copied_into_the_settings_not_shared():
     out = S.apply_overrides({"disturbance": dict(S.PAPER_DISTURBANCE)}, overrides)
     out["disturbance"]["amplitudes_Nm"].append(4.0)
     assert overrides == {"disturbance": {"amplitudes_Nm": [1.0, 2.0, 3.0]}}
+
+
+class _Quiet:
+    """A user's disturbance: an object with ``torques`` and no settings table."""
+
+    def torques(self, t, rng):
+        return np.zeros((len(t), 3))
+
+
+def test_a_users_disturbance_object_stays_until_an_object_or_a_table_replaces_it():
+    d = _Quiet()
+    sc = rrr.get_scenario(1).replace(disturbance=d)
+    assert sc.disturbance is d and sc.settings()["disturbance"] is None
+    assert sc.replace(dt_s=0.005).disturbance is d
+    with pytest.raises(ConfigError, match="^" + re.escape(
+            "disturbance: the scenario's disturbance is an object without settings; replace "
+            "it with an object or a table") + "$"):
+        sc.replace(**{"disturbance.amplitudes_Nm": [1e-5, 2e-5, 3e-5]})
+    table = sc.replace(disturbance={"amplitudes_Nm": [1e-5, 2e-5, 3e-5]}).disturbance
+    assert table == S.SinusoidDisturbance(**{**S.PAPER_DISTURBANCE,
+                                             "amplitudes_Nm": (1e-5, 2e-5, 3e-5)})
+    assert type(sc.replace(disturbance=None).disturbance) is S.NoDisturbance
+    paper = rrr.get_scenario(2).disturbance
+    assert sc.replace(disturbance=paper).disturbance == paper
+    assert rrr.get_scenario(2).replace(disturbance=d).disturbance is d
+
+
+def test_no_trajectory_is_refused_not_read_as_the_default():
+    _refused(f"trajectory = None: expected a table with a 'kind' ({KINDS}) or a trajectory "
+             "object", trajectory=None)
+
+
+def test_a_disturbance_table_merges_into_the_scenarios_own():
+    """A table given for ``disturbance`` changes its keys and keeps the scenario's others,
+    not the defaults."""
+    sc = rrr.get_scenario(2).replace(**{"disturbance.frequencies_Hz": [1.0, 2.0, 3.0]})
+    d = sc.replace(disturbance={"amplitudes_Nm": [1e-5, 2e-5, 3e-5]}).disturbance
+    assert d.frequencies_Hz == (1.0, 2.0, 3.0) and d.amplitudes_Nm == (1e-5, 2e-5, 3e-5)
+    assert d.noise_std_Nm == S.PAPER_DISTURBANCE["noise_std_Nm"]
+
+
+def test_every_setting_of_a_table_reaches_the_scenario():
+    """Each setting of ``from_dict`` lands in its own field (none left at its default)."""
+    sc = S.Scenario.from_dict({
+        "dt_s": 0.005, "duration_s": 1.0, "plant": "multibody", "gear_ratio": 100.0,
+        "integrator": "cvodes", "substeps": 4, "smc_substeps": 2, "seed": 3,
+        "initial_pose": [0.51, 0.36, 0.01], "mismatch": {"J": 1.1}, "key": "k", "title": 7})
+    got = {f: getattr(sc, f) for f in ("dt_s", "duration_s", "plant", "gear_ratio",
+                                       "integrator", "substeps", "smc_substeps", "seed",
+                                       "initial_pose", "key", "title")}
+    assert got == {"dt_s": 0.005, "duration_s": 1.0, "plant": "multibody",
+                   "gear_ratio": 100.0, "integrator": "cvodes", "substeps": 4,
+                   "smc_substeps": 2, "seed": 3, "initial_pose": (0.51, 0.36, 0.01),
+                   "key": "k", "title": "7"}
+    assert sc.mismatch == S.Mismatch(J=1.1)
+    assert S.Scenario.from_dict(sc.to_dict()) == sc
+
+
+@pytest.mark.parametrize("pose", [[0.52, 0.35, 0.0], np.array([0.52, 0.35, 0.0])])
+def test_an_initial_pose_becomes_a_tuple(pose):
+    sc = S.Scenario(initial_pose=pose)
+    assert type(sc.initial_pose) is tuple and sc.initial_pose == (0.52, 0.35, 0.0)
+    hash(sc)
+
+
+def test_a_users_disturbance_has_no_dict_form():
+    class Q(_Quiet):
+        def __repr__(self):
+            return "Q()"
+
+    with pytest.raises(ConfigError, match="^" + re.escape(
+            "disturbance Q(): a Q has no dict form; pass the object to replace()") + "$"):
+        rrr.get_scenario(1).replace(disturbance=Q()).to_dict()
+
+
+def test_a_rule_across_controller_settings_is_a_config_error_under_control():
+    with pytest.raises(ConfigError, match="^" + re.escape(
+            "control: MPC solver = 'hpipm' with condensed = true: hpipm takes the sparse QP "
+            "(set condensed = false)") + "$"):
+        S.Scenario.from_dict({"control": {"mpc": {"condensed": True, "solver": "hpipm"}}})
+
+
+def test_replace_sets_the_metadata():
+    sc = rrr.get_scenario(2).replace(key="mine", title="Mine", description="Case 2, mine.")
+    assert (sc.key, sc.title, sc.description) == ("mine", "Mine", "Case 2, mine.")
+    assert sc.disturbance == rrr.get_scenario(2).disturbance
+
+
+def test_an_unknown_setting_of_replace_lists_the_trajectory_too():
+    _refused("unknown setting 'bogus' = 1 (known: dt_s, duration_s, plant, gear_ratio, "
+             "initial_pose, seed, disturbance, mismatch, integrator, substeps, smc_substeps, "
+             "control, trajectory)", bogus=1)
