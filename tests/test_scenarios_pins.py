@@ -177,6 +177,9 @@ def test_overrides_are_copied_into_the_settings_not_shared():
     out = S.apply_overrides({"disturbance": dict(S.PAPER_DISTURBANCE)}, overrides)
     out["disturbance"]["amplitudes_Nm"].append(4.0)
     assert overrides == {"disturbance": {"amplitudes_Nm": [1.0, 2.0, 3.0]}}
+    out = S.apply_overrides({"disturbance": None}, overrides)  # no dict to merge into
+    out["disturbance"]["amplitudes_Nm"].append(4.0)
+    assert overrides == {"disturbance": {"amplitudes_Nm": [1.0, 2.0, 3.0]}}
 
 
 class _Quiet:
