@@ -942,7 +942,7 @@ def get_scenario(key) -> Scenario:
 
     Built once per registered case: a scenario is frozen, so the same object is returned
     each time (change it with :meth:`Scenario.replace`); ``get_scenario.cache_clear()``
-    forgets the built ones, as for a :func:`functools.lru_cache`.
+    forgets the built ones, as for a ``functools.lru_cache``.
 
     Parameters
     ----------
