@@ -1,7 +1,15 @@
-"""Independent reference computations for the tests (plain numpy, no CasADi)."""
+"""Independent reference computations for the tests (plain numpy, no CasADi), and the
+pattern that pins an error message word for word."""
+
+import re
 
 import numpy as np
 from scipy.optimize import brentq
+
+
+def exactly(text):
+    """A ``match=`` pattern for exactly this message."""
+    return "^" + re.escape(text) + "$"
 
 
 def rot(phi):

@@ -6,16 +6,15 @@ The references: the amplifier limit the settings documentation gives (24 V, the 
 promise (the input, the reason, the known names).
 """
 
-import re
-
 import pytest
+from reference import exactly
 
 from rrr_analysis import controllers as C
 from rrr_analysis.params import RobotParams
 
 
 def _refused(message, call, *args):
-    with pytest.raises(ValueError, match="^" + re.escape(message) + "$"):
+    with pytest.raises(ValueError, match=exactly(message)):
         call(*args)
 
 

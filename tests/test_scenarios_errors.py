@@ -3,10 +3,10 @@ reason), and the few quiet paths next to them: an unchanged trajectory kind, a c
 settings that are not plain data."""
 
 import json
-import re
 
 import numpy as np
 import pytest
+from reference import exactly
 
 import rrr_analysis as rrr
 from rrr_analysis.controllers import ControlSettings
@@ -18,11 +18,6 @@ try:
     import tomllib
 except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
-
-
-def exactly(text):
-    """A ``match=`` pattern for exactly this message."""
-    return "^" + re.escape(text) + "$"
 
 
 class Wobble:

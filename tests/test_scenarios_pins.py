@@ -14,6 +14,7 @@ import re
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from reference import exactly
 
 import rrr_analysis as rrr
 from rrr_analysis import scenarios as S
@@ -30,7 +31,7 @@ SAMPLED = {"kind": "sampled", "t_s": [0.0, 3.0, 6.0],
 
 
 def _refused(message, **overrides):
-    with pytest.raises(ConfigError, match="^" + re.escape(message) + "$"):
+    with pytest.raises(ConfigError, match=exactly(message)):
         rrr.get_scenario(1).replace(**overrides)
 
 
@@ -165,8 +166,8 @@ def test_an_unset_disturbance_starts_from_the_papers_by_dotted_key():
 def test_an_unknown_disturbance_key_lists_the_disturbances():
     known = ", ".join("disturbance." + k for k in S.PAPER_DISTURBANCE)
     for base in ({"disturbance": None}, {"disturbance": dict(S.PAPER_DISTURBANCE)}):
-        with pytest.raises(ConfigError, match="^" + re.escape(
-                f"unknown setting 'disturbance.bogus' (known: {known})") + "$"):
+        with pytest.raises(ConfigError, match=exactly(
+                f"unknown setting 'disturbance.bogus' (known: {known})")):
             S.apply_overrides(base, {"disturbance.bogus": 1.0})
 
 
@@ -194,9 +195,9 @@ def test_a_users_disturbance_object_stays_until_an_object_or_a_table_replaces_it
     sc = rrr.get_scenario(1).replace(disturbance=d)
     assert sc.disturbance is d and sc.settings()["disturbance"] is None
     assert sc.replace(dt_s=0.005).disturbance is d
-    with pytest.raises(ConfigError, match="^" + re.escape(
+    with pytest.raises(ConfigError, match=exactly(
             "disturbance: the scenario's disturbance is an object without settings; replace "
-            "it with an object or a table") + "$"):
+            "it with an object or a table")):
         sc.replace(**{"disturbance.amplitudes_Nm": [1e-5, 2e-5, 3e-5]})
     table = sc.replace(disturbance={"amplitudes_Nm": [1e-5, 2e-5, 3e-5]}).disturbance
     assert table == S.SinusoidDisturbance(**{**S.PAPER_DISTURBANCE,
@@ -250,15 +251,15 @@ def test_a_users_disturbance_has_no_dict_form():
         def __repr__(self):
             return "Q()"
 
-    with pytest.raises(ConfigError, match="^" + re.escape(
-            "disturbance Q(): a Q has no dict form; pass the object to replace()") + "$"):
+    with pytest.raises(ConfigError, match=exactly(
+            "disturbance Q(): a Q has no dict form; pass the object to replace()")):
         rrr.get_scenario(1).replace(disturbance=Q()).to_dict()
 
 
 def test_a_rule_across_controller_settings_is_a_config_error_under_control():
-    with pytest.raises(ConfigError, match="^" + re.escape(
+    with pytest.raises(ConfigError, match=exactly(
             "control: MPC solver = 'hpipm' with condensed = true: hpipm takes the sparse QP "
-            "(set condensed = false)") + "$"):
+            "(set condensed = false)")):
         S.Scenario.from_dict({"control": {"mpc": {"condensed": True, "solver": "hpipm"}}})
 
 

@@ -10,6 +10,7 @@ import re
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from reference import exactly
 
 from rrr_analysis.errors import ConfigError
 from rrr_analysis.trajectories import (
@@ -82,7 +83,7 @@ def test_a_quintic_stores_its_poses_and_times_as_floats():
     (float("nan"), "duration_s = nan: must be finite"),
 ])
 def test_a_quintic_duration_that_is_not_a_finite_number_is_named(duration, message):
-    with pytest.raises(ConfigError, match="^" + re.escape(message) + "$"):
+    with pytest.raises(ConfigError, match=exactly(message)):
         QuinticTrajectory((0.5, 0.35, 0.0), (0.52, 0.35, 0.1), duration)
 
 

@@ -2,11 +2,10 @@
 times that are not 1-D, and every documented refusal, each an error naming the field and the
 reason (numbers shown as numbers: ``nan``, not ``np.float64(nan)``)."""
 
-import re
-
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from reference import exactly
 
 from rrr_analysis.errors import ConfigError, TrajectoryError
 from rrr_analysis.trajectories import (
@@ -19,11 +18,6 @@ from rrr_analysis.trajectories import (
 
 P0, P1 = (0.50, 0.35, 0.0), (0.54, 0.33, 0.2)
 THREE = ((0.5, 0.35, 0.0), (0.51, 0.36, 0.05), (0.52, 0.35, 0.0))
-
-
-def exactly(text):
-    """A ``match=`` pattern for exactly this message."""
-    return "^" + re.escape(text) + "$"
 
 
 # -- SampledTrajectory through two samples -------------------------------------------------
