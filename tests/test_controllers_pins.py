@@ -6,6 +6,7 @@ The references: the amplifier limit the settings documentation gives (24 V, the 
 promise (the input, the reason, the known names).
 """
 
+import numpy as np
 import pytest
 from reference import exactly
 
@@ -51,3 +52,87 @@ def test_a_group_of_none_keeps_its_defaults():
 def test_an_unknown_controller_names_the_paper_ones():
     _refused("controller 'X': unknown (choose from NONSYNC, SYNC1, SYNC2)",
              C.make_controller, "X", RobotParams.paper().motor, 0.01)
+
+
+def test_make_controller_refuses_a_period_a_limit_and_groups_it_cannot_use():
+    motor = RobotParams.paper().motor
+    _refused("dt_s = 0.0: must be positive", C.make_controller, "NONSYNC", motor, 0.0)
+    _refused("dt_s = -0.01: must be positive", C.make_controller, "SYNC2", motor, -0.01)
+    _refused("unknown controller setting group(s) ['bogus', 'zz']", C.make_controller,
+             "NONSYNC", motor, 0.01, {"zz": {}, "bogus": {}, "smc": {}})
+    _refused("v_max_V = 0.0: must be positive", C.make_controller, "SYNC2", motor, 0.01,
+             {"v_max_V": 0})
+
+
+def test_make_controller_defaults_to_the_24_volt_limit_and_no_gearing():
+    motor = RobotParams.paper().motor
+    ctrl = C.make_controller("SYNC2", motor, 0.01)
+    assert (ctrl.v_max, ctrl.gear_ratio) == (24.0, 1.0)
+    assert C.make_controller("NONSYNC", motor, 0.01, {"v_max_V": 12}).v_max == 12.0
+    assert C.Controller("NONSYNC", ctrl.tracking, None, 24.0).gear_ratio == 1.0
+
+
+class _ConstantTracking:
+    """A tracking law that asks for the same voltages every period."""
+
+    def __init__(self, volts):
+        self.volts = np.asarray(volts, dtype=float)
+
+    def voltage(self, *signals):
+        return self.volts.copy(), np.zeros(3)
+
+    def reset(self):
+        pass
+
+
+def test_a_voltage_at_the_limit_is_not_saturated_and_one_beyond_it_is_clipped():
+    ctrl = C.Controller("NONSYNC", _ConstantTracking([24.0, -24.0, -24.5]), None, 24.0)
+    v, parts = ctrl.step(*[np.zeros(3)] * 6)
+    assert parts["saturated"].tolist() == [False, False, True]
+    np.testing.assert_array_equal(v, [24.0, -24.0, -24.0])
+
+
+def _signals():
+    theta_r = np.array([0.3, -0.2, 0.1])
+    return theta_r, np.full(3, 0.5), np.zeros(3), theta_r - [0.02, 0.05, -0.01], \
+        np.zeros(3), np.full(3, 0.1)
+
+
+def test_the_sync_law_reads_joint_errors_and_is_scaled_by_the_gear_ratio():
+    motor, n = RobotParams.paper().motor, 2.0
+    ctrl = C.make_controller("SYNC2", motor, 0.01, gear_ratio=n)
+    net = C.PIDNN(C.ControlSettings().pidnn)  # the same network, fed by hand
+    theta_r, dtheta_r, ddtheta_r, theta, omega, current = _signals()
+    v, parts = ctrl.step(theta_r, dtheta_r, ddtheta_r, theta, omega, current)
+    v_sync, _ = net.step((theta_r - theta) / n)
+    np.testing.assert_allclose(parts["v_sync_V"], n * v_sync, rtol=1e-12, atol=0)
+    assert np.abs(v_sync).max() > 0
+    np.testing.assert_allclose(v, parts["v_track_V"] + parts["v_sync_V"], rtol=1e-12)
+
+
+def test_a_held_sync_voltage_is_used_as_given_and_none_runs_the_sync_law():
+    motor = RobotParams.paper().motor
+    a, b = (C.make_controller("SYNC2", motor, 0.01) for _ in range(2))
+    signals = _signals()
+    held = b.sync_voltage(signals[0], signals[3])
+    np.testing.assert_array_equal(a.step(*signals)[0], b.step(*signals, sync=held)[0])
+    zero = (np.zeros(3), None)
+    v, parts = a.step(*signals, sync=zero)
+    np.testing.assert_array_equal(v, parts["v_track_V"])
+
+
+def test_a_nonsync_controller_has_zero_sync_voltage_and_resets():
+    ctrl = C.make_controller("NONSYNC", RobotParams.paper().motor, 0.01)
+    v_sync, record = ctrl.sync_voltage(np.ones(3), np.zeros(3))
+    assert v_sync.shape == (3,) and not v_sync.any() and record is None
+    ctrl.reset()  # nothing to clear but the SMC's
+
+
+def test_reset_clears_the_sync_laws_state():
+    signals = _signals()
+    ctrl = C.make_controller("SYNC2", RobotParams.paper().motor, 0.01)
+    first = ctrl.step(*signals)[1]["v_sync_V"]
+    later = [ctrl.step(*signals)[1]["v_sync_V"] for _ in range(3)][-1]
+    assert not np.array_equal(first, later)  # the network learned
+    ctrl.reset()
+    np.testing.assert_array_equal(ctrl.step(*signals)[1]["v_sync_V"], first)
