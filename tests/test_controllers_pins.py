@@ -1,10 +1,15 @@
-"""The controller settings' defaults and refusals, word for word.
+"""The controller settings' defaults and refusals word for word, and the Controller's step.
 
 The references: the amplifier limit the settings documentation gives (24 V, the default of
-:class:`rrr_analysis.ControlSettings`), and the messages the docstrings of
+:class:`rrr_analysis.ControlSettings`), the messages the docstrings of
 :func:`rrr_analysis.default_settings` and :func:`rrr_analysis.controllers.make_controller`
-promise (the input, the reason, the known names).
+promise (the input, the reason, the known names), :func:`dataclasses.asdict` for a settings
+table, and for :class:`rrr_analysis.controllers.Controller` its documented step: the
+saturation at +/- ``v_max_V``, a held sync voltage used as given, and the sync law fed joint
+errors (shaft errors / N) and scaled by N, checked against the same network fed by hand.
 """
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -136,3 +141,27 @@ def test_reset_clears_the_sync_laws_state():
     assert not np.array_equal(first, later)  # the network learned
     ctrl.reset()
     np.testing.assert_array_equal(ctrl.step(*signals)[1]["v_sync_V"], first)
+
+
+def test_a_settings_table_is_its_objects_asdict_with_a_list_copied():
+    weights = [0.1, 0.2, 0.3]
+    table = C.default_settings({"pidnn": {"w_hidden0": weights}})["pidnn"]
+    assert table == dataclasses.asdict(C.PIDNNSettings(w_hidden0=weights))
+    assert table["w_hidden0"] == weights and table["w_hidden0"] is not weights
+
+
+def test_a_controller_is_named_by_what_it_was_built_as():
+    motor = RobotParams.paper().motor
+    assert [C.make_controller(n, motor, 0.01).name for n in C.CONTROLLERS] == \
+        list(C.CONTROLLERS)
+
+
+@pytest.mark.parametrize("v_max", [0, -1.0, True, "24"])
+def test_settings_refuse_a_limit_that_is_not_a_positive_number(v_max):
+    _refused(f"v_max_V = {v_max!r}: must be a positive number of volts",
+             C.ControlSettings.from_dict, {"v_max_V": v_max})
+
+
+def test_a_paper_law_of_an_unknown_name_names_the_papers():
+    _refused("controller 'LQR2': unknown (choose from NONSYNC, SYNC1, SYNC2)", C.PaperLaw,
+             "LQR2")
