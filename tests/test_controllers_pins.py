@@ -165,3 +165,51 @@ def test_settings_refuse_a_limit_that_is_not_a_positive_number(v_max):
 def test_a_paper_law_of_an_unknown_name_names_the_papers():
     _refused("controller 'LQR2': unknown (choose from NONSYNC, SYNC1, SYNC2)", C.PaperLaw,
              "LQR2")
+
+
+@pytest.fixture
+def registry():
+    """The law registry, restored after the test."""
+    saved = dict(C.LAWS)
+    yield C.LAWS
+    C.LAWS.clear()
+    C.LAWS.update(saved)
+
+
+def _factory(settings):
+    return C.PaperLaw("NONSYNC", settings)
+
+
+@pytest.mark.parametrize("name", ["", "A,B", "A B", "A\tB", "A\nB", "A=B", 7, None])
+def test_a_law_name_a_list_could_not_hold_is_refused(registry, name):
+    before = dict(registry)
+    _refused(f"law name {name!r}: must be a non-empty string without commas, spaces or '=' "
+             "(it is given in lists such as --controllers)", C.register_law, name, _factory)
+    assert registry == before
+
+
+def test_a_taken_name_needs_replace_and_a_factory_must_be_callable(registry):
+    _refused("law 'NONSYNC' is registered already (replace=True replaces it)",
+             C.register_law, "NONSYNC", _factory)
+    _refused("law 'MAX-SYNC': the factory 42 is not callable", C.register_law, "MAX-SYNC", 42)
+    assert "MAX-SYNC" not in registry
+    C.register_law("MAX-SYNC", _factory)
+    C.register_law("SYNC2", _factory, replace=True)
+    assert registry["MAX-SYNC"] is _factory and registry["SYNC2"] is _factory
+    law = C.make_law("SYNC2", {"smc": {"K": 20.0}})
+    assert (law.name, law.settings.smc.K) == ("NONSYNC", 20.0)
+
+
+def test_make_law_names_an_unknown_law_and_a_bad_setting_as_config_errors():
+    from rrr_analysis.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=exactly(
+            f"controller 'PID': unknown (choose from {', '.join(C.LAWS)})")):
+        C.make_law("PID")
+    with pytest.raises(ConfigError, match=exactly(
+            "control: unknown smc setting(s) ['Q'] (known: C, K, boundary_layer, didt, "
+            "switching_gain)")):
+        C.make_law("SYNC2", {"smc": {"Q": 1}})
+    settings = C.ControlSettings.from_dict({"pidnn": {"learning": False}})
+    assert C.make_law("SYNC2", settings).settings is settings
+    assert C.make_law("SYNC1").settings == C.ControlSettings()

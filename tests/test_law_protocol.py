@@ -128,6 +128,22 @@ def test_a_paper_law_subclass_with_its_own_step_runs_that_step_in_every_engine()
     assert_array_equal(rrr.simulate(sc, _HalfVoltage()).voltage, steps.voltage)
 
 
+def test_a_sync1_subclass_that_records_no_eps_finishes_with_its_own_records():
+    """finish reshapes SYNC1's eps only where a run recorded one: a subclass that keeps
+    only the ANFIS's u_sync_V of its record runs to the end with SYNC1's voltages."""
+
+    class SyncOnly(rrr.PaperLaw):
+        def step(self, k, t, reference, measurement):
+            v, record = super().step(k, t, reference, measurement)
+            return v, {"u_sync_V": record["u_sync_V"]}
+
+    own = rrr.simulate(1, SyncOnly("SYNC1"), duration_s=0.05)
+    paper = rrr.simulate(1, "SYNC1", duration_s=0.05, engine="python")
+    assert sorted(own.internals) == ["u_sync_V"]
+    assert_array_equal(own.voltage, paper.voltage)
+    assert_array_equal(own.internals["u_sync_V"], paper.internals["u_sync_V"])
+
+
 def test_an_open_loop_law_holds_its_own_read_only_float_copy_and_is_named():
     given = np.array([[1, 2, 3], [4, 5, 6]])  # integers: taken as volts, as floats
     law = rrr.OpenLoopLaw(given)
