@@ -2,8 +2,9 @@
 against the Python laws at the edges the closed-loop runs do not reach.
 
 The references: :meth:`PIDNN.step` over the error sequences of ``test_pidnn_step`` with its
-guards at their boundaries (|du| = du_min, |w| = w_min, w = 0, |eta| = eta_max, dy = 0), and
-:meth:`Controller.step`'s saturation for a voltage at the limit (not saturated) and beyond it.
+guards at their boundaries (|du| = du_min, |w| = w_min, w = 0, |eta| = eta_max, dy = 0,
+a subnormal dy), and :meth:`Controller.step`'s saturation for a voltage at the limit (not
+saturated) and beyond it.
 The compiled step is driven with the reference angle as the error (measured angles zero) and
 a limit too high to saturate, so its synchronization part sees exactly the errors fed by hand.
 """
@@ -99,6 +100,19 @@ def test_the_compiled_zero_dy_keeps_the_last_sign_and_counts_it():
     e2 = np.array([0.125, e1[1], e1[2]])  # actuator 1 sees y = (e_2, e_3) unchanged
     rec, hits = _assert_compiled_is_python([e1, e2], PIDNNSettings(**BASE))
     assert rec["p"][1, 0] == np.sum(e2[0] - e2[1:]) and hits["du_small"] >= 2
+
+
+@pytest.mark.parametrize("dy, gain", [
+    pytest.param(5e-324, 64.0, id="dy/du-underflows"),  # the sign stays +1
+    pytest.param(-5e-324, 0.5, id="dy*du=-0"),  # still negative: the sign is -1
+])
+def test_the_compiled_sign_of_dy_du_is_right_for_a_subnormal_dy(dy, gain):
+    """e_2 moves from 0 by one subnormal, seen by actuator 1 as dy_1 (du_1 > 0)."""
+    e1, e2 = np.array([0.25, 0.0, 0.0625]), np.array([0.125, dy, 0.0625])
+    rec, _ = _assert_compiled_is_python([e1, e2], PIDNNSettings(eps_min=-0.5, eps_max=0.5,
+                                                                output_gain_V=gain))
+    eps = e2[0] - e2[1:]
+    assert rec["p"][1, 0] == np.sign(dy) * eps[0] + eps[1]
 
 
 @pytest.mark.parametrize("w_hidden0, pinned", [(2.0**-10, 0), (0.0, 3), (-2.0**-11, 3)])
