@@ -213,3 +213,9 @@ def test_make_law_names_an_unknown_law_and_a_bad_setting_as_config_errors():
     settings = C.ControlSettings.from_dict({"pidnn": {"learning": False}})
     assert C.make_law("SYNC2", settings).settings is settings
     assert C.make_law("SYNC1").settings == C.ControlSettings()
+
+
+def test_a_paper_law_before_its_first_run_has_no_controller_and_no_guard_hits():
+    law = C.PaperLaw("SYNC2")
+    assert law.controller is None and law.guard_hits == {}
+    assert law.settings == C.ControlSettings()
