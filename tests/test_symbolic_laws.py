@@ -12,7 +12,7 @@ a limit too high to saturate, so its synchronization part sees exactly the error
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
-from test_pidnn_step import E_SEQ, _by_hand, _two_steps_du
+from test_pidnn_step import E_SEQ, W_DISTINCT, _by_hand, _two_steps_du
 
 from rrr_analysis.controllers import ControlSettings, PaperLaw
 from rrr_analysis.controllers.law import LawContext
@@ -36,12 +36,16 @@ def _records(flat):
     return out
 
 
-def _compiled_sync2(errors, pidnn, gear_ratio=1.0):
-    """SYNC2's compiled step over ``errors`` (steps x 3, at the joints): per step the sync
-    voltages at the joints (v_sync / N), the PIDNNC's packed row and its guard counts."""
+def _compiled_sync2(errors, pidnn, gear_ratio=1.0, W0=None):
+    """SYNC2's compiled step over ``errors`` (steps x 3, at the joints), from the hidden
+    weights ``W0`` (3 x 3 x 2; None: the settings'): per step the sync voltages at the joints
+    (v_sync / N), the PIDNNC's packed row and its guard counts."""
     law = PaperLaw("SYNC2", ControlSettings(pidnn=pidnn))
     sym = law.symbolic(_context(gear_ratio=gear_ratio))
-    step, state = sym.build(), sym.state0
+    step, state = sym.build(), sym.state0.copy()
+    if W0 is not None:  # the state's layout: 4 of the SMC, then per actuator W row-major
+        for k in range(3):
+            state[4 + k * 17:4 + k * 17 + 6] = np.ravel(W0[k])
     us, rows, hits = [], [], dict.fromkeys(PIDNN.GUARDS, 0)
     for e in np.asarray(errors, dtype=float):
         ref = np.r_[gear_ratio * e, np.zeros(6)]
@@ -55,8 +59,10 @@ def _compiled_sync2(errors, pidnn, gear_ratio=1.0):
     return np.array(us), np.array(rows), hits
 
 
-def _python_sync2(errors, pidnn):
+def _python_sync2(errors, pidnn, W0=None):
     net = PIDNN(pidnn)
+    if W0 is not None:
+        net.W = [[list(row) for row in Wk] for Wk in W0]
     us, rows = [], []
     for e in np.asarray(errors, dtype=float):
         u, row = net.step(e)
@@ -65,9 +71,9 @@ def _python_sync2(errors, pidnn):
     return np.array(us), np.array(rows), dict(net.guard_hits)
 
 
-def _assert_compiled_is_python(errors, pidnn, gear_ratio=1.0):
-    us, rows, hits = _compiled_sync2(errors, pidnn, gear_ratio)
-    us_p, rows_p, hits_p = _python_sync2(errors, pidnn)
+def _assert_compiled_is_python(errors, pidnn, gear_ratio=1.0, W0=None):
+    us, rows, hits = _compiled_sync2(errors, pidnn, gear_ratio, W0)
+    us_p, rows_p, hits_p = _python_sync2(errors, pidnn, W0)
     assert_array_equal(us, us_p)
     assert_array_equal(rows, rows_p)
     assert hits == hits_p
@@ -84,6 +90,14 @@ def test_the_compiled_pidnn_follows_the_python_steps(learning, clip_inputs):
     assert np.abs(rec["eta"]).max() > 0 if learning else not rec["eta"].any()
     if not clip_inputs:
         assert np.abs(rec["inputs"]).max() > 1  # an input outside [-1, 1] is kept
+
+
+@pytest.mark.parametrize("learning", [True, False])
+def test_the_compiled_pidnn_with_distinct_hidden_weights_follows_the_python_steps(learning):
+    """Every hidden neuron and input its own weight (the layout of the step's state), so a
+    swapped index in eqs. (17)-(18) or (22) changes the voltages of the following steps."""
+    settings = PIDNNSettings(**BASE, learning=learning)
+    _assert_compiled_is_python(E_SEQ, settings, W0=W_DISTINCT)
 
 
 def test_the_compiled_sign_of_dy_du_updates_at_du_equal_to_du_min():
