@@ -12,6 +12,16 @@ def exactly(text):
     return "^" + re.escape(text) + "$"
 
 
+def split_record(flat, layout):
+    """A flat record split into named blocks by its layout of (name, width) pairs, in order
+    (as a law's ``records`` lay it out)."""
+    out, at = {}, 0
+    for name, width in layout:
+        out[name] = flat[at:at + width]
+        at += width
+    return out
+
+
 def rot(phi):
     c, s = np.cos(phi), np.sin(phi)
     return np.array([[c, -s], [s, c]])

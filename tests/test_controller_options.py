@@ -5,6 +5,7 @@ written out again here, for the Python laws and their compiled (CasADi) copies a
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
+from reference import split_record
 
 import rrr_analysis as rrr
 from rrr_analysis.controllers import LawContext, Measurement, Reference, make_controller
@@ -160,11 +161,7 @@ def _compiled_pidnn(e, **settings):
     sym = law.symbolic(_context(law))
     out = sym.build()(state=sym.state0, reference=np.r_[e, np.zeros(6)],
                       measurement=np.zeros(9), constants=sym.constants)
-    record = np.asarray(out["record"]).ravel()
-    parts, col = {}, 0
-    for name, width in SYNC2_RECORDS:
-        parts[name] = record[col:col + width]
-        col += width
+    parts = split_record(np.asarray(out["record"]).ravel(), SYNC2_RECORDS)
     rec = {k: v[0] for k, v in PIDNN.unpack([parts["pidnn_row"]]).items()}
     nxt = np.asarray(out["state_next"]).ravel()[4:]
     W = np.array([nxt[17 * k:17 * k + 6].reshape(3, 2) for k in range(3)])

@@ -12,12 +12,13 @@ a limit too high to saturate, so its synchronization part sees exactly the error
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
-from test_pidnn_step import E_SEQ, W_DISTINCT, _by_hand, _two_steps_du
+from reference import split_record
+from test_pidnn_step import E_SEQ, W_DISTINCT, _by_hand, _run, _two_steps_du
 
 from rrr_analysis.controllers import ControlSettings, PaperLaw
 from rrr_analysis.controllers.law import LawContext
 from rrr_analysis.controllers.pidnn import PIDNN, PIDNNSettings
-from rrr_analysis.controllers.symbolic import SYNC2_RECORDS, smc_step
+from rrr_analysis.controllers.symbolic import _PER_K, SYNC2_RECORDS, smc_step
 from rrr_analysis.params import RobotParams
 
 
@@ -26,14 +27,6 @@ def _context(v_max_V=1e9, gear_ratio=1.0):
                       gear_ratio=gear_ratio, dt_s=0.01, control_period_s=0.01, substeps=1,
                       v_max_V=v_max_V, trajectory=None, settings=None,
                       plant_factory=lambda: None)
-
-
-def _records(flat):
-    out, at = {}, 0
-    for name, width in SYNC2_RECORDS:
-        out[name] = flat[at:at + width]
-        at += width
-    return out
 
 
 def _compiled_sync2(errors, pidnn, gear_ratio=1.0, W0=None):
@@ -45,13 +38,13 @@ def _compiled_sync2(errors, pidnn, gear_ratio=1.0, W0=None):
     step, state = sym.build(), sym.state0.copy()
     if W0 is not None:  # the state's layout: 4 of the SMC, then per actuator W row-major
         for k in range(3):
-            state[4 + k * 17:4 + k * 17 + 6] = np.ravel(W0[k])
+            state[4 + k * _PER_K:4 + k * _PER_K + 6] = np.ravel(W0[k])
     us, rows, hits = [], [], dict.fromkeys(PIDNN.GUARDS, 0)
     for e in np.asarray(errors, dtype=float):
         ref = np.r_[gear_ratio * e, np.zeros(6)]
         v, state, record = (np.asarray(a).ravel() for a in step(state, ref, np.zeros(9),
                                                                  sym.constants))
-        rec = _records(record)
+        rec = split_record(record, SYNC2_RECORDS)
         us.append(rec["v_sync_V"] / gear_ratio)
         rows.append(rec["pidnn_row"])
         for g in PIDNN.GUARDS:
@@ -59,25 +52,15 @@ def _compiled_sync2(errors, pidnn, gear_ratio=1.0, W0=None):
     return np.array(us), np.array(rows), hits
 
 
-def _python_sync2(errors, pidnn, W0=None):
-    net = PIDNN(pidnn)
-    if W0 is not None:
-        net.W = [[list(row) for row in Wk] for Wk in W0]
-    us, rows = [], []
-    for e in np.asarray(errors, dtype=float):
-        u, row = net.step(e)
-        us.append(u)
-        rows.append(np.ravel(row))
-    return np.array(us), np.array(rows), dict(net.guard_hits)
-
-
 def _assert_compiled_is_python(errors, pidnn, gear_ratio=1.0, W0=None):
     us, rows, hits = _compiled_sync2(errors, pidnn, gear_ratio, W0)
-    us_p, rows_p, hits_p = _python_sync2(errors, pidnn, W0)
+    us_p, rec_p, net = _run(errors, pidnn, W0)
+    rec = PIDNN.unpack(rows)
     assert_array_equal(us, us_p)
-    assert_array_equal(rows, rows_p)
-    assert hits == hits_p
-    return PIDNN.unpack(rows), hits
+    for name in rec_p:
+        assert_array_equal(rec[name], rec_p[name], err_msg=name)
+    assert hits == net.guard_hits
+    return rec, hits
 
 
 BASE = dict(eps_min=-0.5, eps_max=0.5, output_gain_V=0.5, w_hidden0=0.125)
